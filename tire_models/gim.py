@@ -120,27 +120,35 @@ PARAMS = (
 
 @numba.njit(cache=True)
 def force(s, tan_a, fz, mu, v_slip, p):
-    """Axle force ``(fx, fy)`` in the wheel frame; see the module docstring."""
-    if not (fz > 0.0 and mu > 0.0):  # no load or no friction: no force (also NaN-safe)
-        return 0.0, 0.0
+    """Axle force ``(fx, fy)`` in the wheel frame; see the module docstring.
+
+    Written without early returns: both regimes (adhesion and full sliding) and
+    the no-force case are computed and the one that applies is selected, and the
+    parameters are read before any condition, so that the compiler can turn the
+    conditions into selects and vectorise the kernel's lanes
+    (workbench/physics/lanes.py). The numbers are those of the branching form.
+    """
+    c_s, c_a, ratio = p[0], p[1], p[2]
     ss = min(max(s, 0.0), 1.0)
     sa = min(abs(tan_a), TAN_ALPHA_MAX)
     slip = math.sqrt(ss * ss + sa * sa)
-    if slip == 0.0:
-        return 0.0, 0.0
-    f_max = mu * (1.0 + (p[2] - 1.0) * min(slip, 1.0)) * fz
-    elastic_x = p[0] * ss
-    elastic_y = p[1] * sa
-    l_n = 1.0 - math.sqrt(elastic_x * elastic_x + elastic_y * elastic_y) / (3.0 * f_max)
-    if l_n > 0.0:
-        l2 = l_n * l_n
-        sliding = f_max * (1.0 - 3.0 * l2 + 2.0 * l2 * l_n) / slip
-        fx = elastic_x * l2 + sliding * ss
-        fy = elastic_y * l2 + sliding * sa
-    else:
-        fx = f_max * ss / slip
-        fy = f_max * sa / slip
-    return -fx, (-fy if tan_a >= 0.0 else fy)
+    # no load, no friction or no slip: no force (also where fz or mu is NaN); the divisors are then
+    # replaced by 1 so that the plain-Python function (the reference path's) does not divide by zero
+    acting = fz > 0.0 and mu > 0.0 and slip != 0.0
+    f_max = mu * (1.0 + (ratio - 1.0) * min(slip, 1.0)) * fz
+    limit = 3.0 * f_max if acting else 1.0
+    slip_d = slip if acting else 1.0
+    elastic_x = c_s * ss
+    elastic_y = c_a * sa
+    l_n = 1.0 - math.sqrt(elastic_x * elastic_x + elastic_y * elastic_y) / limit
+    l2 = l_n * l_n
+    sliding = f_max * (1.0 - 3.0 * l2 + 2.0 * l2 * l_n) / slip_d
+    adhesion = l_n > 0.0  # else the whole patch slides
+    fx = elastic_x * l2 + sliding * ss if adhesion else f_max * ss / slip_d
+    fy = elastic_y * l2 + sliding * sa if adhesion else f_max * sa / slip_d
+    fx = -fx if acting else 0.0
+    fy = (-fy if tan_a >= 0.0 else fy) if acting else 0.0
+    return fx, fy
 
 
 MODEL = TireModel(

@@ -110,26 +110,40 @@ def effective_mass(m, iz, arm):
 
 
 @nb.njit(cache=True, inline="always")
-def _body_forces(PSI, VX, VY, R, lf, lr, ch, sh, fzf, fzr, muf, mur, s_f, s_r, pf, pr, tire, cap_f, cap_r):
-    """Tyre forces of both axles in the body frame (eqs. 27-29), and each axle's wheel-frame force."""
-    c = math.cos(PSI)
-    s = math.sin(PSI)
+def _axle_velocities(c, s, VX, VY, R, lf, lr, ch, sh):
+    """Wheel-frame velocities (u_f, v_f, u_r, v_r) of both axles; ``c, s`` = cos, sin of the yaw."""
     vx = c * VX + s * VY          # CG velocity in the body frame
     vy = -s * VX + c * VY
-    # front axle: body velocity (vx, vy + R l_f), turned by the steering angle H
+    # front axle: body velocity (vx, vy + R l_f), turned by the steering angle H (ch, sh = cos, sin H)
     vyf = vy + R * lf
-    dff, sff = _axle_force(ch * vx + sh * vyf, -sh * vx + ch * vyf, s_f, fzf, muf, pf, tire, cap_f)
-    dfr, sfr = _axle_force(vx, vy - R * lr, s_r, fzr, mur, pr, tire, cap_r)
-    fyf = dff * sh + sff * ch
-    return c, s, dff * ch - sff * sh + dfr, fyf + sfr, fyf * lf - sfr * lr, dff, sff, dfr, sfr
+    return ch * vx + sh * vyf, -sh * vx + ch * vyf, vx, vy - R * lr
 
 
 @nb.njit(cache=True, inline="always")
-def _derivative(X, Y, PSI, VX, VY, R, m, iz, lf, lr, ch, sh, fzf, fzr, mu, s_f, s_r, pf, pr, tire, cap_f, cap_r):
-    """Time derivative of a run's state, base model (no effects): scalars only, the hot path."""
-    c, s, fxb, fyb, mz, _, _, _, _ = _body_forces(PSI, VX, VY, R, lf, lr, ch, sh, fzf, fzr, mu, mu, s_f, s_r,
-                                                  pf, pr, tire, cap_f, cap_r)
-    return VX, VY, R, (c * fxb - s * fyb) / m, (s * fxb + c * fyb) / m, mz / iz
+def _body_forces(dff, sff, dfr, sfr, lf, lr, ch, sh):
+    """Both axles' wheel-frame forces in the body frame (eqs. 27-29): F_x, F_y, M."""
+    fyf = dff * sh + sff * ch
+    return dff * ch - sff * sh + dfr, fyf + sfr, fyf * lf - sfr * lr
+
+
+@nb.njit(cache=True, inline="always")
+def _accelerations(c, s, fxb, fyb, mz, m, iz):
+    """Body-frame forces to the global accelerations and the yaw acceleration."""
+    return (c * fxb - s * fyb) / m, (s * fxb + c * fyb) / m, mz / iz
+
+
+@nb.njit(cache=True, inline="always")
+def _derivative(c, s, VX, VY, R, m, iz, lf, lr, ch, sh, fzf, fzr, mu, s_f, s_r, pf, pr, tire, cap_f, cap_r):
+    """Time derivative of a run's state, base model (no effects), ``c, s`` = cos, sin of its yaw: the hot path.
+
+    workbench.physics.lanes makes the same calls in its loop (numba inlines them there only one level deep).
+    """
+    uf, vf, ur, vr = _axle_velocities(c, s, VX, VY, R, lf, lr, ch, sh)
+    dff, sff = _axle_force(uf, vf, s_f, fzf, mu, pf, tire, cap_f)
+    dfr, sfr = _axle_force(ur, vr, s_r, fzr, mu, pr, tire, cap_r)
+    fxb, fyb, mz = _body_forces(dff, sff, dfr, sfr, lf, lr, ch, sh)
+    ax, ay, ar = _accelerations(c, s, fxb, fyb, mz, m, iz)
+    return VX, VY, R, ax, ay, ar
 
 
 # ----------------------------------------------------------------------------
@@ -143,7 +157,9 @@ _HOOKS = None      # all effect hooks of the run in order: _HOOKS(phase, t, st, 
 _N_HOOKS = 0       # how many
 _HOOKS_BEFORE = _HOOK = None  # in _hooks_step: the hooks before hook number _K, and that hook
 _K = 0
-_DERIVATIVE_EFFECTS = _HELD = _RUN = None
+_DERIVATIVE_EFFECTS = _HELD = _RUN = _RUN_LANES = None
+_LANES = _MAX_LANE_PARAMS = 0  # their count and the most tyre parameters they hold
+_MIN_LANE_RUNS = 0  # from how many runs a batch without effects goes through the lanes (workbench.physics.lanes)
 
 
 @nb.njit(cache=True)
@@ -170,9 +186,12 @@ def _derivative_effects(t, X, Y, PSI, VX, VY, R, base, ch, sh, ctx, st, ep, eon,
     if ctx[STEER] != base[STEER]:  # a hook steered: only then pay for the trigonometry
         ch, sh = math.cos(ctx[STEER]), math.sin(ctx[STEER])
     m = ctx[M]
-    c, s, fxb, fyb, mz, dff, sff, dfr, sfr = _body_forces(
-        PSI, VX, VY, R, ctx[LF], ctx[LR], ch, sh, ctx[FZF], ctx[FZR], ctx[MUF], ctx[MUR], ctx[SF], ctx[SR],
-        pf, pr, _TIRE, cap_f, cap_r)
+    c, s = math.cos(PSI), math.sin(PSI)
+    lf, lr = ctx[LF], ctx[LR]
+    uf, vf, ur, vr = _axle_velocities(c, s, VX, VY, R, lf, lr, ch, sh)
+    dff, sff = _axle_force(uf, vf, ctx[SF], ctx[FZF], ctx[MUF], pf, _TIRE, cap_f)
+    dfr, sfr = _axle_force(ur, vr, ctx[SR], ctx[FZR], ctx[MUR], pr, _TIRE, cap_r)
+    fxb, fyb, mz = _body_forces(dff, sff, dfr, sfr, lf, lr, ch, sh)
     ctx[DFF], ctx[SFF], ctx[DFR], ctx[SFR] = dff, sff, dfr, sfr
     ctx[FXB], ctx[FYB], ctx[MZB] = 0.0, 0.0, 0.0
     _HOOKS(PHASE_FORCES, t, st, ctx, ep, eon, eoff)
@@ -180,7 +199,8 @@ def _derivative_effects(t, X, Y, PSI, VX, VY, R, base, ch, sh, ctx, st, ep, eon,
     fyb += ctx[FYB]
     mz += ctx[MZB]
     ctx[AX] = fxb / m
-    return VX, VY, R, (c * fxb - s * fyb) / m, (s * fxb + c * fyb) / m, mz / ctx[IZ]
+    ax, ay, ar = _accelerations(c, s, fxb, fyb, mz, m, ctx[IZ])
+    return VX, VY, R, ax, ay, ar
 
 
 def _held(t, X, Y, PSI, base, ctx, st, ep, eon, eoff):
@@ -246,11 +266,11 @@ def _run(state0, veh, inp, fz, pf, pr, ep, eon, eoff, dt, n_steps, gravity, samp
         if step == n_steps:
             break
         if _N_HOOKS == 0:
-            d1 = _derivative(X, Y, PSI, VX, VY, R, m, iz, lf, lr, ch, sh, fzf, fzr, mu, s_f, s_r, pf, pr,
-                             _TIRE, cap_f, cap_r)
-            d2 = _derivative(X + dt * d1[0], Y + dt * d1[1], PSI + dt * d1[2], VX + dt * d1[3],
-                             VY + dt * d1[4], R + dt * d1[5], m, iz, lf, lr, ch, sh, fzf, fzr, mu, s_f, s_r,
-                             pf, pr, _TIRE, cap_f, cap_r)
+            d1 = _derivative(math.cos(PSI), math.sin(PSI), VX, VY, R, m, iz, lf, lr, ch, sh, fzf, fzr, mu, s_f,
+                             s_r, pf, pr, _TIRE, cap_f, cap_r)
+            PSI2 = PSI + dt * d1[2]
+            d2 = _derivative(math.cos(PSI2), math.sin(PSI2), VX + dt * d1[3], VY + dt * d1[4], R + dt * d1[5],
+                             m, iz, lf, lr, ch, sh, fzf, fzr, mu, s_f, s_r, pf, pr, _TIRE, cap_f, cap_r)
         else:
             d1 = _DERIVATIVE_EFFECTS(t0, X, Y, PSI, VX, VY, R, base, ch, sh, ctx, st, ep, eon, eoff,
                                      pf, pr, cap_f, cap_r)
@@ -309,9 +329,15 @@ def _simulate_runs(state0, veh, inp, fz, tire_p, dt, t_max, sample_times, sample
     own, V = 2 with runs ordered candidate by candidate gives the two vehicles
     of a case to all candidates without copying them N times (likewise eff_p).
     Samples are linear interpolations between integration steps; after rest
-    (or t_max) a run's samples hold its last state.
+    (or t_max) a run's samples hold its last state. A batch of at least
+    ``lanes.MIN_RUNS`` runs without effects goes through the lanes of
+    workbench.physics.lanes (the same numbers, vectorised).
     """
     n_steps = n_steps_for(t_max, dt)
+    if _N_HOOKS == 0 and state0.shape[0] >= _MIN_LANE_RUNS and tire_p.shape[2] <= _MAX_LANE_PARAMS:
+        _RUN_LANES(np.arange(state0.shape[0]), state0, veh, inp, fz, tire_p, dt, n_steps, sample_times, samples,
+                   final, t_rest, _LANES)
+        return
     n_veh = veh.shape[0]
     n_ep = eff_p.shape[0]
     n_eon = eff_on.shape[0]
@@ -333,6 +359,7 @@ class Kernels:
     cache: bool             #: whether numba writes them to its cache
     run: object             #: one run, :func:`_run`
     simulate_runs: object   #: a batch of runs, :func:`_simulate_runs`
+    run_lanes: object       #: runs side by side without effects, workbench.physics.lanes._run_lanes
 
 
 _KERNELS: dict[tuple, Kernels] = {}
@@ -347,17 +374,20 @@ KERNEL_OPTIONS = {"error_model": "numpy"}
 _COPIES: dict[object, object] = {}
 
 
-def _plugin_copy(dispatcher, name: str):
+def _plugin_copy(dispatcher, name: str, inline: bool = False):
     """A plugin's jitted function recompiled with KERNEL_OPTIONS (its own other options kept), once per process.
 
     Named after the plugin (``name``) and its fingerprint, so every kernel that uses it shares the copy.
+    ``inline``: numba inlines it into its callers (the tyre model: the lanes of workbench.physics.lanes
+    vectorise only with its body in their loop).
     """
     found = _COPIES.get(dispatcher)
     if found is None:
         fp = fingerprint((dispatcher,))
         own = {k: v for k, v in dispatcher.targetoptions.items() if k not in ("cache", "nopython")}
+        options = own | KERNEL_OPTIONS | ({"inline": "always"} if inline else {})
         found = _COPIES[dispatcher] = specialise({"f": dispatcher.py_func}, {}, f"{tag([name])}_{fp or 'uncached'}",
-                                                 fp is not None, own | KERNEL_OPTIONS)["f"]
+                                                 fp is not None, options)["f"]
     return found
 
 
@@ -374,10 +404,19 @@ def kernels(tire_model, effects=()) -> Kernels:
             hook = _plugin_copy(e.hook, e.name)
             chain = specialise({"_HOOKS": _hooks_step}, {"_HOOKS_BEFORE": chain, "_HOOK": hook, "_K": k},
                                f"{suffix}_{k}", cache, KERNEL_OPTIONS)["_HOOKS"]
-        tire = _plugin_copy(tire_model.force, tire_model.name)
-        done = specialise(_TEMPLATES, {"_TIRE": tire, "_HOOKS": chain, "_N_HOOKS": len(effects)}, suffix,
-                          cache, KERNEL_OPTIONS)
-        found = _KERNELS[functions] = Kernels(suffix, cache, done["_RUN"], done["simulate_runs"])
+        tire = _plugin_copy(tire_model.force, tire_model.name, inline=True)
+        from workbench.physics import lanes  # imports this module: here, not at the top
+
+        # the lanes' derivative is inlined into their loop: there the compiler knows their arrays do not
+        # overlap, so it vectorises without run-time overlap checks (too many of them stop it)
+        lanes_derivative = specialise({"d": lanes._lanes_derivative}, {"_TIRE": tire}, suffix, cache,
+                                      KERNEL_OPTIONS | {"inline": "always"})["d"]
+        done = specialise(_TEMPLATES | {"_RUN_LANES": lanes._run_lanes},
+                          {"_TIRE": tire, "_HOOKS": chain, "_N_HOOKS": len(effects), "_MIN_LANE_RUNS": lanes.MIN_RUNS,
+                           "_LANES": lanes.LANES, "_MAX_LANE_PARAMS": lanes.MAX_PARAMS,
+                           "_LANES_DERIVATIVE": lanes_derivative}, suffix, cache, KERNEL_OPTIONS)
+        found = _KERNELS[functions] = Kernels(suffix, cache, done["_RUN"], done["simulate_runs"],
+                                              done["_RUN_LANES"])
     return found
 
 
