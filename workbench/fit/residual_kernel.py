@@ -10,9 +10,12 @@ the tracked times, and the residuals against rest positions, delta-v, the
 trajectory and the priors, with the same penalty rule. Why: an estimator such
 as Box's complex evaluates one candidate per call, where numpy's per-array
 overhead costs more than the simulation; and a tracked case of thousands of
-points would need an (N, 2, K, 6) sample array at batch N, whereas here one
-candidate's (2, K, 6) buffer is reused, so the cost per candidate does not
-grow with the batch. The numpy path stays the readable reference;
+points would need an (N, 2, K, 6) sample array at batch N, whereas here the
+candidates go in chunks of at most CHUNK whose (2 CHUNK, K, 6) buffer is
+reused, so the cost per candidate does not grow with the batch. The runs of a
+chunk advance side by side in the lanes of workbench.physics.lanes when there
+are no effects (vectorised; the same numbers as one run at a time). The numpy
+path stays the readable reference;
 ``tests/test_residual_kernel.py`` checks the two agree.
 
 Effect parameters are packed by each effect's Python ``pack`` before the
@@ -31,6 +34,13 @@ from workbench.physics.simulation import KERNEL_OPTIONS, N_STATE, _plugin_copy, 
 from workbench.physics.specialise import specialise
 
 _RUN = None  # the specialised run, bound per tyre model and effect list
+_RUN_LANES = None  # its runs side by side (workbench.physics.lanes), bound likewise
+_LANES_OK = False  # whether the lanes apply (no effects)
+_LANES = _MIN_LANE_RUNS = _MAX_LANE_PARAMS = 0  # lanes.LANES, MIN_RUNS, MAX_PARAMS
+#: candidates whose runs are advanced together in lanes: enough that lanes rarely idle at a chunk's end
+CHUNK = 64
+#: ... and at most so many samples' numbers in a chunk's buffer (a tracked case samples every step)
+CHUNK_SAMPLES = 1 << 18
 _IMPACT = None  # the impact model's kernel (impact_models/), bound per impact model
 _DEG = 180.0 / math.pi
 
@@ -61,99 +71,129 @@ def _evaluate(X, base_si, param_cols, si, cols, imp_cols, imp_data, n_info, inp_
     ``traj_k[p]``.
     """
     n, n_par = X.shape
-    row = np.empty(base_si.shape[0])
-    samples = np.empty((2, sample_times.shape[0], N_STATE))
-    final = np.empty((2, N_STATE))
-    state0 = np.empty(N_STATE)
-    inp = np.empty(4)
-    vc = np.empty((2, veh.shape[1]))
-    fzc = np.empty((2, 2))
-    tpc = np.empty(tire_p.shape)
+    n_k = sample_times.shape[0]
+    n_w = max(1, min(n, CHUNK, CHUNK_SAMPLES // (2 * N_STATE * max(n_k, 1))))
+    rows = np.empty((n_w, base_si.shape[0]))
+    posts = np.empty((n_w, 6))
+    simulated = np.zeros(n_w, dtype=np.bool_)
+    # the chunk's runs (run 2 cc + i: vehicle i of the chunk's candidate cc), advanced together
+    state0s = np.empty((2 * n_w, N_STATE))
+    inps = np.empty((2 * n_w, 4))
+    vcs = np.empty((2 * n_w, veh.shape[1]))
+    fzcs = np.empty((2 * n_w, 2))
+    tpcs = np.empty((2 * n_w,) + tire_p.shape[1:])
+    all_samples = np.empty((2 * n_w, n_k, N_STATE))
+    finals = np.empty((2 * n_w, N_STATE))
+    t_rest = np.empty(2 * n_w)
+    runs = np.empty(2 * n_w, dtype=np.int64)
     n_steps = n_steps_for(t_max, dt)
     n_ep = eff_p.shape[0]
     n_eon = eff_on.shape[0]
     n_rest, n_dv, n_traj, n_prior = rest_index.shape[0], dv_vehicle.shape[0], traj_vehicle.shape[0], prior_index.shape[0]
-    n_k = sample_times.shape[0]
     n_res = out.shape[1]
     # one-candidate buffers of the impact model's batched kernel, reused for every candidate
     mass, inertia = np.empty(2), np.empty(2)
     vel1, w1, centre1, normal1 = np.empty((1, 2, 2)), np.empty((1, 2)), np.empty((1, 2)), np.empty(1)
     p1, state1, info1 = np.empty((1, imp_cols.shape[0])), np.empty((1, 2, 3)), np.empty((1, n_info))
-    post = np.empty(6)
-    for c in range(n):
-        row[:] = base_si
-        for p in range(n_par):
-            row[param_cols[p]] = X[c, p] * si[p]
-        for i in range(2):
-            vc[i, :] = veh[i, :]
-            fzc[i, :] = fz[i, :]
-            tpc[i] = tire_p[i]
-            vc[i, 0], vc[i, 1] = row[cols[9 + i]], row[cols[11 + i]]
-            mass[i], inertia[i] = vc[i, 0], vc[i, 1]
-            ratio = vc[i, 0] / veh[i, 0]
-            if ratio != 1.0:  # exact where the mass is the case's: the same numbers as before
-                fzc[i, 0], fzc[i, 1] = fz[i, 0] * ratio, fz[i, 1] * ratio
-                tpc[i] = tire_p[i] + (ratio - 1.0) * tire_dp[i]
-            speed, course = row[cols[i]], row[cols[2 + i]]
-            vel1[0, i, 0], vel1[0, i, 1] = speed * math.cos(course), speed * math.sin(course)
-            w1[0, i], centre1[0, i] = row[cols[4 + i]], row[cols[6 + i]]
-        normal1[0] = row[cols[8]]
-        for q in range(imp_cols.shape[0]):
-            p1[0, q] = row[imp_cols[q]]
-        _IMPACT(mass, inertia, cg, vel1, w1, centre1, normal1, p1, imp_data, state1, info1)
-        for i in range(2):
-            for q in range(3):
-                post[3 * i + q] = state1[0, i, q]
-        if info1[0, 3] >= 0.0 or (physical_only and not info1[0, 7] > 0.5):
-            out[c, :] = penalty  # not approaching, or unphysical where asked: no need to simulate
-            continue
-        for i in range(2):
-            state0[0], state0[1], state0[2] = cg[i, 0], cg[i, 1], yaw0[i]
-            state0[3], state0[4], state0[5] = post[3 * i], post[3 * i + 1], post[3 * i + 2]
-            for q in range(4):
-                inp[q] = row[inp_cols[i, q]]
-            r = 2 * c + i
-            _RUN(state0, vc[i], inp, fzc[i], tpc[i, 0], tpc[i, 1], eff_p[r % n_ep], eff_on[r % n_eon],
-                 eff_off, dt, n_steps, gravity, sample_times, samples[i], final[i])
-        j = 0
-        for o in range(n_rest):
-            i = rest_index[o]
-            for q in range(3):
-                d = final[i, q] - rest_obs[o, q]
-                out[c, j] = (_wrap(d) if q == 2 else d) / rest_scale[o, q]
+    for c0 in range(0, n, n_w):
+        n_c = min(n_w, n - c0)
+        n_runs = 0
+        for cc in range(n_c):  # impacts; the runs' inputs
+            c = c0 + cc
+            row = rows[cc]
+            post = posts[cc]
+            row[:] = base_si
+            for p in range(n_par):
+                row[param_cols[p]] = X[c, p] * si[p]
+            for i in range(2):
+                r = 2 * cc + i
+                vcs[r, :] = veh[i, :]
+                fzcs[r, :] = fz[i, :]
+                tpcs[r] = tire_p[i]
+                vcs[r, 0], vcs[r, 1] = row[cols[9 + i]], row[cols[11 + i]]
+                mass[i], inertia[i] = vcs[r, 0], vcs[r, 1]
+                ratio = vcs[r, 0] / veh[i, 0]
+                if ratio != 1.0:  # exact where the mass is the case's: the same numbers as before
+                    fzcs[r, 0], fzcs[r, 1] = fz[i, 0] * ratio, fz[i, 1] * ratio
+                    tpcs[r] = tire_p[i] + (ratio - 1.0) * tire_dp[i]
+                speed, course = row[cols[i]], row[cols[2 + i]]
+                vel1[0, i, 0], vel1[0, i, 1] = speed * math.cos(course), speed * math.sin(course)
+                w1[0, i], centre1[0, i] = row[cols[4 + i]], row[cols[6 + i]]
+            normal1[0] = row[cols[8]]
+            for q in range(imp_cols.shape[0]):
+                p1[0, q] = row[imp_cols[q]]
+            _IMPACT(mass, inertia, cg, vel1, w1, centre1, normal1, p1, imp_data, state1, info1)
+            for i in range(2):
+                for q in range(3):
+                    post[3 * i + q] = state1[0, i, q]
+            simulated[cc] = not (info1[0, 3] >= 0.0 or (physical_only and not info1[0, 7] > 0.5))
+            if not simulated[cc]:
+                out[c, :] = penalty  # not approaching, or unphysical where asked: no need to simulate
+                continue
+            for i in range(2):
+                r = 2 * cc + i
+                state0s[r, 0], state0s[r, 1], state0s[r, 2] = cg[i, 0], cg[i, 1], yaw0[i]
+                state0s[r, 3], state0s[r, 4], state0s[r, 5] = post[3 * i], post[3 * i + 1], post[3 * i + 2]
+                for q in range(4):
+                    inps[r, q] = row[inp_cols[i, q]]
+                runs[n_runs] = r
+                n_runs += 1
+        if _LANES_OK and n_runs >= _MIN_LANE_RUNS and tire_p.shape[2] <= _MAX_LANE_PARAMS:
+            _RUN_LANES(runs[:n_runs], state0s, vcs, inps, fzcs, tpcs, dt, n_steps, sample_times, all_samples,
+                       finals, t_rest, _LANES)
+        else:
+            for o in range(n_runs):
+                r = runs[o]
+                g = 2 * c0 + r  # the run's row in the whole batch
+                _RUN(state0s[r], vcs[r], inps[r], fzcs[r], tpcs[r, 0], tpcs[r, 1], eff_p[g % n_ep],
+                     eff_on[g % n_eon], eff_off, dt, n_steps, gravity, sample_times, all_samples[r], finals[r])
+        for cc in range(n_c):  # residuals
+            if not simulated[cc]:
+                continue
+            c = c0 + cc
+            row = rows[cc]
+            post = posts[cc]
+            final = finals[2 * cc:2 * cc + 2]
+            samples = all_samples[2 * cc:2 * cc + 2]
+            j = 0
+            for o in range(n_rest):
+                i = rest_index[o]
+                for q in range(3):
+                    d = final[i, q] - rest_obs[o, q]
+                    out[c, j] = (_wrap(d) if q == 2 else d) / rest_scale[o, q]
+                    j += 1
+            for o in range(n_dv):
+                i = dv_vehicle[o]
+                speed, course = row[cols[i]], row[cols[2 + i]]
+                change = math.hypot(post[3 * i] - speed * math.cos(course), post[3 * i + 1] - speed * math.sin(course))
+                out[c, j] = (change - dv_value[o]) / dv_sigma[o]
                 j += 1
-        for o in range(n_dv):
-            i = dv_vehicle[o]
-            speed, course = row[cols[i]], row[cols[2 + i]]
-            change = math.hypot(post[3 * i] - speed * math.cos(course), post[3 * i + 1] - speed * math.sin(course))
-            out[c, j] = (change - dv_value[o]) / dv_sigma[o]
-            j += 1
-        for o in range(n_traj):
-            i = traj_vehicle[o]
-            if offset_col < 0:
-                k0 = traj_k[o]
-                x, y, yaw = samples[i, k0, 0], samples[i, k0, 1], samples[i, k0, 2]
-            else:
-                pos = min(max((traj_t[o] + X[c, offset_col]) / dt, 0.0), n_k - 1.000001)
-                k0 = int(math.floor(pos))
-                a = pos - k0
-                x = (1 - a) * samples[i, k0, 0] + a * samples[i, k0 + 1, 0]
-                y = (1 - a) * samples[i, k0, 1] + a * samples[i, k0 + 1, 1]
-                yaw = (1 - a) * samples[i, k0, 2] + a * samples[i, k0 + 1, 2]
-            cs, sn = math.cos(yaw), math.sin(yaw)
-            px = x + cs * traj_obs[0, o] - sn * traj_obs[1, o]
-            py = y + sn * traj_obs[0, o] + cs * traj_obs[1, o]
-            out[c, j + o] = (px - traj_obs[2, o]) / traj_obs[5, o]
-            out[c, j + n_traj + o] = (py - traj_obs[3, o]) / traj_obs[5, o]
-            out[c, j + 2 * n_traj + o] = _wrap(yaw - traj_obs[4, o]) * _DEG / (traj_obs[6, o] * _DEG)
-        j += 3 * n_traj
-        for o in range(n_prior):
-            out[c, j] = (X[c, prior_index[o]] - prior_mean[o]) / prior_sd[o]
-            j += 1
-        for j in range(n_res):
-            if not math.isfinite(out[c, j]):
-                out[c, :] = penalty
-                break
+            for o in range(n_traj):
+                i = traj_vehicle[o]
+                if offset_col < 0:
+                    k0 = traj_k[o]
+                    x, y, yaw = samples[i, k0, 0], samples[i, k0, 1], samples[i, k0, 2]
+                else:
+                    pos = min(max((traj_t[o] + X[c, offset_col]) / dt, 0.0), n_k - 1.000001)
+                    k0 = int(math.floor(pos))
+                    a = pos - k0
+                    x = (1 - a) * samples[i, k0, 0] + a * samples[i, k0 + 1, 0]
+                    y = (1 - a) * samples[i, k0, 1] + a * samples[i, k0 + 1, 1]
+                    yaw = (1 - a) * samples[i, k0, 2] + a * samples[i, k0 + 1, 2]
+                cs, sn = math.cos(yaw), math.sin(yaw)
+                px = x + cs * traj_obs[0, o] - sn * traj_obs[1, o]
+                py = y + sn * traj_obs[0, o] + cs * traj_obs[1, o]
+                out[c, j + o] = (px - traj_obs[2, o]) / traj_obs[5, o]
+                out[c, j + n_traj + o] = (py - traj_obs[3, o]) / traj_obs[5, o]
+                out[c, j + 2 * n_traj + o] = _wrap(yaw - traj_obs[4, o]) * _DEG / (traj_obs[6, o] * _DEG)
+            j += 3 * n_traj
+            for o in range(n_prior):
+                out[c, j] = (X[c, prior_index[o]] - prior_mean[o]) / prior_sd[o]
+                j += 1
+            for j in range(n_res):
+                if not math.isfinite(out[c, j]):
+                    out[c, :] = penalty
+                    break
 
 
 _EVALUATORS: dict[str, object] = {}
@@ -170,7 +210,11 @@ def evaluator(tire_model, effects=(), impact_model=None):
     suffix = f"{k.suffix}__{impact.py_func.__qualname__}"
     found = _EVALUATORS.get(suffix)
     if found is None:
-        found = _EVALUATORS[suffix] = specialise({"evaluate": _evaluate}, {"_RUN": k.run, "_IMPACT": impact},
+        from workbench.physics import lanes
+
+        bind = {"_RUN": k.run, "_IMPACT": impact, "_RUN_LANES": k.run_lanes, "_LANES_OK": not effects,
+                "_LANES": lanes.LANES, "_MIN_LANE_RUNS": lanes.MIN_RUNS, "_MAX_LANE_PARAMS": lanes.MAX_PARAMS}
+        found = _EVALUATORS[suffix] = specialise({"evaluate": _evaluate}, bind,
                                                  suffix, k.cache and "uncached" not in suffix,
                                                  KERNEL_OPTIONS)["evaluate"]
     return found
