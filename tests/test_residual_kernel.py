@@ -90,3 +90,22 @@ def test_effects_fixed_varied_and_per_vehicle_equal_numpy_path():
     problem = CaseProblem(case, "gim", "paper")
     assert len(problem.model.effects) == 3
     assert_same(problem, candidates(problem))
+
+
+def test_several_chunks_with_penalised_candidates_equal_numpy_path():
+    """More candidates than one chunk of the compiled evaluation (residual_kernel.CHUNK), some
+    penalised (not approaching) so that chunks hold fewer runs than candidates: every row equals
+    the numpy path's, and a row does not depend on the chunk it fell in (the last rows, alone in
+    their chunk, equal the same candidates evaluated one by one)."""
+    from workbench.fit.residual_kernel import CHUNK
+
+    case = load_case(CASES + "front-to-rear-dv-prior.toml")
+    ids = case.vehicle_ids
+    case = dataclasses.replace(case, parameters=dict(case.parameters) | {f"{ids[0]}.speed_kmh": (10.0, 80.0),
+                                                                         f"{ids[1]}.speed_kmh": (10.0, 80.0)})
+    problem = CaseProblem(case, "gim", "wls")
+    X = candidates(problem, 2 * CHUNK + 4, seed=3)
+    reference = assert_same(problem, X)
+    assert (reference == PENALTY_RESIDUAL).all(axis=1).any()
+    np.testing.assert_allclose(problem.residuals(X)[-5:], np.vstack([problem.residuals(x) for x in X[-5:]]),
+                               rtol=0, atol=0)
