@@ -39,8 +39,9 @@ _LANES_OK = False  # whether the lanes apply (no effects)
 _LANES = _MIN_LANE_RUNS = _MAX_LANE_PARAMS = 0  # lanes.LANES, MIN_RUNS, MAX_PARAMS
 #: candidates whose runs are advanced together in lanes: enough that lanes rarely idle at a chunk's end
 CHUNK = 64
-#: ... and at most so many samples' numbers in a chunk's buffer (a tracked case samples every step)
-CHUNK_SAMPLES = 1 << 18
+#: ... and at most so many samples' numbers in a chunk's buffer (256 KB, within a core's L2 cache): a
+#: tracked case of thousands of points keeps its samples in cache, one candidate at a time
+CHUNK_SAMPLES = 1 << 15
 _IMPACT = None  # the impact model's kernel (impact_models/), bound per impact model
 _DEG = 180.0 / math.pi
 
