@@ -3,15 +3,15 @@
 The scalar run of :mod:`workbench.physics.simulation` is one chain of
 dependent divides, square roots and sines per step, which leaves the CPU's
 vector units idle. Here LANES runs (a *lane group*) advance in lockstep: their
-states are held as a structure of arrays, ``S[q, lane]``, and each stage of a
-step is a loop over the lanes with no branch the compiler cannot turn into a
+states are held as a structure of arrays (state component q of lane l next to
+that of lane l + 1), and each stage of a step is a loop over the lanes with no branch the compiler cannot turn into a
 select, so LLVM's loop vectoriser computes four lanes per AVX2 instruction.
 The sine and cosine of the yaw have no vector form in numba without Intel's
 SVML, so they are a loop of their own, kept out of the vectorised one.
 
 Equations, operations and their order are those of the scalar run
-(``simulation._run`` without effects): the same helper functions
-(``_derivative``), the same Heun step, stop test, sampling and rest handling,
+(``simulation._run`` without effects): the same helper functions (those
+of ``_derivative``), the same Heun step, stop test, sampling and rest handling,
 and no fast-math, so each lane's numbers are the scalar run's bit for bit
 (``tests/test_lanes.py``). What differs is bookkeeping: when a lane's run
 rests (or reaches t_max) its outputs are written and the next pending run is
@@ -46,7 +46,8 @@ _TIRE = None  # the tyre model's force function, bound per specialisation (simul
 
 # Rows of a lane group's one array W (row r, lane l at r * LANES + l, a flat array of compile-time
 # size so that every offset is a constant): the state, the predictor's state, both
-# derivatives, the next state (6 rows each), cos and sin of the yaw, then each lane's constants.
+# derivatives, the next state (6 rows each), cos and sin of the yaw, then each lane's constants,
+# then each lane's front tyre parameters (MAX_PARAMS places) and rear ones.
 # One array of compile-time shape, because LLVM knows nothing of how numba's allocations overlap:
 # within one array it works out that rows do not overlap, across arrays it needs a run-time check
 # per pair of accesses, and past a few of those it does not vectorise.
@@ -67,17 +68,24 @@ def _lanes_derivative(W, src, dst, n_lanes):
     for ln in range(n_lanes):  # not vectorised: numba has no vector sine without SVML
         W[_COS * LANES + ln] = math.cos(W[(src + 2) * LANES + ln])
         W[_SIN * LANES + ln] = math.sin(W[(src + 2) * LANES + ln])
-    for ln in range(n_lanes):  # vectorised
+    # vectorised: check with inspect_asm (vsqrtpd, vdivpd) after any change here, for the vectoriser gives
+    # up silently (measured: naming the parameter slices or the row offsets in variables was enough)
+    for ln in range(n_lanes):
         # simulation._derivative, its calls made here (numba's inlining goes one level deep; a call left
         # in the loop stops the vectoriser)
-        c, s, VX, VY, R = W[_COS * LANES + ln], W[_SIN * LANES + ln], W[(src + 3) * LANES + ln], W[(src + 4) * LANES + ln], W[(src + 5) * LANES + ln]
-        lf, lr, ch, sh, mu = W[_LF * LANES + ln], W[_LR * LANES + ln], W[_CH * LANES + ln], W[_SH * LANES + ln], W[_MU * LANES + ln]
+        c, s = W[_COS * LANES + ln], W[_SIN * LANES + ln]
+        VX, VY, R = W[(src + 3) * LANES + ln], W[(src + 4) * LANES + ln], W[(src + 5) * LANES + ln]
+        lf, lr, ch, sh, mu = (W[_LF * LANES + ln], W[_LR * LANES + ln], W[_CH * LANES + ln], W[_SH * LANES + ln],
+                              W[_MU * LANES + ln])
         uf, vf, ur, vr = _axle_velocities(c, s, VX, VY, R, lf, lr, ch, sh)
-        dff, sff = _axle_force(uf, vf, W[_SF * LANES + ln], W[_FZF * LANES + ln], mu, W[_PF + ln * MAX_PARAMS:_PF + (ln + 1) * MAX_PARAMS], _TIRE, W[_CAPF * LANES + ln])
-        dfr, sfr = _axle_force(ur, vr, W[_SR * LANES + ln], W[_FZR * LANES + ln], mu, W[_PR + ln * MAX_PARAMS:_PR + (ln + 1) * MAX_PARAMS], _TIRE, W[_CAPR * LANES + ln])
+        dff, sff = _axle_force(uf, vf, W[_SF * LANES + ln], W[_FZF * LANES + ln], mu,
+                               W[_PF + ln * MAX_PARAMS:_PF + (ln + 1) * MAX_PARAMS], _TIRE, W[_CAPF * LANES + ln])
+        dfr, sfr = _axle_force(ur, vr, W[_SR * LANES + ln], W[_FZR * LANES + ln], mu,
+                               W[_PR + ln * MAX_PARAMS:_PR + (ln + 1) * MAX_PARAMS], _TIRE, W[_CAPR * LANES + ln])
         fxb, fyb, mz = _body_forces(dff, sff, dfr, sfr, lf, lr, ch, sh)
         W[dst * LANES + ln], W[(dst + 1) * LANES + ln], W[(dst + 2) * LANES + ln] = VX, VY, R
-        W[(dst + 3) * LANES + ln], W[(dst + 4) * LANES + ln], W[(dst + 5) * LANES + ln] = _accelerations(c, s, fxb, fyb, mz, W[_M * LANES + ln], W[_IZ * LANES + ln])
+        W[(dst + 3) * LANES + ln], W[(dst + 4) * LANES + ln], W[(dst + 5) * LANES + ln] = _accelerations(
+            c, s, fxb, fyb, mz, W[_M * LANES + ln], W[_IZ * LANES + ln])
 
 
 @nb.njit(cache=True, **KERNEL_OPTIONS)
@@ -147,7 +155,8 @@ def _run_lanes(runs, state0, veh, inp, fz, tire_p, dt, n_steps, sample_times, sa
         for ln in range(n_lanes):  # rest test; a finished lane takes the next run, which may rest at once
             while lane_run[ln] >= 0:
                 t0 = step[ln] * dt
-                resting = math.sqrt(W[3 * LANES + ln] * W[3 * LANES + ln] + W[4 * LANES + ln] * W[4 * LANES + ln]) < V_STOP and abs(W[5 * LANES + ln]) < R_STOP
+                vx, vy, r = W[3 * LANES + ln], W[4 * LANES + ln], W[5 * LANES + ln]
+                resting = math.sqrt(vx * vx + vy * vy) < V_STOP and abs(r) < R_STOP
                 if not resting and step[ln] < n_steps:
                     break
                 _finish(W, ln, lane_run[ln], resting, t0, k[ln], sample_times, samples, final, t_rest)
@@ -169,7 +178,8 @@ def _run_lanes(runs, state0, veh, inp, fz, tire_p, dt, n_steps, sample_times, sa
         _LANES_DERIVATIVE(W, _X2, _D2, n_lanes)
         for q in range(N_STATE):
             for ln in range(n_lanes):
-                W[(_X1 + q) * LANES + ln] = W[(_X + q) * LANES + ln] + h * (W[(_D1 + q) * LANES + ln] + W[(_D2 + q) * LANES + ln])
+                W[(_X1 + q) * LANES + ln] = W[(_X + q) * LANES + ln] + h * (W[(_D1 + q) * LANES + ln]
+                                                                             + W[(_D2 + q) * LANES + ln])
         if n_samples > 0:
             for ln in range(n_lanes):
                 i = lane_run[ln]
