@@ -33,8 +33,8 @@ def test_rows_and_determinism(tmp_path):
     """One row per run with the contract's columns; the same file run twice gives the same
     results (wall time aside): every run is seeded."""
     exp = write_experiment(tmp_path, identifiability="true")
-    a = pd.read_csv(run_experiment(exp, tmp_path / "a", progress=False) / "runs.csv")
-    b = pd.read_csv(run_experiment(exp, tmp_path / "b", progress=False) / "runs.csv")
+    a = pd.read_csv(run_experiment(exp, tmp_path / "a", progress=False, plots=False) / "runs.csv")
+    b = pd.read_csv(run_experiment(exp, tmp_path / "b", progress=False, plots=False) / "runs.csv")
     assert len(a) == 3
     for col in ["case", "truth_tire_model", "tire_model", "estimator", "seed", "fun", "nfev", "wall_time_s",
                 "rest_distance_error_m", "rest_yaw_error_deg", "rest_distance_error_m.A", "error.e_n",
@@ -56,7 +56,7 @@ def test_resume_after_kill_loses_and_repeats_nothing(tmp_path):
     out = tmp_path / "out"
     runs = out / "runs.csv"
     proc = subprocess.Popen([sys.executable, "-m", "workbench.cli", "run", str(exp), "--out", str(out),
-                             "--no-progress"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                             "--no-progress", "--no-plots"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
     while time.time() < deadline:
         if runs.exists() and runs.read_text().count("\n") >= 3:  # header + 2 rows
@@ -71,7 +71,7 @@ def test_resume_after_kill_loses_and_repeats_nothing(tmp_path):
     with open(runs, "a") as fh:
         fh.write("front-to-rear,gim,gim,box_complex,7,25")  # a torn line, as a kill mid-write leaves
     r = subprocess.run([sys.executable, "-m", "workbench.cli", "run", str(exp), "--out", str(out), "--resume",
-                        "--no-progress"], capture_output=True, text=True)
+                        "--no-progress", "--no-plots"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     after = runs.read_text()
     assert after.startswith(whole)
@@ -97,8 +97,8 @@ def test_resume_cuts_torn_line(tmp_path):
 def test_worker_processes_give_the_serial_rows(tmp_path):
     """--workers 2 runs the same runs with the same results, in whatever order they finish."""
     exp = write_experiment(tmp_path)
-    a = pd.read_csv(run_experiment(exp, tmp_path / "a", progress=False) / "runs.csv")
-    b = pd.read_csv(run_experiment(exp, tmp_path / "b", workers=2, progress=False) / "runs.csv")
+    a = pd.read_csv(run_experiment(exp, tmp_path / "a", progress=False, plots=False) / "runs.csv")
+    b = pd.read_csv(run_experiment(exp, tmp_path / "b", workers=2, progress=False, plots=False) / "runs.csv")
     cols = [c for c in a.columns if c != "wall_time_s"]
     key = ["seed"]
     pd.testing.assert_frame_equal(a[cols].sort_values(key).reset_index(drop=True),
@@ -109,8 +109,9 @@ def test_dask_local_cluster_gives_the_serial_rows(tmp_path):
     """The Dask executor (distributed.LocalCluster, 2 worker processes) gives the same rows."""
     pytest.importorskip("distributed")
     exp = write_experiment(tmp_path, seeds="[0, 1]")
-    a = pd.read_csv(run_experiment(exp, tmp_path / "a", progress=False) / "runs.csv")
-    b = pd.read_csv(run_experiment(exp, tmp_path / "b", workers=2, executor="dask", progress=False) / "runs.csv")
+    a = pd.read_csv(run_experiment(exp, tmp_path / "a", progress=False, plots=False) / "runs.csv")
+    b = pd.read_csv(run_experiment(exp, tmp_path / "b", workers=2, executor="dask", progress=False,
+                                   plots=False) / "runs.csv")
     cols = [c for c in a.columns if c != "wall_time_s"]
     pd.testing.assert_frame_equal(a[cols].sort_values("seed").reset_index(drop=True),
                                   b[cols].sort_values("seed").reset_index(drop=True))
@@ -148,7 +149,7 @@ def test_bad_experiment_files_exit_2(kind, tmp_path):
 def test_existing_runs_csv_is_not_overwritten_without_resume(tmp_path):
     """A second run into the same folder without --resume refuses (exit 2) instead of losing rows."""
     exp = write_experiment(tmp_path, seeds="[0]")
-    out = run_experiment(exp, tmp_path / "o", progress=False)
+    out = run_experiment(exp, tmp_path / "o", progress=False, plots=False)
     text = (out / "runs.csv").read_text()
     r = subprocess.run([sys.executable, "-m", "workbench.cli", "run", str(exp), "--out", str(out)],
                        capture_output=True, text=True)
@@ -156,11 +157,29 @@ def test_existing_runs_csv_is_not_overwritten_without_resume(tmp_path):
     assert (out / "runs.csv").read_text() == text
 
 
+def test_no_plots_names_the_figures_an_earlier_report_left(tmp_path):
+    """`run --no-plots` writes runs.csv and the tables only; figures already in plots/ (an earlier
+    report's, here a stand-in written by the test) are not touched, and the warning names them,
+    since they no longer show every row. (That a --resume then draws the figures is checked in
+    tests/test_impact_cross.py.)"""
+    exp = write_experiment(tmp_path, seeds="[0]", budgets="[60]")
+    out = tmp_path / "o"
+    (out / "plots").mkdir(parents=True)
+    (out / "plots" / "convergence.png").write_bytes(b"earlier")
+    r = subprocess.run([sys.executable, "-m", "workbench.cli", "run", str(exp), "--out", str(out), "--no-progress",
+                        "--no-plots"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert (out / "tables" / "rest_error.csv").exists()
+    assert [p.name for p in (out / "plots").iterdir()] == ["convergence.png"]
+    assert (out / "plots" / "convergence.png").read_bytes() == b"earlier"
+    assert "--no-plots" in r.stderr and "convergence.png" in r.stderr and "--resume" in r.stderr, r.stderr
+
+
 def test_box_complex_twin_experiment_rest_error_under_5_cm(tmp_path):
     """Issue 3's bar: data made with a tyre model and estimated back with it, Box's complex
     at 3000 evaluations brings the median rest-position error under 5 cm. Three seeds, Gim."""
     exp = write_experiment(tmp_path, budgets="[3000]")
-    runs = pd.read_csv(run_experiment(exp, tmp_path / "o", progress=False) / "runs.csv")
+    runs = pd.read_csv(run_experiment(exp, tmp_path / "o", progress=False, plots=False) / "runs.csv")
     assert np.median(runs.rest_distance_error_m) < 0.05, runs.rest_distance_error_m.tolist()
 
 

@@ -63,7 +63,8 @@ def test_runner_crosses_impact_models_and_writes_the_table(tmp_path):
     were made with different models); tables/cross_impact.csv has one row per pair; --resume reruns nothing."""
     path = tmp_path / "exp.toml"
     path.write_text(EXPERIMENT)
-    out = run_experiment(path, tmp_path / "out", progress=False)
+    out = run_experiment(path, tmp_path / "out", progress=False, plots=False)   # --no-plots: tables only
+    assert (out / "tables" / "cross_impact.csv").exists() and not list(out.glob("plots/*.png"))
     runs = pd.read_csv(out / "runs.csv")
     assert sorted(zip(runs["truth_impact_model"], runs["impact_model"])) == sorted(
         [(t, f) for t in ("ishikawa", "impulse") for f in ("ishikawa", "impulse")])
@@ -85,10 +86,10 @@ def test_runner_crosses_impact_models_and_writes_the_table(tmp_path):
     table = pd.read_csv(out / "tables" / "cross_impact.csv")
     assert len(table) == 4 and {"median_delta_v_kmh_error.A", "median_speed_kmh_error.A",
                                 "median_rest_distance_error_m"} <= set(table.columns)
-    assert (out / "plots" / "cross_impact.png").exists()
     before = (out / "runs.csv").read_bytes()  # --resume knows every (truth, fit) pair as done: nothing reruns
-    run_experiment(path, out, resume=True, force=True, progress=False)
+    run_experiment(path, out, resume=True, force=True, progress=False)   # ... and draws the figures
     assert (out / "runs.csv").read_bytes() == before
+    assert (out / "plots" / "cross_impact.png").exists()
 
 
 def test_same_cross_pairs_each_truth_model_with_itself(tmp_path):

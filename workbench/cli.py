@@ -60,7 +60,7 @@ def _cmd_run(args) -> int:
 
     out = run_experiment(args.experiment, args.out, resume=args.resume, workers=args.workers,
                          executor=args.executor, scheduler=args.scheduler, progress=not args.no_progress,
-                         security=args.security, force=args.force)
+                         security=args.security, force=args.force, plots=not args.no_plots)
     _print_summary(summary.run_lines(out))
     return 0
 
@@ -391,6 +391,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--scheduler", default=None, help="Dask scheduler address, tls:// only, with --security "
                     "(default: start a local cluster with TLS on loopback)")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sp.add_argument("--no-plots", action="store_true", help="write runs.csv and the tables, draw no figures "
+                    "(a later --resume of the finished run draws them)")
     sp.add_argument("--security", default=None, metavar="FILE", help="TLS credentials for a tls:// --scheduler "
                     "(TOML: ca_file, cert, key); a local cluster makes its own")
     _add_safety_options(sp, cases=False, what="tables and plots")

@@ -425,23 +425,24 @@ def read_done(runs_csv: Path, columns: list[str], keys: set[tuple] | None = None
 
 def run_experiment(path: str | Path, out: str | Path | None = None, *, resume: bool = False, workers: int = 1,
                    executor: str = "local", scheduler: str | None = None, progress: bool = True,
-                   security: str | None = None, force: bool = False) -> Path:
-    """Run (or resume) an experiment; returns the output folder."""
+                   security: str | None = None, force: bool = False, plots: bool = True) -> Path:
+    """Run (or resume) an experiment; returns the output folder. ``plots`` False: tables only (--no-plots)."""
     if not isinstance(workers, int) or workers < 1:
         raise InputError(f"must be a positive integer, not {workers!r}", key="--workers")
     if executor not in ("local", "dask"):
         raise InputError(f"must be 'local' or 'dask', not {executor!r}", key="--executor")
     exp = load_experiment(path)
     sec = dask_security(scheduler, security) if executor == "dask" else None
-    from workbench.studies.report import REPORT_FILES
+    from workbench.studies.report import REPORT_FILES, TABLE_FILES
 
-    out_dir = io.output_set(Path(out) if out else Path("results") / exp.name, REPORT_FILES, force=force).out_dir
+    out_dir = io.output_set(Path(out) if out else Path("results") / exp.name, REPORT_FILES if plots else TABLE_FILES,
+                            force=force).out_dir
     with io.folder_lock(out_dir):  # one runner per folder: two would run every run twice
-        return _run_locked(exp, out_dir, resume, workers, executor, scheduler, sec, progress, force)
+        return _run_locked(exp, out_dir, resume, workers, executor, scheduler, sec, progress, force, plots)
 
 
 def _run_locked(exp: Experiment, out_dir: Path, resume: bool, workers: int, executor: str, scheduler: str | None,
-                sec, progress: bool, force: bool) -> Path:
+                sec, progress: bool, force: bool, plots: bool = True) -> Path:
     from tqdm import tqdm
 
     runs_csv = out_dir / "runs.csv"
@@ -474,7 +475,7 @@ def _run_locked(exp: Experiment, out_dir: Path, resume: bool, workers: int, exec
             bar.close()
             from workbench.studies.report import write_report
 
-            write_report(runs_csv, out_dir, exp.title, force=force, pool=pool)
+            write_report(runs_csv, out_dir, exp.title, force=force, pool=pool, plots=plots)
         finally:
             if pool is not None:
                 pool.shutdown(cancel_futures=True)

@@ -29,10 +29,16 @@ def read_runs(runs_csv: Path) -> pd.DataFrame:
 
 #: the files write_report makes (patterns of an io.output_set)
 REPORT_FILES = ["tables/*.csv", "plots/*.png"]
+TABLE_FILES = REPORT_FILES[:1]   # with --no-plots
 
 
-def write_report(runs_csv: Path, out_dir: Path, title: str, force: bool = False, pool=None) -> list[Path]:
+def write_report(runs_csv: Path, out_dir: Path, title: str, force: bool = False, pool=None,
+                 plots: bool = True) -> list[Path]:
     """Write out_dir/tables/<name>.csv and out_dir/plots/<name>.png from runs.csv alone, all together (io.output_set).
+
+    ``plots`` False writes the tables only (``workbench run --no-plots``): drawing is most of the
+    time of a small study, and a later ``--resume`` of the finished run draws the figures. Figures
+    an earlier report left in plots/ are named on stderr then, since they no longer show every row.
 
     With ``pool`` (a process pool, the one that ran the experiment's runs) the figures
     are drawn side by side in its workers, straight into the staging folder: drawing is
@@ -41,11 +47,13 @@ def write_report(runs_csv: Path, out_dir: Path, title: str, force: bool = False,
     runs = read_runs(runs_csv)
     if runs.empty:
         return []
-    outs = io.output_set(out_dir, REPORT_FILES, force=force, command="run")
+    outs = io.output_set(out_dir, REPORT_FILES if plots else TABLE_FILES, force=force, command="run")
     tables = make_tables(runs)
     with outs:
         paths = [outs.write_csv(f"tables/{name}.csv", frame) for name, frame in tables.items()]
-        if pool is None:
+        if not plots:
+            _warn_stale_plots(out_dir)
+        elif pool is None:
             paths += [outs.save_figure(f"plots/{name}.png", fig) for name, fig in make_plots(runs, title).items()]
         else:
             jobs = [(name, pool.submit(draw_figure, str(runs_csv), title, name, str(outs.path(f"plots/{name}.png"))))
@@ -59,6 +67,16 @@ def write_report(runs_csv: Path, out_dir: Path, title: str, force: bool = False,
                 else:
                     outs.forget(f"plots/{name}.png")
     return paths
+
+
+def _warn_stale_plots(out_dir: Path) -> None:
+    import sys
+
+    old = sorted(p.name for p in (Path(out_dir) / "plots").glob("*.png"))
+    if old:
+        print(f"warning: --no-plots: {Path(out_dir) / 'plots'} holds figures of an earlier report "
+              f"({', '.join(old)}); they do not show the rows written since. Draw them again with "
+              "`workbench run EXPERIMENT --out DIR --resume`.", file=sys.stderr)
 
 
 def draw_figure(runs_csv: str, title: str, name: str, dest: str) -> tuple[bool, Exception | None]:
