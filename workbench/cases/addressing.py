@@ -74,12 +74,15 @@ def addressable(case) -> dict[str, float]:
 
     The impact model's parameters come first, under their own names (ishikawa:
     ``e_n``, ``e_t``), then ``impact.x``, ``impact.y``, ``impact.normal_deg``
-    and the vehicles' names; effect parameters come from the declared effects (``<effect id>.<name>``);
+    and the vehicles' names (a one-vehicle case has no impact names: its ``<id>.speed_kmh``,
+    ``<id>.course_deg``, ``<id>.yaw_rate_deg_s`` address the initial state); effect parameters come from the declared effects (``<effect id>.<name>``);
     ``trajectory.time_offset`` exists where the case has a trajectory.
     """
-    out: dict[str, float] = dict(case.impact.params)  # the impact model's (the loader gives every declared one)
-    for name, (attr, f) in IMPACT_NAMES.items():
-        out[name] = getattr(case.impact, attr) / f
+    out: dict[str, float] = {}
+    if case.impact is not None:  # a one-vehicle case has none
+        out.update(case.impact.params)  # the impact model's (the loader gives every declared one)
+        for name, (attr, f) in IMPACT_NAMES.items():
+            out[name] = getattr(case.impact, attr) / f
     for v in case.vehicles:
         for suffix, (table, attr, f) in VEHICLE_NAMES.items():
             out[f"{v.id}.{suffix}"] = getattr(getattr(v, table) if table else v, attr) / f

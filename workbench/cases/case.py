@@ -18,7 +18,8 @@ import numpy as np
 
 @dataclass(frozen=True)
 class ImpactState:
-    """A vehicle's state at t = 0, just before the impulse (global frame)."""
+    """A vehicle's state at t = 0, just before the impulse (global frame); in a one-vehicle case,
+    which has no impact, the car's initial state ([vehicles.initial_state])."""
 
     x: float
     y: float
@@ -39,7 +40,8 @@ class PreImpact:
 
 @dataclass(frozen=True)
 class PostImpact:
-    """Constant post-impact driving inputs (the seed's u, H, S.F, S.R)."""
+    """Constant driving inputs from t = 0 (the seed's u, H, S.F, S.R): after the impact, or in a
+    one-vehicle case from the initial state ([vehicles.inputs])."""
 
     friction: float
     steer: float        # rad, positive turns the front wheels left
@@ -150,8 +152,9 @@ class Case:
     sha256: str
     name: str
     title: str
-    vehicles: tuple[Vehicle, Vehicle]
-    impact: Impact
+    #: two vehicles and an impact, or one vehicle and no impact (impact None)
+    vehicles: tuple[Vehicle, ...]
+    impact: Impact | None
     gravity: float = 9.81
     dt: float = 0.01
     t_max: float = 20.0
@@ -172,6 +175,16 @@ class Case:
     @property
     def vehicle_ids(self) -> list[str]:
         return [v.id for v in self.vehicles]
+
+    @property
+    def one_vehicle(self) -> bool:
+        """A single car and no impact (docs/case-format.md, "One-vehicle cases")."""
+        return self.impact is None
+
+    @property
+    def state_table(self) -> str:
+        """The file table of a vehicle's state at t = 0: ``impact_state``, or ``initial_state`` of one car."""
+        return "initial_state" if self.one_vehicle else "impact_state"
 
 
 def load_case(path: str | Path, data_root: str | Path | None = None) -> Case:

@@ -158,13 +158,48 @@ CASE = {
 
 
 
+#: a one-vehicle case (docs/case-format.md, "One-vehicle cases"): a single car and no impact. Its
+#: state at t = 0 and its driving inputs from then on take the same keys as a two-car case's
+#: impact_state and post_impact, under table names that say what they are; there is no approach
+#: and no crush profile. Inside, they are the same Vehicle fields, so parameter names do not change.
+VEHICLE_ONE = {**{k: v for k, v in VEHICLE.items() if k not in ("impact_state", "pre_impact", "post_impact", "crush")},
+               "initial_state": Key("table", True, schema=IMPACT_STATE, to="impact_state"),
+               "inputs": Key("table", True, schema=POST_IMPACT, to="post_impact")}
+CASE_ONE = {**{k: v for k, v in CASE.items() if k != "impact"}, "vehicles": tables(VEHICLE_ONE, required=True)}
+#: tables of a two-car case that a one-vehicle case has not -> what to write instead
+_NOT_ONE = {"impact_state": "the car's state at t = 0 is [vehicles.initial_state]",
+            "post_impact": "the car's driving inputs are [vehicles.inputs]",
+            "pre_impact": "there is no approach to an impact", "crush": "there is no impact to crush"}
+
+
+def _one_vehicle(w: Walker, data: dict) -> bool:
+    """Whether the file is a one-vehicle case (exactly one [[vehicles]] table); takes out, with a
+    message each, the tables such a case cannot have ([impact], a vehicle's impact tables)."""
+    vehicles = data.get("vehicles")
+    if not (isinstance(vehicles, list) and len(vehicles) == 1 and isinstance(vehicles[0], dict)):
+        return False
+    if "impact" in data:
+        w.add("impact", "a one-vehicle case has no impact: remove the [impact] table, or give a second "
+              "[[vehicles]] table for a two-car case")
+        del data["impact"]
+    obs = data.get("observations")
+    if isinstance(obs, dict) and "delta_v" in obs:
+        w.add("observations.delta_v", "a one-vehicle case has no impact, so no delta-V to observe")
+        data["observations"] = {k: v for k, v in obs.items() if k != "delta_v"}
+    for key, instead in _NOT_ONE.items():
+        if key in vehicles[0]:
+            w.add(f"vehicles[0].{key}", f"a one-vehicle case has no impact: {instead}")
+            vehicles[0] = {k: v for k, v in vehicles[0].items() if k != key}
+    return True
+
+
 # --------------------------------------------------------------------------- building the objects
 
 def _build_vehicle(d: dict) -> Vehicle:
     s = fields(d["impact_state"])
     if s["course"] is None:
         s["course"] = s["yaw"]
-    pre = d["pre_impact"]
+    pre = d.get("pre_impact")
     top = {k: v for k, v in fields(d).items() if k not in ("impact_state", "pre_impact", "post_impact")}
     top["label"] = top["label"] if top["label"] is not None else top["id"]
     return Vehicle(
@@ -190,9 +225,10 @@ def _build_observations(d: dict | None, trajectory: Trajectory | None) -> Observ
 # --------------------------------------------------------------------------- cross-checks
 
 def _check_vehicle_ids(w: Walker, vehicles: list[dict], given: bool) -> list[str]:
-    """Exactly two vehicles with distinct ids; returns the usable ids."""
-    if given and len(vehicles) != 2:
-        w.add("vehicles", f"a case has exactly two vehicles ([[vehicles]] tables); found {len(vehicles)}")
+    """Two vehicles (or one, with no impact) with distinct ids; returns the usable ids."""
+    if given and len(vehicles) not in (1, 2):
+        w.add("vehicles", "a case has exactly two vehicles ([[vehicles]] tables) and an [impact], or one "
+              f"vehicle and no [impact]; found {len(vehicles)}")
     seen: dict[str, int] = {}
     for i, v in enumerate(vehicles):
         vid = v["id"]
@@ -441,11 +477,12 @@ def load(path: Path, data_root: str | Path | None = None) -> Case:
     raw, data = _read_toml(path)
     w = Walker(str(path))
     expand_specs(data, path, w.add)
-    d = w.table(data, CASE, "")
+    one = _one_vehicle(w, data)
+    d = w.table(data, CASE_ONE if one else CASE, "")
 
     vehicle_ids = _check_vehicle_ids(w, d["vehicles"], "vehicles" in d["_given"])
     _check_tires(w, d["vehicles"])
-    impact_params = _check_impact_model(w, d)
+    impact_params = {} if one else _check_impact_model(w, d)
     effects, uncertain = _check_effects(w, d["effects"], vehicle_ids)
     _check_observation_vehicles(w, d["observations"], vehicle_ids)
     obs = d["observations"]
@@ -454,7 +491,7 @@ def load(path: Path, data_root: str | Path | None = None) -> Case:
         t_max = d["simulation"]["t_max"] if w.clean("simulation.t_max") else None
         trajectory = read_trajectory(w, path, obs["trajectory"], vehicle_ids, data_root, t_max)
     vehicles = tuple(_build_vehicle(v) for v in d["vehicles"])
-    impact = Impact(**fields(d["impact"]), params=impact_params)
+    impact = None if one else Impact(**fields(d["impact"]), params=impact_params)
     observations = _build_observations(obs, trajectory)
     if (obs is not None and obs["trajectory"] is not None and trajectory is None
             and observations is not None):

@@ -142,7 +142,7 @@ def _spec(case, name: str):
         return q, si_factor(name), unit_of(name) or q.unit
     if name == TIME_OFFSET:
         return QUANTITIES["time_offset"], 1.0, "s"
-    if name in case.impact.params:  # the impact model's parameter: its quantity's limits, else its bounds
+    if case.impact is not None and name in case.impact.params:  # the impact model's parameter: its quantity's limits, else its bounds
         from workbench import registry
 
         spec = {p.name: p for p in registry.load("impact_models", case.impact.model).params}[name]
@@ -216,7 +216,7 @@ def check_case(case) -> list[tuple[str, str]]:
                         f"m (length^2 + width^2) = {i_max:.4g} kg m^2 (no mass can lie beyond the body)"))
         speed = QUANTITIES["speed"].hard_problem(v.impact_state.speed, KMH, "km/h")
         if speed and math.isfinite(v.impact_state.speed):
-            out.append((f"{where}.impact_state.speed_kmh", speed))
+            out.append((f"{where}.{case.state_table}.speed_kmh", speed))
     return out + budget_problems(case, case.dt)
 
 

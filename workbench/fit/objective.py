@@ -159,9 +159,11 @@ class CaseProblem:
         if len(self.prior_index):
             parts.append((X[:, self.prior_index] - self.prior_mean) / self.prior_sd)
         r = np.concatenate(parts, axis=1)
-        bad = ~np.isfinite(r).all(axis=1) | (result.impact.g_n >= 0)
-        if self.physical_only:
-            bad |= ~result.impact.physical
+        bad = ~np.isfinite(r).all(axis=1)
+        if result.impact is not None:  # a one-vehicle case has no impact to judge
+            bad |= result.impact.g_n >= 0
+            if self.physical_only:
+                bad |= ~result.impact.physical
         r[bad] = PENALTY_RESIDUAL
         return r
 

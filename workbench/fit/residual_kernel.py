@@ -41,33 +41,37 @@ def _wrap(a):
     return math.pi - (math.pi - a) % (2.0 * math.pi)
 
 
-def _evaluate(X, base_si, param_cols, si, cols, imp_cols, imp_data, n_info, inp_cols, cg, yaw0, veh, fz, tire_p,
+def _evaluate(X, base_si, param_cols, si, cols, has_impact, imp_cols, imp_data, n_info, inp_cols, cg, yaw0, veh, fz,
+              tire_p,
               tire_dp, eff_p, eff_on, eff_off,
               dt, t_max, gravity, sample_times, rest_index, rest_obs, rest_scale, dv_vehicle, dv_value, dv_sigma,
               traj_vehicle, traj_k, traj_t, offset_col, traj_obs, prior_index, prior_mean, prior_sd,
               physical_only, penalty, out):
     """Template: residuals (N, R) into ``out`` for candidates X (N, P) in their names' units.
 
-    ``cols``: value-row columns of speed (2), course (2), yaw rate (2), impact
-    centre x, y, normal, mass (2), yaw inertia (2); a candidate's mass scales its static axle
+    ``cols``: value-row columns of speed (V), course (V), yaw rate (V), impact
+    centre x, y, normal, mass (V), yaw inertia (V), V = 2 vehicles, or 1 without impact
+    (``has_impact`` False: the state at t = 0 is the initial state; the impact columns are
+    placeholders, never read); a candidate's mass scales its static axle
     loads ``fz`` and adds ``(ratio - 1) tire_dp`` to its tyre parameters (the per-load part,
     CaseModel.vehicle_constants); ``imp_cols`` those of the impact model's parameters,
     ``imp_data`` its packed case data and ``n_info`` its out_info width
     (impact_models/__init__.py); ``inp_cols`` (2, 4) those of friction,
-    steering, slip front, slip rear per vehicle. ``traj_obs`` (7, T): point x,
+    steering, slip front, slip rear per vehicle (V, 4). ``traj_obs`` (7, T): point x,
     point y (vehicle frame), observed x, y, yaw, sigma_xy, sigma_yaw; with
     ``offset_col`` >= 0 the tracked times are ``traj_t`` plus that column of X
     and the samples (every step) are interpolated, else point p is sample
     ``traj_k[p]``.
     """
     n, n_par = X.shape
+    nv = cg.shape[0]  # vehicles
     row = np.empty(base_si.shape[0])
-    samples = np.empty((2, sample_times.shape[0], N_STATE))
-    final = np.empty((2, N_STATE))
+    samples = np.empty((nv, sample_times.shape[0], N_STATE))
+    final = np.empty((nv, N_STATE))
     state0 = np.empty(N_STATE)
     inp = np.empty(4)
-    vc = np.empty((2, veh.shape[1]))
-    fzc = np.empty((2, 2))
+    vc = np.empty((nv, veh.shape[1]))
+    fzc = np.empty((nv, 2))
     tpc = np.empty(tire_p.shape)
     n_steps = n_steps_for(t_max, dt)
     n_ep = eff_p.shape[0]
@@ -76,43 +80,47 @@ def _evaluate(X, base_si, param_cols, si, cols, imp_cols, imp_data, n_info, inp_
     n_k = sample_times.shape[0]
     n_res = out.shape[1]
     # one-candidate buffers of the impact model's batched kernel, reused for every candidate
-    mass, inertia = np.empty(2), np.empty(2)
-    vel1, w1, centre1, normal1 = np.empty((1, 2, 2)), np.empty((1, 2)), np.empty((1, 2)), np.empty(1)
-    p1, state1, info1 = np.empty((1, imp_cols.shape[0])), np.empty((1, 2, 3)), np.empty((1, n_info))
-    post = np.empty(6)
+    mass, inertia = np.empty(nv), np.empty(nv)
+    vel1, w1, centre1, normal1 = np.empty((1, nv, 2)), np.empty((1, nv)), np.empty((1, 2)), np.empty(1)
+    p1, state1, info1 = np.empty((1, imp_cols.shape[0])), np.empty((1, nv, 3)), np.empty((1, n_info))
+    post = np.empty(3 * nv)
     for c in range(n):
         row[:] = base_si
         for p in range(n_par):
             row[param_cols[p]] = X[c, p] * si[p]
-        for i in range(2):
+        for i in range(nv):
             vc[i, :] = veh[i, :]
             fzc[i, :] = fz[i, :]
             tpc[i] = tire_p[i]
-            vc[i, 0], vc[i, 1] = row[cols[9 + i]], row[cols[11 + i]]
+            vc[i, 0], vc[i, 1] = row[cols[3 * nv + 3 + i]], row[cols[4 * nv + 3 + i]]
             mass[i], inertia[i] = vc[i, 0], vc[i, 1]
             ratio = vc[i, 0] / veh[i, 0]
             if ratio != 1.0:  # exact where the mass is the case's: the same numbers as before
                 fzc[i, 0], fzc[i, 1] = fz[i, 0] * ratio, fz[i, 1] * ratio
                 tpc[i] = tire_p[i] + (ratio - 1.0) * tire_dp[i]
-            speed, course = row[cols[i]], row[cols[2 + i]]
+            speed, course = row[cols[i]], row[cols[nv + i]]
             vel1[0, i, 0], vel1[0, i, 1] = speed * math.cos(course), speed * math.sin(course)
-            w1[0, i], centre1[0, i] = row[cols[4 + i]], row[cols[6 + i]]
-        normal1[0] = row[cols[8]]
-        for q in range(imp_cols.shape[0]):
-            p1[0, q] = row[imp_cols[q]]
-        _IMPACT(mass, inertia, cg, vel1, w1, centre1, normal1, p1, imp_data, state1, info1)
-        for i in range(2):
-            for q in range(3):
-                post[3 * i + q] = state1[0, i, q]
-        if info1[0, 3] >= 0.0 or (physical_only and not info1[0, 7] > 0.5):
-            out[c, :] = penalty  # not approaching, or unphysical where asked: no need to simulate
-            continue
-        for i in range(2):
+            w1[0, i] = row[cols[2 * nv + i]]
+        if not has_impact:  # one vehicle: it starts in its initial state
+            for i in range(nv):
+                post[3 * i], post[3 * i + 1], post[3 * i + 2] = vel1[0, i, 0], vel1[0, i, 1], w1[0, i]
+        else:
+            centre1[0, 0], centre1[0, 1], normal1[0] = row[cols[6]], row[cols[7]], row[cols[8]]
+            for q in range(imp_cols.shape[0]):
+                p1[0, q] = row[imp_cols[q]]
+            _IMPACT(mass, inertia, cg, vel1, w1, centre1, normal1, p1, imp_data, state1, info1)
+            for i in range(nv):
+                for q in range(3):
+                    post[3 * i + q] = state1[0, i, q]
+            if info1[0, 3] >= 0.0 or (physical_only and not info1[0, 7] > 0.5):
+                out[c, :] = penalty  # not approaching, or unphysical where asked: no need to simulate
+                continue
+        for i in range(nv):
             state0[0], state0[1], state0[2] = cg[i, 0], cg[i, 1], yaw0[i]
             state0[3], state0[4], state0[5] = post[3 * i], post[3 * i + 1], post[3 * i + 2]
             for q in range(4):
                 inp[q] = row[inp_cols[i, q]]
-            r = 2 * c + i
+            r = nv * c + i
             _RUN(state0, vc[i], inp, fzc[i], tpc[i, 0], tpc[i, 1], eff_p[r % n_ep], eff_on[r % n_eon],
                  eff_off, dt, n_steps, gravity, sample_times, samples[i], final[i])
         j = 0
@@ -124,7 +132,7 @@ def _evaluate(X, base_si, param_cols, si, cols, imp_cols, imp_data, n_info, inp_
                 j += 1
         for o in range(n_dv):
             i = dv_vehicle[o]
-            speed, course = row[cols[i]], row[cols[2 + i]]
+            speed, course = row[cols[i]], row[cols[nv + i]]
             change = math.hypot(post[3 * i] - speed * math.cos(course), post[3 * i + 1] - speed * math.sin(course))
             out[c, j] = (change - dv_value[o]) / dv_sigma[o]
             j += 1
@@ -192,8 +200,9 @@ class CompiledResiduals:
         c = model._cols
         import impact_models
 
-        bound = impact_models.bind(case, model.column)
-        self.kernel = evaluator(model.tire, [e for e, _ in model.effects], bound.model)
+        # a one-vehicle case has no impact: the default model's kernel is compiled in, never called
+        bound = impact_models.bind(case, model.column) if case.impact else None
+        self.kernel = evaluator(model.tire, [e for e, _ in model.effects], bound and bound.model)
         self.model = model
         varied = set(model.param_columns.tolist())
         if model.effects:
@@ -217,10 +226,12 @@ class CompiledResiduals:
             traj_obs, traj_vehicle, traj_t, traj_k = np.zeros((7, 0)), np.zeros(0, np.int64), np.zeros(0), \
                 np.zeros(0, np.int64)
         ids = case.vehicle_ids
+        impact_cols = c["centre"] + [c["normal"]] if bound else [0, 0, 0]  # placeholders without impact
         self._fixed = (
             _f(model.base_si), _i(model.param_columns), _f(model.si),
-            _i(c["speed"] + c["course"] + c["yaw_rate"] + c["centre"] + [c["normal"]] + c["mass"] + c["inertia"]),
-            _i(bound.columns), _f(bound.data), len(impact_models.INFO) + len(bound.model.extras), _i(c["inputs"]),
+            _i(c["speed"] + c["course"] + c["yaw_rate"] + impact_cols + c["mass"] + c["inertia"]), bound is not None,
+            _i(bound.columns if bound else []), _f(bound.data if bound else []),
+            len(impact_models.INFO) + (len(bound.model.extras) if bound else 0), _i(c["inputs"]),
             _f(model.cg), _f(model.yaw0), _f(model.veh), _f(model.fz), _f(model.tire_p), _f(model.tire_dp))
         self._eff = (eff_p, on, eff_off)
         self._rest = (float(case.dt), float(case.t_max), float(case.gravity),

@@ -6,7 +6,10 @@ population ``X`` of shape (N, P), values in each name's own unit, and runs the
 impact model and the post-impact simulation for all N candidates at once::
 
     model = CaseModel(case, "gim")
-    out = model.simulate(X)            # out.rest: (N, 2, 3) x, y (m), yaw (rad)
+    out = model.simulate(X)            # out.rest: (N, V, 3) x, y (m), yaw (rad)
+
+V is the number of vehicles: 2, or 1 in a one-vehicle case, which has no
+impact (its state at t = 0 is the initial state the case gives, or a candidate's).
 """
 
 from __future__ import annotations
@@ -25,24 +28,25 @@ from workbench.physics.simulation import run_batch
 
 @dataclass
 class BatchResult:
-    """Outcomes of N candidates; vehicle axis in case order.
+    """Outcomes of N candidates; vehicle axis (V: 2, or 1 without impact) in case order.
 
-    rest (N, 2, 3): CG x, y (m) and yaw (rad) at rest, or at t_max where still moving
-    t_rest (N, 2): s, NaN where not at rest;  at_rest (N, 2) bool
-    post_impact (N, 2, 6): state at t = 0 after the impulse (global frame)
-    impact: ImpactResult with (N,) arrays
-    samples (N, 2, K, 6) at the requested sample times (K = 0 when none)
+    rest (N, V, 3): CG x, y (m) and yaw (rad) at rest, or at t_max where still moving
+    t_rest (N, V): s, NaN where not at rest;  at_rest (N, V) bool
+    post_impact (N, V, 6): state at t = 0 after the impulse (global frame); the initial state
+    of a one-vehicle case
+    impact: ImpactResult with (N,) arrays; None in a one-vehicle case
+    samples (N, V, K, 6) at the requested sample times (K = 0 when none)
     """
 
     rest: np.ndarray
     t_rest: np.ndarray
     at_rest: np.ndarray
     post_impact: np.ndarray
-    impact: ImpactResult
+    impact: ImpactResult | None
     samples: np.ndarray
 
     def post_impact_body_velocity(self) -> np.ndarray:
-        """(N, 2, 3): vx, vy in each vehicle's frame (m/s) and yaw rate (rad/s) at t = 0."""
+        """(N, V, 3): vx, vy in each vehicle's frame (m/s) and yaw rate (rad/s) at t = 0."""
         s = self.post_impact
         c, sn = np.cos(s[..., 2]), np.sin(s[..., 2])
         return np.stack([c * s[..., 3] + sn * s[..., 4], -sn * s[..., 3] + c * s[..., 4], s[..., 5]], axis=-1)
@@ -74,11 +78,13 @@ class CaseModel:
         self.si = np.array([addressing.si_factor(n) for n in self.param_names])
         vs = case.vehicles
         ids = [v.id for v in vs]
+        self.n_vehicles = len(vs)
         col = self.column
         self._cols = {
             "speed": [col[f"{i}.speed_kmh"] for i in ids], "course": [col[f"{i}.course_deg"] for i in ids],
             "yaw_rate": [col[f"{i}.yaw_rate_deg_s"] for i in ids],
-            "centre": [col["impact.x"], col["impact.y"]], "normal": col["impact.normal_deg"],
+            # no impact in a one-vehicle case: its centre and normal columns are never read
+            "centre": [col["impact.x"], col["impact.y"]] if case.impact else [], "normal": col.get("impact.normal_deg"),
             "inputs": [[col[f"{i}.{k}"] for k in ("friction", "steer_deg", "slip_front", "slip_rear")] for i in ids],
             "mass": [col[f"{i}.mass"] for i in ids], "inertia": [col[f"{i}.yaw_inertia"] for i in ids],
         }
@@ -129,13 +135,19 @@ class CaseModel:
         v = self.value_matrix(X)
         return {n: v[:, self.column[n]] for n in self.all_names}
 
-    def impact(self, v: np.ndarray) -> tuple[ImpactResult, np.ndarray]:
-        """Impact model for every candidate of a value matrix; returns the result and post-impact states (N, 2, 6)."""
+    def impact(self, v: np.ndarray) -> tuple[ImpactResult | None, np.ndarray]:
+        """Impact model for every candidate of a value matrix; returns the result and post-impact states
+        (N, V, 6). A one-vehicle case has no impact: (None, the initial states)."""
         c = self._cols
         n = v.shape[0]
-        speed, course = v[:, c["speed"]], v[:, c["course"]]                  # (N, 2)
-        vel = np.stack([speed * np.cos(course), speed * np.sin(course)], -1)   # (N, 2, 2)
+        speed, course = v[:, c["speed"]], v[:, c["course"]]                  # (N, V)
+        vel = np.stack([speed * np.cos(course), speed * np.sin(course)], -1)   # (N, V, 2)
         w = np.ascontiguousarray(v[:, c["yaw_rate"]])
+        if self.case.impact is None:
+            post = np.empty((n, self.n_vehicles, 6))
+            post[:, :, 0:2], post[:, :, 2] = self.cg, self.yaw0
+            post[:, :, 3:5], post[:, :, 5] = vel, w
+            return None, post
         centre = np.ascontiguousarray(v[:, c["centre"]])
         out_state = np.empty((n, 2, 3))
         mass, inertia = v[:, c["mass"]], v[:, c["inertia"]]                   # (N, 2) each
@@ -180,21 +192,22 @@ class CaseModel:
         return res, post
 
     def vehicle_constants(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Per-run (2N rows, candidate by candidate) vehicle constants [m, I_z, l_f, l_r], static axle
-        loads and tyre parameters where masses or inertias are parameters; else the case's (2 rows)."""
+        """Per-run (V N rows, candidate by candidate) vehicle constants [m, I_z, l_f, l_r], static axle
+        loads and tyre parameters where masses or inertias are parameters; else the case's (V rows)."""
         if not self.varies_vehicle:
             return self.veh, self.fz, self.tire_p
         n = v.shape[0]
+        m = self.n_vehicles * n
         c = self._cols
         veh = np.repeat(self.veh[None], n, axis=0)
         veh[..., 0], veh[..., 1] = v[:, c["mass"]], v[:, c["inertia"]]
-        ratio = veh[..., 0] / self.veh[:, 0]                                  # (N, 2)
+        ratio = veh[..., 0] / self.veh[:, 0]                                  # (N, V)
         fz = self.fz * ratio[..., None]
         tire_p = self.tire_p + (ratio - 1.0)[..., None, None] * self.tire_dp
-        return veh.reshape(2 * n, 4), fz.reshape(2 * n, 2), tire_p.reshape((2 * n,) + self.tire_p.shape[1:])
+        return veh.reshape(m, 4), fz.reshape(m, 2), tire_p.reshape((m,) + self.tire_p.shape[1:])
 
     def effect_params(self, v: np.ndarray) -> np.ndarray | None:
-        """Packed effect parameters per run, (2N, K), runs ordered candidate by candidate."""
+        """Packed effect parameters per run, (V N, K), runs ordered candidate by candidate."""
         if not self.effects:
             return None
         per_vehicle = []
@@ -202,21 +215,22 @@ class CaseModel:
             blocks = [effect.pack({name: v[:, c] for name, c in zip(effect.param_names, cols)}, vehicle,
                                   self.case.gravity) for effect, cols in self.effects]
             per_vehicle.append(np.concatenate([np.atleast_2d(b).reshape(v.shape[0], -1) for b in blocks], axis=1))
-        return np.stack(per_vehicle, axis=1).reshape(2 * v.shape[0], -1)
+        return np.stack(per_vehicle, axis=1).reshape(self.n_vehicles * v.shape[0], -1)
 
     def simulate(self, X: np.ndarray, sample_times: np.ndarray | None = None, *, dt: float | None = None) -> BatchResult:
         """Impact and post-impact simulation of every row of X (N, P)."""
         v = self.value_matrix(X)
         res, post = self.impact(v)
         n = post.shape[0]
-        inp = v[:, self._cols["inputs"]]                                       # (N, 2, 4)
-        m = 2 * n
+        inp = v[:, self._cols["inputs"]]                                       # (N, V, 4)
+        nv = self.n_vehicles
+        m = nv * n
         veh, fz, tire_p = self.vehicle_constants(v)
         final, t_rest, samples = run_batch(self.tire, post.reshape(m, 6), veh, inp.reshape(m, 4), fz,
                                            tire_p, self.case.dt if dt is None else dt, self.case.t_max,
                                            sample_times, self.case.gravity, [e for e, _ in self.effects],
                                            self.effect_params(v), self.effect_on if self.effects else None)
-        final = final.reshape(n, 2, 6)
-        t_rest = t_rest.reshape(n, 2)
+        final = final.reshape(n, nv, 6)
+        t_rest = t_rest.reshape(n, nv)
         return BatchResult(rest=final[..., :3].copy(), t_rest=t_rest, at_rest=~np.isnan(t_rest), post_impact=post,
-                           impact=res, samples=samples.reshape((n, 2) + samples.shape[1:]))
+                           impact=res, samples=samples.reshape((n, nv) + samples.shape[1:]))
