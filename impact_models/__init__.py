@@ -147,7 +147,12 @@ def use(case, name: str | None, values: dict | None = None, bounds: dict | None 
 
     from workbench import registry
 
-    if name is None or (name == case.impact.model and values is None and bounds is None and truth is None):
+    if name is None:
+        return case
+    if case.impact is None:
+        raise InputError(f"a one-vehicle case has no impact: --impact-model {name} does not apply",
+                         file=str(case.path), key="--impact-model")
+    if name == case.impact.model and values is None and bounds is None and truth is None:
         return case
     known = registry.names("impact_models")
     if name not in known:

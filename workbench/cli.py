@@ -95,7 +95,7 @@ def _cmd_synth(args) -> int:
     from workbench.loop.synth import synth
 
     out = synth(args.case, effects=args.effect or [], noise=args.noise, rate=args.rate, seed=args.seed,
-                out=args.out, tire=args.tire, force=args.force, data_root=args.data_root)
+                out=args.out, tire=args.tire, force=args.force, data_root=args.data_root, dt=args.dt)
     _print_summary(summary.synth_lines(out))
     return 0
 
@@ -135,6 +135,8 @@ def _add_diagnosis_commands(sub) -> None:
     sp.add_argument("--rate", type=float, required=True, metavar="HZ", help="tracking rate, samples per second")
     sp.add_argument("--seed", type=int, required=True, help="noise seed")
     sp.add_argument("--tire", default="gim", help="tyre model that makes the data (default gim)")
+    sp.add_argument("--dt", type=float, default=None, metavar="S",
+                    help="integration step of the data, s (default the case's; the new case keeps its own)")
     sp.add_argument("--out", required=True, metavar="NEW_CASE.toml",
                     help="the new case; NEW_CASE.trajectory.csv and NEW_CASE.truth.json beside it")
     _add_safety_options(sp, what="case files")

@@ -106,7 +106,9 @@ def scale_diagram(case: Case, paths: dict, rest: dict, *, title: str, approach: 
     ``approach``: id -> (x, y) pre-impact path; ``observed``: id -> (x, y, yaw rad);
     ``timed``: id -> (t, x, y, yaw rad) of the motion (t < 0 on the approach), from which
     outlines are drawn at regular time marks; ``impact_centre``: (x, y, normal rad).
+    A one-vehicle case has no impact: the filled outline is the car's initial state.
     """
+    start = "initial state" if case.one_vehicle else "impact"
     from matplotlib.font_manager import FontProperties
     from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 
@@ -135,12 +137,12 @@ def scale_diagram(case: Case, paths: dict, rest: dict, *, title: str, approach: 
             draw_vehicle(ax, v, *observed[v.id], "0.25", style=":")
             pts.append(outline(v, *observed[v.id]))
     # one legend entry per line style, not per line
-    ax.plot([], [], "-", color="0.4", lw=1.5, label="outline at impact (filled; wedge = front)")
-    if approach:
+    ax.plot([], [], "-", color="0.4", lw=1.5, label=f"outline at {start} (filled; wedge = front)")
+    if approach and any(len(p[0]) for p in approach.values()):
         ax.plot([], [], ":", color="0.4", lw=1.2, label="approach (CG)")
-    ax.plot([], [], "-", color="0.4", lw=1.0, label="post-impact path (CG)")
+    ax.plot([], [], "-", color="0.4", lw=1.0, label="path (CG)" if case.one_vehicle else "post-impact path (CG)")
     if interval:
-        ax.plot([], [], "-", color="0.4", lw=0.6, alpha=0.55, label=f"outline every {interval:g} s (label: time from impact)")
+        ax.plot([], [], "-", color="0.4", lw=0.6, alpha=0.55, label=f"outline every {interval:g} s (label: time from {start})")
     ax.plot([], [], "--", color="0.4", lw=1.5, label="rest, simulated")
     if observed:
         ax.plot([], [], ":", color="0.25", lw=1.5, label="rest, observed")

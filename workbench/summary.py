@@ -42,9 +42,10 @@ def simulate_lines(out: Path) -> tuple[list[str], list[str]]:
         dv = s.get("delta_v_kmh", {}).get(vid)
         lines.append(f"  {vid}: rest x = {r['x']:.2f} m, y = {r['y']:.2f} m, yaw = {r['yaw_deg']:.1f} deg, {when}"
                      + (f"; delta-v {dv:.1f} km/h" if dv is not None else ""))
-    imp = s["impact"]
-    lines.append(f"  impact: energy loss {_num(imp['energy_loss_J'] / 1000, '.1f', 'kJ')}, "
-                 f"{'physical' if imp['physical'] else 'NOT physical'}")
+    imp = s.get("impact")
+    if imp is not None:  # a one-vehicle case has none
+        lines.append(f"  impact: energy loss {_num(imp['energy_loss_J'] / 1000, '.1f', 'kJ')}, "
+                     f"{'physical' if imp['physical'] else 'NOT physical'}")
     step = s.get("step_size_check")
     if step:
         worst = max((v["rest_shift_m"] for v in step["vehicles"].values() if v["rest_shift_m"] is not None),

@@ -159,7 +159,7 @@ def result_json(fit: Fit) -> dict:
     success, message = fit.verdict()
     step, warnings = fit.warnings()
     out = {
-        "case": case.name, "tire_model": fit.problem.model.tire.name, "impact_model": case.impact.model,
+        "case": case.name, "tire_model": fit.problem.model.tire.name, "impact_model": None if case.one_vehicle else case.impact.model,
         "estimator": fit.estimator,
         "objective": fit.problem.objective_name, "seed": fit.seed, "provenance": io.provenance(case.sha256),
         "x": fit.x, "fun": float(r.fun) if math.isfinite(r.fun) else None, "nfev": int(r.nfev),
@@ -192,7 +192,8 @@ def fit_figure(fit: Fit, title: str):
     observed = {r.vehicle: (r.x, r.y, r.yaw) for r in case.observations.rest}
     vals = fit.problem.model.values(fit.result.x[None, :])
     fig = scale_diagram(case, paths, rest, observed=observed, title=title, timed=timed,
-                        impact_centre=(vals["impact.x"][0], vals["impact.y"][0], vals["impact.normal_deg"][0]))
+                        impact_centre=None if case.one_vehicle else
+                        (vals["impact.x"][0], vals["impact.y"][0], vals["impact.normal_deg"][0]))
     ax = fig.axes[0]
     tr = case.observations.trajectory
     if tr is not None:

@@ -16,6 +16,10 @@ in local minima the profile is bumpy and the set can have gaps. Both are reporte
 ``speed_low_kmh`` / ``speed_high_kmh`` of the validation table are the 95 %
 ones.
 
+A one-vehicle case has no impact: its ``<id>.speed_kmh`` is the car's initial
+speed at t = 0 (docs/case-format.md), profiled in the same way; the output says
+which speed it is (``speed_is``).
+
 Where the profile stays below the threshold up to a parameter bound, the
 interval "runs to the bound": the data cannot determine the speed on that
 side, and ``determined`` is false (a bound is the case author's search range,
@@ -276,7 +280,10 @@ class SpeedResult:
             "provenance": io.provenance(case.sha256),
             "chi2_min": self.chi2_min, "n_residuals": self.n_residuals, "n_parameters": self.n_parameters,
             "model_adequate": self.model_adequate, "best_fit": self.x_best(), "fit_message": self.fit.message,
-            "wall_time_s": self.wall_time_s, "speeds": {},
+            "wall_time_s": self.wall_time_s,
+            "speed_is": "initial speed at t = 0 (a one-vehicle case has no impact)" if case.one_vehicle
+                        else "impact speed, just before the impulse",
+            "speeds": {},
             "fit_warnings": fit_warnings(self),
             "warnings": fit_warnings(self) + [w for p in self.profiles.values() for w in profile_warnings(p)],
         }
@@ -301,7 +308,8 @@ def reconstruct_speeds(case: Case, tire: str = "gim", estimator: str = "box_comp
     t0 = time.perf_counter()
     names = speed_names(case) if names is None else list(names)
     if not names:
-        raise InputError("the case estimates no impact speed: list '<id>.speed_kmh' under [parameters]",
+        what = "initial speed (a one-vehicle case has no impact)" if case.one_vehicle else "impact speed"
+        raise InputError(f"the case estimates no {what}: list '<id>.speed_kmh' under [parameters]",
                          file=str(case.path), key="parameters")
     problem = CaseProblem(case, tire, "wls")
     fit = best_fit(problem, estimator, seed, max_evals, options, n_starts=starts, scan_values=scan_values)
@@ -383,7 +391,8 @@ def fit_warnings(res: SpeedResult) -> list[str]:
 def summary_lines(res: SpeedResult) -> list[str]:
     """The terminal summary of ``workbench speed``: each speed with its intervals, then warnings."""
     dof = res.n_residuals - res.n_parameters
-    lines = [f"{res.case.name}, {res.tire} tyres: chi2_min {res.chi2_min:.2f} for {res.n_residuals} residuals, "
+    lines = [f"{res.case.name}, {res.tire} tyres" + (" (initial speeds at t = 0: one vehicle, no impact)"
+                                                    if res.case.one_vehicle else "") + ": chi2_min {res.chi2_min:.2f} for {res.n_residuals} residuals, "
              f"{res.n_parameters} parameters" + (f" (chi2/dof {res.chi2_min / dof:.2f})" if dof > 0 else "")]
     warnings = fit_warnings(res)
     for name, p in res.profiles.items():

@@ -178,8 +178,11 @@ class Synthetic:
 
 
 def make_synthetic(case: Case, effects: list[EffectSpec], sigma_xy: float, sigma_yaw_deg: float, rate: float,
-                   seed: int, tire: str = "gim") -> Synthetic:
+                   seed: int, tire: str = "gim", dt: float | None = None) -> Synthetic:
     """Simulate ``case`` with ``effects`` added and sample noisy observations (see the module docstring).
+
+    ``dt``: the integration step of the data (default the case's): a step the fit of the new case,
+    which keeps the case's own, does not share, so that the data are not the fit's own numbers.
 
     Trajectory: CG x, y and yaw of each vehicle at t = k / rate, k = 1, 2, ... while
     t <= that vehicle's rest time (t_max where it does not rest), rows in time order.
@@ -196,11 +199,11 @@ def make_synthetic(case: Case, effects: list[EffectSpec], sigma_xy: float, sigma
     names = list(values)
     model = CaseModel(with_effects, tire, names)
     x = np.array([[values[n] for n in names]])
-    first = model.simulate(x)
+    first = model.simulate(x, dt=dt)
     t_end = np.where(first.at_rest[0], first.t_rest[0], case.t_max)
     n_samples = int(math.floor(float(t_end.max()) * rate + 1e-9))
     times = np.round(np.arange(1, n_samples + 1) / rate, 9)
-    out = model.simulate(x, times)
+    out = model.simulate(x, times, dt=dt)
     rng = np.random.default_rng(seed)
     syaw = math.radians(sigma_yaw_deg)
 
@@ -261,6 +264,7 @@ def make_synthetic(case: Case, effects: list[EffectSpec], sigma_xy: float, sigma
         "source_case": str(case.path),
         "source_case_sha256": case.sha256,
         "tire_model": tire,
+        "dt": float(case.dt if dt is None else dt),
         "effects": [{"name": d.name, "id": d.id, "params": dict(d.params),
                      **({"vehicle": d.vehicle} if d.vehicle is not None else {})} for d in decls],
         "base_truth": values,
@@ -319,6 +323,8 @@ def case_toml(original_text: str, syn: Synthetic, name: str, trajectory_file: st
         f"# effects that this file does not declare, sampled at {syn.truth['rate_hz']:g} Hz with Gaussian noise,",
         f"# seed {syn.truth['seed']}. What made the data (the effects, if any, and their parameters) is in",
         f"# {truth_file}, kept apart so that a diagnosis can be run blind.",
+        *([f"# The data were integrated at dt = {syn.truth['dt']:g} s; this case's fit uses its own "
+           f"[simulation] dt = {c.dt:g} s."] if syn.truth["dt"] != c.dt else []),
         "# Comments of the original file are not kept, except its header:",
         "#",
     ] + ["# | " + line.lstrip("#").lstrip() if line.strip("#").strip() else "# |" for line in
@@ -335,8 +341,8 @@ def trajectory_csv(rows: list[dict]) -> str:
 
 
 def synth(case_path: str, effects: list[str], noise: str, rate: float, seed: int, out: str,
-          tire: str = "gim", force: bool = False, data_root: str | None = None) -> Path:
-    """``workbench synth``: check everything, make the data, write the three files."""
+          tire: str = "gim", force: bool = False, data_root: str | None = None, dt: float | None = None) -> Path:
+    """``workbench synth``: check everything, make the data, write the three files; ``dt``: --dt."""
     if not out:
         raise InputError("give the new case file to write", key="--out")
     out_path = Path(out)
@@ -350,12 +356,19 @@ def synth(case_path: str, effects: list[str], noise: str, rate: float, seed: int
     outs = io.case_outputs([out_path, out_path.with_name(traj_name), out_path.with_name(truth_name)],
                            force=force, command="synth")
     registry.load("tire_models", tire)
+    if dt is not None:
+        from workbench.cases import plausibility
+
+        msg = plausibility.QUANTITIES["dt"].hard_problem(dt) or "; ".join(
+            f"{key}: {m}" for key, m in plausibility.budget_problems(case, dt))
+        if msg:
+            raise InputError(msg, key="--dt")
     specs = [parse_effect_option(e) for e in effects]
     sigma_xy, sigma_yaw = parse_noise_option(noise)
     if not case.parameters:
         raise InputError("the case has no [parameters] (a synthetic case is made to be estimated)",
                          file=str(case.path), key="parameters")
-    syn = make_synthetic(case, specs, sigma_xy, sigma_yaw, float(rate), seed, tire)
+    syn = make_synthetic(case, specs, sigma_xy, sigma_yaw, float(rate), seed, tire, dt)
     name = SLUG_RE.sub("-", stem).strip("-") or "synthetic"
     text = case_toml(Path(case_path).read_text(encoding="utf-8"), syn, name, traj_name, truth_name, Path(case_path))
     truth = {"case": name, **syn.truth, "provenance": io.provenance(case.sha256)}

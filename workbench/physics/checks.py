@@ -49,12 +49,14 @@ def step_size_check(case, model, x: np.ndarray, result, dt: float) -> tuple[dict
 
 
 def outcome_warnings(case, result, k: int = 0) -> list[str]:
-    """A car still moving at t_max; an impact that creates kinetic energy."""
+    """A car still moving at t_max; an impact that creates kinetic energy (none in a one-vehicle case)."""
     out = []
     for i, v in enumerate(case.vehicles):
         if not result.at_rest[k, i]:
             out.append(f"{v.id}: never comes to rest before t_max = {case.t_max:g} s; its 'rest' position is "
                        "where it is at t_max (check friction and slip ratios, or raise simulation.t_max)")
+    if result.impact is None:
+        return out
     loss = float(result.impact.energy_loss[k])
     if not math.isfinite(loss):
         out.append("impact: the energy balance is not finite")

@@ -140,27 +140,30 @@ def simulate(case_path: str, tire: str = "gim", sets: list[str] = (), dt: float 
     warnings = (plausibility.warnings(case, addressing.values_used(case, overrides), dt=dt)
                 + checks.outcome_warnings(case, result) + step_warnings)
     traj = trajectory_frame(case, result, times, dt)
-    # the impact model's parameters first (ishikawa: e_n, e_t), in their names' units
-    imp = {n: values[n] / addressing.si_factor(n) for n in case.impact.params}
-    imp.update(impact_summary(result))
-    imp["model"] = case.impact.model
     body = result.post_impact_body_velocity()[0]
+    velocity = {v.id: {"vx": float(body[i, 0]), "vy": float(body[i, 1]),
+                       "yaw_rate_deg_s": float(np.degrees(body[i, 2]))} for i, v in enumerate(case.vehicles)}
     summary = {
         "case": case.name,
         "tire_model": tire,
-        "impact_model": case.impact.model,
+        "impact_model": None if case.one_vehicle else case.impact.model,
         "provenance": io.provenance(case.sha256),
         "dt": dt,
         "overrides": overrides,
         "rest": rest_summary(case, result),
-        "post_impact_velocity": {v.id: {"vx": float(body[i, 0]), "vy": float(body[i, 1]),
-                                        "yaw_rate_deg_s": float(np.degrees(body[i, 2]))}
-                                 for i, v in enumerate(case.vehicles)},
-        "impact": imp,
-        "delta_v_kmh": delta_v_kmh(model, x, result),
-        "step_size_check": step_check,
-        "warnings": warnings,
     }
+    if case.one_vehicle:  # no impact: the state it starts from
+        summary["initial_velocity"] = velocity
+        summary["initial_speed_kmh"] = {v.id: float(values[f"{v.id}.speed_kmh"] / addressing.KMH)
+                                        for v in case.vehicles}
+    else:
+        # the impact model's parameters first (ishikawa: e_n, e_t), in their names' units
+        imp = {n: values[n] / addressing.si_factor(n) for n in case.impact.params}
+        imp.update(impact_summary(result))
+        imp["model"] = case.impact.model
+        summary.update({"post_impact_velocity": velocity, "impact": imp,
+                        "delta_v_kmh": delta_v_kmh(model, x, result)})
+    summary.update({"step_size_check": step_check, "warnings": warnings})
     from workbench.plots import scale_diagram  # matplotlib only when drawing
 
     paths = {v.id: (traj.x[(traj.vehicle == v.id) & (traj.t >= 0)].to_numpy(),
@@ -175,7 +178,8 @@ def simulate(case_path: str, tire: str = "gim", sets: list[str] = (), dt: float 
              for v in case.vehicles}
     timed = {k: (t, x, y, np.radians(yaw)) for k, (t, x, y, yaw) in timed.items()}
     fig = scale_diagram(case, paths, rest, approach=pre, observed=observed, timed=timed,
-                        impact_centre=(values["impact.x"], values["impact.y"], values["impact.normal_deg"]),
+                        impact_centre=None if case.one_vehicle else
+                        (values["impact.x"], values["impact.y"], values["impact.normal_deg"]),
                         title=f"{case.title or case.name}: simulated with the {tire} tyre model")
     with outs:
         outs.write_csv("trajectory.csv", traj)
