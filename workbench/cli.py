@@ -273,7 +273,8 @@ def _add_measured_commands(sub) -> None:
     _add_safety_options(sp, cases=False, what="case files")
     sp.set_defaults(func=_cmd_import_table)
 
-    sp = sub.add_parser("speed", help="impact speeds with profile-likelihood intervals (68 %% and 95 %%)")
+    sp = sub.add_parser("speed", help="impact speeds (a one-vehicle case: initial speeds) with profile-likelihood "
+                                        "intervals (68 %% and 95 %%)")
     sp.add_argument("case", help="case file (TOML) with '<id>.speed_kmh' under [parameters]")
     _add_best_fit_options(sp, "estimator of the best fit, polished by least squares", "random seed")
     sp.add_argument("--out", default=None, help="output folder (default results/<case name>/speed)")

@@ -391,8 +391,8 @@ def fit_warnings(res: SpeedResult) -> list[str]:
 def summary_lines(res: SpeedResult) -> list[str]:
     """The terminal summary of ``workbench speed``: each speed with its intervals, then warnings."""
     dof = res.n_residuals - res.n_parameters
-    lines = [f"{res.case.name}, {res.tire} tyres" + (" (initial speeds at t = 0: one vehicle, no impact)"
-                                                    if res.case.one_vehicle else "") + ": chi2_min {res.chi2_min:.2f} for {res.n_residuals} residuals, "
+    which = " (initial speeds at t = 0: one vehicle, no impact)" if res.case.one_vehicle else ""
+    lines = [f"{res.case.name}, {res.tire} tyres{which}: chi2_min {res.chi2_min:.2f} for {res.n_residuals} residuals, "
              f"{res.n_parameters} parameters" + (f" (chi2/dof {res.chi2_min / dof:.2f})" if dof > 0 else "")]
     warnings = fit_warnings(res)
     for name, p in res.profiles.items():
