@@ -97,7 +97,7 @@ BAD = [
     (("speed_kmh = 72.0\n", ""), "vehicles[0].initial_state.speed_kmh", "missing required key"),
     (("[[observations.rest]]", "[[observations.delta_v]]\nvehicle = \"A\"\nkmh = 10.0\nsigma_kmh = 1.0\n\n"
       "[[observations.rest]]"), "observations.delta_v", "no delta-V"),
-    (('"A.speed_kmh" = [40.0, 120.0]', '"impact.x" = [0.0, 1.0]'), "parameters.impact.x", "no parameter named"),
+    (('"A.speed_kmh" = [40.0, 120.0]', '"impact.x" = [0.0, 1.0]'), 'parameters."impact.x"', "no parameter named"),
 ]
 
 
@@ -209,7 +209,8 @@ def test_speed_reports_the_initial_speed_interval(tmp_path):
     s = json.loads((out / "speed.json").read_text())
     assert s["speed_is"].startswith("initial speed")
     p = s["speeds"]["A.speed_kmh"]
-    assert p["low"]["95"] <= 90.0 <= p["high"]["95"]
+    lo, hi = p["interval_95"]
+    assert p["determined_95"] and lo <= 90.0 <= hi
 
 
 def test_diagnose_clean_slide_finds_nothing(tmp_path):

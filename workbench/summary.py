@@ -184,8 +184,9 @@ def posterior_lines(out: Path) -> tuple[list[str], list[str]]:
         extra = "".join(f"   {k} {r[k]:.1f}" for k in ("truth", "measured") if k in r)
         return f"  {label}: {r['median']:.1f} km/h   68 % [{a:.1f}, {b:.1f}]   95 % [{lo:.1f}, {hi:.1f}]{extra}"
 
+    what = "initial speed" if d.get("speed_is", "").startswith("initial") else "impact speed"
     for vid, r in d["speeds_kmh"].items():
-        lines.append(row(f"{vid} impact speed", r))
+        lines.append(row(f"{vid} {what}", r))
     for vid, r in d["delta_v_kmh"].items():
         lines.append(row(f"{vid} delta-V", r))
     lines.append(f"  convergence: tau up to {_num(c['tau_max_steps'], '.1f')} steps (chain / tau = "

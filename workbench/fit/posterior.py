@@ -196,6 +196,8 @@ class PosteriorResult:
             "best_fit": {n: float(v) for n, v in zip(self.names, self.fit.x)}, "chi2_best": self.fit.chi2,
             "n_residuals": int(self.problem.n_residuals),
             "parameters": {n: {**credible(flat[:, j]), "unit": unit_of(n)} for j, n in enumerate(self.names)},
+            "speed_is": "initial speed at t = 0 (a one-vehicle case has no impact, so no delta-V)"
+                        if case.one_vehicle else "impact speed, just before the impulse",
             "speeds_kmh": {}, "delta_v_kmh": {},
             "convergence": {
                 "tau_steps": {n: _finite(t) for n, t in zip(self.names, self.tau)},
@@ -230,7 +232,8 @@ def _finite(v) -> float | None:
 
 def derived_quantities(problem: CaseProblem, samples: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, bool]]:
     """Each vehicle's impact speed and delta-V (km/h) for every sample, the impact model run once on
-    all of them (impact speeds that are not parameters are the case's fixed values)."""
+    all of them (impact speeds that are not parameters are the case's fixed values). A one-vehicle
+    case has no impact: its initial speed, and no delta-V."""
     model = problem.model
     v = model.value_matrix(samples)
     _, post = model.impact(v)
@@ -242,6 +245,8 @@ def derived_quantities(problem: CaseProblem, samples: np.ndarray) -> tuple[dict[
         out[f"{veh.id}.speed_kmh"] = speed / KMH
         fixed[f"{veh.id}.speed_kmh"] = not any(n in problem.names for n in (f"{veh.id}.speed_kmh",
                                                                             f"{veh.id}.speed_mph"))
+        if problem.case.one_vehicle:
+            continue
         out[f"{veh.id}.delta_v_kmh"] = np.hypot(*(post[:, i, 3:5] - before).T) / KMH
         fixed[f"{veh.id}.delta_v_kmh"] = False
     return out, fixed
