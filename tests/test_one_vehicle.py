@@ -70,6 +70,7 @@ sigma_xy = 0.01
 
 def write_case(tmp_path, extra="", tires="", yaw_deg=0.0, speed_kmh=72.0, friction=0.7, rest_x=0.0, rest_y=0.0,
                text=None):
+    """CAR with these values (or ``text`` as it is) written to tmp_path/one.toml."""
     path = tmp_path / "one.toml"
     path.write_text(text if text is not None else CAR.format(
         extra=extra, tires=tires, yaw_deg=yaw_deg, speed_kmh=speed_kmh, friction=friction, rest_x=rest_x,
@@ -221,4 +222,5 @@ def test_diagnose_clean_slide_finds_nothing(tmp_path):
     assert main(["diagnose", str(EXAMPLE), "--max-evals", "600", "--quiet",
                  "--candidates", "road_grade,rolling_resistance,friction_zone", "--out", str(out)]) == 0
     d = json.loads((out / "diagnosis.json").read_text())
-    assert d["verdict"] == "none", d["verdict"]
+    assert d["residual_verdict"] == "none", d["residual_verdict"]
+    assert d["selected"] == []

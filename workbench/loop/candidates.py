@@ -59,8 +59,8 @@ def place_bound(effect) -> bool:
 def vehicle_choices(effect, vehicle_ids) -> list[str | None]:
     """On which vehicles a variant of the effect acts: every vehicle (None), and each one alone
     for what happens to one car (``per_vehicle``) and for a place on the road (a zone that only
-    one car's data show)."""
-    if effect.per_vehicle or place_bound(effect):
+    one car's data show). With one vehicle (a one-vehicle case) "every" and "each alone" are the same."""
+    if (effect.per_vehicle or place_bound(effect)) and len(vehicle_ids) > 1:
         return [None] + list(vehicle_ids)
     return [None]
 
@@ -147,7 +147,8 @@ class Candidate:
 
     @property
     def variant(self) -> str:
-        has_vehicles = self.effect.per_vehicle or place_bound(self.effect)
+        has_vehicles = (self.effect.per_vehicle or place_bound(self.effect)) and not (
+            self.case is not None and self.case.one_vehicle)
         on = [f"on {self.vehicle}" if self.vehicle is not None else "on both"] if has_vehicles else []
         return ", ".join(on + [f"{k}={v:g}" for k, v in self.fixed.items()])
 

@@ -40,7 +40,7 @@ def residual_figure(fit: ModelFit, title: str):
     tr = problem.traj
     times, samples, t_rest, rest = _fitted_paths(fit)
     fig = plt.figure(figsize=(11, 8.5))
-    gs = fig.add_gridspec(2, 2, height_ratios=[1, 1.6])
+    gs = fig.add_gridspec(2, len(case.vehicles), height_ratios=[1, 1.6])  # a residual panel per vehicle
     for i, v in enumerate(case.vehicles):
         ax = fig.add_subplot(gs[0, i])
         if tr is not None and np.any(tr.vehicle == v.id):
@@ -56,7 +56,7 @@ def residual_figure(fit: ModelFit, title: str):
                 ax.plot([tr_i], [100 * parts["rest"][j, 1]], "s", color="tab:green", mfc="none", ms=7,
                         label="rest (squares)")
         ax.axhline(0.0, color="0.3", lw=0.6)
-        ax.set_xlabel("t after impact (s)")
+        ax.set_xlabel("t from the initial state (s)" if case.one_vehicle else "t after impact (s)")
         ax.set_ylabel("fitted - observed (cm)")
         ax.set_title(f"vehicle {v.id}: position residual", fontsize=10)
         ax.grid(True, alpha=0.4)
