@@ -5,7 +5,8 @@ what ``CaseProblem.residuals_from(X, CaseModel.simulate(X))`` does in numpy,
 candidate by candidate inside one compiled loop: the value row (the case's
 numbers with the candidate's columns written in), the impact
 (the case's impact model's compiled kernel, on one-candidate buffers), both vehicles' runs (the
-specialised run of :func:`~workbench.physics.simulation.kernels`), sampling at
+specialised run of :func:`~workbench.physics.simulation.kernels`; one vehicle and no
+impact in a one-vehicle case), sampling at
 the tracked times, and the residuals against rest positions, delta-v, the
 trajectory and the priors, with the same penalty rule. Why: an estimator such
 as Box's complex evaluates one candidate per call, where numpy's per-array
@@ -42,8 +43,7 @@ def _wrap(a):
 
 
 def _evaluate(X, base_si, param_cols, si, cols, has_impact, imp_cols, imp_data, n_info, inp_cols, cg, yaw0, veh, fz,
-              tire_p,
-              tire_dp, eff_p, eff_on, eff_off,
+              tire_p, tire_dp, eff_p, eff_on, eff_off,
               dt, t_max, gravity, sample_times, rest_index, rest_obs, rest_scale, dv_vehicle, dv_value, dv_sigma,
               traj_vehicle, traj_k, traj_t, offset_col, traj_obs, prior_index, prior_mean, prior_sd,
               physical_only, penalty, out):
@@ -56,8 +56,8 @@ def _evaluate(X, base_si, param_cols, si, cols, has_impact, imp_cols, imp_data, 
     loads ``fz`` and adds ``(ratio - 1) tire_dp`` to its tyre parameters (the per-load part,
     CaseModel.vehicle_constants); ``imp_cols`` those of the impact model's parameters,
     ``imp_data`` its packed case data and ``n_info`` its out_info width
-    (impact_models/__init__.py); ``inp_cols`` (2, 4) those of friction,
-    steering, slip front, slip rear per vehicle (V, 4). ``traj_obs`` (7, T): point x,
+    (impact_models/__init__.py); ``inp_cols`` (V, 4) those of friction,
+    steering, slip front, slip rear per vehicle. ``traj_obs`` (7, T): point x,
     point y (vehicle frame), observed x, y, yaw, sigma_xy, sigma_yaw; with
     ``offset_col`` >= 0 the tracked times are ``traj_t`` plus that column of X
     and the samples (every step) are interpolated, else point p is sample
