@@ -347,9 +347,10 @@ def run_one(task: dict) -> dict:
     for n, v in fit.parameter_error().items():
         row[f"error.{n}"] = v
     sim = fit.simulation()
-    row["impact_physical"] = bool(sim.impact.physical[0])
-    row["energy_loss_J"] = float(sim.impact.energy_loss[0])
-    row["impulse_ratio"] = float(sim.impact.impulse_ratio[0])
+    if sim.impact is not None:  # a one-vehicle case has no impact: the cells stay empty
+        row["impact_physical"] = bool(sim.impact.physical[0])
+        row["energy_loss_J"] = float(sim.impact.energy_loss[0])
+        row["impulse_ratio"] = float(sim.impact.impulse_ratio[0])
     if task["identifiability"]:
         sv = singular_values(observation_jacobian(fit.problem, r.x))
         for k, s in enumerate(sv["sv"]):
