@@ -42,9 +42,10 @@ def simulate_lines(out: Path) -> tuple[list[str], list[str]]:
         dv = s.get("delta_v_kmh", {}).get(vid)
         lines.append(f"  {vid}: rest x = {r['x']:.2f} m, y = {r['y']:.2f} m, yaw = {r['yaw_deg']:.1f} deg, {when}"
                      + (f"; delta-v {dv:.1f} km/h" if dv is not None else ""))
-    imp = s["impact"]
-    lines.append(f"  impact: energy loss {_num(imp['energy_loss_J'] / 1000, '.1f', 'kJ')}, "
-                 f"{'physical' if imp['physical'] else 'NOT physical'}")
+    imp = s.get("impact")
+    if imp is not None:  # a one-vehicle case has none
+        lines.append(f"  impact: energy loss {_num(imp['energy_loss_J'] / 1000, '.1f', 'kJ')}, "
+                     f"{'physical' if imp['physical'] else 'NOT physical'}")
     step = s.get("step_size_check")
     if step:
         worst = max((v["rest_shift_m"] for v in step["vehicles"].values() if v["rest_shift_m"] is not None),
@@ -183,8 +184,9 @@ def posterior_lines(out: Path) -> tuple[list[str], list[str]]:
         extra = "".join(f"   {k} {r[k]:.1f}" for k in ("truth", "measured") if k in r)
         return f"  {label}: {r['median']:.1f} km/h   68 % [{a:.1f}, {b:.1f}]   95 % [{lo:.1f}, {hi:.1f}]{extra}"
 
+    what = "initial speed" if d.get("speed_is", "").startswith("initial") else "impact speed"
     for vid, r in d["speeds_kmh"].items():
-        lines.append(row(f"{vid} impact speed", r))
+        lines.append(row(f"{vid} {what}", r))
     for vid, r in d["delta_v_kmh"].items():
         lines.append(row(f"{vid} delta-V", r))
     lines.append(f"  convergence: tau up to {_num(c['tau_max_steps'], '.1f')} steps (chain / tau = "
