@@ -60,7 +60,7 @@ def _cmd_run(args) -> int:
 
     out = run_experiment(args.experiment, args.out, resume=args.resume, workers=args.workers,
                          executor=args.executor, scheduler=args.scheduler, progress=not args.no_progress,
-                         security=args.security, force=args.force)
+                         security=args.security, force=args.force, plots=not args.no_plots)
     _print_summary(summary.run_lines(out))
     return 0
 
@@ -95,7 +95,7 @@ def _cmd_synth(args) -> int:
     from workbench.loop.synth import synth
 
     out = synth(args.case, effects=args.effect or [], noise=args.noise, rate=args.rate, seed=args.seed,
-                out=args.out, tire=args.tire, force=args.force, data_root=args.data_root)
+                out=args.out, tire=args.tire, force=args.force, data_root=args.data_root, dt=args.dt)
     _print_summary(summary.synth_lines(out))
     return 0
 
@@ -135,6 +135,8 @@ def _add_diagnosis_commands(sub) -> None:
     sp.add_argument("--rate", type=float, required=True, metavar="HZ", help="tracking rate, samples per second")
     sp.add_argument("--seed", type=int, required=True, help="noise seed")
     sp.add_argument("--tire", default="gim", help="tyre model that makes the data (default gim)")
+    sp.add_argument("--dt", type=float, default=None, metavar="S",
+                    help="integration step of the data, s (default the case's; the new case keeps its own)")
     sp.add_argument("--out", required=True, metavar="NEW_CASE.toml",
                     help="the new case; NEW_CASE.trajectory.csv and NEW_CASE.truth.json beside it")
     _add_safety_options(sp, what="case files")
@@ -271,7 +273,8 @@ def _add_measured_commands(sub) -> None:
     _add_safety_options(sp, cases=False, what="case files")
     sp.set_defaults(func=_cmd_import_table)
 
-    sp = sub.add_parser("speed", help="impact speeds with profile-likelihood intervals (68 %% and 95 %%)")
+    sp = sub.add_parser("speed", help="impact speeds (a one-vehicle case: initial speeds) with profile-likelihood "
+                                        "intervals (68 %% and 95 %%)")
     sp.add_argument("case", help="case file (TOML) with '<id>.speed_kmh' under [parameters]")
     _add_best_fit_options(sp, "estimator of the best fit, polished by least squares", "random seed")
     sp.add_argument("--out", default=None, help="output folder (default results/<case name>/speed)")
@@ -391,6 +394,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--scheduler", default=None, help="Dask scheduler address, tls:// only, with --security "
                     "(default: start a local cluster with TLS on loopback)")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sp.add_argument("--no-plots", action="store_true", help="write runs.csv and the tables, draw no figures "
+                    "(a later --resume of the finished run draws them)")
     sp.add_argument("--security", default=None, metavar="FILE", help="TLS credentials for a tls:// --scheduler "
                     "(TOML: ca_file, cert, key); a local cluster makes its own")
     _add_safety_options(sp, cases=False, what="tables and plots")

@@ -5,7 +5,8 @@ what ``CaseProblem.residuals_from(X, CaseModel.simulate(X))`` does in numpy,
 candidate by candidate inside one compiled loop: the value row (the case's
 numbers with the candidate's columns written in), the impact
 (the case's impact model's compiled kernel, on one-candidate buffers), both vehicles' runs (the
-specialised run of :func:`~workbench.physics.simulation.kernels`), sampling at
+specialised run of :func:`~workbench.physics.simulation.kernels`; one vehicle and no
+impact in a one-vehicle case), sampling at
 the tracked times, and the residuals against rest positions, delta-v, the
 trajectory and the priors, with the same penalty rule. Why: an estimator such
 as Box's complex evaluates one candidate per call, where numpy's per-array
@@ -52,19 +53,21 @@ def _wrap(a):
     return math.pi - (math.pi - a) % (2.0 * math.pi)
 
 
-def _evaluate(X, base_si, param_cols, si, cols, imp_cols, imp_data, n_info, inp_cols, cg, yaw0, veh, fz, tire_p,
-              tire_dp, eff_p, eff_on, eff_off,
+def _evaluate(X, base_si, param_cols, si, cols, has_impact, imp_cols, imp_data, n_info, inp_cols, cg, yaw0, veh, fz,
+              tire_p, tire_dp, eff_p, eff_on, eff_off,
               dt, t_max, gravity, sample_times, rest_index, rest_obs, rest_scale, dv_vehicle, dv_value, dv_sigma,
               traj_vehicle, traj_k, traj_t, offset_col, traj_obs, prior_index, prior_mean, prior_sd,
               physical_only, penalty, out):
     """Template: residuals (N, R) into ``out`` for candidates X (N, P) in their names' units.
 
-    ``cols``: value-row columns of speed (2), course (2), yaw rate (2), impact
-    centre x, y, normal, mass (2), yaw inertia (2); a candidate's mass scales its static axle
+    ``cols``: value-row columns of speed (V), course (V), yaw rate (V), impact
+    centre x, y, normal, mass (V), yaw inertia (V), V = 2 vehicles, or 1 without impact
+    (``has_impact`` False: the state at t = 0 is the initial state; the impact columns are
+    placeholders, never read); a candidate's mass scales its static axle
     loads ``fz`` and adds ``(ratio - 1) tire_dp`` to its tyre parameters (the per-load part,
     CaseModel.vehicle_constants); ``imp_cols`` those of the impact model's parameters,
     ``imp_data`` its packed case data and ``n_info`` its out_info width
-    (impact_models/__init__.py); ``inp_cols`` (2, 4) those of friction,
+    (impact_models/__init__.py); ``inp_cols`` (V, 4) those of friction,
     steering, slip front, slip rear per vehicle. ``traj_obs`` (7, T): point x,
     point y (vehicle frame), observed x, y, yaw, sigma_xy, sigma_yaw; with
     ``offset_col`` >= 0 the tracked times are ``traj_t`` plus that column of X
@@ -72,30 +75,31 @@ def _evaluate(X, base_si, param_cols, si, cols, imp_cols, imp_data, n_info, inp_
     ``traj_k[p]``.
     """
     n, n_par = X.shape
+    nv = cg.shape[0]  # vehicles
     n_k = sample_times.shape[0]
-    n_w = max(1, min(n, CHUNK, CHUNK_SAMPLES // (2 * N_STATE * max(n_k, 1))))
+    n_w = max(1, min(n, CHUNK, CHUNK_SAMPLES // (nv * N_STATE * max(n_k, 1))))
     rows = np.empty((n_w, base_si.shape[0]))
-    posts = np.empty((n_w, 6))
+    posts = np.empty((n_w, 3 * nv))
     simulated = np.zeros(n_w, dtype=np.bool_)
-    # the chunk's runs (run 2 cc + i: vehicle i of the chunk's candidate cc), advanced together
-    state0s = np.empty((2 * n_w, N_STATE))
-    inps = np.empty((2 * n_w, 4))
-    vcs = np.empty((2 * n_w, veh.shape[1]))
-    fzcs = np.empty((2 * n_w, 2))
-    tpcs = np.empty((2 * n_w,) + tire_p.shape[1:])
-    all_samples = np.empty((2 * n_w, n_k, N_STATE))
-    finals = np.empty((2 * n_w, N_STATE))
-    t_rest = np.empty(2 * n_w)
-    runs = np.empty(2 * n_w, dtype=np.int64)
+    # the chunk's runs (run nv cc + i: vehicle i of the chunk's candidate cc), advanced together
+    state0s = np.empty((nv * n_w, N_STATE))
+    inps = np.empty((nv * n_w, 4))
+    vcs = np.empty((nv * n_w, veh.shape[1]))
+    fzcs = np.empty((nv * n_w, 2))
+    tpcs = np.empty((nv * n_w,) + tire_p.shape[1:])
+    all_samples = np.empty((nv * n_w, n_k, N_STATE))
+    finals = np.empty((nv * n_w, N_STATE))
+    t_rest = np.empty(nv * n_w)
+    runs = np.empty(nv * n_w, dtype=np.int64)
     n_steps = n_steps_for(t_max, dt)
     n_ep = eff_p.shape[0]
     n_eon = eff_on.shape[0]
     n_rest, n_dv, n_traj, n_prior = rest_index.shape[0], dv_vehicle.shape[0], traj_vehicle.shape[0], prior_index.shape[0]
     n_res = out.shape[1]
     # one-candidate buffers of the impact model's batched kernel, reused for every candidate
-    mass, inertia = np.empty(2), np.empty(2)
-    vel1, w1, centre1, normal1 = np.empty((1, 2, 2)), np.empty((1, 2)), np.empty((1, 2)), np.empty(1)
-    p1, state1, info1 = np.empty((1, imp_cols.shape[0])), np.empty((1, 2, 3)), np.empty((1, n_info))
+    mass, inertia = np.empty(nv), np.empty(nv)
+    vel1, w1, centre1, normal1 = np.empty((1, nv, 2)), np.empty((1, nv)), np.empty((1, 2)), np.empty(1)
+    p1, state1, info1 = np.empty((1, imp_cols.shape[0])), np.empty((1, nv, 3)), np.empty((1, n_info))
     for c0 in range(0, n, n_w):
         n_c = min(n_w, n - c0)
         n_runs = 0
@@ -106,33 +110,38 @@ def _evaluate(X, base_si, param_cols, si, cols, imp_cols, imp_data, n_info, inp_
             row[:] = base_si
             for p in range(n_par):
                 row[param_cols[p]] = X[c, p] * si[p]
-            for i in range(2):
-                r = 2 * cc + i
+            for i in range(nv):
+                r = nv * cc + i
                 vcs[r, :] = veh[i, :]
                 fzcs[r, :] = fz[i, :]
                 tpcs[r] = tire_p[i]
-                vcs[r, 0], vcs[r, 1] = row[cols[9 + i]], row[cols[11 + i]]
+                vcs[r, 0], vcs[r, 1] = row[cols[3 * nv + 3 + i]], row[cols[4 * nv + 3 + i]]
                 mass[i], inertia[i] = vcs[r, 0], vcs[r, 1]
                 ratio = vcs[r, 0] / veh[i, 0]
                 if ratio != 1.0:  # exact where the mass is the case's: the same numbers as before
                     fzcs[r, 0], fzcs[r, 1] = fz[i, 0] * ratio, fz[i, 1] * ratio
                     tpcs[r] = tire_p[i] + (ratio - 1.0) * tire_dp[i]
-                speed, course = row[cols[i]], row[cols[2 + i]]
+                speed, course = row[cols[i]], row[cols[nv + i]]
                 vel1[0, i, 0], vel1[0, i, 1] = speed * math.cos(course), speed * math.sin(course)
-                w1[0, i], centre1[0, i] = row[cols[4 + i]], row[cols[6 + i]]
-            normal1[0] = row[cols[8]]
-            for q in range(imp_cols.shape[0]):
-                p1[0, q] = row[imp_cols[q]]
-            _IMPACT(mass, inertia, cg, vel1, w1, centre1, normal1, p1, imp_data, state1, info1)
-            for i in range(2):
-                for q in range(3):
-                    post[3 * i + q] = state1[0, i, q]
-            simulated[cc] = not (info1[0, 3] >= 0.0 or (physical_only and not info1[0, 7] > 0.5))
+                w1[0, i] = row[cols[2 * nv + i]]
+            simulated[cc] = True
+            if not has_impact:  # one vehicle: it starts in its initial state
+                for i in range(nv):
+                    post[3 * i], post[3 * i + 1], post[3 * i + 2] = vel1[0, i, 0], vel1[0, i, 1], w1[0, i]
+            else:
+                centre1[0, 0], centre1[0, 1], normal1[0] = row[cols[6]], row[cols[7]], row[cols[8]]
+                for q in range(imp_cols.shape[0]):
+                    p1[0, q] = row[imp_cols[q]]
+                _IMPACT(mass, inertia, cg, vel1, w1, centre1, normal1, p1, imp_data, state1, info1)
+                for i in range(nv):
+                    for q in range(3):
+                        post[3 * i + q] = state1[0, i, q]
+                simulated[cc] = not (info1[0, 3] >= 0.0 or (physical_only and not info1[0, 7] > 0.5))
             if not simulated[cc]:
                 out[c, :] = penalty  # not approaching, or unphysical where asked: no need to simulate
                 continue
-            for i in range(2):
-                r = 2 * cc + i
+            for i in range(nv):
+                r = nv * cc + i
                 state0s[r, 0], state0s[r, 1], state0s[r, 2] = cg[i, 0], cg[i, 1], yaw0[i]
                 state0s[r, 3], state0s[r, 4], state0s[r, 5] = post[3 * i], post[3 * i + 1], post[3 * i + 2]
                 for q in range(4):
@@ -145,7 +154,7 @@ def _evaluate(X, base_si, param_cols, si, cols, imp_cols, imp_data, n_info, inp_
         else:
             for o in range(n_runs):
                 r = runs[o]
-                g = 2 * c0 + r  # the run's row in the whole batch
+                g = nv * c0 + r  # the run's row in the whole batch
                 _RUN(state0s[r], vcs[r], inps[r], fzcs[r], tpcs[r, 0], tpcs[r, 1], eff_p[g % n_ep],
                      eff_on[g % n_eon], eff_off, dt, n_steps, gravity, sample_times, all_samples[r], finals[r])
         for cc in range(n_c):  # residuals
@@ -154,8 +163,8 @@ def _evaluate(X, base_si, param_cols, si, cols, imp_cols, imp_data, n_info, inp_
             c = c0 + cc
             row = rows[cc]
             post = posts[cc]
-            final = finals[2 * cc:2 * cc + 2]
-            samples = all_samples[2 * cc:2 * cc + 2]
+            final = finals[nv * cc:nv * (cc + 1)]
+            samples = all_samples[nv * cc:nv * (cc + 1)]
             j = 0
             for o in range(n_rest):
                 i = rest_index[o]
@@ -165,7 +174,7 @@ def _evaluate(X, base_si, param_cols, si, cols, imp_cols, imp_data, n_info, inp_
                     j += 1
             for o in range(n_dv):
                 i = dv_vehicle[o]
-                speed, course = row[cols[i]], row[cols[2 + i]]
+                speed, course = row[cols[i]], row[cols[nv + i]]
                 change = math.hypot(post[3 * i] - speed * math.cos(course), post[3 * i + 1] - speed * math.sin(course))
                 out[c, j] = (change - dv_value[o]) / dv_sigma[o]
                 j += 1
@@ -237,8 +246,9 @@ class CompiledResiduals:
         c = model._cols
         import impact_models
 
-        bound = impact_models.bind(case, model.column)
-        self.kernel = evaluator(model.tire, [e for e, _ in model.effects], bound.model)
+        # a one-vehicle case has no impact: the default model's kernel is compiled in, never called
+        bound = impact_models.bind(case, model.column) if case.impact else None
+        self.kernel = evaluator(model.tire, [e for e, _ in model.effects], bound and bound.model)
         self.model = model
         varied = set(model.param_columns.tolist())
         if model.effects:
@@ -262,10 +272,12 @@ class CompiledResiduals:
             traj_obs, traj_vehicle, traj_t, traj_k = np.zeros((7, 0)), np.zeros(0, np.int64), np.zeros(0), \
                 np.zeros(0, np.int64)
         ids = case.vehicle_ids
+        impact_cols = c["centre"] + [c["normal"]] if bound else [0, 0, 0]  # placeholders without impact
         self._fixed = (
             _f(model.base_si), _i(model.param_columns), _f(model.si),
-            _i(c["speed"] + c["course"] + c["yaw_rate"] + c["centre"] + [c["normal"]] + c["mass"] + c["inertia"]),
-            _i(bound.columns), _f(bound.data), len(impact_models.INFO) + len(bound.model.extras), _i(c["inputs"]),
+            _i(c["speed"] + c["course"] + c["yaw_rate"] + impact_cols + c["mass"] + c["inertia"]), bound is not None,
+            _i(bound.columns if bound else []), _f(bound.data if bound else []),
+            len(impact_models.INFO) + (len(bound.model.extras) if bound else 0), _i(c["inputs"]),
             _f(model.cg), _f(model.yaw0), _f(model.veh), _f(model.fz), _f(model.tire_p), _f(model.tire_dp))
         self._eff = (eff_p, on, eff_off)
         self._rest = (float(case.dt), float(case.t_max), float(case.gravity),
