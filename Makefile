@@ -28,8 +28,8 @@ test: setup
 # the measured validations (assumptions fixed, and as nuisances) and the undeclared-effects study
 # (which also resumes: a run already in its runs.csv is not run again). The effects study is the longest (docs/diagnosis.md); to try it:
 #   workbench effects-study experiments/undeclared-effects.toml --smoke --workers 2
-# Not here: the mismatch study (experiments/undeclared-effects-mismatch.toml, 504 diagnoses, no
-# resume yet): python -m workbench.loop.mismatch_study experiments/undeclared-effects-mismatch.toml
+# Not here: the mismatch study (experiments/undeclared-effects-mismatch.toml, 504 diagnoses; --resume
+# continues it): workbench mismatch-study experiments/undeclared-effects-mismatch.toml --workers 2 --resume
 RUN_EXPERIMENTS := paper-artificial paper-identifiability paper-sapporo paper-sapporo-physical estimator-benchmark \
 	impact-models impact-models-measured
 

@@ -109,6 +109,18 @@ def _cmd_effects_study(args) -> int:
     return 0
 
 
+def _cmd_mismatch_study(args) -> int:
+    import json
+
+    from workbench.loop.mismatch_study import run_study
+
+    out, summary = run_study(args.config, args.out, workers=args.workers, smoke=args.smoke, resume=args.resume,
+                             force=args.force, progress=not args.quiet)
+    print(json.dumps(summary, indent=2))
+    print(f"wrote {out}/runs.csv, {out}/summary.json")
+    return 0
+
+
 def _add_diagnosis_commands(sub) -> None:
     sp = sub.add_parser("diagnose", help="fit the base model, trace the residual to missing effects, refit, report")
     sp.add_argument("case", help="case file (TOML) with observations (tracked positions make effects detectable)")
@@ -152,6 +164,20 @@ def _add_diagnosis_commands(sub) -> None:
     sp.add_argument("--no-progress", action="store_true", help="no progress line")
     _add_safety_options(sp, cases=False, what="tables and plots")
     sp.set_defaults(func=_cmd_effects_study)
+
+    sp = sub.add_parser("mismatch-study", help="the diagnosis on data made with settings the fit does not share: "
+                        "clean, library effects, effects the library lacks")
+    sp.add_argument("config", help="study file (TOML, e.g. experiments/undeclared-effects-mismatch.toml)")
+    sp.add_argument("--smoke", action="store_true", help="the smoke subset (first seed, clean data at three "
+                    "mismatches, each effect once, [smoke_settings] budget) into results/<study name>-smoke")
+    sp.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    sp.add_argument("--out", default=None, help="output folder (default results/<study name>[-smoke])")
+    sp.add_argument("--resume", action="store_true", help="continue an interrupted run: keep every whole row of "
+                    "DIR/runs.csv, run only the tasks it lacks")
+    sp.add_argument("--quiet", action="store_true", help="no progress line per finished task on stderr")
+    sp.add_argument("--force", action="store_true", help="start over where DIR/runs.csv exists (it is replaced), "
+                    "and replace a summary.json this workbench did not write (or that was changed since)")
+    sp.set_defaults(func=_cmd_mismatch_study)
 
 # --- end of the diagnosis commands
 

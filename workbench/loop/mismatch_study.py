@@ -1,7 +1,7 @@
 """The mismatch study: the diagnosis on data made by settings the fit does not share (issue 11, point 6).
 
-``python -m workbench.loop.mismatch_study experiments/undeclared-effects-mismatch.toml [--smoke]
-[--out DIR] [--workers N]``. Each task makes tracked data from a scenario with one
+``workbench mismatch-study experiments/undeclared-effects-mismatch.toml [--smoke] [--workers N]
+[--out DIR] [--resume] [--force]`` (:func:`run_study`). Each task makes tracked data from a scenario with one
 *mismatch* (another tyre model, the tyres' stiffness scaled, a finer time step, mass and yaw
 inertia scaled: settings the fit keeps at the scenario's values), clean or with one effect:
 a library effect, or one the library lacks (workbench/loop/foreign_effects.py, written only
@@ -14,17 +14,17 @@ issue asks:
 - foreign effect: *wrong* when an effect other than its listed physically equivalent stand-ins
   is kept, or a stand-in is kept without bringing the error to 1.5 x the noise.
 
-Writes ``runs.csv`` (one row per task, appended as tasks finish) and ``summary.json`` (rates
-with their counts). ``--smoke``: a subset (:func:`smoke_tasks`: three clean cases, each effect
+Writes ``runs.csv`` (one row per task, appended as tasks finish; ``--resume`` runs only the
+tasks it lacks) and ``summary.json`` (rates with their counts, from every row). ``--smoke``: a subset (:func:`smoke_tasks`: three clean cases, each effect
 once), with the estimator budget of ``[smoke_settings]``, for a check in minutes.
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
 import dataclasses
-import json
+import io as _io
+import os
 import sys
 import time
 import tomllib
@@ -35,7 +35,7 @@ from workbench.errors import InputError
 from workbench.loop.foreign_effects import EFFECTS as FOREIGN
 from workbench.loop.foreign_effects import available
 
-COLUMNS = ["scenario", "mismatch", "kind", "effect", "seed", "verdict", "kept", "base_model_change",
+COLUMNS = ["scenario", "mismatch", "kind", "effect", "seed", "max_evals", "verdict", "kept", "base_model_change",
            "rms_before_m", "rms_after_m", "noise_rms_m", "outcome", "wall_time_s"]
 
 
@@ -168,7 +168,7 @@ def run_one(task: dict) -> dict:
     if not chosen and joint:
         chosen = {"change": " and ".join(joint) + " (with the effect)"}
     return {"scenario": Path(task["scenario"]).stem, "mismatch": m["label"], "kind": j["kind"],
-            "effect": j.get("name", ""), "seed": task["seed"], "verdict": data["residual_verdict"],
+            "effect": j.get("name", ""), "seed": task["seed"], "max_evals": task["max_evals"], "verdict": data["residual_verdict"],
             "kept": ";".join(kept), "base_model_change": chosen["change"] if chosen else "",
             "rms_before_m": data["before"]["rms_position_m"], "rms_after_m": after, "noise_rms_m": noise,
             "outcome": outcome, "wall_time_s": round(time.perf_counter() - t0, 1)}
@@ -188,54 +188,76 @@ def summarise(rows: list[dict]) -> dict:
                             for m in sorted({r["mismatch"] for r in rows})}}
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m workbench.loop.mismatch_study", description=__doc__.split("\n")[0])
-    ap.add_argument("config")
-    ap.add_argument("--smoke", action="store_true", help="only the [smoke] subset, smaller budget")
-    ap.add_argument("--out", default=None)
-    ap.add_argument("--workers", type=int, default=1)
-    ap.add_argument("--force", action="store_true", help="replace the runs.csv and summary.json of an earlier run")
-    a = ap.parse_args(argv)
-    try:
-        if a.workers < 1:
-            raise InputError(f"must be a positive integer, not {a.workers}", key="--workers")
-        cfg = load_config(a.config, a.smoke)
-        out = Path(a.out or Path("results") / (cfg.get("name", "mismatch") + ("-smoke" if a.smoke else "")))
-        if out.exists() and not out.is_dir():
-            raise InputError(f"{out} exists and is not a folder", key="--out")
-        found = [n for n in ("runs.csv", "summary.json") if (out / n).exists()]
-        if found and not a.force:  # an earlier study's rows are never lost by accident
-            raise InputError(f"{out} already holds {', '.join(found)} of an earlier run: choose another --out, "
-                             "or add --force to replace them", key="--out")
-    except InputError as exc:
-        print(f"mismatch-study: error: {exc}", file=sys.stderr)
-        return 2
-    out.mkdir(parents=True, exist_ok=True)
+def task_key(row: dict) -> tuple:
+    """A task's identity from its runs.csv row (or from :func:`task_row_key` for a task): what
+    --resume compares; the budget is part of it, so a smoke row is never taken for the study's."""
+    return (str(row["scenario"]), str(row["mismatch"]), str(row["kind"]), str(row["effect"] or ""),
+            int(row["seed"]), int(row["max_evals"]))
+
+
+def task_row_key(task: dict) -> tuple:
+    return task_key({"scenario": Path(task["scenario"]).stem, "mismatch": task["mismatch"]["label"],
+                     "kind": task["job"]["kind"], "effect": task["job"].get("name", ""), "seed": task["seed"],
+                     "max_evals": task["max_evals"]})
+
+
+def run_study(config: str, out: str | None = None, workers: int = 1, smoke: bool = False, resume: bool = False,
+              force: bool = False, progress: bool = True) -> tuple[Path, dict]:
+    """``workbench mismatch-study``: run (or, with ``resume``, continue) the study into ``out``
+    (default ``results/<name>[-smoke]``); returns the folder and the summary.
+
+    The run-folder machinery of ``workbench run`` (docs/interface.md, "Outputs, paths and
+    locks"): ``--out`` checked before any task, the folder locked while the study runs, one
+    row of runs.csv written and flushed per finished task, ``--resume`` keeping every whole row
+    (a torn last line cut off) and running only the rest, summary.json from all the rows
+    written through the output set at the end. A runs.csv already there is never replaced
+    without ``--force`` (start over) and never continued without ``--resume``.
+    """
+    from workbench import io
+    from workbench.studies.execution import execute
+    from workbench.studies.experiment import read_done
+
+    if not isinstance(workers, int) or workers < 1:
+        raise InputError(f"must be a positive integer, not {workers!r}", key="--workers")
+    cfg = load_config(config, smoke)
+    outs = io.output_set(Path(out) if out else Path("results") / (cfg.get("name", "mismatch") + ("-smoke" if smoke else "")),
+                         ["summary.json"], force=force, command="mismatch-study")
+    out_dir = outs.out_dir
     todo = tasks(cfg)
-    rows = []
-    with open(out / "runs.csv", "w", newline="", encoding="utf-8") as fh:
-        w = csv.DictWriter(fh, COLUMNS)
-        w.writeheader()
-        if a.workers > 1:
-            from concurrent.futures import ProcessPoolExecutor, as_completed
-
-            with ProcessPoolExecutor(a.workers) as pool:
-                for f in as_completed([pool.submit(run_one, t) for t in todo]):
-                    rows.append(f.result())
-                    w.writerow(rows[-1])
-                    fh.flush()
-        else:
-            for t in todo:
-                rows.append(run_one(t))
-                w.writerow(rows[-1])
+    runs_csv = out_dir / "runs.csv"
+    if runs_csv.exists() and not (resume or force):
+        raise InputError(f"{out_dir} already holds runs.csv of an earlier run: add --resume to continue it, "
+                         "--force to start over, or choose another --out", key="--out")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with io.folder_lock(out_dir):   # one runner per folder: two would run every task twice
+        if runs_csv.exists() and not resume:
+            runs_csv.unlink()       # --force: start over
+        done = (read_done(runs_csv, COLUMNS, {task_row_key(t) for t in todo}, key=task_key)
+                if runs_csv.exists() else set())
+        todo = [t for t in todo if task_row_key(t) not in done]
+        t0, n_done = time.perf_counter(), 0
+        with open(runs_csv, "a", encoding="utf-8", newline="") as fh:
+            if fh.tell() == 0:
+                fh.write(",".join(COLUMNS) + "\n")
                 fh.flush()
-                print(f"{rows[-1]['mismatch']} / {rows[-1]['effect'] or 'clean'} seed {rows[-1]['seed']}: "
-                      f"{rows[-1]['outcome']} (kept {rows[-1]['kept'] or 'nothing'}, verdict {rows[-1]['verdict']})",
-                      file=sys.stderr, flush=True)
-    (out / "summary.json").write_text(json.dumps(summarise(rows), indent=2) + "\n", encoding="utf-8")
-    print(json.dumps(summarise(rows), indent=2))
-    return 0
 
+            def finished(row: dict) -> None:
+                nonlocal n_done
+                buf = _io.StringIO()
+                csv.DictWriter(buf, COLUMNS, lineterminator="\n").writerow(row)
+                fh.write(buf.getvalue())   # one write per row, then flush: a kill loses no whole row
+                fh.flush()
+                os.fsync(fh.fileno())
+                n_done += 1
+                if progress:
+                    el = time.perf_counter() - t0
+                    print(f"{n_done}/{len(todo)} ({el / 60:.1f} min): {row['mismatch']} / {row['effect'] or 'clean'} "
+                          f"seed {row['seed']}: {row['outcome']} (kept {row['kept'] or 'nothing'}, verdict "
+                          f"{row['verdict']})", file=sys.stderr, flush=True)
 
-if __name__ == "__main__":
-    raise SystemExit(main())
+            execute(todo, run_one, finished, workers)
+        with open(runs_csv, encoding="utf-8", newline="") as fh:
+            summary = summarise(list(csv.DictReader(fh)))
+        with outs:
+            outs.write_json("summary.json", summary)
+    return out_dir, summary

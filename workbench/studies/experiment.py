@@ -385,13 +385,15 @@ def task_key(row: dict) -> tuple:
             + (str(row["estimator"]), int(row["seed"]), int(row["max_evals"])))
 
 
-def read_done(runs_csv: Path, columns: list[str], keys: set[tuple] | None = None) -> set[tuple]:
+def read_done(runs_csv: Path, columns: list[str], keys: set[tuple] | None = None, key=None) -> set[tuple]:
     """Keys of the whole rows of an existing runs.csv; a torn last line is cut off the file.
 
     The file is checked to be this experiment's first (its header is ``columns``
     and every whole row is one of its runs, ``keys``): a foreign file is refused
-    untouched.
+    untouched. ``key``: a run's identity from its row (default :func:`task_key`; the mismatch
+    study passes its own).
     """
+    key_of = task_key if key is None else key
     raw = runs_csv.read_bytes()
     whole = raw[: raw.rfind(b"\n") + 1]
     header = ",".join(columns).encode() + b"\n"
@@ -410,13 +412,13 @@ def read_done(runs_csv: Path, columns: list[str], keys: set[tuple] | None = None
         if len(values) != len(columns):
             continue
         try:
-            key = task_key(dict(zip(columns, values)))
+            row_key = key_of(dict(zip(columns, values)))
         except ValueError:
-            key = None
-        if keys is not None and key not in keys:
+            row_key = None
+        if keys is not None and row_key not in keys:
             raise InputError(f"{runs_csv} line {n} is not a run of this experiment; left as it is: move it away "
                              "or choose another --out", key="--resume")
-        done.add(key)
+        done.add(row_key)
     if raw != whole:
         with open(runs_csv, "r+b") as fh:
             fh.truncate(len(whole) if rows else 0)

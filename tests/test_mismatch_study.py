@@ -1,0 +1,112 @@
+"""`workbench mismatch-study` (issue 11, point 6): its task list and its run folder.
+
+No diagnosis runs here (each takes about a minute; the study itself is the measurement,
+docs/diagnosis.md): the task list is read from the shipped study file, and the run-folder
+tests replace the one-task function ``run_one`` by a function that returns the task's row
+at once, so what is checked is the machinery around it: the subset, the refusals, the
+one-row-per-task file, ``--resume`` after an interrupted run and the summary from every row.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from workbench import cli
+from workbench.loop import mismatch_study as ms
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = str(ROOT / "experiments" / "undeclared-effects-mismatch.toml")
+
+
+def test_mismatch_study_smoke_subset_covers_every_effect_once_on_mismatched_data():
+    """`--smoke` of the mismatch study: clean data at SMOKE_CLEAN mismatches and each library and
+    foreign effect of the study file exactly once, every task with a mismatch (a setting the fit
+    does not share), the first seed, the smoke budget, an effect with a `scenario` only there.
+    Reference: the effect names and mismatches read from the study file itself, not written here."""
+    full_cfg, smoke_cfg = ms.load_config(CONFIG), ms.load_config(CONFIG, smoke=True)
+    full, smoke = ms.tasks(full_cfg), ms.tasks(smoke_cfg)
+    names = [e["name"] for e in full_cfg["effects"] + full_cfg["foreign"]]
+    assert sorted(t["job"]["name"] for t in smoke if t["job"]["kind"] != "clean") == sorted(names)
+    clean = [t["mismatch"]["label"] for t in smoke if t["job"]["kind"] == "clean"]
+    assert len(set(clean)) == len(clean) == ms.SMOKE_CLEAN
+    assert all(t["mismatch"] for t in smoke) and {t["seed"] for t in smoke} == {full_cfg["seeds"]["first"]}
+    assert all(t["max_evals"] == smoke_cfg["max_evals"] < full_cfg["max_evals"] for t in smoke)
+    assert len(smoke) == ms.SMOKE_CLEAN + len(names) < len(full) / 10
+    for e in full_cfg["effects"] + full_cfg["foreign"]:     # an effect tied to a scenario runs only there
+        if "scenario" in e:
+            assert {t["scenario"] for t in full if t["job"].get("name") == e["name"]} == \
+                {str(full_cfg["_root"] / e["scenario"])}
+    # every task has its own identity (what --resume compares), and a smoke task is not a full one
+    keys = [ms.task_row_key(t) for t in full]
+    assert len(set(keys)) == len(keys)
+    assert not {ms.task_row_key(t) for t in smoke} & set(keys)
+
+
+def fake_row(task: dict) -> dict:
+    """The row run_one would return, with an outcome chosen from the task alone (no diagnosis)."""
+    j = task["job"]
+    return {"scenario": Path(task["scenario"]).stem, "mismatch": task["mismatch"]["label"], "kind": j["kind"],
+            "effect": j.get("name", ""), "seed": task["seed"], "max_evals": task["max_evals"], "verdict": "none",
+            "kept": "", "base_model_change": "", "rms_before_m": 0.05, "rms_after_m": 0.05, "noise_rms_m": 0.042,
+            "outcome": {"clean": "right", "library": "missed", "foreign": "not kept"}[j["kind"]],
+            "wall_time_s": 0.0}
+
+
+def test_mismatch_study_resumes_an_interrupted_run_and_summarises_every_row(tmp_path, monkeypatch, capsys):
+    """A run killed after 4 of the 15 smoke tasks leaves 4 whole rows and a torn fifth line; the same
+    command again is exit 2 naming --out (the rows are kept, not replaced); with --resume it cuts the
+    torn line, runs only the 11 missing tasks, and summary.json counts all 15 (3 clean, 8 library, 4
+    foreign: the study file's own numbers). Reference: the task list of the shipped study file."""
+    calls: list[tuple] = []
+
+    def interrupted(task):
+        if len(calls) == 4:
+            with open(tmp_path / "runs.csv", "a", encoding="utf-8") as fh:
+                fh.write("intersection-spin,sakai ty")        # the line a kill would tear
+            raise KeyboardInterrupt
+        calls.append(ms.task_row_key(task))
+        return fake_row(task)
+
+    monkeypatch.setattr(ms, "run_one", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        ms.run_study(CONFIG, str(tmp_path), smoke=True, progress=False)
+    first = (tmp_path / "runs.csv").read_text()
+    assert first.count("\n") == 5 and not (tmp_path / "summary.json").exists()
+
+    assert cli.main(["mismatch-study", CONFIG, "--smoke", "--out", str(tmp_path), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "--out" in err and "--resume" in err and "Traceback" not in err
+    assert (tmp_path / "runs.csv").read_text() == first
+
+    again: list[tuple] = []
+    monkeypatch.setattr(ms, "run_one", lambda t: again.append(ms.task_row_key(t)) or fake_row(t))
+    assert cli.main(["mismatch-study", CONFIG, "--smoke", "--out", str(tmp_path), "--resume", "--quiet"]) == 0
+    smoke = [ms.task_row_key(t) for t in ms.tasks(ms.load_config(CONFIG, smoke=True))]
+    assert len(again) == len(smoke) - 4 and not set(again) & set(calls)
+    rows = pd.read_csv(tmp_path / "runs.csv", keep_default_na=False)
+    assert list(rows.columns) == ms.COLUMNS and len(rows) == len(smoke)
+    assert sorted(ms.task_key(r) for r in rows.to_dict("records")) == sorted(smoke)
+    import json
+
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert (summary["clean_false_claims"]["of"], summary["library_found_first_alone"]["of"],
+            summary["foreign_wrong"]["of"]) == (3, 8, 4)
+    assert summary["clean_false_claims"]["count"] == 0 and summary["library_found_first_alone"]["count"] == 0
+
+
+def test_mismatch_study_refuses_a_foreign_runs_csv_and_bad_workers(tmp_path, capsys):
+    """An --out holding a runs.csv the study did not write is exit 2 naming --out (and, with
+    --resume, naming --resume: its columns differ), the file left as it was; --workers 0 is exit 2
+    and creates nothing. Nothing is run (the checks come before any task)."""
+    (tmp_path / "runs.csv").write_text("earlier rows\n")
+    assert cli.main(["mismatch-study", CONFIG, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "--out" in err and "--force" in err and "Traceback" not in err
+    assert cli.main(["mismatch-study", CONFIG, "--out", str(tmp_path), "--resume"]) == 2
+    assert "--resume" in capsys.readouterr().err
+    assert (tmp_path / "runs.csv").read_text() == "earlier rows\n"
+    assert cli.main(["mismatch-study", CONFIG, "--out", str(tmp_path / "new"), "--workers", "0"]) == 2
+    assert "--workers" in capsys.readouterr().err and not (tmp_path / "new").exists()
