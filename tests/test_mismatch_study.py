@@ -110,3 +110,40 @@ def test_mismatch_study_refuses_a_foreign_runs_csv_and_bad_workers(tmp_path, cap
     assert (tmp_path / "runs.csv").read_text() == "earlier rows\n"
     assert cli.main(["mismatch-study", CONFIG, "--out", str(tmp_path / "new"), "--workers", "0"]) == 2
     assert "--workers" in capsys.readouterr().err and not (tmp_path / "new").exists()
+
+
+def test_mass_nuisances_at_their_prior_means_leave_the_residual_unchanged():
+    """The base-model step frees each vehicle's mass and yaw inertia with a prior of
+    MASS_PRIOR_REL_SD around the written value; delta_bic compares the model without them as the
+    one with them at their prior means, their residuals 0 appended (evidence.delta_bic). Checked
+    here: at those means the freed model's residual vector IS the base residual followed by one
+    zero per freed parameter (same simulation: the written masses), and moving A's mass by one
+    prior sd changes the prior residual by exactly 1 and the tracked residuals. Reference: the
+    definition of a Gaussian prior residual, (value - mean) / sd, and the base model's own run;
+    tolerance 1e-9: the same arithmetic."""
+    import numpy as np
+
+    from workbench.cases.case import load_case
+    from workbench.fit.objective import CaseProblem
+    from workbench.loop.base_model import MASS_PRIOR_REL_SD, with_mass_nuisances
+    from workbench.loop.synth import make_synthetic
+
+    case = load_case(ROOT / "experiments" / "cases" / "diagnosis" / "intersection-spin.toml")
+    case = make_synthetic(case, [], 0.03, 0.5, 10.0, seed=3).case
+    freed, start = with_mass_nuisances(case)
+    names = list(freed.parameters)[len(case.parameters):]
+    assert names == ["A.mass", "A.yaw_inertia", "B.mass", "B.yaw_inertia"]
+    assert start == [v for veh in case.vehicles for v in (veh.mass, veh.yaw_inertia)]
+    assert all(freed.priors[n][1] == MASS_PRIOR_REL_SD * freed.priors[n][0] for n in names)
+    base, nuis = CaseProblem(case, "gim", "wls"), CaseProblem(freed, "gim", "wls")
+    x = base.model.x0
+    r0 = base.residuals(x[None, :])[0]
+    x1 = np.concatenate([x, start])
+    r1 = nuis.residuals(x1[None, :])[0]
+    assert r1.size == r0.size + 4
+    np.testing.assert_allclose(r1[:r0.size], r0, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(r1[r0.size:], 0.0, atol=1e-12)
+    x1[len(x)] *= 1 + MASS_PRIOR_REL_SD
+    r2 = nuis.residuals(x1[None, :])[0]
+    assert abs(r2[r0.size] - 1.0) < 1e-9 and np.abs(r2[:r0.size] - r0).max() > 0.1
+    assert with_mass_nuisances(freed) == (None, [])       # nothing left to free

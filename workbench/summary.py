@@ -95,7 +95,7 @@ def diagnose_lines(out: Path) -> tuple[list[str], list[str]]:
     bm = d.get("base_model") or {}
     if bm.get("tried"):
         ch = bm.get("chosen")
-        lines.append(f"  base model: {len(bm['tried'])} tyre model / stiffness changes tried; "
+        lines.append(f"  base model: {len(bm['tried'])} tyre model / stiffness / mass changes tried; "
                      + (f"chosen {ch['change']} (chi2 {bm['chi2_before']:.1f} -> {bm['chi2_after']:.1f})" if ch
                         else f"none better by the evidence rule (chi2 {bm['chi2_before']:.1f} stays)"))
     if d["selected"]:

@@ -9,6 +9,15 @@ effective sample sizes; a stiffness scale costs one parameter, ln n_eff). The be
 delta-BIC above the threshold replaces the base model; diagnosis.json reports every try under
 ``base_model``.
 
+The vehicles' masses and yaw inertias, written as known, are assumptions too: a reconstruction
+takes the mass from the registration papers plus occupants and load, the yaw inertia from an
+empirical formula. Freed per vehicle as nuisance parameters (``<id>.mass``, ``<id>.yaw_inertia``,
+addressable, docs/case-format.md) with Gaussian priors of :data:`MASS_PRIOR_REL_SD` around the
+written values, they are a further alternative (:func:`with_mass_nuisances`). Their priors are
+residuals, so the fit gains as many residuals as parameters; the model without them is the one
+with them held at their prior means (those residuals 0, :func:`workbench.loop.evidence.delta_bic`),
+and each costs ln n_eff like any parameter.
+
 The stiffness scale is not an addressable case parameter (the kernel's tyre parameters are
 per-vehicle constants, workbench/cases/addressing.py), so it is fitted on a grid,
 :data:`STIFFNESS_SCALES`, each value a case whose vehicles' ``[vehicles.tires.<model>]``
@@ -20,6 +29,8 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
+
 from workbench import registry
 from workbench.errors import InputError
 from workbench.fit.objective import CaseProblem
@@ -28,6 +39,31 @@ from workbench.loop.refit import ModelFit, fit_summary, least_squares
 
 #: stiffness scales tried (a grid: the scale is not an addressable parameter)
 STIFFNESS_SCALES = (0.7, 0.85, 1.15, 1.3)
+#: sd of the priors on each vehicle's mass and yaw inertia as nuisances, as a fraction of the
+#: written value: the +-5 % class of a mass from the papers plus an unknown load (the mismatch
+#: study's, experiments/undeclared-effects-mismatch.toml); the bounds are MASS_PRIOR_BOUND_SD sd
+#: either side, wide enough not to cut the prior (docs/case-format.md, "Priors")
+MASS_PRIOR_REL_SD = 0.05
+MASS_PRIOR_BOUND_SD = 4.0
+
+
+def with_mass_nuisances(case):
+    """``case`` with every vehicle's mass and yaw inertia freed under [parameters] with a prior
+    N(written, MASS_PRIOR_REL_SD x written) (those already parameters of the case left as they
+    are), and the written values in the order of the new parameters; None when there is none to free."""
+    params, priors, added = dict(case.parameters), dict(case.priors), []
+    for v in case.vehicles:
+        for attr in ("mass", "yaw_inertia"):
+            name, value = f"{v.id}.{attr}", float(getattr(v, attr))
+            if name in params:
+                continue
+            sd = MASS_PRIOR_REL_SD * value
+            params[name] = (value - MASS_PRIOR_BOUND_SD * sd, value + MASS_PRIOR_BOUND_SD * sd)
+            priors[name] = (value, sd)
+            added.append(value)
+    if not added:
+        return None, []
+    return dataclasses.replace(case, parameters=params, priors=priors), added
 
 
 def scaled_tyres(case, tire, scale: float):
@@ -48,40 +84,62 @@ def scaled_tyres(case, tire, scale: float):
     return dataclasses.replace(case, vehicles=tuple(vehicles))
 
 
-def _try(base: ModelFit, case, tire: str, seed: int, k_extra: int) -> ModelFit | None:
+def _try(base: ModelFit, case, tire: str, seed: int, k_extra: int, extra=()) -> ModelFit | None:
+    """``case`` (a changed base model) fitted by least squares from ``base``'s parameters (and
+    ``extra``, the start of parameters ``case`` adds after them)."""
     try:
         problem = CaseProblem(case, tire, "wls")
     except InputError:
         return None
-    x, r, nfev = least_squares(problem, [base.x], seed)   # a local change of the base model: from its fit
+    x0 = np.concatenate([base.x, np.asarray(extra, dtype=float)])
+    x, r, nfev = least_squares(problem, [x0], seed)   # a local change of the base model: from its fit
     fit = ModelFit(case, problem, x, r, nfev, list(base.added))
     fit.k_extra = k_extra
     return fit
 
 
-def alternatives(base: ModelFit, seed: int) -> list[tuple[ModelFit, dict]]:
-    """``base`` refitted with every other registered tyre model and each stiffness scale (its
-    added effects kept): (fit, what changed) for each that could be set up."""
+def same_change(a: dict, b: dict) -> bool:
+    return all(a.get(k) == b.get(k) for k in ("tire_model", "stiffness_scale", "mass_nuisances"))
+
+
+def alternatives(base: ModelFit, seed: int, only: list[dict] | None = None) -> list[tuple[ModelFit, dict]]:
+    """``base`` refitted with every other registered tyre model, each stiffness scale and the masses
+    and yaw inertias as nuisances (its added effects kept): (fit, what changed) for each that could
+    be set up; ``only``: just these changes (records of :func:`adequate_base`'s tries)."""
     tire = base.problem.model.tire.name
     fits = []
+
+    def wanted(what: dict) -> bool:
+        return only is None or any(same_change(what, o) for o in only)
+
     for name in registry.names("tire_models"):
-        if name == tire:
+        if name == tire or not wanted({"tire_model": name, "stiffness_scale": 1.0}):
             continue
         fit = _try(base, base.case, name, seed, 0)
         if fit is not None:
             fits.append((fit, {"tire_model": name, "stiffness_scale": 1.0, "parameters_freed": []}))
     for scale in STIFFNESS_SCALES:
+        if not wanted({"tire_model": tire, "stiffness_scale": scale}):
+            continue
         case = scaled_tyres(base.case, tire, scale)
         fit = None if case is None else _try(base, case, tire, seed, 1)
         if fit is not None:
             fits.append((fit, {"tire_model": tire, "stiffness_scale": scale,
                                "parameters_freed": [f"{tire} stiffness scale (grid {list(STIFFNESS_SCALES)})"]}))
+    case, start = with_mass_nuisances(base.case) if wanted(
+        {"tire_model": tire, "stiffness_scale": 1.0, "mass_nuisances": True}) else (None, [])
+    fit = None if case is None else _try(base, case, tire, seed, 0, start)   # k counts them (delta_bic)
+    if fit is not None:
+        freed = list(case.parameters)[base.k:]
+        fits.append((fit, {"tire_model": tire, "stiffness_scale": 1.0, "mass_nuisances": True,
+                           "parameters_freed": [f"{n} (prior +-{100 * MASS_PRIOR_REL_SD:g} %)" for n in freed]}))
     return fits
 
 
 def change_text(rec: dict, tire: str) -> str:
     return ((f"{rec['tire_model']} tyre model" if rec["tire_model"] != tire else "")
-            + (f"tyre stiffness x{rec['stiffness_scale']:g}" if rec["stiffness_scale"] != 1.0 else ""))
+            + (f"tyre stiffness x{rec['stiffness_scale']:g}" if rec["stiffness_scale"] != 1.0 else "")
+            + ("masses and yaw inertias as nuisances" if rec.get("mass_nuisances") else ""))
 
 
 def adequate_base(base: ModelFit, seed: int, threshold: float, log=None) -> tuple[ModelFit, dict]:
@@ -98,7 +156,8 @@ def adequate_base(base: ModelFit, seed: int, threshold: float, log=None) -> tupl
         rec = {**what, "chi2": fit.chi2, "chi2_per_dof": s["chi2_per_dof"], "delta_bic": float(db),
                "consistent_with_noise": s["consistent_with_noise"]}
         tried.append(rec)
-        say(f"base model: {what['tire_model']} tyres, stiffness x{what['stiffness_scale']:g}: chi2 "
+        say(f"base model: {what['tire_model']} tyres, stiffness x{what['stiffness_scale']:g}"
+            f"{', masses and yaw inertias free' if what.get('mass_nuisances') else ''}: chi2 "
             f"{fit.chi2:.1f} (base {base.chi2:.1f}), delta-BIC {db:.1f}")
         # a change is adopted only when it alone brings the fit to the noise: a base-model change
         # that only reduces chi2 would absorb part of a missing effect (the mystery case: a
@@ -108,7 +167,7 @@ def adequate_base(base: ModelFit, seed: int, threshold: float, log=None) -> tupl
     record = {"tire_model_before": tire, "chi2_before": base.chi2, "tried": tried, "chosen": None,
               "tire_model": tire, "parameters_freed": [], "chi2_after": base.chi2,
               "rule": f"delta-BIC (effective sample sizes) > {threshold:g}, a stiffness scale costing ln n_eff, "
-                      "and the refitted base model consistent with the noise"}
+                      "masses and yaw inertias costing ln n_eff each, and the refitted base model consistent with the noise"}
     if best is None:
         return base, record
     fit, rec, _ = best
@@ -118,19 +177,20 @@ def adequate_base(base: ModelFit, seed: int, threshold: float, log=None) -> tupl
     return fit, record
 
 
-def with_effect_and_base_change(current: ModelFit, c, seed: int, threshold: float) -> dict | None:
+def with_effect_and_base_change(current: ModelFit, c, seed: int, threshold: float,
+                                only: list[dict] | None = None) -> dict | None:
     """The base-model question asked again, for the model with candidate ``c``'s effect, where that
     leaves a residual above the noise: data made with another tyre AND holding an effect need
     both, and neither alone brings the fit to the noise (the step before adopts a base-model
     change only when it alone does). Each alternative (:func:`alternatives`, from the
-    candidate's fit) is judged against ``current`` with the same evidence (a stiffness scale
+    candidate's fit; ``only``: just these) is judged against ``current`` with the same evidence (a stiffness scale
     costing ln n_eff more); the best that brings the residual to the noise replaces the
     candidate's fit. Returns what was adopted, or None."""
     from workbench.loop.candidates import fit_flags
 
     tire = c.fit.problem.model.tire.name
     best = None
-    for fit, what in alternatives(c.fit, seed):
+    for fit, what in alternatives(c.fit, seed, only):
         n_eff = max(float(ess_weights(fit)[0].sum()), 2.0)
         db = delta_bic(current, fit) - fit.k_extra * math.log(n_eff)
         if db > threshold and fit_summary(fit)["consistent_with_noise"] and (best is None or db > best[2]):

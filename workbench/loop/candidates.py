@@ -368,10 +368,11 @@ def fit_flags(current: ModelFit, c: Candidate) -> list[str]:
             flags.append(f"{p.name} = {v:.4g} {p.unit} is outside its plausible range "
                          f"[{p.plausible[0]:g}, {p.plausible[1]:g}]")
     if c.effect.null:    # the same model with the effect switched off (Effect.null)
-        b = c.problem.model.bounds()[current.k:]
+        ke = slice(current.k, current.k + len(c.added.free))   # nuisances a base change freed come after
+        b = c.problem.model.bounds()[ke]
         x = c.fit.x.copy()
-        x[current.k:] = np.clip(effect_start(c.effect, c.added, c.effect.null), b[:, 0], b[:, 1])
-        without = c.problem.residuals(x[None, :])[0]
+        x[ke] = np.clip(effect_start(c.effect, c.added, c.effect.null), b[:, 0], b[:, 1])
+        without = c.fit.problem.residuals(x[None, :])[0]
     else:
         without = current.problem.residuals(c.fit.x[None, :current.k])[0]
     change = float(np.sum((c.fit.r - without) ** 2))

@@ -73,6 +73,10 @@ LATER_REFITS = 4
 RESTARTS_TOP = 2
 #: the best candidates of the first round listed as suggestions when nothing is kept
 SUGGESTIONS = 3
+#: where no base-model change alone reached the noise: at most this many candidates flagged only for
+#: their size are refitted with the base step's JOINT_ALTERNATIVES best changes (by delta-BIC)
+JOINT_SIZED = 3
+JOINT_ALTERNATIVES = 2
 
 
 def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex", seed: int = 0,
@@ -171,8 +175,14 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
         if not path and usable and base_model["tried"] and base_model["chosen"] is None \
                 and not fit_summary(usable[0].fit)["consistent_with_noise"]:
             # another tyre AND an effect: neither alone reaches the noise (base_model.py)
-            for c in usable[:RESTARTS_TOP]:
-                if with_effect_and_base_change(current, c, seed, threshold):
+            # a candidate flagged only for its size (at a bound, outside its plausible range) may be
+            # the right effect sized wrong by the mismatch (drag in Sakai-made data fitted with Gim:
+            # cd_area 2.03 for 1.5): asked with the base step's JOINT_ALTERNATIVES best changes
+            sized = [c for c in tested if c.flags and c.delta_bic > threshold
+                     and not any(f.startswith("changes nothing") for f in c.flags)][:JOINT_SIZED]
+            best_changes = sorted(base_model["tried"], key=lambda t: -t["delta_bic"])[:JOINT_ALTERNATIVES]
+            for c, only in [(c, None) for c in usable[:RESTARTS_TOP]] + [(c, best_changes) for c in sized]:
+                if with_effect_and_base_change(current, c, seed, threshold, only):
                     say(f"  {c.name} with the {c.base_change['change']}: chi2 {c.base_change['chi2_before']:.1f} "
                         f"-> {c.base_change['chi2_after']:.1f}, at the noise")
             tested.sort(key=rank_key)

@@ -208,12 +208,15 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
     bm = data.get("base_model") or {}
     if bm.get("tried"):
         lines += ["## The base model itself", "",
-                  "Before any effect, what the base model may have wrong: every registered tyre model and a "
+                  "Before any effect, what the base model may have wrong: every registered tyre model, a "
                   "tyre-stiffness scale (every stiffness of the tyre model, both vehicles; a grid, not an "
-                  f"addressable parameter), each refitted by least squares; rule: {bm['rule']}.", "",
-                  "| tyre model | stiffness scale | chi2 | chi2/dof | delta-BIC |", "| --- | --- | --- | --- | --- |"]
+                  "addressable parameter) and the vehicles' masses and yaw inertias (freed as nuisances with "
+                  f"priors around the written values), each refitted by least squares; rule: {bm['rule']}.", "",
+                  "| tyre model | stiffness scale | masses, yaw inertias | chi2 | chi2/dof | delta-BIC |",
+                  "| --- | --- | --- | --- | --- | --- |"]
         for t in bm["tried"]:
-            lines.append(f"| {t['tire_model']} | {t['stiffness_scale']:g} | {t['chi2']:.1f} | "
+            lines.append(f"| {t['tire_model']} | {t['stiffness_scale']:g} | "
+                         f"{'freed' if t.get('mass_nuisances') else 'as written'} | {t['chi2']:.1f} | "
                          f"{_fmt(t['chi2_per_dof'], '.2f')} | {t['delta_bic']:.1f} |")
         ch = bm.get("chosen")
         lines += ["", (f"Chosen: {ch['change']} (chi2 {bm['chi2_before']:.1f} -> {bm['chi2_after']:.1f}); the "

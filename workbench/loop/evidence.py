@@ -103,10 +103,15 @@ def ess_weights(fit: "ModelFit") -> tuple[np.ndarray, dict]:
 
 
 def effective_chi2(fit: "ModelFit", w: np.ndarray | None = None) -> tuple[float, float]:
-    """(sum w r^2, sum w): chi2 and number of residuals, each tracked point counted as n_eff / n of one."""
+    """(sum w r^2, sum w): chi2 and number of residuals, each tracked point counted as n_eff / n of one.
+
+    ``w`` may be longer than the fit's residual vector: the weights of a model that frees nuisance
+    parameters with priors (their residuals last, workbench/loop/base_model.py); this fit is that
+    model with them at their prior means, where those residuals are 0."""
     if w is None:
         w = ess_weights(fit)[0]
-    return float(w @ (fit.r * fit.r)), float(w.sum())
+    r2 = fit.r * fit.r
+    return float(w[:r2.size] @ r2), float(w.sum())
 
 
 def effective_bic(fit: "ModelFit", w: np.ndarray) -> float:
@@ -129,7 +134,10 @@ def delta_bic(current: "ModelFit", other: "ModelFit") -> float:
     residual by a few sigma then came out "worse" than the base (issue 11: delta-BIC -24 and
     -7 for a friction zone and a locked wheel the data hold). A real effect leaves white
     residuals (weight 1: the plain BIC); a stand-in for a mismatch leaves correlated ones and
-    keeps its discount."""
+    keeps its discount.
+
+    ``other`` may have more residuals than ``current``: the priors of nuisance parameters it frees
+    (:func:`effective_chi2`); each freed parameter costs ln n_eff through k."""
     w = ess_weights(other)[0]
     return effective_bic(current, w) - effective_bic(other, w)
 
