@@ -183,9 +183,13 @@ def with_effect_and_base_change(current: ModelFit, c, seed: int, threshold: floa
     leaves a residual above the noise: data made with another tyre AND holding an effect need
     both, and neither alone brings the fit to the noise (the step before adopts a base-model
     change only when it alone does). Each alternative (:func:`alternatives`, from the
-    candidate's fit; ``only``: just these) is judged against ``current`` with the same evidence (a stiffness scale
-    costing ln n_eff more); the best that brings the residual to the noise replaces the
-    candidate's fit. Returns what was adopted, or None."""
+    candidate's fit; ``only``: just these) is judged with the same evidence (a stiffness scale
+    costing ln n_eff more) twice: against ``current`` (the model with neither) and against the
+    candidate's own fit (the effect alone): each part of the joint model must earn its place,
+    or a change that only tips an effect's residual over the noise line would be adopted (a
+    road grade with the masses freed for a deflated tyre: chi2 351.5 -> 299.7, four parameters
+    for a drop the correlated residual barely supports). The best that passes both and brings
+    the residual to the noise replaces the candidate's fit. Returns what was adopted, or None."""
     from workbench.loop.candidates import fit_flags
 
     tire = c.fit.problem.model.tire.name
@@ -193,8 +197,10 @@ def with_effect_and_base_change(current: ModelFit, c, seed: int, threshold: floa
     for fit, what in alternatives(c.fit, seed, only):
         n_eff = max(float(ess_weights(fit)[0].sum()), 2.0)
         db = delta_bic(current, fit) - fit.k_extra * math.log(n_eff)
-        if db > threshold and fit_summary(fit)["consistent_with_noise"] and (best is None or db > best[2]):
-            best = (fit, what, db)
+        db_change = delta_bic(c.fit, fit) - fit.k_extra * math.log(n_eff)    # the change, given the effect
+        if db > threshold and db_change > threshold and fit_summary(fit)["consistent_with_noise"] \
+                and (best is None or db > best[2]):
+            best = (fit, {**what, "delta_bic_given_effect": float(db_change)}, db)
     if best is None:
         return None
     fit, what, db = best
