@@ -188,8 +188,12 @@ def with_effect_and_base_change(current: ModelFit, c, seed: int, threshold: floa
     candidate's own fit (the effect alone): each part of the joint model must earn its place,
     or a change that only tips an effect's residual over the noise line would be adopted (a
     road grade with the masses freed for a deflated tyre: chi2 351.5 -> 299.7, four parameters
-    for a drop the correlated residual barely supports). The best that passes both and brings
-    the residual to the noise replaces the candidate's fit. Returns what was adopted, or None."""
+    for a drop the correlated residual barely supports). And the joint model claims to be the
+    data's world, whose residual is the noise alone: it must pass the plain chi-square test
+    (every residual independent, ``chi2_critical``), not only the correlation-corrected one
+    that lets a stand-in through (that grade left chi2 299.7 for 155 dof, critical 196; the
+    effects the smoke subset found this way left 145-328 for 153-314 dof). The best that passes
+    all three replaces the candidate's fit. Returns what was adopted, or None."""
     from workbench.loop.candidates import fit_flags
 
     tire = c.fit.problem.model.tire.name
@@ -198,7 +202,9 @@ def with_effect_and_base_change(current: ModelFit, c, seed: int, threshold: floa
         n_eff = max(float(ess_weights(fit)[0].sum()), 2.0)
         db = delta_bic(current, fit) - fit.k_extra * math.log(n_eff)
         db_change = delta_bic(c.fit, fit) - fit.k_extra * math.log(n_eff)    # the change, given the effect
-        if db > threshold and db_change > threshold and fit_summary(fit)["consistent_with_noise"] \
+        s = fit_summary(fit)
+        white = s["chi2_critical"] is not None and fit.chi2 <= s["chi2_critical"]
+        if db > threshold and db_change > threshold and s["consistent_with_noise"] and white \
                 and (best is None or db > best[2]):
             best = (fit, {**what, "delta_bic_given_effect": float(db_change)}, db)
     if best is None:
