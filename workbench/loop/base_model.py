@@ -192,7 +192,8 @@ def with_effect_and_base_change(current: ModelFit, c, seed: int, threshold: floa
     data's world, whose residual is the noise alone: it must pass the plain chi-square test
     (every residual independent, ``chi2_critical``), not only the correlation-corrected one
     that lets a stand-in through (that grade left chi2 299.7 for 155 dof, critical 196; the
-    effects the smoke subset found this way left 145-328 for 153-314 dof). The best that passes
+    rolling resistance and drag the smoke subset found this way left 328 for 314 dof, critical
+    375, and 312 for 308, critical 369). The best that passes
     all three replaces the candidate's fit. Returns what was adopted, or None."""
     from workbench.loop.candidates import fit_flags
 
