@@ -235,15 +235,33 @@ def test_trajectory_rows_in_vehicle_order_give_the_same_residuals():
     assert good < 1.5 * problem.n_residuals    # pure noise at the truth: chi2 about n (sd sqrt(2n))
 
 
-def test_cli_diagnose_writes_the_contract_files(tmp_path):
+def test_cli_diagnose_writes_the_contract_files(tmp_path, monkeypatch, capsys):
     """diagnose on a synth-made case (rest positions and a trajectory; one candidate to keep it
-    short): diagnosis.json with docs/interface.md's keys, report.md linking both figures, the PNGs."""
+    short): diagnosis.json with docs/interface.md's keys, report.md linking both figures, the PNGs.
+    With ``--evidence nested`` (its budget cut to 30 live points and 3000 calls per model, so the
+    test is short: the figures are then not converged, which the record must say): the base model
+    first, then the candidate, its ln B = ln Z - ln Z(base), in diagnosis.json, report.md and on
+    the terminal. The ln Z themselves are checked against closed forms in test_nested_evidence.py."""
+    from workbench.loop import nested_evidence
+
+    monkeypatch.setattr(nested_evidence, "NLIVE", 30)
+    monkeypatch.setattr(nested_evidence, "MAX_CALLS", 3000)
     case = tmp_path / "grade.toml"
     assert main(["synth", str(SPIN), "--effect", "road_grade:grade_percent=6,direction_deg=30", "--noise",
                  "0.03,0.5", "--rate", "10", "--seed", "1", "--out", str(case)]) == 0
     out = tmp_path / "diag"
-    assert main(["diagnose", str(case), "--out", str(out), "--candidates", "road_grade", "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["diagnose", str(case), "--out", str(out), "--candidates", "road_grade", "--quiet",
+                 "--evidence", "nested"]) == 0
+    terminal = capsys.readouterr().out
     data = json.loads((out / "diagnosis.json").read_text())
+    ne = data["nested_evidence"]
+    assert [m["model"] for m in ne["models"]] == ["base model", "road_grade"]
+    base_z, grade = ne["models"]
+    assert grade["ln_bayes_factor"] == pytest.approx(grade["ln_z"] - base_z["ln_z"])
+    assert all(m["calls"] >= 3000 and m["converged"] is False for m in ne["models"])
+    assert "ln B against the base model" in terminal and "NOT converged" in terminal
+    assert "## Nested-sampling evidence" in (out / "report.md").read_text()
     assert {"case", "tire_model", "estimator", "provenance", "before", "candidates", "selected", "after",
             "residual_verdict"} <= set(data)
     assert set(data["provenance"]) >= {"workbench_version", "git_commit", "case_sha256", "created"}
@@ -266,6 +284,7 @@ def test_cli_diagnose_writes_the_contract_files(tmp_path):
     (["--tire", "no_such"], ["unknown tire model 'no_such'"]),
     (["--candidates", "road_grad"], ["--candidates", "unknown effect 'road_grad'"]),
     (["--max-evals", "0"], ["--max-evals"]),
+    (["--evidence", "laplace"], ["--evidence", "laplace"]),
 ])
 def test_cli_diagnose_bad_input_exits_2(tmp_path, capsys, args, words):
     out = tmp_path / "diag"

@@ -387,37 +387,74 @@ def test_base_change_is_adopted_only_when_it_also_passes_the_plain_chi2_test(mon
     assert fit is base and record["chosen"] is None
 
 
-def test_global_refit_searches_an_event_time_window_by_window():
-    """global_refit.time_windows: an effect with an event time is searched in TIME_WINDOWS equal
-    windows of the box's time range, which together cover it exactly, each with the effect's
-    written time (the estimator's start) in the window's middle and every other bound and
-    declaration unchanged; an effect without one is searched in the box as it is. Why windows:
-    a steering change at 1 s on a car that rolls for 8 s (dt 0.001 data, issue 11) was missed by
-    one global fit over 0-8 s (chi2 21785, base 22715) and found window by window (314 for 320
-    residuals; docs/diagnosis.md)."""
+def test_global_refit_searches_an_event_time_and_a_zone_normal_window_by_window():
+    """global_refit.search_windows: an effect with an event time is searched in TIME_WINDOWS equal
+    windows of the box's time range, a zone's line normal in DIRECTION_WINDOWS windows of the
+    turn; the windows together cover the range exactly, each with the effect's written value
+    (the estimator's start) in the window's middle and every other bound and declaration
+    unchanged; an effect with neither is searched in the box as it is. Why windows: a steering
+    change at 1 s on a car that rolls for 8 s (dt 0.001 data, issue 11) was missed by one global
+    fit over 0-8 s (chi2 21785, base 22715) and found window by window (314 for 320 residuals);
+    a zone both rolling cars cross ended on a wrong line with the normal over the whole turn
+    (2195; from the truth 367 for 365 residuals; docs/diagnosis.md)."""
     from types import SimpleNamespace
 
+    from workbench import registry
     from workbench.cases.case import EffectDecl
-    from workbench.loop.global_refit import TIME_WINDOWS, time_windows
+    from workbench.loop.global_refit import DIRECTION_WINDOWS, TIME_WINDOWS, search_windows
 
     steer = EffectDecl(name="steering_change", id="steering_change_B", params={"time_s": 1.0, "steer_deg": 0.0},
                        vehicle="B")
     other = EffectDecl(name="road_grade", id="road_grade", params={"grade_percent": 0.0, "direction_deg": 0.0})
+    zone = EffectDecl(name="friction_zone", id="friction_zone",
+                      params={"x": 1.0, "y": 2.0, "normal_deg": 0.0, "friction": 0.4})
+
+    def check(c, box, row, n, param, lo, hi):
+        windows = search_windows(c, box)
+        assert len(windows) == n >= 2
+        edges = [w[row] for w, _ in windows]
+        assert edges[0][0] == lo and edges[-1][1] == hi
+        assert all(math.isclose(a[1], b[0]) for a, b in zip(edges[:-1], edges[1:]))
+        for w, decls in windows:
+            np.testing.assert_array_equal(np.delete(w, row, axis=0), np.delete(box, row, axis=0))
+            mine = decls[0]
+            assert math.isclose(mine.params[param], 0.5 * (w[row, 0] + w[row, 1]))
+            assert {k: v for k, v in mine.params.items() if k != param} == \
+                {k: v for k, v in c.added.decl.params.items() if k != param}
+            assert decls[1] is other
+
     names = ["e_n", "steering_change_B.time_s", "steering_change_B.steer_deg"]
     box = np.array([[-1.0, 1.0], [0.0, 8.1], [-30.0, 30.0]])
     c = SimpleNamespace(problem=SimpleNamespace(names=names), case=SimpleNamespace(effects=(steer, other)),
+                        effect=registry.load("effects", "steering_change"),
                         added=SimpleNamespace(free=names[1:], decl=steer))
-    windows = time_windows(c, box)
-    assert len(windows) == TIME_WINDOWS >= 2
-    edges = [w[1] for w, _ in windows]
-    assert edges[0][0] == 0.0 and edges[-1][1] == 8.1
-    assert all(math.isclose(a[1], b[0]) for a, b in zip(edges[:-1], edges[1:]))
+    check(c, box, 1, TIME_WINDOWS, "time_s", 0.0, 8.1)
+
+    # a zone's normal: windows of 360 / n deg tiling the turn, centred on the candidate's fitted
+    # normal (here 100 deg) and its turns, the written normal at each centre
+    names = ["e_n", "friction_zone.x", "friction_zone.y", "friction_zone.normal_deg", "friction_zone.friction"]
+    box = np.array([[-1.0, 1.0], [-5.0, 9.0], [-3.0, 12.0], [-180.0, 180.0], [0.1, 1.1]])
+    c = SimpleNamespace(problem=SimpleNamespace(names=names), case=SimpleNamespace(effects=(zone, other)),
+                        effect=registry.load("effects", "friction_zone"),
+                        added=SimpleNamespace(free=names[1:], decl=zone),
+                        fit=SimpleNamespace(x=np.array([0.0, 1.0, 2.0, 100.0, 0.4])))
+    windows = search_windows(c, box)
+    assert len(windows) == DIRECTION_WINDOWS >= 2
+    half = 180.0 / DIRECTION_WINDOWS
+    centres = sorted(d[0].params["normal_deg"] for _, d in windows)
+    np.testing.assert_allclose(np.diff(centres), 2 * half)      # the turn tiled without gap or overlap
+    assert any(math.isclose(ck, 100.0) for ck in centres) and all(-180.0 <= ck < 180.0 for ck in centres)
     for w, decls in windows:
-        np.testing.assert_array_equal(np.delete(w, 1, axis=0), np.delete(box, 1, axis=0))
-        assert math.isclose(decls[0].params["time_s"], 0.5 * (w[1, 0] + w[1, 1]))
-        assert decls[0].params["steer_deg"] == 0.0 and decls[1] is other
-    c.added = SimpleNamespace(free=["road_grade.grade_percent"], decl=other)
-    c.problem.names = ["e_n", "road_grade.grade_percent"]
-    [(w, decls)] = time_windows(c, box[:2])
+        np.testing.assert_array_equal(np.delete(w, 3, axis=0), np.delete(box, 3, axis=0))
+        ck = decls[0].params["normal_deg"]
+        np.testing.assert_allclose(w[3], [ck - half, ck + half])
+        assert {k: v for k, v in decls[0].params.items() if k != "normal_deg"} == \
+            {k: v for k, v in zone.params.items() if k != "normal_deg"}
+        assert decls[1] is other
+
+    c = SimpleNamespace(problem=SimpleNamespace(names=["e_n", "road_grade.grade_percent"]),
+                        case=SimpleNamespace(effects=(steer, other)), effect=registry.load("effects", "road_grade"),
+                        added=SimpleNamespace(free=["road_grade.grade_percent"], decl=other))
+    [(w, decls)] = search_windows(c, box[:2])
     np.testing.assert_array_equal(w, box[:2])
     assert decls == (steer, other)

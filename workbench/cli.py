@@ -95,7 +95,8 @@ def _cmd_diagnose(args) -> int:
 
     cands = [c.strip() for c in args.candidates.split(",") if c.strip()] if args.candidates else None
     out = diagnose(args.case, tire=args.tire, estimator=args.estimator, seed=args.seed, max_evals=args.max_evals,
-                   out=args.out, quiet=args.quiet, candidates=cands, force=args.force, data_root=args.data_root)
+                   out=args.out, quiet=args.quiet, candidates=cands, force=args.force, data_root=args.data_root,
+                   evidence=args.evidence)
     _print_summary(summary.diagnose_lines(out))
     return 0
 
@@ -142,6 +143,10 @@ def _add_diagnosis_commands(sub) -> None:
     sp.add_argument("--out", default=None, help="output folder (default results/<case name>/diagnose)")
     sp.add_argument("--candidates", default=None, metavar="NAME,...",
                     help="effects to try (default every registered effect the case does not declare)")
+    sp.add_argument("--evidence", default="bic", metavar="bic|nested",
+                    help="bic (default): delta-BIC with effective sample sizes decides; nested: also the "
+                         "Bayesian evidence (ln Z, dynesty) of the base model and the two best candidates, "
+                         "reported beside it (slow: up to 300000 simulations per model)")
     sp.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
     _add_safety_options(sp)
     sp.set_defaults(func=_cmd_diagnose)

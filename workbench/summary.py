@@ -119,6 +119,11 @@ def diagnose_lines(out: Path) -> tuple[list[str], list[str]]:
         lines.append(f"  residual left: {loc['text']}")
     for a in d.get("ambiguous", []):
         lines.append(f"  ambiguous: {' or '.join(a['effects'])} (delta BIC gap {a['delta_bic_gap']:.1f})")
+    for r in (d.get("nested_evidence") or {}).get("models", []):
+        lines.append(f"  nested evidence: {r['model']}{' (' + r['variant'] + ')' if r.get('variant') else ''} "
+                     f"ln Z {r['ln_z']:.1f} +- {r['ln_z_err']:.1f}"
+                     + (f", ln B against the base model {r['ln_bayes_factor']:.1f}" if "ln_bayes_factor" in r else "")
+                     + ("" if r["converged"] else " (NOT converged: budget reached)"))
     lines.append(_files(out, ("diagnosis.json", "report.md", "residual_before.png", "residual_after.png")))
     return lines, warning_lines("diagnose", d)
 

@@ -60,6 +60,7 @@ from workbench.loop.candidates import (VARIANT_REFITS, Candidate, best_variants,
                                        variants)
 from workbench.loop.evidence import delta_bic, noise_test, residual_location
 from workbench.loop.global_refit import global_refit
+from workbench.loop.nested_evidence import compare as compare_evidence
 from workbench.loop.diagnosis_report import report_markdown, residual_figure
 from workbench.loop.refit import ModelFit, effect_params, fit_base, fit_summary, least_squares, time_ordered
 from workbench.loop.verdict import AMBIGUITY_GAP, DELTA_BIC_THRESHOLD, Diagnosis, decide_verdict
@@ -87,14 +88,26 @@ JOINT_ALTERNATIVES = 2
 GLOBAL_EFFECTS = 2
 
 
+#: the evidence methods of ``workbench diagnose --evidence``
+EVIDENCE_METHODS = ("bic", "nested")
+#: with ``--evidence nested``, this many of the first round's best candidates get a ln Z
+NESTED_TOP = 2
+
+
 def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex", seed: int = 0,
                   max_evals: int = 3000, threshold: float | None = None, candidates: list[str] | None = None,
-                  log=None) -> Diagnosis:
+                  log=None, evidence: str = "bic") -> Diagnosis:
     """The whole diagnosis of one case (no files written).
 
     ``candidates``: the registered effects to try (default all that the case does not declare).
+    ``evidence``: ``"bic"`` (the selection rule), or ``"nested"``: besides it, the Bayesian evidence
+    of the base model and of the first round's :data:`NESTED_TOP` best candidates by nested
+    sampling (workbench/loop/nested_evidence.py), reported beside delta-BIC.
     """
     t0 = time.perf_counter()
+    if evidence not in EVIDENCE_METHODS:
+        raise InputError(f"unknown evidence method {evidence!r}; one of {', '.join(EVIDENCE_METHODS)}",
+                         key="--evidence")
     threshold = DELTA_BIC_THRESHOLD if threshold is None else float(threshold)
     check_estimate_options(seed, max_evals)
     registry.load("tire_models", tire)
@@ -255,11 +268,24 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
                      + "; listed as suggestions")
     after = fit_summary(final)
     verdict = decide_verdict(detectable, ambiguous, selected, fit_summary(base), after)
+    nested = {}
+    if evidence == "nested":
+        first_round = [c for c in rounds[0] if c.fit is not None and not c.flags] if rounds and not adequate else []
+        top = sorted(first_round, key=rank_key)[:NESTED_TOP]
+        if top:
+            say(f"nested sampling: ln Z of the base model and of {len(top)} candidate(s)")
+            nested = compare_evidence(base, top, seed)
+            for r in nested["models"]:
+                say(f"  {r['model']}{' (' + r['variant'] + ')' if r.get('variant') else ''}: ln Z "
+                    f"{r['ln_z']:.1f} +- {r['ln_z_err']:.1f} ({r['calls']} calls"
+                    + ("" if r["converged"] else ", NOT converged") + ")")
+        else:
+            notes.append("nested evidence: no refitted, unflagged candidate to compare with the base model")
     return Diagnosis(case=case, tire=tire, estimator=estimator, seed=seed, base=base, final=final, base_info=info,
                      rounds=rounds, selected=selected, verdict=verdict, notes=notes, ambiguous=ambiguous,
                      detectable=detectable, wall_time_s=time.perf_counter() - t0, threshold=threshold,
                      base_refits=restarts, ambiguous_fits=ambiguous_fits, suggestions=suggestions,
-                     base_model=base_model, original_base=original)
+                     base_model=base_model, original_base=original, nested_evidence=nested)
 
 
 def refit_choice(cands: list[Candidate], later: bool, seed: int = 0) -> list[Candidate]:
@@ -316,7 +342,8 @@ def suggestion_list(path: list[Candidate], rounds: list[list[Candidate]], ambigu
 
 def diagnose(case_path: str, tire: str = "gim", estimator: str = "box_complex", seed: int = 0,
              max_evals: int = 3000, out: str | None = None, quiet: bool = False,
-             candidates: list[str] | None = None, force: bool = False, data_root: str | None = None) -> Path:
+             candidates: list[str] | None = None, force: bool = False, data_root: str | None = None,
+             evidence: str = "bic") -> Path:
     """``workbench diagnose``: the diagnosis, then diagnosis.json, report.md and the two figures."""
     import sys
 
@@ -324,11 +351,14 @@ def diagnose(case_path: str, tire: str = "gim", estimator: str = "box_complex", 
     registry.load("tire_models", tire)
     registry.load("estimators", estimator)
     check_estimate_options(seed, max_evals)
+    if evidence not in EVIDENCE_METHODS:
+        raise InputError(f"unknown evidence method {evidence!r}; one of {', '.join(EVIDENCE_METHODS)}",
+                         key="--evidence")
     outs = io.output_set(Path(out) if out else Path("results") / case.name / "diagnose",
                          ["residual_before.png", "residual_after.png", "diagnosis.json", "report.md"],
                          force=force, command="diagnose")
     log = None if quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
-    d = diagnose_case(case, tire, estimator, seed, max_evals, candidates=candidates, log=log)
+    d = diagnose_case(case, tire, estimator, seed, max_evals, candidates=candidates, log=log, evidence=evidence)
     data = d.to_json()
     fig_b = residual_figure(d.base, f"{case.name}: base model fit")
     fig_a = residual_figure(d.final, f"{case.name}: after the diagnosis ({d.final.label})")

@@ -335,6 +335,20 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
     if other:
         lines += ["Notes:", ""] + [f"- {n}" for n in other] + [""]
 
+    ne = data.get("nested_evidence") or {}
+    if ne.get("models"):
+        lines += ["## Nested-sampling evidence (`--evidence nested`)", "",
+                  f"ln Z by {ne['method']}, {ne['nlive']} live points, stopped at dlogz {ne['dlogz']:g} or "
+                  f"{ne['max_calls']} calls. Likelihood: -chi2 / 2 with the {ne['weights']}; prior: {ne['prior']}. "
+                  "ln B = ln Z(model) - ln Z(base model) depends on those prior ranges (a wider range costs an "
+                  "effect more); it is reported beside delta-BIC, which decides.", "",
+                  "| model | variant | ln Z | +- | ln B vs base | calls | converged |", "| --- | --- | --- | --- | --- | --- | --- |"]
+        for r in ne["models"]:
+            lines.append(f"| {r['model']} | {r.get('variant') or ''} | {r['ln_z']:.1f} | {r['ln_z_err']:.1f} | "
+                         + (f"{r['ln_bayes_factor']:.1f}" if "ln_bayes_factor" in r else "") + f" | {r['calls']} | "
+                         + ("yes" if r["converged"] else "no (budget)") + " |")
+        lines.append("")
+
     # before / after
     lines += ["## Before and after", "",
               "| | before | after |", "| --- | --- | --- |",

@@ -16,8 +16,8 @@ So the first round's best effects, where no candidate reaches the noise, are ref
 base model was first fitted: the chosen estimator (Box's complex by default, a global search)
 over the base AND effect parameters together, then least squares from its best point, the
 written values and seeded random points, raced (refit.fit_base), all with the effect's
-parameters in the region its scan covers (:func:`search_box`; an event time window by window,
-:func:`time_windows`, one such fit each); then least squares in the full bounds from there and
+parameters in the region its scan covers (:func:`search_box`; an event time or a zone line's normal window by window,
+:func:`search_windows`, one such fit each); then least squares in the full bounds from there and
 from the candidate's fit. Kept only where it lowers chi2. The estimator
 started from the candidate's fit, with least squares from its best point and that fit alone,
 was not enough (the zone: 3394).
@@ -65,31 +65,71 @@ def search_box(current: ModelFit, c: Candidate) -> np.ndarray:
 
 #: an event time is searched in this many windows of the time to rest, one global fit each
 TIME_WINDOWS = 3
+#: a zone line's normal is searched in this many windows of the full turn, one global fit each
+DIRECTION_WINDOWS = 4
 
 
-def time_windows(c: Candidate, box: np.ndarray) -> list[tuple[np.ndarray, tuple]]:
-    """(search box, the case's effect declarations): the box as it is, or for an effect with an
-    event time that many copies of it, each with the time in one of :data:`TIME_WINDOWS` equal
-    windows of its range and the effect's written time in that window's middle. Why: a rolling car whose
-    steering changed at 1 s (dt 0.001 data) rests after 8 s; one global fit over 0-8 s ended at
-    chi2 21785 (base fit 22715), while least squares from the truth reaches 314 for 320
-    residuals (the x1.3-stiffness case of the module docstring: 323 within 0-3 s, 14195 within
-    0-8 s). The estimator's budget is spent over the whole range and the narrow basin of the
-    event time is missed."""
-    j = [k for k, n in enumerate(c.problem.names) if n.endswith(".time_s") and n in c.added.free]
-    if not j:
-        return [(box, c.case.effects)]
-    lo, hi = box[j[0]]
-    edges = np.linspace(lo, hi, TIME_WINDOWS + 1)
+def _windowed(c: Candidate, box: np.ndarray, j: int, n: int, param: str) -> list[tuple[np.ndarray, tuple]]:
+    """``n`` copies of ``box``, row ``j`` (the effect's ``param``) cut into ``n`` equal windows of
+    its range, each with the effect's written ``param`` (the estimator's start) in the window's middle."""
+    edges = np.linspace(box[j, 0], box[j, 1], n + 1)
     out = []
     for a, b in zip(edges[:-1], edges[1:]):
         w = box.copy()
-        w[j[0]] = [a, b]
-        # the written event time (the estimator's start) in the middle of its window
-        written = tuple(dataclasses.replace(e, params={**e.params, "time_s": 0.5 * (a + b)})
+        w[j] = [a, b]
+        written = tuple(dataclasses.replace(e, params={**e.params, param: 0.5 * (a + b)})
                         if e.id == c.added.decl.id else e for e in c.case.effects)
         out.append((w, written))
     return out
+
+
+def _direction_windows(c: Candidate, box: np.ndarray, j: int, n: int) -> list[tuple[np.ndarray, tuple]]:
+    """``n`` copies of ``box``, row ``j`` (a zone line's ``normal_deg``) in ``n`` windows of 360 / n
+    degrees that tile the turn, centred on the candidate's fitted normal and its turns by
+    360 / n (wrapped to [-180, 180)), each with the written normal at the window's centre. Why
+    centred on the fit: fixed windows of [-180, 180] put a road-aligned normal (90 deg) on an
+    edge between two windows, where neither fit starts near it (the spinning cars' zone at
+    dt 0.001 was then missed); the fit's own normal, and its turns, lie in a window's middle."""
+    spec = {p.name: p for p in c.effect.params}["normal_deg"].bounds
+    centre = float(c.fit.x[j]) if getattr(c, "fit", None) is not None else 0.0
+    half = 180.0 / n
+    out = []
+    for k in range(n):
+        ck = (centre + k * 2.0 * half + 180.0) % 360.0 - 180.0
+        w = box.copy()
+        w[j] = [max(ck - half, spec[0]), min(ck + half, spec[1])]
+        written = tuple(dataclasses.replace(e, params={**e.params, "normal_deg": ck})
+                        if e.id == c.added.decl.id else e for e in c.case.effects)
+        out.append((w, written))
+    return out
+
+
+def search_windows(c: Candidate, box: np.ndarray) -> list[tuple[np.ndarray, tuple]]:
+    """(search box, the case's effect declarations): the box as it is; for an effect with an
+    event time :data:`TIME_WINDOWS` copies of it, each with the time in one of that many equal
+    windows of its range and the effect's written time in that window's middle; for a
+    place-bound effect with a free line normal (a friction zone) :data:`DIRECTION_WINDOWS`
+    copies, the normal in windows that tile the turn around the candidate's fitted normal
+    (:func:`_direction_windows`).
+
+    Why time windows: a rolling car whose steering changed at 1 s (dt 0.001 data) rests after 8 s;
+    one global fit over 0-8 s ended at chi2 21785 (base fit 22715), while least squares from the
+    truth reaches 314 for 320 residuals (the x1.3-stiffness case of the module docstring: 323
+    within 0-3 s, 14195 within 0-8 s). The estimator's budget is spent over the whole range and
+    the narrow basin of the event time is missed. Why direction windows: the same rolling cars
+    crossing a zone beyond y = 6 m (normal 90 deg, dt 0.001 data): one global fit with the normal
+    over the whole turn ended on a line through (3.8, -1.3) m with normal 18 deg at chi2 2195,
+    while least squares from the truth reaches 367 for 365 residuals."""
+    names = c.problem.names
+    free = set(c.added.free)
+    j = [k for k, n in enumerate(names) if n.endswith(".time_s") and n in free]
+    if j:
+        return _windowed(c, box, j[0], TIME_WINDOWS, "time_s")
+    if place_bound(c.effect):
+        j = [k for k, n in enumerate(names) if n.endswith(".normal_deg") and n in free]
+        if j:
+            return _direction_windows(c, box, j[0], DIRECTION_WINDOWS)
+    return [(box, c.case.effects)]
 
 
 def global_refit(current: ModelFit, c: Candidate, estimator: str, seed: int, max_evals: int) -> bool:
@@ -102,7 +142,7 @@ def global_refit(current: ModelFit, c: Candidate, estimator: str, seed: int, max
         return False
     box = search_box(current, c)
     starts, used = [], 0
-    for window, written in time_windows(c, box):
+    for window, written in search_windows(c, box):
         params = dict(c.case.parameters)
         for name, (lo, hi) in zip(c.problem.names, window):
             if name in params:

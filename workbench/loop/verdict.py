@@ -66,6 +66,8 @@ class Diagnosis:
     base_model: dict = field(default_factory=dict)
     #: the case's own model's fit, before any base-model change (``before``)
     original_base: ModelFit | None = None
+    #: ``--evidence nested``: ln Z of the base model and the best candidates (nested_evidence.py)
+    nested_evidence: dict = field(default_factory=dict)
 
     def to_json(self) -> dict:
         first = self.rounds[0] if self.rounds else []
@@ -117,6 +119,7 @@ class Diagnosis:
                          "noise_test": f"chi2_eff <= the {CHI2_LEVEL:g} quantile of chi2(n_eff - k)",
                          "kept_only_if": "the final residual passes the noise test, and no kept effect "
                                          "parameter is at a bound, implausible or without effect"},
+            "nested_evidence": self.nested_evidence,
             "base_fit": self.base_info,
             "notes": self.notes,
             "wall_time_s": self.wall_time_s,
