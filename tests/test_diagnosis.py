@@ -259,6 +259,7 @@ def test_cli_diagnose_writes_the_contract_files(tmp_path, monkeypatch, capsys):
     assert [m["model"] for m in ne["models"]] == ["base model", "road_grade"]
     base_z, grade = ne["models"]
     assert grade["ln_bayes_factor"] == pytest.approx(grade["ln_z"] - base_z["ln_z"])
+    assert grade["delta_bic"] == pytest.approx(data["candidates"][0]["delta_bic"]) and "delta_bic" not in base_z
     assert all(m["calls"] >= 3000 and m["converged"] is False for m in ne["models"])
     assert "ln B against the base model" in terminal and "NOT converged" in terminal
     assert "## Nested-sampling evidence" in (out / "report.md").read_text()

@@ -342,10 +342,12 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
                   f"{ne['max_calls']} calls. Likelihood: -chi2 / 2 with the {ne['weights']}; prior: {ne['prior']}. "
                   "ln B = ln Z(model) - ln Z(base model) depends on those prior ranges (a wider range costs an "
                   "effect more); it is reported beside delta-BIC, which decides.", "",
-                  "| model | variant | ln Z | +- | ln B vs base | calls | converged |", "| --- | --- | --- | --- | --- | --- | --- |"]
+                  "| model | variant | ln Z | +- | ln B vs base | delta-BIC / 2 | calls | converged |",
+                  "| --- | --- | --- | --- | --- | --- | --- | --- |"]
         for r in ne["models"]:
             lines.append(f"| {r['model']} | {r.get('variant') or ''} | {r['ln_z']:.1f} | {r['ln_z_err']:.1f} | "
-                         + (f"{r['ln_bayes_factor']:.1f}" if "ln_bayes_factor" in r else "") + f" | {r['calls']} | "
+                         + (f"{r['ln_bayes_factor']:.1f}" if "ln_bayes_factor" in r else "") + " | "
+                         + (f"{r['delta_bic'] / 2:.1f}" if "delta_bic" in r else "") + f" | {r['calls']} | "
                          + ("yes" if r["converged"] else "no (budget)") + " |")
         lines.append("")
 

@@ -88,13 +88,13 @@ def compare(current, candidates: list, seed: int) -> dict:
     if not candidates:
         return {}
     w = ess_weights(candidates[0].fit)[0]
-    models = [("base model", None, current.problem, current.problem.model.bounds())]
+    models = [("base model", None, current.problem, current.problem.model.bounds(), None)]
     for c in candidates:
-        models.append((c.name, c.variant, c.problem, search_box(current, c)))
+        models.append((c.name, c.variant, c.problem, search_box(current, c), float(c.delta_bic)))
     rows = []
-    for i, (name, variant, problem, box) in enumerate(models):
+    for i, (name, variant, problem, box, dbic) in enumerate(models):
         z = log_evidence(problem.residuals, box, w, seed + i)
-        rows.append({"model": name, "variant": variant, **z})
+        rows.append({"model": name, "variant": variant, **z, **({} if dbic is None else {"delta_bic": dbic})})
     base = rows[0]
     for r in rows[1:]:
         r["ln_bayes_factor"] = r["ln_z"] - base["ln_z"]
