@@ -458,3 +458,42 @@ def test_global_refit_searches_an_event_time_and_a_zone_normal_window_by_window(
     [(w, decls)] = search_windows(c, box[:2])
     np.testing.assert_array_equal(w, box[:2])
     assert decls == (steer, other)
+
+def test_a_full_turn_direction_at_its_bound_is_wrapped_not_flagged():
+    """A grade's direction fitted at +360 deg (its bound) is 0 deg: the model takes it through cos
+    and sin, so the fit is wrapped into [-180, 180) with the same residual and is not flagged as
+    "at its bound" (in a mass-mismatched case such a flag threw away a grade that brought chi2 to
+    146.6 for 158 residuals, the noise; docs/diagnosis.md). Reference: the residual at 0 deg,
+    computed independently by the problem; tolerance 1e-6 of chi2 (the two angles differ in cos
+    and sin by rounding only). A non-periodic parameter at its bound is still flagged."""
+    from workbench.fit.objective import CaseProblem
+    from workbench.loop.candidates import Candidate, fit_flags
+    from workbench.loop.refit import ModelFit, with_effect
+
+    case = load_case(SPIN)
+    syn = make_synthetic(case, [EffectSpec("road_grade", {"grade_percent": 3.0, "direction_deg": 0.0})],
+                         *NOISE, 10.0, seed=3)
+    base = CaseProblem(syn.case, "gim", "wls")
+    xb = np.array([syn.case.truth[n] for n in base.names])
+    current = ModelFit(syn.case, base, xb, base.residuals(xb[None, :])[0], 0)
+    grade = registry.load("effects", "road_grade")
+    c2, added = with_effect(syn.case, grade)
+    problem = CaseProblem(c2, "gim", "wls")
+    c = Candidate(grade, case=c2, added=added, problem=problem)
+    j = problem.names.index(f"{added.decl.id}.direction_deg")
+    assert problem.model.bounds()[j, 1] == 360.0
+    x = np.concatenate([xb, [3.0, 360.0]])
+    c.fit = ModelFit(c2, problem, x, problem.residuals(x[None, :])[0], 0, [added])
+    chi2_at_360 = c.fit.chi2
+    flags = fit_flags(current, c)
+    assert not any("at its bound" in f for f in flags), flags
+    assert c.fit.x[j] == 0.0
+    ref = problem.residuals(np.concatenate([xb, [3.0, 0.0]])[None, :])[0]
+    assert c.fit.chi2 == pytest.approx(float(ref @ ref), rel=1e-6)
+    assert c.fit.chi2 == pytest.approx(chi2_at_360, rel=1e-6)
+    # the grade itself at its bound (30 %) is still flagged
+    k = problem.names.index(f"{added.decl.id}.grade_percent")
+    x = c.fit.x.copy()
+    x[k] = problem.model.bounds()[k, 1]
+    c.fit = ModelFit(c2, problem, x, problem.residuals(x[None, :])[0], 0, [added])
+    assert any(f.startswith("grade_percent") and "at its bound" in f for f in fit_flags(current, c))

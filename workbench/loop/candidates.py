@@ -351,12 +351,42 @@ def refit_candidate(current: ModelFit, c: Candidate, seed: int) -> None:
     c.flags = fit_flags(current, c)
 
 
+def periodic(p) -> bool:
+    """A direction over the full turn (unit deg, bounds spanning 360 deg or more): the model is the
+    same at theta and theta +- 360, so its bounds are room for a search, not a limit."""
+    return p.unit == "deg" and p.bounds[1] - p.bounds[0] >= 360.0
+
+
+def wrap_turns(current: ModelFit, c: Candidate) -> None:
+    """Every full-turn direction of the candidate's fit (:func:`periodic`) wrapped into [-180, 180),
+    where the residual is the same there (it is: the effects take a direction through cos and
+    sin; checked, and left as it is otherwise). Why: least squares from a start near +-180 can walk
+    to the +-360 bound (a grade towards 30 deg with the masses freed, in mass-mismatched data: at
+    360 deg, chi2 146.6 for 158 residuals, at the noise), and a fit at a bound is flagged and not
+    kept, although 360 deg is 0 deg, nowhere near a limit. The chi2 and so the evidence are
+    unchanged; a fit the bound held short of its optimum stays a little conservative."""
+    if c.fit is None or c.problem is None:
+        return
+    specs = {p.name: p for p in c.effect.params}
+    x = c.fit.x.copy()
+    for j, name in enumerate(c.added.free, start=current.k):
+        if periodic(specs[name.split(".", 1)[1]]) and not -180.0 <= x[j] < 180.0:
+            x[j] = (x[j] + 180.0) % 360.0 - 180.0
+    if np.array_equal(x, c.fit.x):
+        return
+    r = c.problem.residuals(x[None, :])[0]
+    if abs(float(r @ r) - c.fit.chi2) <= 1e-6 * max(1.0, c.fit.chi2):
+        c.fit = ModelFit(c.fit.case, c.fit.problem, x, r, c.fit.nfev, c.fit.added)
+
+
 def fit_flags(current: ModelFit, c: Candidate) -> list[str]:
     """Why a refitted candidate may not be kept: an effect parameter at (within
     :data:`BOUND_FRACTION` of the range of) a bound, outside its plausible range
     (ParamSpec.plausible), or an effect that changes nothing observable (the residual with the
     same base parameters and without the effect differs by less than :data:`NO_EFFECT_CHI2`:
-    e.g. a friction zone with the car's own friction, or one no car reaches)."""
+    e.g. a friction zone with the car's own friction, or one no car reaches). Full-turn
+    directions are first wrapped into [-180, 180) (:func:`wrap_turns`): their bounds are no limit."""
+    wrap_turns(current, c)
     flags = []
     specs = {p.name: p for p in c.effect.params}
     bounds = c.problem.model.bounds()[current.k:]
@@ -388,7 +418,7 @@ def _scan_values(p, anchors_t_end: float) -> list[float] | None:
     lo, hi = p.bounds
     if p.name == "time_s":
         return list(np.linspace(0.05, max(0.1, 0.95 * anchors_t_end), SCAN_TIMES))
-    if p.unit == "deg" and hi - lo >= 360.0:
+    if periodic(p):
         return list(np.arange(SCAN_DIRECTIONS) * 360.0 / SCAN_DIRECTIONS)
     return None
 
