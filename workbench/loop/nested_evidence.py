@@ -93,7 +93,11 @@ def compare(current, candidates: list, seed: int) -> dict:
         models.append((c.name, c.variant, c.problem, search_box(current, c), float(c.delta_bic)))
     rows = []
     for i, (name, variant, problem, box, dbic) in enumerate(models):
-        z = log_evidence(problem.residuals, box, w, seed + i)
+        # a model that frees nuisances with priors has their residuals last: weight 1 each
+        wm = np.ones(problem.n_residuals)
+        m = min(wm.size, w.size)
+        wm[:m] = w[:m]
+        z = log_evidence(problem.residuals, box, wm, seed + i)
         rows.append({"model": name, "variant": variant, **z, **({} if dbic is None else {"delta_bic": dbic})})
     base = rows[0]
     for r in rows[1:]:
