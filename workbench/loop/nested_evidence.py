@@ -31,6 +31,7 @@ an option for the final comparison, not a step inside the search: each model cos
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
@@ -69,7 +70,10 @@ def log_evidence(residuals, box: np.ndarray, weights: np.ndarray | None, seed: i
 
     sampler = dynesty.NestedSampler(loglike, transform, box.shape[0], nlive=nlive, bound="multi",
                                     sample="rwalk", rstate=np.random.default_rng(seed))
-    sampler.run_nested(dlogz=DLOGZ, maxcall=max_calls, print_progress=False)
+    with warnings.catch_warnings():
+        # dynesty warns when it stops at the budget; the record says so itself (``converged``)
+        warnings.filterwarnings("ignore", message="The sampling was stopped short")
+        sampler.run_nested(dlogz=DLOGZ, maxcall=max_calls, print_progress=False)
     res = sampler.results
     ncall = int(np.sum(res.ncall))
     # dynesty stops at DLOGZ or at the budget: below the budget it stopped converged
