@@ -94,6 +94,12 @@ EVIDENCE_METHODS = ("bic", "nested")
 NESTED_TOP = 2
 
 
+def check_evidence(evidence: str) -> None:
+    if evidence not in EVIDENCE_METHODS:
+        raise InputError(f"unknown evidence method {evidence!r}; one of {', '.join(EVIDENCE_METHODS)}",
+                         key="--evidence")
+
+
 def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex", seed: int = 0,
                   max_evals: int = 3000, threshold: float | None = None, candidates: list[str] | None = None,
                   log=None, evidence: str = "bic") -> Diagnosis:
@@ -105,9 +111,7 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
     sampling (workbench/loop/nested_evidence.py), reported beside delta-BIC.
     """
     t0 = time.perf_counter()
-    if evidence not in EVIDENCE_METHODS:
-        raise InputError(f"unknown evidence method {evidence!r}; one of {', '.join(EVIDENCE_METHODS)}",
-                         key="--evidence")
+    check_evidence(evidence)
     threshold = DELTA_BIC_THRESHOLD if threshold is None else float(threshold)
     check_estimate_options(seed, max_evals)
     registry.load("tire_models", tire)
@@ -351,9 +355,7 @@ def diagnose(case_path: str, tire: str = "gim", estimator: str = "box_complex", 
     registry.load("tire_models", tire)
     registry.load("estimators", estimator)
     check_estimate_options(seed, max_evals)
-    if evidence not in EVIDENCE_METHODS:
-        raise InputError(f"unknown evidence method {evidence!r}; one of {', '.join(EVIDENCE_METHODS)}",
-                         key="--evidence")
+    check_evidence(evidence)
     outs = io.output_set(Path(out) if out else Path("results") / case.name / "diagnose",
                          ["residual_before.png", "residual_after.png", "diagnosis.json", "report.md"],
                          force=force, command="diagnose")

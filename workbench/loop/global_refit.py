@@ -69,39 +69,37 @@ TIME_WINDOWS = 3
 DIRECTION_WINDOWS = 4
 
 
-def _windowed(c: Candidate, box: np.ndarray, j: int, n: int, param: str) -> list[tuple[np.ndarray, tuple]]:
-    """``n`` copies of ``box``, row ``j`` (the effect's ``param``) cut into ``n`` equal windows of
-    its range, each with the effect's written ``param`` (the estimator's start) in the window's middle."""
+def _windows(c: Candidate, box: np.ndarray, j: int, param: str,
+             spans: list[tuple[float, float, float]]) -> list[tuple[np.ndarray, tuple]]:
+    """A copy of ``box`` per (low, high, written) span: row ``j`` (the effect's ``param``) within
+    [low, high], the effect's written ``param`` (the estimator's start) at ``written``."""
+    out = []
+    for lo, hi, at in spans:
+        w = box.copy()
+        w[j] = [lo, hi]
+        written = tuple(dataclasses.replace(e, params={**e.params, param: at})
+                        if e.id == c.added.decl.id else e for e in c.case.effects)
+        out.append((w, written))
+    return out
+
+
+def _time_spans(box: np.ndarray, j: int, n: int) -> list[tuple[float, float, float]]:
+    """Row ``j``'s range cut into ``n`` equal windows, each written at its middle."""
     edges = np.linspace(box[j, 0], box[j, 1], n + 1)
-    out = []
-    for a, b in zip(edges[:-1], edges[1:]):
-        w = box.copy()
-        w[j] = [a, b]
-        written = tuple(dataclasses.replace(e, params={**e.params, param: 0.5 * (a + b)})
-                        if e.id == c.added.decl.id else e for e in c.case.effects)
-        out.append((w, written))
-    return out
+    return [(a, b, 0.5 * (a + b)) for a, b in zip(edges[:-1], edges[1:])]
 
 
-def _direction_windows(c: Candidate, box: np.ndarray, j: int, n: int) -> list[tuple[np.ndarray, tuple]]:
-    """``n`` copies of ``box``, row ``j`` (a zone line's ``normal_deg``) in ``n`` windows of 360 / n
-    degrees that tile the turn, centred on the candidate's fitted normal and its turns by
-    360 / n (wrapped to [-180, 180)), each with the written normal at the window's centre. Why
-    centred on the fit: fixed windows of [-180, 180] put a road-aligned normal (90 deg) on an
-    edge between two windows, where neither fit starts near it (the spinning cars' zone at
-    dt 0.001 was then missed); the fit's own normal, and its turns, lie in a window's middle."""
-    spec = {p.name: p for p in c.effect.params}["normal_deg"].bounds
-    centre = float(c.fit.x[j]) if getattr(c, "fit", None) is not None else 0.0
+def _direction_spans(c: Candidate, j: int, n: int) -> list[tuple[float, float, float]]:
+    """``n`` windows of 360 / n degrees that tile the turn, centred on the candidate's fitted
+    normal and its turns by 360 / n (wrapped to [-180, 180)), each written at its centre, within
+    the parameter's bounds. Why centred on the fit: fixed windows of [-180, 180] put a
+    road-aligned normal (90 deg) on an edge between two windows, where neither fit starts near it
+    (the spinning cars' zone at dt 0.001 was then missed); the fit's own normal, and its turns,
+    lie in a window's middle."""
+    lo, hi = {p.name: p for p in c.effect.params}["normal_deg"].bounds
     half = 180.0 / n
-    out = []
-    for k in range(n):
-        ck = (centre + k * 2.0 * half + 180.0) % 360.0 - 180.0
-        w = box.copy()
-        w[j] = [max(ck - half, spec[0]), min(ck + half, spec[1])]
-        written = tuple(dataclasses.replace(e, params={**e.params, "normal_deg": ck})
-                        if e.id == c.added.decl.id else e for e in c.case.effects)
-        out.append((w, written))
-    return out
+    centres = [(float(c.fit.x[j]) + k * 2.0 * half + 180.0) % 360.0 - 180.0 for k in range(n)]
+    return [(max(ck - half, lo), min(ck + half, hi), ck) for ck in centres]
 
 
 def search_windows(c: Candidate, box: np.ndarray) -> list[tuple[np.ndarray, tuple]]:
@@ -110,7 +108,7 @@ def search_windows(c: Candidate, box: np.ndarray) -> list[tuple[np.ndarray, tupl
     windows of its range and the effect's written time in that window's middle; for a
     place-bound effect with a free line normal (a friction zone) :data:`DIRECTION_WINDOWS`
     copies, the normal in windows that tile the turn around the candidate's fitted normal
-    (:func:`_direction_windows`).
+    (:func:`_direction_spans`).
 
     Why time windows: a rolling car whose steering changed at 1 s (dt 0.001 data) rests after 8 s;
     one global fit over 0-8 s ended at chi2 21785 (base fit 22715), while least squares from the
@@ -124,11 +122,11 @@ def search_windows(c: Candidate, box: np.ndarray) -> list[tuple[np.ndarray, tupl
     free = set(c.added.free)
     j = [k for k, n in enumerate(names) if n.endswith(".time_s") and n in free]
     if j:
-        return _windowed(c, box, j[0], TIME_WINDOWS, "time_s")
+        return _windows(c, box, j[0], "time_s", _time_spans(box, j[0], TIME_WINDOWS))
     if place_bound(c.effect):
         j = [k for k, n in enumerate(names) if n.endswith(".normal_deg") and n in free]
         if j:
-            return _direction_windows(c, box, j[0], DIRECTION_WINDOWS)
+            return _windows(c, box, j[0], "normal_deg", _direction_spans(c, j[0], DIRECTION_WINDOWS))
     return [(box, c.case.effects)]
 
 

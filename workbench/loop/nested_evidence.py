@@ -113,4 +113,4 @@ def compare(current, candidates: list, seed: int) -> dict:
             "weights": "effective-sample-size weights of the best candidate's fit, for every model",
             "prior": "uniform: base parameters within the case bounds, effect parameters within the "
                      "region the diagnosis searches (time to rest, the paths' box, plausible sizes)",
-            "models": rows, "best": best["model"] if best is not base else "base model"}
+            "models": rows, "best": best["model"]}
