@@ -34,6 +34,7 @@ import pytest
 from workbench import registry
 from workbench.cases.case import load_case
 from workbench.loop.diagnosis import diagnose_case
+from workbench.loop.mismatch_study import data_case
 from workbench.loop.synth import EffectSpec, base_values, make_synthetic
 from workbench.physics.model import CaseModel
 
@@ -78,7 +79,12 @@ def run(job: dict) -> dict:
     cpu = time.process_time()
     case = load_case(SPIN)
     effects = [EffectSpec(**e) for e in job.get("effects", [])]
-    syn = make_synthetic(case, effects, *NOISE, 10.0, seed=job["seed"], tire=job.get("data_tire", "gim"))
+    world = case
+    if "mass_scale" in job:              # the data's world: masses and yaw inertias scaled per vehicle
+        world, _ = data_case(case, {"mass_scale": job["mass_scale"]})
+    syn = make_synthetic(world, effects, *NOISE, 10.0, seed=job["seed"], tire=job.get("data_tire", "gim"))
+    if "mass_scale" in job:              # the fit has the case's written masses
+        syn = dataclasses.replace(syn, case=dataclasses.replace(case, observations=syn.case.observations))
     original = registry.load
     try:
         if job.get("narrow_grade"):      # after the data are made: only the diagnosis sees the narrow bounds
@@ -122,6 +128,10 @@ def results():
         "at_bound": {"seed": 34, "narrow_grade": 3.0, "candidates": ["road_grade"],
                      "effects": [{"name": "road_grade", "params": {"grade_percent": 6.0, "direction_deg": 30.0}}]},
         "clean": {"seed": 35, "candidates": ["curb_strike", "road_grade", "friction_zone"]},
+        "mass_steer": {"seed": 7000, "mass_scale": {"A": 1.05, "B": 0.95},
+                       "effects": [{"name": "steering_change", "vehicle": "B",
+                                    "params": {"time_s": 1.0, "steer_deg": 15.0}}],
+                       "candidates": ["steering_change", "road_grade", "curb_strike"]},
     }
     # each job in its own process (the bound test replaces a registry entry in its process only)
     with ProcessPoolExecutor(max_workers=2) as pool:
@@ -212,6 +222,29 @@ def test_clean_data_from_another_tyre_model_gets_no_effect(results):
     assert data["residual_verdict"] in ("none", "unexplained")
     tried = {t["tire_model"] for t in data["base_model"].get("tried", [])}
     assert data["before"]["consistent_with_noise"] or "sakai" in tried
+
+
+def test_an_effect_under_a_large_base_change_is_searched_on_the_changed_base(results):
+    """Masses and yaw inertias of the data A x1.05, B x0.95 (the mismatch study's), a steering
+    change of 15 deg on car B at 1 s: freeing the masses takes chi2 from thousands to a few
+    hundred, not to the noise, so the base step does not adopt it; on the written masses the
+    steering change ranks below a road grade and a curb strike (the mass mismatch's own
+    signature), and the joint step, which asks the base change for the best two, never tried it
+    (the mismatch study at seed 7000: missed). The provisional round (diagnosis.provisional_round)
+    scores and refits the effects on the freed masses.
+
+    Reference: the data's own declaration (steering change on B). Exact outcomes: the steering
+    change kept alone, on B, with the masses as nuisances as its base change (``provisional``),
+    verdict ``explained``; the position error after within 1.5x the noise (the study's criterion
+    for found)."""
+    data = results["mass_steer"]
+    assert [s["effect"] for s in data["selected"]] == ["steering_change"], data["suggestions"]
+    sel = data["selected"][0]
+    assert sel["vehicle"] == "B"
+    assert data["base_model"]["chosen"] is None
+    assert sel["base_model_change"]["mass_nuisances"] is True and sel["base_model_change"]["provisional"] is True
+    assert data["residual_verdict"] == "explained"
+    assert data["after"]["rms_position_m"] <= 1.5 * data["after"]["noise_rms_position_m"]
 
 
 def _fit_with_residual(fill):

@@ -58,7 +58,7 @@ from workbench.loop.candidates import (VARIANT_REFITS, Candidate, best_variants,
                                        path_anchors, race_variants, restart_from_bases,
                                        rank_key, refit_candidate, score_candidates, situational_starts, start_chi2,
                                        variants)
-from workbench.loop.evidence import delta_bic, noise_test, residual_location
+from workbench.loop.evidence import delta_bic, ess_weights, noise_test, residual_location
 from workbench.loop.global_refit import global_refit
 from workbench.loop.nested_evidence import compare as compare_evidence
 from workbench.loop.diagnosis_report import report_markdown, residual_figure
@@ -180,22 +180,7 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
             # followed by a spurious steering change at 10 cm noise), so stop
             notes.append(f"stopped after `{path[-1].name}`: the residual is at the noise level")
             break
-        anchors = {v: path_anchors(current, vehicle=v) for v in [None] + list(ids)}
-        cands = [Candidate(e, fixed=fixed, vehicle=veh, fit_starts=situational_starts(e, starts, anchors[veh]))
-                 for e in remaining for fixed, starts, veh in variants(e, ids)]
-        score_candidates(current, cands, threshold)
-        for c in cands:
-            if c.problem is not None and c.added is not None and current.dof - len(c.added.free) <= 0:
-                c.note = "not testable: no more observations than unknowns with it"
-                c.lin_start = None
-        for c in refit_choice(cands, later=bool(path), seed=seed):
-            refit_candidate(current, c, seed)
-        both_from_single(current, cands, seed)
-        if not path:
-            for c in global_choice(cands, threshold):
-                if global_refit(current, c, estimator, seed, max_evals):
-                    say(f"  {c.name} ({c.variant}): global refit with the base parameters: chi2 {c.fit.chi2:.1f}")
-        cands = best_variants(cands)
+        cands = candidate_round(current, remaining, ids, seed, threshold, not path, estimator, max_evals, say)
         tested = sorted((c for c in cands if c.fit is not None), key=rank_key)
         for c in [c for c in tested if not c.flags][:RESTARTS_TOP]:
             restart_from_bases(current, c, [o.fit.x[:current.k] for o in tested if o is not c], seed)
@@ -215,6 +200,11 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
                     say(f"  {c.name} with the {c.base_change['change']}: chi2 {c.base_change['chi2_before']:.1f} "
                         f"-> {c.base_change['chi2_after']:.1f}, at the noise")
             tested.sort(key=rank_key)
+            usable = [c for c in tested if not c.flags]
+        if not path and base_model["tried"] and not (usable and fit_summary(usable[0].fit)["consistent_with_noise"]):
+            # a base change too large to be a stand-in and too small to reach the noise alone
+            cands, tested = provisional_round(current, base_model, remaining, ids, cands, tested, seed,
+                                              threshold, estimator, max_evals, say)
             usable = [c for c in tested if not c.flags]
         if tested:
             first = tested[0]
@@ -290,6 +280,92 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
                      detectable=detectable, wall_time_s=time.perf_counter() - t0, threshold=threshold,
                      base_refits=restarts, ambiguous_fits=ambiguous_fits, suggestions=suggestions,
                      base_model=base_model, original_base=original, nested_evidence=nested)
+
+
+def candidate_round(current: ModelFit, effects: list, ids, seed: int, threshold: float, first: bool,
+                    estimator: str, max_evals: int, say) -> list[Candidate]:
+    """One round of candidates on top of ``current``: every variant of every effect scored
+    (signatures, scan), the promising ones refitted (``first``: every effect's best variants raced,
+    and where none reaches the noise the best effects refitted globally, global_refit.py); the
+    best variant of each effect returned."""
+    anchors = {v: path_anchors(current, vehicle=v) for v in [None] + list(ids)}
+    cands = [Candidate(e, fixed=fixed, vehicle=veh, fit_starts=situational_starts(e, starts, anchors[veh]))
+             for e in effects for fixed, starts, veh in variants(e, ids)]
+    score_candidates(current, cands, threshold)
+    for c in cands:
+        if c.problem is not None and c.added is not None and current.dof - len(c.added.free) <= 0:
+            c.note = "not testable: no more observations than unknowns with it"
+            c.lin_start = None
+    for c in refit_choice(cands, later=not first, seed=seed):
+        refit_candidate(current, c, seed)
+    both_from_single(current, cands, seed)
+    if first:
+        for c in global_choice(cands, threshold):
+            if global_refit(current, c, estimator, seed, max_evals):
+                say(f"  {c.name} ({c.variant}): global refit with the base parameters: chi2 {c.fit.chi2:.1f}")
+    return best_variants(cands)
+
+
+def provisional_round(current: ModelFit, base_model: dict, effects: list, ids, cands: list[Candidate],
+                      tested: list[Candidate], seed: int, threshold: float, estimator: str, max_evals: int,
+                      say) -> tuple[list[Candidate], list[Candidate]]:
+    """The first round again, on top of the base step's best change where that change was not
+    adopted (it alone leaves a residual above the noise) and yet explains more than any effect
+    does (delta-BIC above the threshold and above every unflagged candidate's): data whose masses
+    differ from the written ones AND that hold an effect. On the case's own base model the
+    effects' signatures are swamped by the mass mismatch's (mismatch study, masses A x1.05, B x0.95
+    with a steering change: chi2 6668, with the masses freed 361; the true effect ranked third, so
+    the joint step, which asks the base change for the best two, never tried it). Here every effect
+    is scored and refitted on the changed base, so the ranking is the changed model's.
+
+    A candidate of this round is kept for the comparison only when it passes what a joint model of
+    the base step must (base_model.with_effect_and_base_change): delta-BIC above the threshold
+    against ``current`` (neither), the effect against the change alone (the effect earns its
+    place) and the change against the effect alone (the change earns its place: the same effect's
+    fit in ``tested``, or ``current`` where it was not refitted), and its residual consistent with
+    the noise, by the correlation-corrected test and by the plain chi-square test. It then replaces
+    the same effect's candidate in the round (``cands``, ``tested``), with its ``base_change``.
+    Returns the round and the tested list, unchanged where nothing passed."""
+    from workbench.loop.base_model import alternatives, change_text
+
+    tried = [t for t in base_model.get("tried", []) if t["delta_bic"] > threshold]
+    if base_model.get("chosen") is not None or not tried:
+        return cands, tested
+    best = max(tried, key=lambda t: t["delta_bic"])
+    rivals = [c.delta_bic for c in tested if not c.flags and math.isfinite(c.delta_bic)]
+    if rivals and max(rivals) >= best["delta_bic"]:
+        return cands, tested      # an effect explains as much as the change: the joint step's case
+    fits = alternatives(current, seed, only=[best])
+    if not fits:
+        return cands, tested
+    prov, what = fits[0]
+    change = change_text(what, current.problem.model.tire.name)
+    say(f"provisional base: {change} (chi2 {prov.chi2:.1f}, delta-BIC {best['delta_bic']:.1f}); "
+        "the effects on top of it")
+    n_eff = max(float(ess_weights(prov)[0].sum()), 2.0)
+    alone = {c.name: c.fit for c in tested}
+    cands, tested = list(cands), list(tested)
+    for c in candidate_round(prov, effects, ids, seed, threshold, True, estimator, max_evals, say):
+        if c.fit is None or c.flags:
+            continue
+        db = delta_bic(current, c.fit) - prov.k_extra * math.log(n_eff)
+        db_change = delta_bic(alone.get(c.name) or current, c.fit) - prov.k_extra * math.log(n_eff)
+        s = fit_summary(c.fit)
+        white = s["chi2_critical"] is not None and c.fit.chi2 <= s["chi2_critical"]
+        say(f"  {c.name} ({c.variant or 'one variant'}) on the {change}: chi2 {c.fit.chi2:.1f}, delta-BIC "
+            f"{db:.1f} (the effect given the change {c.delta_bic:.1f}, the change given the effect {db_change:.1f})"
+            + ("" if s["consistent_with_noise"] and white else "; above the noise"))
+        if not (db > threshold and c.delta_bic > threshold and db_change > threshold
+                and s["consistent_with_noise"] and white):
+            continue
+        c.base_change = {**what, "change": change, "delta_bic_given_effect": float(db_change),
+                         "chi2_before": alone[c.name].chi2 if c.name in alone else current.chi2,
+                         "chi2_after": c.fit.chi2, "provisional": True}
+        c.delta_bic = float(db)
+        cands = [o for o in cands if o.name != c.name] + [c]
+        tested = [o for o in tested if o.name != c.name] + [c]
+    tested.sort(key=rank_key)
+    return cands, tested
 
 
 def refit_choice(cands: list[Candidate], later: bool, seed: int = 0) -> list[Candidate]:
