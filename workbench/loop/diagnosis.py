@@ -309,14 +309,18 @@ def candidate_round(current: ModelFit, effects: list, ids, seed: int, threshold:
 def provisional_round(current: ModelFit, base_model: dict, effects: list, ids, cands: list[Candidate],
                       tested: list[Candidate], seed: int, threshold: float, estimator: str, max_evals: int,
                       say) -> tuple[list[Candidate], list[Candidate]]:
-    """The first round again, on top of the base step's best change where that change was not
-    adopted (it alone leaves a residual above the noise) and yet explains more than any effect
-    does (delta-BIC above the threshold and above every unflagged candidate's): data whose masses
-    differ from the written ones AND that hold an effect. On the case's own base model the
-    effects' signatures are swamped by the mass mismatch's (mismatch study, masses A x1.05, B x0.95
-    with a steering change: chi2 6668, with the masses freed 361; the true effect ranked third, so
-    the joint step, which asks the base change for the best two, never tried it). Here every effect
-    is scored and refitted on the changed base, so the ranking is the changed model's.
+    """The first round again, on top of the base step's best change (by delta-BIC, above the
+    threshold) where that change was not adopted (it alone leaves a residual above the noise) and
+    no candidate of the first round reaches the noise either: data whose masses differ from the
+    written ones AND that hold an effect. On the case's own base model the effects' signatures are
+    mixed with the mismatch's. A steering change on B in data with masses A x1.05, B x0.95 (the
+    mismatch study, seed 7000): chi2 6668, with the masses freed 361; the steering change ranked
+    below a grade, a zone and a curb strike, so the joint step, which asks the base change for the
+    best two, never tried it. A friction zone in data with A x0.95, B x1.05: ranked first (chi2
+    31211 -> 3288), but its fit on the written masses was in another basin, and the joint refit
+    from there did not reach the noise; the zone fitted globally on the freed masses did (231.7
+    for 242 residuals). Here every effect is scored, raced, refitted and globally refitted on the
+    changed base, so the ranking and the starts are the changed model's.
 
     A candidate of this round is kept for the comparison only when it passes what a joint model of
     the base step must (base_model.with_effect_and_base_change): delta-BIC above the threshold
@@ -324,17 +328,14 @@ def provisional_round(current: ModelFit, base_model: dict, effects: list, ids, c
     place) and the change against the effect alone (the change earns its place: the same effect's
     fit in ``tested``, or ``current`` where it was not refitted), and its residual consistent with
     the noise, by the correlation-corrected test and by the plain chi-square test. It then replaces
-    the same effect's candidate in the round (``cands``, ``tested``), with its ``base_change``.
-    Returns the round and the tested list, unchanged where nothing passed."""
+    the same effect's candidate in the round (``cands``, ``tested``), with its ``base_change``
+    (marked ``provisional``). Returns the round and the tested list, unchanged where nothing passed."""
     from workbench.loop.base_model import alternatives, change_text
 
     tried = [t for t in base_model.get("tried", []) if t["delta_bic"] > threshold]
     if base_model.get("chosen") is not None or not tried:
         return cands, tested
     best = max(tried, key=lambda t: t["delta_bic"])
-    rivals = [c.delta_bic for c in tested if not c.flags and math.isfinite(c.delta_bic)]
-    if rivals and max(rivals) >= best["delta_bic"]:
-        return cands, tested      # an effect explains as much as the change: the joint step's case
     fits = alternatives(current, seed, only=[best])
     if not fits:
         return cands, tested
