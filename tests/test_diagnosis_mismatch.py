@@ -17,6 +17,9 @@ loaded machine. What is checked, and why it can fail:
 - a fitted effect parameter at its bound is never kept: a 6 % grade in the data and the grade's
   bounds narrowed to +-3 % for the test: the fit ends at 3 %, is flagged, nothing is kept;
 - clean data made with another tyre model (Sakai) and fitted with Gim: no effect is kept;
+- masses and yaw inertias of the data 5 % off (A up, B down) and a steering change on B: the
+  steering change is found with the masses freed beside it, by the provisional round (it ranks
+  below a grade and a curb strike on the written masses; without that round it was missed);
 - the building blocks: each effect's declared null values switch it off exactly (the start
   that makes a refit never worse than the base), the effective sample size and noise test
   (against the AR(1) formula), and where a residual is (a residual put on B's yaw).

@@ -202,7 +202,7 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
             tested.sort(key=rank_key)
             usable = [c for c in tested if not c.flags]
         if not path and base_model["tried"] and not (usable and fit_summary(usable[0].fit)["consistent_with_noise"]):
-            # a base change too large to be a stand-in and too small to reach the noise alone
+            # neither the base change nor an effect alone reaches the noise: the effects on the changed base
             cands, tested = provisional_round(current, base_model, remaining, ids, cands, tested, seed,
                                               threshold, estimator, max_evals, say)
             usable = [c for c in tested if not c.flags]
