@@ -183,6 +183,24 @@ def adequate_base(base: ModelFit, seed: int, threshold: float, log=None) -> tupl
     return fit, record
 
 
+def judge_joint(current: ModelFit, alone: ModelFit, joint: ModelFit, k_extra: int,
+                threshold: float) -> tuple[float, float, bool]:
+    """A joint model (an effect AND a base-model change) judged as both joint steps judge it
+    (:func:`with_effect_and_base_change`, diagnosis.provisional_round): delta-BIC against
+    ``current`` (neither) and against ``alone`` (the effect alone: the change, given the effect),
+    each less ``k_extra`` ln n_eff (a stiffness scale) with the joint fit's weights; passing when
+    both exceed ``threshold`` and the joint residual is consistent with the noise by the
+    correlation-corrected AND the plain chi-square test. Returns (delta-BIC, delta-BIC given the
+    effect, passes)."""
+    n_eff = max(float(ess_weights(joint)[0].sum()), 2.0)
+    penalty = k_extra * math.log(n_eff)
+    db = delta_bic(current, joint) - penalty
+    db_change = delta_bic(alone, joint) - penalty
+    s = fit_summary(joint)
+    white = s["chi2_critical"] is not None and joint.chi2 <= s["chi2_critical"]
+    return db, db_change, bool(db > threshold and db_change > threshold and s["consistent_with_noise"] and white)
+
+
 def with_effect_and_base_change(current: ModelFit, c, seed: int, threshold: float,
                                 only: list[dict] | None = None) -> dict | None:
     """The base-model question asked again, for the model with candidate ``c``'s effect, where that
@@ -206,13 +224,8 @@ def with_effect_and_base_change(current: ModelFit, c, seed: int, threshold: floa
     tire = c.fit.problem.model.tire.name
     best = None
     for fit, what in alternatives(c.fit, seed, only):
-        n_eff = max(float(ess_weights(fit)[0].sum()), 2.0)
-        db = delta_bic(current, fit) - fit.k_extra * math.log(n_eff)
-        db_change = delta_bic(c.fit, fit) - fit.k_extra * math.log(n_eff)    # the change, given the effect
-        s = fit_summary(fit)
-        white = s["chi2_critical"] is not None and fit.chi2 <= s["chi2_critical"]
-        if db > threshold and db_change > threshold and s["consistent_with_noise"] and white \
-                and (best is None or db > best[2]):
+        db, db_change, ok = judge_joint(current, c.fit, fit, fit.k_extra, threshold)
+        if ok and (best is None or db > best[2]):
             best = (fit, {**what, "delta_bic_given_effect": float(db_change)}, db)
     if best is None:
         return None

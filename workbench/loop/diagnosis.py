@@ -58,7 +58,7 @@ from workbench.loop.candidates import (VARIANT_REFITS, Candidate, best_variants,
                                        path_anchors, race_variants, restart_from_bases,
                                        rank_key, refit_candidate, score_candidates, situational_starts, start_chi2,
                                        variants)
-from workbench.loop.evidence import delta_bic, ess_weights, noise_test, residual_location
+from workbench.loop.evidence import delta_bic, noise_test, residual_location
 from workbench.loop.global_refit import global_refit
 from workbench.loop.nested_evidence import compare as compare_evidence
 from workbench.loop.diagnosis_report import report_markdown, residual_figure
@@ -330,7 +330,7 @@ def provisional_round(current: ModelFit, base_model: dict, effects: list, ids, c
     the noise, by the correlation-corrected test and by the plain chi-square test. It then replaces
     the same effect's candidate in the round (``cands``, ``tested``), with its ``base_change``
     (marked ``provisional``). Returns the round and the tested list, unchanged where nothing passed."""
-    from workbench.loop.base_model import alternatives, change_text
+    from workbench.loop.base_model import alternatives, change_text, judge_joint
 
     tried = [t for t in base_model.get("tried", []) if t["delta_bic"] > threshold]
     if base_model.get("chosen") is not None or not tried:
@@ -343,21 +343,16 @@ def provisional_round(current: ModelFit, base_model: dict, effects: list, ids, c
     change = change_text(what, current.problem.model.tire.name)
     say(f"provisional base: {change} (chi2 {prov.chi2:.1f}, delta-BIC {best['delta_bic']:.1f}); "
         "the effects on top of it")
-    n_eff = max(float(ess_weights(prov)[0].sum()), 2.0)
     alone = {c.name: c.fit for c in tested}
     cands, tested = list(cands), list(tested)
     for c in candidate_round(prov, effects, ids, seed, threshold, True, estimator, max_evals, say):
         if c.fit is None or c.flags:
             continue
-        db = delta_bic(current, c.fit) - prov.k_extra * math.log(n_eff)
-        db_change = delta_bic(alone.get(c.name) or current, c.fit) - prov.k_extra * math.log(n_eff)
-        s = fit_summary(c.fit)
-        white = s["chi2_critical"] is not None and c.fit.chi2 <= s["chi2_critical"]
+        db, db_change, ok = judge_joint(current, alone.get(c.name) or current, c.fit, prov.k_extra, threshold)
         say(f"  {c.name} ({c.variant or 'one variant'}) on the {change}: chi2 {c.fit.chi2:.1f}, delta-BIC "
             f"{db:.1f} (the effect given the change {c.delta_bic:.1f}, the change given the effect {db_change:.1f})"
-            + ("" if s["consistent_with_noise"] and white else "; above the noise"))
-        if not (db > threshold and c.delta_bic > threshold and db_change > threshold
-                and s["consistent_with_noise"] and white):
+            + ("" if ok else "; not kept"))
+        if not (ok and c.delta_bic > threshold):
             continue
         c.base_change = {**what, "change": change, "delta_bic_given_effect": float(db_change),
                          "chi2_before": alone[c.name].chi2 if c.name in alone else current.chi2,
