@@ -147,6 +147,18 @@ class EffectDecl:
 
 
 @dataclass(frozen=True)
+class Alternative:
+    """One discrete alternative of what a case assumes ([[alternatives]], docs/case-format.md):
+    another complete case file (another impact configuration, another reading of the data) with
+    its prior probability. ``workbench speed`` profiles out the choice among the case and its
+    alternatives (workbench.fit.alternatives)."""
+
+    name: str
+    path: Path
+    prior: float
+
+
+@dataclass(frozen=True)
 class Case:
     path: Path
     sha256: str
@@ -165,6 +177,13 @@ class Case:
     truth: dict[str, float] = field(default_factory=dict)
     measured: dict[str, float] = field(default_factory=dict)
     effects: tuple[EffectDecl, ...] = ()
+    #: discrete alternatives of the case's assumptions; the case itself has the prior left over
+    alternatives: tuple[Alternative, ...] = ()
+
+    @property
+    def own_prior(self) -> float:
+        """The prior probability of the case's own configuration: 1 - the alternatives' priors."""
+        return 1.0 - sum(a.prior for a in self.alternatives)
 
     def vehicle(self, vid: str) -> Vehicle:
         for v in self.vehicles:

@@ -35,6 +35,7 @@ from . import plausibility
 from .addressing import DEG, addressable
 from .plausibility import file_check as limit
 from .case import (
+    Alternative,
     Case,
     DeltaVObservation,
     EffectDecl,
@@ -137,6 +138,11 @@ EFFECT = {
     "id": string(check=matches(ID_RE, "effect id")),   # default: the name
     "vehicle": string(),                               # the one vehicle it acts on; default every vehicle
 }
+ALTERNATIVE = {
+    "name": string(required=True, check=matches(SLUG_RE, "alternative name, a slug of letters, digits, '-' and '_'")),
+    "case": string(required=True),                # another case file, relative to this one
+    "prior": number(required=True, check=lambda v: None if 0 < v < 1 else f"must be in (0, 1), not {v!r}"),
+}
 CASE = {
     "format": Key("integer", required=True),
     "name": string(required=True, check=matches(SLUG_RE, "case name, a slug of letters, digits, '-' and '_'")),
@@ -154,6 +160,7 @@ CASE = {
     "truth": mapping(number(convert=False)),      # parameter values stay in their names' units
     "measured": mapping(number(convert=False)),
     "effects": tables(EFFECT, extra=True),        # an effect's own parameters: checked by the plugin
+    "alternatives": tables(ALTERNATIVE),          # discrete alternatives of the assumptions
 }
 
 
@@ -441,6 +448,35 @@ def _check_parameter_names(w: Walker, d: dict, offered: dict | None, uncertain: 
                   + near(name, offered, "parameter names"))
 
 
+def _check_alternatives(w: Walker, path: Path, name: str, alternatives: list[dict]) -> tuple[Alternative, ...]:
+    """[[alternatives]]: unique names (not the case's own), existing files other than this one,
+    priors that leave the case's own configuration a positive prior. The alternative files are
+    read where they are used (workbench.fit.alternatives), each checked as a case of its own."""
+    out, seen = [], {name: "the case's own name"}
+    for i, a in enumerate(alternatives):
+        where = f"alternatives[{i}]"
+        if a["name"] is not None:
+            if a["name"] in seen:
+                w.add(f"{where}.name", f"name {a['name']!r} is taken ({seen[a['name']]}); give each alternative its own")
+            seen.setdefault(a["name"], where)
+        file = None
+        if a["case"] is not None:
+            file = (path.parent / a["case"]).resolve()
+            if not file.is_file():
+                w.add(f"{where}.case", f"no such file: {file}")
+                file = None
+            elif file == path.resolve():
+                w.add(f"{where}.case", "an alternative must be another case file, not this one")
+                file = None
+        if a["name"] is not None and file is not None and a["prior"] is not None:
+            out.append(Alternative(name=a["name"], path=file, prior=float(a["prior"])))
+    total = sum(a["prior"] for a in alternatives if a["prior"] is not None)
+    if alternatives and not total < 1.0:
+        w.add("alternatives", f"the alternatives' priors sum to {total:g}: they must leave the case's own "
+              "configuration a positive prior (it gets 1 - their sum)")
+    return tuple(out)
+
+
 def closing_speed(v1: Vehicle, v2: Vehicle, impact: Impact) -> float:
     """-(g . n): the speed at which the impact centre points on the two vehicles approach (m/s).
 
@@ -510,6 +546,7 @@ def load(path: Path, data_root: str | Path | None = None) -> Case:
         t_max=d["simulation"]["t_max"],
         observations=observations,
         effects=tuple(effects),
+        alternatives=_check_alternatives(w, path, d["name"], d["alternatives"]),
     )
     ids_usable = all(v["id"] is not None for v in d["vehicles"])
     offered = addressable(case) if ids_usable else None

@@ -84,6 +84,19 @@ class BestFit:
     message: str
 
 
+#: parameters that are assumptions of a reconstruction, estimated as nuisances where the case
+#: gives them a prior (docs/case-format.md, "Assumptions as nuisance parameters")
+ASSUMPTION_NAMES = ("impact.x", "impact.y", "impact.normal_deg")
+ASSUMPTION_SUFFIXES = (".mass", ".yaw_inertia")
+
+
+def nuisance_names(problem: CaseProblem) -> list[str]:
+    """The problem's free parameters that are assumptions with a prior (impact geometry, masses,
+    yaw inertias)."""
+    return [n for n in problem.names if (n in ASSUMPTION_NAMES or n.endswith(ASSUMPTION_SUFFIXES))
+            and n in problem.case.priors]
+
+
 def lhs_starts(problem: CaseProblem, n: int, seed: int = 0) -> list[np.ndarray]:
     """``n`` Latin-hypercube starts (seeded): uniform inside the bounds, except that a parameter
     with a prior is drawn from it (mean +- 2 sd, clipped to the bounds)."""
@@ -123,10 +136,28 @@ def scan_starts(problem: CaseProblem, names: list[str], n_values: int = 8, keep:
 
 def best_fit(problem: CaseProblem, estimator: str = "box_complex", seed: int = 0, max_evals: int = 3000,
              options: dict | None = None, polish_evals: int = 1500, n_starts: int = 16,
-             starts: list[np.ndarray] | None = None, scan: list[str] | None = None, scan_values: int = 8) -> BestFit:
+             starts: list[np.ndarray] | None = None, scan: list[str] | None = None, scan_values: int = 8,
+             staged: bool = False) -> BestFit:
     """The best of: the estimator's result polished by least squares, least squares from the written
     start, from ``n_starts`` Latin-hypercube starts (seeded), and from the best points of a scan of
-    each impact speed (``scan``: default every speed parameter; ``[]`` for none) over its range."""
+    each impact speed (``scan``: default every speed parameter; ``[]`` for none) over its range.
+
+    ``staged``: where the case frees assumptions as nuisances (:func:`nuisance_names`), first the
+    same search with them held at their written values, its best point then one more start of
+    the full search. Measured: on RICSAC-7 with a left-side impact and its nuisances free, the full
+    search alone ended at chi2 165 (107 with 32 starts), while the model with the geometry held
+    fixed reaches 40: in 19 dimensions the global search misses the valley the 12-dimensional
+    one finds. (Off by default: the posterior and the coverage study keep their measured setup.)"""
+    if staged:
+        held = nuisance_names(problem)
+        if held:
+            names = [n for n in problem.names if n not in held]
+            sub = CaseProblem(problem.case, problem.model.tire.name, problem.objective_name, param_names=names)
+            f = best_fit(sub, estimator, seed, max_evals, options, polish_evals, n_starts, scan=scan,
+                         scan_values=scan_values)
+            x = np.array(problem.model.x0, dtype=float)
+            x[[problem.names.index(n) for n in names]] = f.x
+            starts = list(starts or []) + [x]
     est = registry.load("estimators", estimator)
     bp = problem.bounded_problem()
     r = est.minimize(bp, max_evals=max_evals, seed=seed, **(options or {}))

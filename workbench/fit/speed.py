@@ -84,6 +84,10 @@ class SpeedProfile:
     #: the profile still falls by more than ``jag_tol`` somewhere walking away from its minimum
     #: after the neighbour restarts: refits ended in different local minima, the interval is rough
     jagged: bool = False
+    #: a case with [[alternatives]] (workbench.fit.alternatives): each member's part in this profile,
+    #: and per level whether the union of the members' bands has gaps (the interval is their hull)
+    alternatives: list[dict] = field(default_factory=list)
+    gaps: dict[str, bool] = field(default_factory=dict)
 
     def determined(self, level: str = "95") -> bool | None:
         if self.low_at_bound.get(level) is None:
@@ -100,12 +104,14 @@ class SpeedProfile:
                 "runs_to_bound_95_scaled": [self.low_at_bound["95s"], self.high_at_bound["95s"]],
                 "determined_95_scaled": self.determined("95s"),
                 "bounds": list(self.bounds), "nfev": self.nfev, "jagged": self.jagged,
-                "profile": [{"value": v, "chi2": c} for v, c in self.grid]}
+                "profile": [{"value": v, "chi2": c} for v, c in self.grid],
+                **({"alternatives": self.alternatives, "gaps": self.gaps} if self.alternatives else {})}
 
 
 def profile(problem: CaseProblem, name: str, fit: BestFit, *, step: float | None = None, max_steps: int = 24,
             refit_evals: int = 1500, stop_delta: float = 6.0, scale: float | None = None,
-            xtol: float | None = None, jag_tol: float = 0.5) -> SpeedProfile:
+            xtol: float | None = None, jag_tol: float = 0.5,
+            extra_levels: dict[str, float] | None = None) -> SpeedProfile:
     """The profile chi-square of parameter ``name`` around the best fit, walked outwards both ways.
 
     Each side walks from the estimate with a step that starts at ``step``
@@ -117,13 +123,16 @@ def profile(problem: CaseProblem, name: str, fit: BestFit, *, step: float | None
     to ``xtol`` (default 0.25 % of the range; linear interpolation on the coarse
     grid is far off where the profile is steep or curved), and the profile is
     flagged ``jagged`` where it still falls by more than ``jag_tol`` walking
-    away from its minimum on either side.
+    away from its minimum on either side. ``extra_levels`` (name -> delta chi-square) are further
+    thresholds to bisect and report (the shifted levels of a discrete alternative,
+    :mod:`workbench.fit.alternatives`).
     """
     names = problem.names
     j = names.index(name)
     lo_b, hi_b = problem.model.bounds()[j]
     levels = dict(LEVELS)
     levels["95s"] = LEVELS["95"] * scale if scale is not None else None
+    levels.update({k: v for k, v in (extra_levels or {}).items() if v is not None and v >= 0})
     if scale is not None:
         stop_delta = max(stop_delta, 1.5 * levels["95s"])
     step0 = step or 0.02 * (hi_b - lo_b)
@@ -211,28 +220,31 @@ def profile(problem: CaseProblem, name: str, fit: BestFit, *, step: float | None
         if thr is None:
             low[level] = high[level] = low_b[level] = high_b[level] = None
             continue
-        # the hull of {v : profile(v) - min <= thr}: from the outermost points inside the band,
-        # interpolated to the next point outside, which the bisection put within xtol (a jagged
-        # profile can leave the band and come back; the hull keeps the returning part)
-        inside = np.flatnonzero(chi2s - chi2_min <= thr)
-        k_lo, k_hi = int(inside[0]), int(inside[-1])
-        lo_val, lo_bound = None, True
-        if k_lo > 0:
-            a, b = chi2s[k_lo - 1] - chi2_min, chi2s[k_lo] - chi2_min
-            lo_val = float(values[k_lo] + (values[k_lo - 1] - values[k_lo]) * (thr - b) / (a - b))
-            lo_bound = False
-        hi_val, hi_bound = None, True
-        if k_hi < len(values) - 1:
-            a, b = chi2s[k_hi + 1] - chi2_min, chi2s[k_hi] - chi2_min
-            hi_val = float(values[k_hi] + (values[k_hi + 1] - values[k_hi]) * (thr - b) / (a - b))
-            hi_bound = False
-        low[level], high[level] = lo_val, hi_val
-        low_b[level], high_b[level] = lo_bound, hi_bound
+        low[level], high[level], low_b[level], high_b[level] = hull(values, chi2s - chi2_min, thr)
     vehicle = name.split(".", 1)[0]
     x_min = np.insert(np.asarray(points[estimate][1], dtype=float), j, estimate)
     return SpeedProfile(name=name, vehicle=vehicle, estimate=estimate, chi2_min=chi2_min, low=low, high=high,
                         low_at_bound=low_b, high_at_bound=high_b, bounds=(float(lo_b), float(hi_b)), grid=grid,
                         nfev=nfev, scale=scale, x_min=x_min, jagged=jagged)
+
+
+def hull(values: np.ndarray, delta: np.ndarray, thr: float) -> tuple[float | None, float | None, bool, bool]:
+    """The hull of {v : delta(v) <= thr} on a profile grid (``delta`` = profile minus its minimum):
+    from the outermost points inside the band, interpolated to the next point outside (which the
+    bisection put within xtol; a jagged profile can leave the band and come back, the hull keeps
+    the returning part). Returns (low, high, low runs to the grid's end, high runs to it); low and
+    high are None where the band reaches the end of the grid (the parameter's bound)."""
+    inside = np.flatnonzero(delta <= thr)
+    k_lo, k_hi = int(inside[0]), int(inside[-1])
+    lo_val, lo_bound = None, True
+    if k_lo > 0:
+        a, b = delta[k_lo - 1], delta[k_lo]
+        lo_val, lo_bound = float(values[k_lo] + (values[k_lo - 1] - values[k_lo]) * (thr - b) / (a - b)), False
+    hi_val, hi_bound = None, True
+    if k_hi < len(values) - 1:
+        a, b = delta[k_hi + 1], delta[k_hi]
+        hi_val, hi_bound = float(values[k_hi] + (values[k_hi + 1] - values[k_hi]) * (thr - b) / (a - b)), False
+    return lo_val, hi_val, lo_bound, hi_bound
 
 
 def _jagged(values: np.ndarray, chi2s: np.ndarray, k_min: int, tol: float) -> bool:
@@ -254,6 +266,10 @@ class SpeedResult:
     n_parameters: int
     wall_time_s: float
     problem: CaseProblem
+    #: a case with [[alternatives]]: one entry per member (the case first), and the best member's
+    #: name; ``fit`` and ``problem`` are then the best member's
+    alternatives: list[dict] = field(default_factory=list)
+    chosen: str | None = None
 
     @property
     def chi2_min(self) -> float:
@@ -284,6 +300,10 @@ class SpeedResult:
             "speed_is": "initial speed at t = 0 (a one-vehicle case has no impact)" if case.one_vehicle
                         else "impact speed, just before the impulse",
             "speeds": {},
+            **({"alternatives": self.alternatives, "best_alternative": self.chosen,
+                "alternatives_method": "discrete profiling: D(v) = min over alternatives of chi2_k(v) - 2 ln p_k; "
+                                       "intervals from D as for one case (workbench.fit.alternatives)"}
+               if self.alternatives else {}),
             "fit_warnings": fit_warnings(self),
             "warnings": fit_warnings(self) + [w for p in self.profiles.values() for w in profile_warnings(p)],
         }
@@ -307,12 +327,19 @@ def reconstruct_speeds(case: Case, tire: str = "gim", estimator: str = "box_comp
     """Best fit (wls) and the profile interval of every speed parameter of ``case``."""
     t0 = time.perf_counter()
     names = speed_names(case) if names is None else list(names)
+    if case.alternatives and names:
+        from workbench.fit.alternatives import reconstruct_with_alternatives
+
+        return reconstruct_with_alternatives(case, tire, estimator, seed, max_evals, options,
+                                             profile_steps=profile_steps, refit_evals=refit_evals, starts=starts,
+                                             scan_values=scan_values)
     if not names:
         what = "initial speed (a one-vehicle case has no impact)" if case.one_vehicle else "impact speed"
         raise InputError(f"the case estimates no {what}: list '<id>.speed_kmh' under [parameters]",
                          file=str(case.path), key="parameters")
     problem = CaseProblem(case, tire, "wls")
-    fit = best_fit(problem, estimator, seed, max_evals, options, n_starts=starts, scan_values=scan_values)
+    fit = best_fit(problem, estimator, seed, max_evals, options, n_starts=starts, scan_values=scan_values,
+                   staged=True)
     dof = problem.n_residuals - len(problem.names)
     scale = max(1.0, fit.chi2 / dof) if dof > 0 else None
     profiles = {}
@@ -360,6 +387,9 @@ def profile_warnings(p: SpeedProfile) -> list[str]:
     if sides:
         out.append(f"{p.name}: the 95 % interval runs to the {' and '.join(sides)} bound of "
                    f"[{p.bounds[0]:g}, {p.bounds[1]:g}]: the data do not determine the speed on that side")
+    if any(p.gaps.values()):
+        out.append(f"{p.name}: the alternatives' bands do not join at the " + " and ".join(
+            f"{lv} %" for lv, g in p.gaps.items() if g) + " level: the interval is the hull of separate pieces")
     if p.jagged:
         out.append(f"{p.name}: the profile is jagged (it falls again walking away from its minimum, after "
                    "neighbour restarts): refits end in different local minima, the interval is rough")
@@ -395,6 +425,13 @@ def summary_lines(res: SpeedResult) -> list[str]:
     lines = [f"{res.case.name}, {res.tire} tyres{which}: chi2_min {res.chi2_min:.2f} for {res.n_residuals} residuals, "
              f"{res.n_parameters} parameters" + (f" (chi2/dof {res.chi2_min / dof:.2f})" if dof > 0 else "")]
     warnings = fit_warnings(res)
+    if res.alternatives:
+        lines.append(f"  discrete alternatives (best: {res.chosen}; delta = chi2_min - 2 ln prior above the best; "
+                     "profiled where delta <= 6):")
+        for a in res.alternatives:
+            lines.append(f"    {a['name']:<28} prior {a['prior']:.3f}  chi2_min {a['chi2_min']:9.2f}  delta "
+                         f"{a['delta']:8.2f}" + ("" if a["profiled"] else "  (not profiled)"))
+        lines.append("  speeds: the envelope over the alternatives (their chi2 for the fit line above is the best one's)")
     for name, p in res.profiles.items():
         line = f"  {name}: {p.estimate:.1f}   68 % {format_interval(p, '68')}   95 % {format_interval(p, '95')}"
         if p.scale is not None and p.scale > 1:
@@ -402,6 +439,11 @@ def summary_lines(res: SpeedResult) -> list[str]:
         if name in res.case.measured:
             line += f"   measured {res.case.measured[name]:.1f}"
         lines.append(line)
+        for a in p.alternatives:
+            if a["profiled"] and a["delta"] <= LEVELS["95"]:
+                lo, hi = a["interval_95_given_it"]
+                lines.append(f"    given {a['alternative']}: {a['estimate']:.1f}, 95 % [{'bound' if lo is None else f'{lo:.1f}'}, "
+                             f"{'bound' if hi is None else f'{hi:.1f}'}] (delta {a['delta']:.2f})")
         warnings += profile_warnings(p)
     lines += [f"warning: {w}" for w in warnings]
     return lines

@@ -1,0 +1,155 @@
+"""Discrete alternatives of a case's assumptions ([[alternatives]], workbench.fit.alternatives).
+
+What is checked: the envelope arithmetic against closed-form parabolic profiles; that a speed
+reconstruction over alternatives picks the configuration that made the data and, when the others
+are far worse, gives the same interval as the case alone; that the prior enters as -2 ln p; and
+that bad [[alternatives]] input is refused with file, key and reason (exit 2).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+import tomli_w
+
+from workbench.cases.case import load_case
+from workbench.cli import main
+from workbench.errors import InputError
+from workbench.fit.alternatives import combine
+from workbench.fit.speed import LEVELS, SpeedProfile, reconstruct_speeds
+
+ROOT = Path(__file__).resolve().parents[1]
+FAST = dict(max_evals=400, profile_steps=8, refit_evals=300, starts=2, scan_values=0)
+
+
+def _parabola(name, centre, chi2_min, s, lo=0.0, hi=100.0, step=0.05):
+    v = np.arange(lo, hi + step / 2, step)
+    c = chi2_min + ((v - centre) / s) ** 2
+    return SpeedProfile(name=name, vehicle="A", estimate=centre, chi2_min=chi2_min, low={}, high={},
+                        low_at_bound={}, high_at_bound={}, bounds=(lo, hi), grid=list(zip(v.tolist(), c.tolist())),
+                        x_min=np.array([centre]))
+
+
+def test_envelope_of_parabolic_profiles_matches_the_closed_form():
+    """Two members with profiles chi2_k(v) = c_k + ((v - m_k) / s)^2 and priors p_k: member k's
+    part of the level-t band is |v - m_k| <= s sqrt(t - (c_k - 2 ln p_k - D)), D the lowest
+    penalised minimum (closed form). Tolerance 0.02: linear interpolation on a 0.05 grid."""
+    n = "A.speed_kmh"
+    mem = [("own", None, 0.6), ("other", None, 0.4)]
+    pen = [-2 * math.log(0.6), -2 * math.log(0.4)]
+    # the other one is 0.5 worse plus its prior (delta 1.31): it joins the 95 % band, not the 68 %
+    for m1, split in ((46.0, False), (50.0, True)):
+        profs = [{n: _parabola(n, 40.0, 2.0, 2.0)}, {n: _parabola(n, m1, 2.5, 2.0)}]
+        d = min(2.0 + pen[0], 2.5 + pen[1])
+        out = combine(n, mem, profs, pen, d, 0)
+        for level, t in LEVELS.items():
+            lo0 = 40.0 - 2.0 * math.sqrt(t - (2.0 + pen[0] - d))
+            g1 = t - (2.5 + pen[1] - d)
+            hi = m1 + 2.0 * math.sqrt(g1) if g1 >= 0 else 40.0 + 2.0 * math.sqrt(t)
+            assert out.low[level] == pytest.approx(lo0, abs=0.02)
+            assert out.high[level] == pytest.approx(hi, abs=0.02)
+        # 95 %: [36.1, 43.9] with [42.8, 49.2] joins; with [46.8, 53.2] it does not
+        assert out.gaps["95"] is split and out.gaps["68"] is False
+    assert out.estimate == 40.0 and [a["alternative"] for a in out.alternatives] == ["own", "other"]
+    # far: the other member is 20 worse and contributes nothing; the envelope is the best member's
+    profs = [{n: _parabola(n, 40.0, 2.0, 2.0)}, {n: _parabola(n, 60.0, 22.0, 2.0)}]
+    out = combine(n, mem, profs, pen, 2.0 + pen[0], 0)
+    assert out.high["95"] == pytest.approx(40.0 + 2.0 * math.sqrt(LEVELS["95"]), abs=0.02)
+    assert not out.gaps["95"]
+
+
+def _write_cases(tmp: Path, alternatives: list[dict], shift_m: float = -0.5) -> Path:
+    """The artificial front-to-rear case (rest positions and delta-V made by the Gim model from its
+    [truth], dt 0.01 s), five unknowns: e_n, e_t, both frictions and A's impact speed (the other
+    inputs held at their true values, so that 10 residuals test 5 parameters); alternative
+    "shifted" has the impact centre moved by ``shift_m`` across the cars (y). (A turned normal is
+    no test: e_t absorbs it, every tilt up to 40 deg fits these data to chi2 0.)"""
+    d = tomllib.loads((ROOT / "experiments" / "cases" / "front-to-rear-dv-prior.toml").read_text(encoding="utf-8"))
+    truth = d["truth"]
+    for v in d["vehicles"]:
+        for k in ("steer_deg", "slip_front", "slip_rear"):
+            v["post_impact"][k] = truth[f"{v['id']}.{k}"]
+    d["parameters"] = {"e_n": [-1.0, 1.0], "e_t": [-1.0, 1.0], "A.friction": [0.0, 1.0], "B.friction": [0.0, 1.0],
+                       "A.speed_kmh": [20.0, 80.0]}
+    d["truth"] = {k: truth[k] for k in ("e_n", "e_t", "A.friction", "B.friction")} | {"A.speed_kmh": 50.0}
+    plain = dict(d, name="plain")
+    (tmp / "plain.toml").write_text(tomli_w.dumps(plain), encoding="utf-8")
+    shifted = dict(d, name="shifted", impact=dict(d["impact"], y=d["impact"]["y"] + shift_m))
+    (tmp / "shifted.toml").write_text(tomli_w.dumps(shifted), encoding="utf-8")
+    (tmp / "case.toml").write_text(tomli_w.dumps(dict(d, name="case", alternatives=alternatives)), encoding="utf-8")
+    return tmp / "case.toml"
+
+
+def test_alternatives_pick_the_configuration_that_made_the_data(tmp_path):
+    """Data made with the impact centre at y = 0.2 m: the case is the best member; the shifted
+    alternative (y = -0.3 m, prior 0.5; chi2 about 1000) fits far worse (delta above the profile band, not profiled), so
+    the speed interval over the alternatives is the case's own: equal to a reconstruction of the
+    case without alternatives (same seed and settings: the same computation, to 1e-9)."""
+    path = _write_cases(tmp_path, [{"name": "shifted", "case": "shifted.toml", "prior": 0.5}])
+    res = reconstruct_speeds(load_case(path), **FAST)
+    alone = reconstruct_speeds(load_case(tmp_path / "plain.toml"), **FAST)
+    assert res.chosen == "case"
+    by = {a["name"]: a for a in res.alternatives}
+    assert by["shifted"]["delta"] > 6.0 and not by["shifted"]["profiled"]
+    assert by["case"]["prior"] == pytest.approx(0.5) and by["case"]["delta"] == 0.0
+    p, q = res.profiles["A.speed_kmh"], alone.profiles["A.speed_kmh"]
+    for level in ("68", "95"):
+        assert p.low[level] == pytest.approx(q.low[level], abs=1e-9)
+        assert p.high[level] == pytest.approx(q.high[level], abs=1e-9)
+    assert p.low["95"] < 50.0 < p.high["95"]
+
+
+def test_a_near_alternative_widens_the_interval_by_its_own_band(tmp_path):
+    """A shift of 5 mm fits nearly as well (chi2 about 0.9), so both members are profiled, each delta is its
+    penalised minimum above the best (chi2_min - 2 ln p - D), and the envelope's 95 % interval
+    holds every grid point of every member's profile whose penalised chi-square is within 3.84 of
+    D (read from the members' own grids, not from ``combine``'s hull), reaching at most one grid
+    step beyond them (the crossing is interpolated to the next point outside)."""
+    path = _write_cases(tmp_path, [{"name": "shifted", "case": "shifted.toml", "prior": 0.5}], shift_m=-0.005)
+    res = reconstruct_speeds(load_case(path), **FAST)
+    p = res.profiles["A.speed_kmh"]
+    assert all(a["profiled"] for a in res.alternatives)
+    d_best = min(a["chi2_min"] + a["penalty"] for a in res.alternatives)
+    inside = []
+    for a in p.alternatives:
+        pen = -2 * math.log(a["prior"])
+        assert a["delta"] == pytest.approx(a["chi2_min"] + pen - d_best, abs=1e-9)
+        v = np.array([g[0] for g in a["grid"]])
+        c = np.array([g[1] for g in a["grid"]]) + pen - d_best
+        inside += list(v[c <= LEVELS["95"]])
+    assert p.low["95"] <= min(inside) + 1e-9 and p.high["95"] >= max(inside) - 1e-9
+    assert min(inside) - p.low["95"] < 1.3 and p.high["95"] - max(inside) < 1.3   # 2 % of the range: the walk's step
+
+
+@pytest.mark.parametrize("alts,key,message", [
+    ([{"name": "a", "case": "shifted.toml", "prior": 0.7}, {"name": "b", "case": "plain.toml", "prior": 0.4}],
+     "alternatives", "sum to 1.1"),
+    ([{"name": "a", "case": "nosuch.toml", "prior": 0.5}], "alternatives[0].case", "no such file"),
+    ([{"name": "case", "case": "shifted.toml", "prior": 0.5}], "alternatives[0].name", "is taken"),
+    ([{"name": "a", "case": "shifted.toml", "prior": 1.5}], "alternatives[0].prior", "must be in (0, 1)"),
+    ([{"name": "a", "case": "case.toml", "prior": 0.5}], "alternatives[0].case", "not this one"),
+])
+def test_bad_alternatives_are_refused_with_file_and_key(tmp_path, capsys, alts, key, message):
+    path = _write_cases(tmp_path, alts)
+    with pytest.raises(InputError) as e:
+        load_case(path)
+    assert any(p.key == key and message in p.message for p in e.value.problems), e.value.problems
+    assert main(["speed", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and key in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_alternative_posing_another_problem_is_refused(tmp_path, capsys):
+    """An alternative with other unknowns cannot be compared by chi-square: exit 2, naming it."""
+    path = _write_cases(tmp_path, [{"name": "shifted", "case": "shifted.toml", "prior": 0.5}])
+    d = tomllib.loads((tmp_path / "shifted.toml").read_text(encoding="utf-8"))
+    del d["parameters"]["e_t"], d["truth"]["e_t"]
+    (tmp_path / "shifted.toml").write_text(tomli_w.dumps(d), encoding="utf-8")
+    assert main(["speed", str(path), "--max-evals", "100", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "alternatives[0].case" in err and "shifted.toml" in err and "free parameters" in err

@@ -1,0 +1,181 @@
+"""Discrete alternatives of a case's assumptions, profiled out of the speed intervals.
+
+What a case assumes is not always a number with a spread. Which side of a car was struck,
+whether the table's angle is between the axes or the paths, in which frame tabulated
+displacements are read: each is a choice among a few readings. A case lists them as
+``[[alternatives]]`` (docs/case-format.md): each alternative is a complete case file with a
+prior probability p_k, and the case itself keeps 1 - sum p_k.
+
+The speed v of interest is profiled over every continuous parameter and over the choice k:
+
+    D(v) = min_k [ chi2_k(v) - 2 ln p_k ],
+
+chi2_k the profile chi-square of alternative k (:func:`workbench.fit.speed.profile`). This is the
+"envelope" of the discrete profiling method (Dauncey, Kenzie, Wardle and Davies, "Handling
+uncertainties in background shapes: the discrete profiling method", JINST 10 (2015) P04015),
+with the prior as a penalised likelihood; with equal priors the penalty is common and drops out.
+Intervals are {v : D(v) - min D <= 1} (68 %) and <= 3.84 (95 %), as for a single case. That set
+is the union over alternatives of {v : chi2_k(v) <= min D + t + 2 ln p_k}: alternative k
+contributes only where it fits nearly as well as the best one. Its own profile is walked only
+if its best fit is within 6 of min D (the profile's stop band); its shifted thresholds are
+bisected like the ordinary ones.
+
+Alternatives must pose the same problem: the same speed parameters, the same number of
+residuals and of free parameters (a chi-square comparison between models with different
+counts would need a complexity correction; Dauncey et al. add one per parameter, this module
+refuses instead and says which file differs). The reported interval is the hull of the union;
+``gaps`` says where the union is not one interval.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from workbench.cases.case import Case, load_case
+from workbench.errors import InputError, Problem
+from workbench.fit.objective import CaseProblem
+from workbench.fit.search import best_fit, speed_names
+
+#: an alternative whose best fit is further than this above the best penalised minimum is not profiled:
+#: above the 95 % level (3.84) plus room for a profile that finds a lower point than its best fit
+PROFILE_BAND = 6.0
+
+
+def members(case: Case) -> list[tuple[str, Case, float]]:
+    """(name, case, prior) of the case itself and of each alternative, checked to pose the same problem."""
+    out = [(case.name, case, case.own_prior)]
+    names = speed_names(case)
+    for i, alt in enumerate(case.alternatives):
+        where = f"alternatives[{i}].case"
+        other = load_case(alt.path)
+        if other.alternatives:
+            raise InputError(Problem(str(case.path), where, f"{alt.path.name} lists alternatives of its own; an "
+                                     "alternative must be a plain case (list every alternative in one file)"))
+        if speed_names(other) != names:
+            raise InputError(Problem(str(case.path), where, f"{alt.path.name} estimates the speeds "
+                                     f"{speed_names(other)}, this case {names}: alternatives must estimate the same"))
+        out.append((alt.name, other, alt.prior))
+    return out
+
+
+def check_same_problem(case: Case, problems: list[CaseProblem]) -> None:
+    first = problems[0]
+    for i, p in enumerate(problems[1:]):
+        if p.n_residuals != first.n_residuals or len(p.names) != len(first.names):
+            raise InputError(Problem(str(case.path), f"alternatives[{i}].case",
+                                     f"{p.case.path.name} has {p.n_residuals} residuals and {len(p.names)} free "
+                                     f"parameters, this case {first.n_residuals} and {len(first.names)}: the "
+                                     "chi-squares of alternatives are compared, so they must count the same"))
+
+
+def reconstruct_with_alternatives(case: Case, tire: str, estimator: str, seed: int, max_evals: int,
+                                  options: dict | None, *, profile_steps: int, refit_evals: int, starts: int,
+                                  scan_values: int, progress=None):
+    """Best fit of every member, profiles of those near the best, the envelope intervals."""
+    import time
+
+    from workbench.fit.speed import LEVELS, SpeedResult, profile
+
+    t0 = time.perf_counter()
+    mem = members(case)
+    problems = [CaseProblem(c, tire, "wls") for _, c, _ in mem]
+    check_same_problem(case, problems)
+    names = speed_names(case)
+    fits = []
+    for (name, _, _), problem in zip(mem, problems):
+        fits.append(best_fit(problem, estimator, seed, max_evals, options, n_starts=starts,
+                             scan_values=scan_values, staged=True))
+        if progress:
+            progress(f"alternative {name}: best fit chi2 {fits[-1].chi2:.2f}")
+    penalty = [-2.0 * math.log(p) for _, _, p in mem]
+    d_best = min(f.chi2 + pen for f, pen in zip(fits, penalty))
+    profiles: list[dict | None] = []
+    for (name, _, _), problem, fit, pen in zip(mem, problems, fits, penalty):
+        gap = fit.chi2 + pen - d_best
+        if gap > PROFILE_BAND:
+            profiles.append(None)
+            continue
+        extra = {f"{lv}@": LEVELS[lv] - gap for lv in ("68", "95")}
+        profiles.append({n: profile(problem, n, fit, max_steps=profile_steps, refit_evals=refit_evals,
+                                    extra_levels=extra) for n in names})
+    # the penalised minima again: a profile can find a lower point than its member's best fit
+    d_min = [min([f.chi2] + [p.chi2_min for p in (pr or {}).values()]) + pen
+             for f, pr, pen in zip(fits, profiles, penalty)]
+    k_best = int(np.argmin(d_min))
+    d_best = d_min[k_best]
+    combined = {n: combine(n, mem, profiles, penalty, d_best, k_best) for n in names}
+    summary = [{"name": name, "file": str(c.path), "prior": prior, "penalty": pen, "chi2_min": dm - pen,
+                "delta": dm - d_best, "profiled": pr is not None, "best": k == k_best}
+               for k, ((name, c, prior), pen, dm, pr) in enumerate(zip(mem, penalty, d_min, profiles))]
+    best_problem, best = problems[k_best], fits[k_best]
+    for p in (profiles[k_best] or {}).values():     # the best member's own best point
+        if p.chi2_min < best.chi2 - 1e-6:
+            best = type(best)(x=p.x_min, chi2=p.chi2_min, nfev=best.nfev + p.nfev, estimator=best.estimator,
+                              message=best.message + f"; improved by the profile of {p.name}")
+    return SpeedResult(case=case, tire=tire, estimator=estimator, fit=best, profiles=combined,
+                       n_residuals=best_problem.n_residuals, n_parameters=len(best_problem.names),
+                       wall_time_s=time.perf_counter() - t0, problem=best_problem, alternatives=summary,
+                       chosen=mem[k_best][0])
+
+
+def combine(name: str, mem, profiles, penalty, d_best: float, k_best: int):
+    """The envelope profile of one speed: per level the hull of the union of the members' bands."""
+    from workbench.fit.speed import LEVELS, SpeedProfile, hull
+
+    low, high, low_b, high_b, gaps = {}, {}, {}, {}, {}
+    per = []
+    for level, thr in LEVELS.items():
+        pieces = []
+        for k, pr in enumerate(profiles):
+            if pr is None:
+                continue
+            p = pr[name]
+            values = np.array([v for v, _ in p.grid])
+            delta = np.array([c for _, c in p.grid]) + penalty[k] - d_best
+            if delta.min() > thr:
+                continue
+            pieces.append(hull(values, delta, thr))
+        pieces.sort(key=lambda h: -math.inf if h[0] is None else h[0])
+        low[level] = None if any(h[2] for h in pieces) else min(h[0] for h in pieces)
+        high[level] = None if any(h[3] for h in pieces) else max(h[1] for h in pieces)
+        low_b[level], high_b[level] = any(h[2] for h in pieces), any(h[3] for h in pieces)
+        # the union is one interval when each piece starts before the previous ones end
+        reach, split = None, False
+        for lo, hi, lb, hb in pieces:
+            if reach is not None and not lb and lo > reach:
+                split = True
+            reach = math.inf if hb else max(reach if reach is not None else -math.inf, hi)
+        gaps[level] = split
+    for level in ("95s",):
+        low[level] = high[level] = low_b[level] = high_b[level] = None
+    for k, ((mname, _, prior), pr) in enumerate(zip(mem, profiles)):
+        entry = {"alternative": mname, "prior": prior, "profiled": pr is not None}
+        if pr is not None:
+            p = pr[name]
+            c = np.array([c for _, c in p.grid])
+            lo, hi, _, _ = hull(np.array([v for v, _ in p.grid]), c - c.min(), LEVELS["95"])
+            entry.update(estimate=p.estimate, chi2_min=p.chi2_min, jagged=p.jagged,
+                         delta=p.chi2_min + penalty[k] - d_best, interval_95_given_it=[lo, hi], grid=p.grid)
+        per.append(entry)
+    best = profiles[k_best][name]
+    # the envelope on the best member's scale: at each grid value the lowest member there
+    grid_vals = sorted({v for pr in profiles if pr is not None for v, _ in pr[name].grid})
+    env = []
+    for v in grid_vals:
+        cs = []
+        for k, pr in enumerate(profiles):
+            if pr is None:
+                continue
+            vs = [a for a, _ in pr[name].grid]
+            if vs[0] <= v <= vs[-1]:
+                cs.append(float(np.interp(v, vs, [c for _, c in pr[name].grid])) + penalty[k] - penalty[k_best])
+        env.append((v, min(cs)))
+    out = SpeedProfile(name=name, vehicle=best.vehicle, estimate=best.estimate, chi2_min=best.chi2_min, low=low,
+                       high=high, low_at_bound=low_b, high_at_bound=high_b, bounds=best.bounds, grid=env,
+                       nfev=sum(pr[name].nfev for pr in profiles if pr is not None), scale=None,
+                       x_min=best.x_min, jagged=any(pr[name].jagged for pr in profiles if pr is not None))
+    out.alternatives = per
+    out.gaps = gaps
+    return out
