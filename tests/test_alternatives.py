@@ -153,3 +153,32 @@ def test_an_alternative_posing_another_problem_is_refused(tmp_path, capsys):
     assert main(["speed", str(path), "--max-evals", "100", "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert "alternatives[0].case" in err and "shifted.toml" in err and "free parameters" in err
+
+
+def test_ricsac_7_alternatives_are_what_the_script_makes(tmp_path):
+    """Round trip: make_alternatives.py writes exactly the committed RICSAC-7 alternative files
+    (byte for byte); the committed case loads with eight members at prior 1/8 and every member
+    poses the same problem (same speeds, residual and parameter counts: checked by
+    workbench.fit.alternatives itself)."""
+    import sys
+
+    from workbench.fit.alternatives import check_same_problem, members
+    from workbench.fit.objective import CaseProblem
+
+    here = ROOT / "experiments" / "cases" / "measured"
+    sys.path.insert(0, str(here))
+    try:
+        import make_alternatives
+    finally:
+        sys.path.remove(str(here))
+    make_alternatives.main(out_dir=tmp_path)
+    made = sorted(p.name for p in tmp_path.glob("ricsac-7-*.toml"))
+    assert len(made) == 8
+    for name in made:
+        assert (tmp_path / name).read_bytes() == (here / name).read_bytes(), (
+            f"{name} differs from what make_alternatives.py makes: regenerate with "
+            "`.venv/bin/python experiments/cases/measured/make_alternatives.py`")
+    case = load_case(here / "ricsac-7-alternatives.toml")
+    mem = members(case)
+    assert len(mem) == 8 and all(p == pytest.approx(1 / 8) for _, _, p in mem)
+    check_same_problem(case, [CaseProblem(c, "gim", "wls") for _, c, _ in mem])

@@ -255,3 +255,16 @@ def test_moves_recover_a_strongly_correlated_gaussian(moves):
     assert np.all(np.abs(s.mean(axis=0)) < 0.15), s.mean(axis=0)
     assert np.allclose(s.var(axis=0), 1.0, atol=0.2), s.var(axis=0)
     assert np.corrcoef(s[:, 0], s[:, 1])[0, 1] == pytest.approx(0.99, abs=0.005)
+
+
+def test_posterior_of_a_case_with_alternatives_says_it_samples_one(tiny, tmp_path):
+    """A case with [[alternatives]]: the posterior samples the case's own configuration only and
+    says so among its warnings (the profile over alternatives is `workbench speed`'s)."""
+    from workbench.cases.case import Alternative
+
+    problem, fit = tiny
+    case = dataclasses.replace(problem.case, alternatives=(Alternative("other", tmp_path / "other.toml", 0.3),))
+    res = sample(CaseProblem(case, "gim", "wls"), walkers=16, steps=30, burn=10, seed=0, fit=fit)
+    assert any("1 discrete alternatives" in w and "own configuration only" in w for w in res.warnings)
+    res = sample(problem, walkers=16, steps=30, burn=10, seed=0, fit=fit)
+    assert not any("alternatives" in w for w in res.warnings)

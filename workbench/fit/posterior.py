@@ -411,6 +411,10 @@ def posterior_warnings(res: PosteriorResult) -> list[str]:
     from scipy.stats import chi2 as chi2_dist
 
     out = []
+    alts = res.problem.case.alternatives
+    if alts:
+        out.append(f"the case lists {len(alts)} discrete alternatives ([[alternatives]]): this posterior samples the "
+                   "case's own configuration only; `workbench speed` profiles the choice among them")
     n_post = res.chain.shape[0] - res.burn
     tau_max = float(np.max(res.tau))
     if not np.isfinite(tau_max) or n_post < MIN_TAU_MULTIPLE * tau_max:

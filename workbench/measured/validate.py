@@ -225,7 +225,8 @@ def run_task(task: dict) -> dict:
                            speed_high_scaled_kmh=None if p.high["95s"] is None else p.high["95s"] * pf,
                            speed_status_scaled=_status(p, "95s"))
             else:
-                row["speed_status_scaled"] = "n/a: no degrees of freedom (as many unknowns as numbers)"
+                row["speed_status_scaled"] = ("n/a: discrete alternatives profiled (no common scale)" if res.alternatives
+                                              else "n/a: no degrees of freedom (as many unknowns as numbers)")
         else:
             row.update(speed_estimated_kmh=v.impact_state.speed * 3.6, speed_status="fixed (not estimated)")
         if measured is not None and row["speed_estimated_kmh"] is not None:

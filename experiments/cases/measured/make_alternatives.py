@@ -68,7 +68,7 @@ def with_nuisances(text: str, name: str, head: str) -> str:
             + text[a:end].rstrip("\n") + "\n# nuisances (add_nuisances.py)\n" + "\n".join(priors) + "\n" + text[end:])
 
 
-def main() -> None:
+def main(out_dir: Path = HERE) -> None:
     import tempfile
 
     spec = tomllib.loads((HERE / "vehicles.toml").read_text(encoding="utf-8"))
@@ -93,7 +93,7 @@ def main() -> None:
         head = (f"# ALTERNATIVE {name} of ricsac-7-alternatives.toml, made by make_alternatives.py (its docstring\n"
                 "# says why); with the nuisances of add_nuisances.py. The import-table header below was written\n"
                 "# for a temporary copy of the specification with this geometry.\n")
-        out = HERE / f"ricsac-7-alt-{name}.toml"
+        out = out_dir / f"ricsac-7-alt-{name}.toml"
         out.write_text(with_nuisances(text, f"ricsac-7-{name}", head), encoding="utf-8")
         load_case(out)
         entries.append({"name": name, "case": out.name, "prior": PRIOR})
@@ -105,7 +105,7 @@ def main() -> None:
             f"# [[alternatives]] below (prior 1/{len(ALTERNATIVES) + 1} each; workbench/fit/alternatives.py).\n")
     alt = "".join(f'\n[[alternatives]]\nname = "{e["name"]}"\ncase = "{e["case"]}"\nprior = {e["prior"]:.6f}\n'
                   for e in entries)
-    out = HERE / "ricsac-7-alternatives.toml"
+    out = out_dir / "ricsac-7-alternatives.toml"
     out.write_text(head + base.rstrip("\n") + "\n" + alt, encoding="utf-8")
     case = load_case(out)
     assert math.isclose(case.own_prior, PRIOR, rel_tol=1e-5)
