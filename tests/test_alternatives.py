@@ -125,6 +125,28 @@ def test_a_near_alternative_widens_the_interval_by_its_own_band(tmp_path):
     assert min(inside) - p.low["95"] < 1.3 and p.high["95"] - max(inside) < 1.3   # 2 % of the range: the walk's step
 
 
+def test_members_with_other_sigmas_are_compared_by_likelihood_not_chi2(tmp_path):
+    """An alternative that differs only in its rest sigmas (doubled): its chi-square is lower
+    (every rest residual halves), but -2 ln L adds 2 ln 2 for each of the 6 rest residuals
+    (2 cars x, y, yaw): sigma term 12 ln 2 = 8.32 (the Gaussian normalisation, computed here by
+    hand). On data the case's own sigmas describe (made by the model; rounding only), the doubled
+    one must lose by about that much; by chi-square alone it would win."""
+    path = _write_cases(tmp_path, [{"name": "loose", "case": "loose.toml", "prior": 0.5}])
+    d = tomllib.loads((tmp_path / "plain.toml").read_text(encoding="utf-8"))
+    for r in d["observations"]["rest"]:
+        r["sigma_xy"] *= 2
+        r["sigma_yaw_deg"] *= 2
+    (tmp_path / "loose.toml").write_text(tomli_w.dumps(dict(d, name="loose")), encoding="utf-8")
+    res = reconstruct_speeds(load_case(path), **FAST)
+    by = {a["name"]: a for a in res.alternatives}
+    assert by["loose"]["sigma_term"] == pytest.approx(12 * math.log(2), rel=1e-12)
+    assert by["loose"]["chi2_min"] < by["case"]["chi2_min"] + 1e-9
+    assert res.chosen == "case"
+    assert by["loose"]["delta"] == pytest.approx(by["loose"]["chi2_min"] + 12 * math.log(2) - by["case"]["chi2_min"],
+                                                 abs=1e-9)
+    assert by["loose"]["delta"] > 7.5
+
+
 @pytest.mark.parametrize("alts,key,message", [
     ([{"name": "a", "case": "shifted.toml", "prior": 0.7}, {"name": "b", "case": "plain.toml", "prior": 0.4}],
      "alternatives", "sum to 1.1"),
@@ -152,13 +174,14 @@ def test_an_alternative_posing_another_problem_is_refused(tmp_path, capsys):
     (tmp_path / "shifted.toml").write_text(tomli_w.dumps(d), encoding="utf-8")
     assert main(["speed", str(path), "--max-evals", "100", "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
-    assert "alternatives[0].case" in err and "shifted.toml" in err and "free parameters" in err
+    assert "alternatives[0].case" in err and "shifted.toml" in err and "not in both: e_t" in err
 
 
-def test_ricsac_7_alternatives_are_what_the_script_makes(tmp_path):
-    """Round trip: make_alternatives.py writes exactly the committed RICSAC-7 alternative files
-    (byte for byte); the committed case loads with eight members at prior 1/8 and every member
-    poses the same problem (same speeds, residual and parameter counts: checked by
+def test_ricsac_alternatives_are_what_the_script_makes(tmp_path):
+    """Round trip: make_alternatives.py writes exactly the committed RICSAC alternative files
+    (byte for byte); each committed case loads with its members at equal priors (RICSAC-7: 4
+    configurations x 2 frames x 3 rest-sigma scales = 24; RICSAC-3: 2 x 2 x 3 = 12) and every
+    member poses the same problem (same speeds, parameters and residual count: checked by
     workbench.fit.alternatives itself)."""
     import sys
 
@@ -172,13 +195,14 @@ def test_ricsac_7_alternatives_are_what_the_script_makes(tmp_path):
     finally:
         sys.path.remove(str(here))
     make_alternatives.main(out_dir=tmp_path)
-    made = sorted(p.name for p in tmp_path.glob("ricsac-7-*.toml"))
-    assert len(made) == 8
+    made = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*.toml"))
+    assert len(made) == 2 + 23 + 11
     for name in made:
         assert (tmp_path / name).read_bytes() == (here / name).read_bytes(), (
             f"{name} differs from what make_alternatives.py makes: regenerate with "
             "`.venv/bin/python experiments/cases/measured/make_alternatives.py`")
-    case = load_case(here / "ricsac-7-alternatives.toml")
-    mem = members(case)
-    assert len(mem) == 8 and all(p == pytest.approx(1 / 8) for _, _, p in mem)
-    check_same_problem(case, [CaseProblem(c, "gim", "wls") for _, c, _ in mem])
+    for test, n in (("ricsac-7", 24), ("ricsac-3", 12)):
+        case = load_case(here / f"{test}-alternatives.toml")
+        mem = members(case)
+        assert len(mem) == n and all(p == pytest.approx(1 / n) for _, _, p in mem)
+        check_same_problem(case, [CaseProblem(c, "gim", "wls") for _, c, _ in mem])

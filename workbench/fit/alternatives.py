@@ -8,9 +8,12 @@ prior probability p_k, and the case itself keeps 1 - sum p_k.
 
 The speed v of interest is profiled over every continuous parameter and over the choice k:
 
-    D(v) = min_k [ chi2_k(v) - 2 ln p_k ],
+    D(v) = min_k [ chi2_k(v) + 2 sum_i ln sigma_ik - 2 ln p_k ],
 
-chi2_k the profile chi-square of alternative k (:func:`workbench.fit.speed.profile`). This is the
+chi2_k the profile chi-square of alternative k (:func:`workbench.fit.speed.profile`), sigma_ik
+its residuals' sigmas: -2 ln of the Gaussian likelihood up to a common constant, so that
+members which differ in their sigmas (a rest-position survey read as 3 cm or as 30 cm) are
+compared fairly; where the sigmas are the same the term is common and drops out. This is the
 "envelope" of the discrete profiling method (Dauncey, Kenzie, Wardle and Davies, "Handling
 uncertainties in background shapes: the discrete profiling method", JINST 10 (2015) P04015),
 with the prior as a penalised likelihood; with equal priors the penalty is common and drops out.
@@ -20,10 +23,10 @@ contributes only where it fits nearly as well as the best one. Its own profile i
 if its best fit is within 6 of min D (the profile's stop band); its shifted thresholds are
 bisected like the ordinary ones.
 
-Alternatives must pose the same problem: the same speed parameters, the same number of
-residuals and of free parameters (a chi-square comparison between models with different
-counts would need a complexity correction; Dauncey et al. add one per parameter, this module
-refuses instead and says which file differs). The reported interval is the hull of the union;
+Alternatives must pose the same problem: the same speed parameters, the same free parameters
+and the same number of residuals (a comparison between models with different counts would need
+a complexity correction; Dauncey et al. add one per parameter, this module refuses instead and
+says which file differs). The reported interval is the hull of the union;
 ``gaps`` says where the union is not one interval.
 """
 
@@ -63,11 +66,14 @@ def members(case: Case) -> list[tuple[str, Case, float]]:
 def check_same_problem(case: Case, problems: list[CaseProblem]) -> None:
     first = problems[0]
     for i, p in enumerate(problems[1:]):
-        if p.n_residuals != first.n_residuals or len(p.names) != len(first.names):
+        if p.n_residuals != first.n_residuals or sorted(p.names) != sorted(first.names):
+            extra = sorted(set(p.names) ^ set(first.names))
             raise InputError(Problem(str(case.path), f"alternatives[{i}].case",
                                      f"{p.case.path.name} has {p.n_residuals} residuals and {len(p.names)} free "
-                                     f"parameters, this case {first.n_residuals} and {len(first.names)}: the "
-                                     "chi-squares of alternatives are compared, so they must count the same"))
+                                     f"parameters, this case {first.n_residuals} and {len(first.names)}"
+                                     + (f" (not in both: {', '.join(extra)})" if extra else "")
+                                     + ": the likelihoods of alternatives are compared, so they must pose the same "
+                                     "problem"))
 
 
 def reconstruct_with_alternatives(case: Case, tire: str, estimator: str, seed: int, max_evals: int,
@@ -89,7 +95,9 @@ def reconstruct_with_alternatives(case: Case, tire: str, estimator: str, seed: i
                              scan_values=scan_values, staged=True))
         if progress:
             progress(f"alternative {name}: best fit chi2 {fits[-1].chi2:.2f}")
-    penalty = [-2.0 * math.log(p) for _, _, p in mem]
+    # -2 ln p_k, plus the members' Gaussian normalisation relative to the case's own
+    sigma_term = [2.0 * (pr.log_sigma_sum() - problems[0].log_sigma_sum()) for pr in problems]
+    penalty = [-2.0 * math.log(p) + st for (_, _, p), st in zip(mem, sigma_term)]
     d_best = min(f.chi2 + pen for f, pen in zip(fits, penalty))
     profiles: list[dict | None] = []
     for (name, _, _), problem, fit, pen in zip(mem, problems, fits, penalty):
@@ -106,9 +114,9 @@ def reconstruct_with_alternatives(case: Case, tire: str, estimator: str, seed: i
     k_best = int(np.argmin(d_min))
     d_best = d_min[k_best]
     combined = {n: combine(n, mem, profiles, penalty, d_best, k_best) for n in names}
-    summary = [{"name": name, "file": str(c.path), "prior": prior, "penalty": pen, "chi2_min": dm - pen,
-                "delta": dm - d_best, "profiled": pr is not None, "best": k == k_best}
-               for k, ((name, c, prior), pen, dm, pr) in enumerate(zip(mem, penalty, d_min, profiles))]
+    summary = [{"name": name, "file": str(c.path), "prior": prior, "sigma_term": st, "penalty": pen,
+                "chi2_min": dm - pen, "delta": dm - d_best, "profiled": pr is not None, "best": k == k_best}
+               for k, ((name, c, prior), st, pen, dm, pr) in enumerate(zip(mem, sigma_term, penalty, d_min, profiles))]
     best_problem, best = problems[k_best], fits[k_best]
     for p in (profiles[k_best] or {}).values():     # the best member's own best point
         if p.chi2_min < best.chi2 - 1e-6:

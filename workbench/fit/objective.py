@@ -176,6 +176,18 @@ class CaseProblem:
         X = np.atleast_2d(np.asarray(X, dtype=float))
         return self.residuals_from(X, self.simulate(X))
 
+    def log_sigma_sum(self) -> float:
+        """Sum of ln(sigma) over every residual, each sigma in the unit its residual divides by (rest
+        x, y in m and yaw in rad, delta-V in m/s, tracked x, y in m and yaw in deg, a prior's sd in its
+        name's unit). -2 ln L = chi2 + 2 * this + const for Gaussian errors: the term that makes
+        chi-squares of the same residuals under different sigmas comparable (discrete alternatives
+        that differ in their sigmas, workbench.fit.alternatives)."""
+        total = float(np.sum(np.log(self.rest_scale)))
+        total += float(sum(np.log(dv.sigma) for dv in self.dv))
+        if self.traj is not None:
+            total += float(2 * np.sum(np.log(self.traj.sigma_xy)) + np.sum(np.log(np.degrees(self.traj.sigma_yaw))))
+        return total + float(np.sum(np.log(self.prior_sd)))
+
     def objective(self, X: np.ndarray) -> np.ndarray:
         r = self.residuals(X)
         return np.einsum("ij,ij->i", r, r)

@@ -301,7 +301,7 @@ class SpeedResult:
                         else "impact speed, just before the impulse",
             "speeds": {},
             **({"alternatives": self.alternatives, "best_alternative": self.chosen,
-                "alternatives_method": "discrete profiling: D(v) = min over alternatives of chi2_k(v) - 2 ln p_k; "
+                "alternatives_method": "discrete profiling: D(v) = min over alternatives of chi2_k(v) + 2 sum ln sigma_k - 2 ln p_k; "
                                        "intervals from D as for one case (workbench.fit.alternatives)"}
                if self.alternatives else {}),
             "fit_warnings": fit_warnings(self),
@@ -426,11 +426,11 @@ def summary_lines(res: SpeedResult) -> list[str]:
              f"{res.n_parameters} parameters" + (f" (chi2/dof {res.chi2_min / dof:.2f})" if dof > 0 else "")]
     warnings = fit_warnings(res)
     if res.alternatives:
-        lines.append(f"  discrete alternatives (best: {res.chosen}; delta = chi2_min - 2 ln prior above the best; "
-                     "profiled where delta <= 6):")
+        lines.append(f"  discrete alternatives (best: {res.chosen}; delta = chi2_min + sigma term - 2 ln prior above "
+                     "the best; profiled where delta <= 6):")
         for a in res.alternatives:
-            lines.append(f"    {a['name']:<28} prior {a['prior']:.3f}  chi2_min {a['chi2_min']:9.2f}  delta "
-                         f"{a['delta']:8.2f}" + ("" if a["profiled"] else "  (not profiled)"))
+            lines.append(f"    {a['name']:<32} prior {a['prior']:.3f}  chi2_min {a['chi2_min']:9.2f}  sigma term "
+                         f"{a['sigma_term']:+8.2f}  delta {a['delta']:8.2f}" + ("" if a["profiled"] else "  (not profiled)"))
         lines.append("  speeds: the envelope over the alternatives (their chi2 for the fit line above is the best one's)")
     for name, p in res.profiles.items():
         line = f"  {name}: {p.estimate:.1f}   68 % {format_interval(p, '68')}   95 % {format_interval(p, '95')}"
