@@ -140,6 +140,9 @@ class Candidate:
     raced_x: np.ndarray | None = None                    # where the variant race got to (race_variants)
     base_change: dict | None = None                      # a tyre change fitted with it (base_model)
     raced_chi2: float = math.nan
+    #: the global scan's best points with the case's own parameters at their written values
+    #: (:func:`written_base_starts`), a race of their own in the refit
+    written_starts: list[np.ndarray] = field(default_factory=list)
 
     @property
     def name(self) -> str:
@@ -208,7 +211,9 @@ def score_candidates(current: ModelFit, cands: list[Candidate], threshold: float
         b = c.problem.model.bounds()[current.k:]
         h = SIG_REL_STEP * (b[:, 1] - b[:, 0])
         declared = c.fit_starts or [{}]
-        c.fit_starts = declared + (scan_starts(current, c) if scan else [])
+        grid = _scan_grid(current, c) if scan else []
+        c.fit_starts = declared + (scan_starts(current, c, grid) if scan else [])
+        c.written_starts = written_base_starts(current, c, grid) if scan else []
         starts = c.fit_starts
         k = len(added.free)
         rows = []
@@ -228,7 +233,12 @@ def score_candidates(current: ModelFit, cands: list[Candidate], threshold: float
             rs = R[i * (k + 1)]
             hh = np.where(th + h <= b[:, 1], h, -h)
             je = ((R[i * (k + 1) + 1:(i + 1) * (k + 1)] - rs) / hh[:, None]).T
-            if not (np.all(np.abs(rs) < PENALTY_RESIDUAL) and np.isfinite(je).all()):
+            # unusable: a simulation the objective refused (every residual of its row set to the
+            # penalty), here or at a step. Not a test on the size: a start that sends a rolling car
+            # 50 m off its path has real residuals above 1000 sigma (3 cm data), and treating them as
+            # penalties dropped every start of a steering change under the Sakai models (issue 11)
+            rows_k = R[i * (k + 1):(i + 1) * (k + 1)]
+            if np.all(rows_k == PENALTY_RESIDUAL, axis=1).any() or not np.isfinite(je).all():
                 continue
             d = rs - r0
             pd = d - q @ (q.T @ d)
@@ -326,9 +336,11 @@ def refit_candidate(current: ModelFit, c: Candidate, seed: int) -> None:
       mislead for a step-like effect, a raw start can be far off for a smooth one), and the
       point a variant race got to (``raced_x``);
     - from the global scan's best points (and their linearised steps) and the current fit with
-      the effect switched off (:func:`null_start`).
+      the effect switched off (:func:`null_start`);
+    - from the scan's best points with the case's own parameters at their written values
+      (:func:`written_base_starts`).
 
-    Two races, not one: the scan's points have the lowest chi2 at the start, and in one pool they
+    Separate races: the scan's points have the lowest chi2 at the start, and in one pool they
     displaced the declared starts whose basins held the truth (issue 11: a friction zone, a
     steering change). The null start makes the refit never worse than the model without it."""
     if c.problem is None or c.lin_start is None or not c.starts:
@@ -340,7 +352,7 @@ def refit_candidate(current: ModelFit, c: Candidate, seed: int) -> None:
     if null is not None:
         other.append(null)
     best, nfev = None, 0
-    for pool, keep in ((declared, RACE_KEEP), (other, 1)):   # the scan's race: its best one goes on
+    for pool, keep in ((declared, RACE_KEEP), (other, 1), (c.written_starts, 1)):   # scan races: the best goes on
         if pool:
             x, r, n = least_squares(c.problem, pool, seed, keep=keep)
             nfev += n
@@ -423,16 +435,8 @@ def _scan_values(p, anchors_t_end: float) -> list[float] | None:
     return None
 
 
-def scan_starts(current: ModelFit, c: Candidate) -> list[dict]:
-    """The global scan of a candidate's event time, direction and line (issue 11, point 3).
-
-    Times over (0, time to rest), directions over the full circle, for a place-bound effect
-    lines through points along the fitted paths (of the candidate's vehicle), sizes at the
-    values of its fit starts and at the quarter points of its plausible range; the base
-    parameters at the current fit. All grid points in one batch of the batched model; the
-    :data:`SCAN_KEEP` best (lowest chi2) become fit starts, where the signatures, the
-    linearised steps and then least squares go on from.
-    """
+def _scan_grid(current: ModelFit, c: Candidate) -> list[dict]:
+    """The grid of :func:`scan_starts` (free effect parameters; empty where nothing is scanned)."""
     effect = c.effect
     free = [p for p in effect.params if p.name not in effect.fit_fixed]
     t_rest = current.problem.model.simulate(current.x[None, :]).t_rest[0]
@@ -461,13 +465,57 @@ def scan_starts(current: ModelFit, c: Candidate) -> list[dict]:
         grid = [{**g, name: v} for g in grid for v in vals]
     if len(grid) > SCAN_MAX:   # a seeded, even thinning: every k-th point
         grid = grid[::int(math.ceil(len(grid) / SCAN_MAX))]
+    return grid
+
+
+def scan_starts(current: ModelFit, c: Candidate, grid: list[dict] | None = None) -> list[dict]:
+    """The global scan of a candidate's event time, direction and line (issue 11, point 3).
+
+    Times over (0, time to rest), directions over the full circle, for a place-bound effect
+    lines through points along the fitted paths (of the candidate's vehicle), sizes at the
+    values of its fit starts and at the quarter points of its plausible range; the base
+    parameters at the current fit. All grid points in one batch of the batched model; the
+    :data:`SCAN_KEEP` best (lowest chi2) become fit starts, where the signatures, the
+    linearised steps and then least squares go on from.
+    """
+    grid = _scan_grid(current, c) if grid is None else grid
+    if not grid:
+        return []
     b = c.problem.model.bounds()[current.k:]
-    th = np.array([np.clip(effect_start(effect, c.added, g), b[:, 0], b[:, 1]) for g in grid])
+    th = np.array([np.clip(effect_start(c.effect, c.added, g), b[:, 0], b[:, 1]) for g in grid])
     X = np.hstack([np.repeat(current.x[None, :], len(grid), axis=0), th])
     chi2 = np.einsum("ij,ij->i", *(2 * [c.problem.residuals(X)]))
     c.scanned = len(grid)
     best = np.argsort(chi2)[:SCAN_KEEP]
     return [{k: v for k, v in grid[i].items()} for i in best if chi2[i] < current.chi2]
+
+
+def written_base_starts(current: ModelFit, c: Candidate, grid: list[dict]) -> list[np.ndarray]:
+    """The same scan with the case's own parameters at their written values (the effects already
+    in the model at their fitted values): the :data:`SCAN_KEEP` best full starting points.
+
+    Why: a model without the effect bends its base parameters to mimic it, and then the effect
+    added on top changes little. Measured (issue 11, rolling cars, data with Gim tyres 30 %
+    stiffer than the fit's and car B's steering changed to 15 deg at 1.0 s): the base fit had
+    moved B's constant steering to 15.3 deg, so every scan point from it ranked a change late in
+    the slide best and the refit of "on B" ended at chi2 about 28,000; from the written values
+    (steer 0) the scan's best point at 0.63 s, 20 deg leads least squares to 0.99 s, 15.0 deg and
+    chi2 323 for 323 residuals with the stiffness freed (2,656 without)."""
+    if not grid:
+        return []
+    k0 = current.k - sum(len(a.free) for a in current.added)
+    xb = current.x.copy()
+    xb[:k0] = np.clip(current.problem.model.x0[:k0], *current.problem.model.bounds()[:k0].T)
+    if np.allclose(xb, current.x):
+        return []
+    b = c.problem.model.bounds()[current.k:]
+    th = np.array([np.clip(effect_start(c.effect, c.added, g), b[:, 0], b[:, 1]) for g in grid])
+    X = np.hstack([np.repeat(xb[None, :], len(grid), axis=0), th])
+    r = c.problem.residuals(X)
+    chi2 = np.einsum("ij,ij->i", r, r)
+    ok = ~np.all(r == PENALTY_RESIDUAL, axis=1)     # rows the objective refused (not large residuals)
+    order = [i for i in np.argsort(chi2) if ok[i]][:SCAN_KEEP]
+    return [X[i] for i in order]
 
 
 def both_from_single(current: ModelFit, cands: list[Candidate], seed: int) -> None:
