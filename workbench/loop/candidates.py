@@ -143,6 +143,8 @@ class Candidate:
     #: the global scan's best points with the case's own parameters at their written values
     #: (:func:`written_base_starts`), a race of their own in the refit
     written_starts: list[np.ndarray] = field(default_factory=list)
+    #: on the best variant of an effect (best_variants): its other variants, as refitted
+    variant_cands: list = field(default_factory=list)
 
     @property
     def name(self) -> str:
@@ -592,11 +594,16 @@ def best_variants(cands: list[Candidate]) -> list[Candidate]:
     for group in by_effect.values():
         group.sort(key=rank_key)
         best = group[0]
-        best.other_variants = [{"variant": c.variant, "vehicle": c.vehicle, "flags": c.flags, "note": c.note,
-                                "delta_bic": float(c.delta_bic) if math.isfinite(c.delta_bic) else None}
-                               for c in group[1:]]
+        best.variant_cands = group[1:]
+        best.other_variants = [variant_entry(c) for c in group[1:]]
         out.append(best)
     return out
+
+
+def variant_entry(c: Candidate) -> dict:
+    """How a variant that does not stand for its effect is listed on the one that does."""
+    return {"variant": c.variant, "vehicle": c.vehicle, "flags": c.flags, "note": c.note,
+            "delta_bic": float(c.delta_bic) if math.isfinite(c.delta_bic) else None}
 
 
 def rank_key(c: Candidate):

@@ -54,7 +54,7 @@ from workbench.cases.case import Case, load_case
 from workbench.errors import InputError
 from workbench.fit.estimate import check_estimate_options
 from workbench.loop.base_model import adequate_base, with_effect_and_base_change
-from workbench.loop.candidates import (VARIANT_REFITS, Candidate, best_variants, both_from_single, candidate_effects,
+from workbench.loop.candidates import (VARIANT_REFITS, Candidate, best_variants, both_from_single, variant_entry, candidate_effects,
                                        path_anchors, race_variants, restart_from_bases,
                                        rank_key, refit_candidate, score_candidates, situational_starts, start_chi2,
                                        variants)
@@ -196,9 +196,22 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
                      and not any(f.startswith("changes nothing") for f in c.flags)][:JOINT_SIZED]
             best_changes = sorted(base_model["tried"], key=lambda t: -t["delta_bic"])[:JOINT_ALTERNATIVES]
             for c, only in [(c, None) for c in usable[:RESTARTS_TOP]] + [(c, best_changes) for c in sized]:
-                if with_effect_and_base_change(current, c, seed, threshold, only):
-                    say(f"  {c.name} with the {c.base_change['change']}: chi2 {c.base_change['chi2_before']:.1f} "
-                        f"-> {c.base_change['chi2_after']:.1f}, at the noise")
+                # the effect's other refitted variants too: on the mismatched base the best variant can
+                # be the wrong vehicle (a steering change on B in modified-Sakai data fitted with Gim:
+                # "on both" 928.7 ranked first, "on B" with the modified Sakai model reaches 309.9)
+                joint = [v for v in [c] + (c.variant_cands if only is None else [])
+                         if v.fit is not None and not v.flags and with_effect_and_base_change(current, v, seed,
+                                                                                               threshold, only)]
+                if not joint:
+                    continue
+                v = max(joint, key=lambda v: v.delta_bic)
+                if v is not c:   # the variant with its change stands for the effect now
+                    v.other_variants = [o for o in c.other_variants if o["variant"] != v.variant] + [variant_entry(c)]
+                    v.variant_cands = [o for o in c.variant_cands if o is not v] + [c]
+                    tested[tested.index(c)] = v
+                    cands[cands.index(c)] = v
+                say(f"  {v.name} ({v.variant or 'one variant'}) with the {v.base_change['change']}: chi2 "
+                    f"{v.base_change['chi2_before']:.1f} -> {v.base_change['chi2_after']:.1f}, at the noise")
             tested.sort(key=rank_key)
             usable = [c for c in tested if not c.flags]
         if not path and base_model["tried"] and not (usable and fit_summary(usable[0].fit)["consistent_with_noise"]):
