@@ -605,3 +605,43 @@ def test_a_start_with_residuals_above_the_penalty_value_is_still_used():
     refit_candidate(base, c, 7000)
     _, r, _ = least_squares(c.problem, [np.concatenate([base.x, effect_start(effect, c.added, truth)])], 7000)
     assert c.fit is not None and c.fit.chi2 <= 1.01 * float(r @ r), (c.fit and c.fit.chi2, float(r @ r))
+
+
+def test_joint_step_lets_another_variant_stand_for_the_effect(monkeypatch):
+    """The joint step's bookkeeping (diagnosis.joint_round), with the joint fit stubbed: where only
+    the candidate's "on B" variant passes with a base change, that variant replaces the candidate
+    in the tested list and the round, lists the candidate among its other variants, and a variant
+    with flags or without a fit is never asked; where ``changes`` are given (a candidate flagged
+    for its size) only the candidate itself is asked."""
+    from workbench.loop import diagnosis
+    from workbench.loop.candidates import Candidate
+
+    effect = registry.load("effects", "steering_change")
+    fit = object()
+    both, on_a, on_b = (Candidate(effect, vehicle=v) for v in (None, "A", "B"))
+    for c, db in ((both, 900.0), (on_a, 10.0), (on_b, 500.0)):
+        c.fit, c.delta_bic = fit, db
+    flagged = Candidate(effect, vehicle="A")
+    flagged.fit, flagged.flags = fit, ["at its bound"]
+    both.variant_cands = [on_a, on_b, flagged]
+    both.other_variants = [{"variant": "on A"}, {"variant": "on B"}, {"variant": "on A (flagged)"}]
+    asked = []
+
+    def joint(current, c, seed, threshold, only):
+        asked.append((c.vehicle, only))
+        if c is on_b:
+            c.delta_bic = 2500.0
+            c.base_change = {"change": "modified_sakai tyre model", "chi2_before": 900.0, "chi2_after": 310.0}
+            return c.base_change
+        return None
+
+    monkeypatch.setattr(diagnosis, "with_effect_and_base_change", joint)
+    tested, cands = [both], [both]
+    diagnosis.joint_round(None, [(both, None)], tested, cands, 0, 2.0, lambda *_: None)
+    assert asked == [(None, None), ("A", None), ("B", None)]
+    assert tested == [on_b] and cands == [on_b]
+    assert [o["variant"] for o in on_b.other_variants] == ["on A", "on A (flagged)", "on both"]
+    assert both in on_b.variant_cands and on_b not in on_b.variant_cands
+    asked.clear()
+    diagnosis.joint_round(None, [(on_a, [{"change": "x"}])], [on_a], [on_a], 0, 2.0, lambda *_: None)
+    assert asked == [("A", [{"change": "x"}])]

@@ -195,23 +195,8 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
             sized = [c for c in tested if c.flags and c.delta_bic > threshold
                      and not any(f.startswith("changes nothing") for f in c.flags)][:JOINT_SIZED]
             best_changes = sorted(base_model["tried"], key=lambda t: -t["delta_bic"])[:JOINT_ALTERNATIVES]
-            for c, only in [(c, None) for c in usable[:RESTARTS_TOP]] + [(c, best_changes) for c in sized]:
-                # the effect's other refitted variants too: on the mismatched base the best variant can
-                # be the wrong vehicle (a steering change on B in modified-Sakai data fitted with Gim:
-                # "on both" 928.7 ranked first, "on B" with the modified Sakai model reaches 309.9)
-                joint = [v for v in [c] + (c.variant_cands if only is None else [])
-                         if v.fit is not None and not v.flags and with_effect_and_base_change(current, v, seed,
-                                                                                               threshold, only)]
-                if not joint:
-                    continue
-                v = max(joint, key=lambda v: v.delta_bic)
-                if v is not c:   # the variant with its change stands for the effect now
-                    v.other_variants = [o for o in c.other_variants if o["variant"] != v.variant] + [variant_entry(c)]
-                    v.variant_cands = [o for o in c.variant_cands if o is not v] + [c]
-                    tested[tested.index(c)] = v
-                    cands[cands.index(c)] = v
-                say(f"  {v.name} ({v.variant or 'one variant'}) with the {v.base_change['change']}: chi2 "
-                    f"{v.base_change['chi2_before']:.1f} -> {v.base_change['chi2_after']:.1f}, at the noise")
+            joint_round(current, [(c, None) for c in usable[:RESTARTS_TOP]] + [(c, best_changes) for c in sized],
+                        tested, cands, seed, threshold, say)
             tested.sort(key=rank_key)
             usable = [c for c in tested if not c.flags]
         if not path and base_model["tried"] and not (usable and fit_summary(usable[0].fit)["consistent_with_noise"]):
@@ -294,6 +279,32 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
                      base_refits=restarts, ambiguous_fits=ambiguous_fits, suggestions=suggestions,
                      base_model=base_model, original_base=original, nested_evidence=nested)
 
+
+
+def joint_round(current: ModelFit, trials: list, tested: list[Candidate], cands: list[Candidate], seed: int,
+                threshold: float, say) -> None:
+    """The joint step: each (candidate, changes) of ``trials`` asked with a base change
+    (base_model.with_effect_and_base_change; ``changes`` None: every alternative, else just
+    these), and with it the effect's other refitted variants where every alternative is asked:
+    on the mismatched base the best variant can be the wrong vehicle (a steering change on B in
+    modified-Sakai data fitted with Gim: "on both" ranked first on the Gim base, chi2 928.7;
+    "on B" with the modified Sakai model reaches the noise, 309.9 for 317 residuals). The best
+    joint variant (delta-BIC against ``current``) stands for the effect: it replaces the candidate
+    in ``tested`` and ``cands``, the candidate listed among its other variants."""
+    for c, only in trials:
+        joint = [v for v in [c] + (c.variant_cands if only is None else [])
+                 if v.fit is not None and not v.flags and with_effect_and_base_change(current, v, seed, threshold, only)]
+        if not joint:
+            continue
+        v = max(joint, key=lambda v: v.delta_bic)
+        if v is not c:
+            v.other_variants = [o for o in c.other_variants if o["variant"] != v.variant] + [variant_entry(c)]
+            v.variant_cands = [o for o in c.variant_cands if o is not v] + [c]
+            for lst in (tested, cands):
+                if c in lst:
+                    lst[lst.index(c)] = v
+        say(f"  {v.name} ({v.variant or 'one variant'}) with the {v.base_change['change']}: chi2 "
+            f"{v.base_change['chi2_before']:.1f} -> {v.base_change['chi2_after']:.1f}, at the noise")
 
 def candidate_round(current: ModelFit, effects: list, ids, seed: int, threshold: float, first: bool,
                     estimator: str, max_evals: int, say) -> list[Candidate]:
