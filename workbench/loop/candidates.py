@@ -141,7 +141,7 @@ class Candidate:
     base_change: dict | None = None                      # a tyre change fitted with it (base_model)
     raced_chi2: float = math.nan
     #: the global scan's best points with the case's own parameters at their written values
-    #: (:func:`written_base_starts`), a race of their own in the refit
+    #: (:func:`workbench.loop.scan.written_base_starts`), a race of their own in the refit
     written_starts: list[np.ndarray] = field(default_factory=list)
     #: on the best variant of an effect (best_variants): its other variants, as refitted
     variant_cands: list = field(default_factory=list)
@@ -213,7 +213,9 @@ def score_candidates(current: ModelFit, cands: list[Candidate], threshold: float
         b = c.problem.model.bounds()[current.k:]
         h = SIG_REL_STEP * (b[:, 1] - b[:, 0])
         declared = c.fit_starts or [{}]
-        grid = _scan_grid(current, c) if scan else []
+        from workbench.loop.scan import scan_grid, scan_starts, written_base_starts
+
+        grid = scan_grid(current, c) if scan else []
         c.fit_starts = declared + (scan_starts(current, c, grid) if scan else [])
         c.written_starts = written_base_starts(current, c, grid) if scan else []
         starts = c.fit_starts
@@ -340,7 +342,7 @@ def refit_candidate(current: ModelFit, c: Candidate, seed: int) -> None:
     - from the global scan's best points (and their linearised steps) and the current fit with
       the effect switched off (:func:`null_start`);
     - from the scan's best points with the case's own parameters at their written values
-      (:func:`written_base_starts`).
+      (:func:`workbench.loop.scan.written_base_starts`).
 
     Separate races: the scan's points have the lowest chi2 at the start, and in one pool they
     displaced the declared starts whose basins held the truth (issue 11: a friction zone, a
@@ -427,99 +429,6 @@ def fit_flags(current: ModelFit, c: Candidate) -> list[str]:
     return flags
 
 
-def _scan_values(p, anchors_t_end: float) -> list[float] | None:
-    """Grid values of one free parameter for the global scan: None where it is not scanned."""
-    lo, hi = p.bounds
-    if p.name == "time_s":
-        return list(np.linspace(0.05, max(0.1, 0.95 * anchors_t_end), SCAN_TIMES))
-    if periodic(p):
-        return list(np.arange(SCAN_DIRECTIONS) * 360.0 / SCAN_DIRECTIONS)
-    return None
-
-
-def _scan_grid(current: ModelFit, c: Candidate) -> list[dict]:
-    """The grid of :func:`scan_starts` (free effect parameters; empty where nothing is scanned)."""
-    effect = c.effect
-    free = [p for p in effect.params if p.name not in effect.fit_fixed]
-    t_rest = current.problem.model.simulate(current.x[None, :]).t_rest[0]
-    t_end = float(np.nanmax(np.where(np.isfinite(t_rest), t_rest, current.case.t_max)))
-    axes, scanned = [], False
-    for p in free:
-        if place_bound(effect) and p.name in ("x", "y"):
-            continue
-        vals = _scan_values(p, t_end)
-        if vals is None:
-            lo, hi = p.plausible_range()
-            seen = {float(st[p.name]) for st in (c.effect.fit_starts or ()) if p.name in st} or {float(p.default)}
-            vals = sorted(seen | {lo + 0.25 * (hi - lo), lo + 0.75 * (hi - lo)})
-        else:
-            scanned = True
-        axes.append((p.name, vals))
-    points = [{}]
-    if place_bound(effect):
-        anchors = path_anchors(current, SCAN_PATH_FRACTIONS, c.vehicle)
-        points = [{"x": float(ax), "y": float(ay)} for ax, ay in anchors]
-        scanned = True
-    if not scanned:
-        return []
-    grid = points
-    for name, vals in axes:
-        grid = [{**g, name: v} for g in grid for v in vals]
-    if len(grid) > SCAN_MAX:   # a seeded, even thinning: every k-th point
-        grid = grid[::int(math.ceil(len(grid) / SCAN_MAX))]
-    return grid
-
-
-def scan_starts(current: ModelFit, c: Candidate, grid: list[dict] | None = None) -> list[dict]:
-    """The global scan of a candidate's event time, direction and line (issue 11, point 3).
-
-    Times over (0, time to rest), directions over the full circle, for a place-bound effect
-    lines through points along the fitted paths (of the candidate's vehicle), sizes at the
-    values of its fit starts and at the quarter points of its plausible range; the base
-    parameters at the current fit. All grid points in one batch of the batched model; the
-    :data:`SCAN_KEEP` best (lowest chi2) become fit starts, where the signatures, the
-    linearised steps and then least squares go on from.
-    """
-    grid = _scan_grid(current, c) if grid is None else grid
-    if not grid:
-        return []
-    b = c.problem.model.bounds()[current.k:]
-    th = np.array([np.clip(effect_start(c.effect, c.added, g), b[:, 0], b[:, 1]) for g in grid])
-    X = np.hstack([np.repeat(current.x[None, :], len(grid), axis=0), th])
-    chi2 = np.einsum("ij,ij->i", *(2 * [c.problem.residuals(X)]))
-    c.scanned = len(grid)
-    best = np.argsort(chi2)[:SCAN_KEEP]
-    return [{k: v for k, v in grid[i].items()} for i in best if chi2[i] < current.chi2]
-
-
-def written_base_starts(current: ModelFit, c: Candidate, grid: list[dict]) -> list[np.ndarray]:
-    """The same scan with the case's own parameters at their written values (the effects already
-    in the model at their fitted values): the :data:`SCAN_KEEP` best full starting points.
-
-    Why: a model without the effect bends its base parameters to mimic it, and then the effect
-    added on top changes little. Measured (issue 11, rolling cars, data with Gim tyres 30 %
-    stiffer than the fit's and car B's steering changed to 15 deg at 1.0 s): the base fit had
-    moved B's constant steering to 15.3 deg, so every scan point from it ranked a change late in
-    the slide best and the refit of "on B" ended at chi2 about 28,000; from the written values
-    (steer 0) the scan's best point at 0.63 s, 20 deg leads least squares to 0.99 s, 15.0 deg and
-    chi2 323 for 323 residuals with the stiffness freed (2,656 without)."""
-    if not grid:
-        return []
-    k0 = current.k - sum(len(a.free) for a in current.added)
-    xb = current.x.copy()
-    xb[:k0] = np.clip(current.problem.model.x0[:k0], *current.problem.model.bounds()[:k0].T)
-    if np.allclose(xb, current.x):
-        return []
-    b = c.problem.model.bounds()[current.k:]
-    th = np.array([np.clip(effect_start(c.effect, c.added, g), b[:, 0], b[:, 1]) for g in grid])
-    X = np.hstack([np.repeat(xb[None, :], len(grid), axis=0), th])
-    r = c.problem.residuals(X)
-    chi2 = np.einsum("ij,ij->i", r, r)
-    ok = ~np.all(r == PENALTY_RESIDUAL, axis=1)     # rows the objective refused (not large residuals)
-    order = [i for i in np.argsort(chi2) if ok[i]][:SCAN_KEEP]
-    return [X[i] for i in order]
-
-
 def both_from_single(current: ModelFit, cands: list[Candidate], seed: int) -> None:
     """The "on both" variant of an effect refitted once more from the best one-vehicle variant's
     fit (the same parameters): where both cars cross a zone, the one-car fit finds the line and
@@ -592,7 +501,7 @@ def best_variants(cands: list[Candidate]) -> list[Candidate]:
         by_effect.setdefault(c.name, []).append(c)
     out = []
     for group in by_effect.values():
-        group.sort(key=rank_key)
+        group.sort(key=variant_key)
         best = group[0]
         best.variant_cands = group[1:]
         best.other_variants = [variant_entry(c) for c in group[1:]]
@@ -604,6 +513,18 @@ def variant_entry(c: Candidate) -> dict:
     """How a variant that does not stand for its effect is listed on the one that does."""
     return {"variant": c.variant, "vehicle": c.vehicle, "flags": c.flags, "note": c.note,
             "delta_bic": float(c.delta_bic) if math.isfinite(c.delta_bic) else None}
+
+
+def variant_key(c: Candidate):
+    """The order of one effect's variants: unflagged first, then those at the noise, then by chi2.
+    Not by delta-BIC as between effects (:func:`rank_key`): variants of one effect have the same
+    number of parameters, so their chi-squares on the same data compare directly, while each
+    delta-BIC counts the residual with its own fit's effective sample size. Measured (spinning
+    cars, both cars' steering changed at 1.0 s, own simulator): "on B" at chi2 268 out-ranked
+    "on both" at 125 by delta-BIC."""
+    at_noise = c.fit is not None and bool(noise_test(c.fit)["consistent"])
+    return (bool(c.flags), not at_noise, c.fit.chi2 if c.fit is not None else math.inf,
+            -(c.score if math.isfinite(c.score) else -math.inf))
 
 
 def rank_key(c: Candidate):

@@ -54,7 +54,7 @@ from workbench.cases.case import Case, load_case
 from workbench.errors import InputError
 from workbench.fit.estimate import check_estimate_options
 from workbench.loop.base_model import adequate_base, with_effect_and_base_change
-from workbench.loop.candidates import (VARIANT_REFITS, Candidate, best_variants, both_from_single, variant_entry, candidate_effects,
+from workbench.loop.candidates import (VARIANT_REFITS, Candidate, best_variants, both_from_single, variant_entry, variant_key, candidate_effects,
                                        path_anchors, race_variants, restart_from_bases,
                                        rank_key, refit_candidate, score_candidates, situational_starts, start_chi2,
                                        variants)
@@ -183,7 +183,15 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
         cands = candidate_round(current, remaining, ids, seed, threshold, not path, estimator, max_evals, say)
         tested = sorted((c for c in cands if c.fit is not None), key=rank_key)
         for c in [c for c in tested if not c.flags][:RESTARTS_TOP]:
-            restart_from_bases(current, c, [o.fit.x[:current.k] for o in tested if o is not c], seed)
+            bases = [o.fit.x[:current.k] for o in tested if o is not c]
+            # the effect's other unflagged variants too, then the best by chi2 stands for it: a variant
+            # that the scan from the written values fitted well must not keep the restarts from the
+            # right one (spinning cars, both cars' steering changed: "on B" 268 kept them from "on
+            # both", which the restarts bring to 125)
+            group = [c] + [v for v in c.variant_cands if v.fit is not None and not v.flags]
+            for v in group:
+                restart_from_bases(current, v, bases, seed)
+            stand_for(c, min(group, key=variant_key), tested, cands)
         tested.sort(key=rank_key)
         usable = [c for c in tested if not c.flags]
         if not path and usable and base_model["tried"] and base_model["chosen"] is None \
@@ -281,6 +289,19 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
 
 
 
+
+def stand_for(c: Candidate, v: Candidate, *lists: list[Candidate]) -> None:
+    """Variant ``v`` of ``c``'s effect stands for it from now on: in each of ``lists`` in place of
+    ``c``, which joins its other variants."""
+    if v is c:
+        return
+    v.other_variants = [o for o in c.other_variants if o["variant"] != v.variant] + [variant_entry(c)]
+    v.variant_cands = [o for o in c.variant_cands if o is not v] + [c]
+    c.variant_cands, c.other_variants = [], []
+    for lst in lists:
+        if c in lst:
+            lst[lst.index(c)] = v
+
 def joint_round(current: ModelFit, trials: list, tested: list[Candidate], cands: list[Candidate], seed: int,
                 threshold: float, say) -> None:
     """The joint step: each (candidate, changes) of ``trials`` asked with a base change
@@ -297,12 +318,7 @@ def joint_round(current: ModelFit, trials: list, tested: list[Candidate], cands:
         if not joint:
             continue
         v = max(joint, key=lambda v: v.delta_bic)
-        if v is not c:
-            v.other_variants = [o for o in c.other_variants if o["variant"] != v.variant] + [variant_entry(c)]
-            v.variant_cands = [o for o in c.variant_cands if o is not v] + [c]
-            for lst in (tested, cands):
-                if c in lst:
-                    lst[lst.index(c)] = v
+        stand_for(c, v, tested, cands)
         say(f"  {v.name} ({v.variant or 'one variant'}) with the {v.base_change['change']}: chi2 "
             f"{v.base_change['chi2_before']:.1f} -> {v.base_change['chi2_after']:.1f}, at the noise")
 

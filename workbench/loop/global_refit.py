@@ -40,7 +40,7 @@ PATH_MARGIN_M = 2.0
 
 def search_box(current: ModelFit, c: Candidate) -> np.ndarray:
     """The bounds of the global search (P, 2): the base parameters within their own bounds, the
-    effect's where its scan looks (candidates.scan_starts): an event time within the time to rest,
+    effect's where its scan looks (scan.scan_starts): an event time within the time to rest,
     a direction over one turn, a place within the fitted paths' bounding box (widened by
     :data:`PATH_MARGIN_M`), a size within its plausible range. Each within the parameter's bounds."""
     b = c.problem.model.bounds().copy()
