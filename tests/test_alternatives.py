@@ -206,3 +206,26 @@ def test_ricsac_alternatives_are_what_the_script_makes(tmp_path):
         mem = members(case)
         assert len(mem) == n and all(p == pytest.approx(1 / n) for _, _, p in mem)
         check_same_problem(case, [CaseProblem(c, "gim", "wls") for _, c, _ in mem])
+
+
+def test_validate_runs_a_case_with_alternatives(tmp_path, capsys):
+    """`workbench validate` on a case with [[alternatives]] (small settings): the row carries the
+    envelope's speed and says why the scaled interval is empty, and the record keeps every
+    member's result."""
+    import json
+
+    import pandas as pd
+
+    path = _write_cases(tmp_path, [{"name": "shifted", "case": "shifted.toml", "prior": 0.5}], shift_m=-0.005)
+    d = tomllib.loads(path.read_text(encoding="utf-8"))
+    path.write_text(tomli_w.dumps(dict(d, measured={"A.speed_kmh": 50.0})), encoding="utf-8")
+    cfg = tmp_path / "v.toml"
+    cfg.write_text(f'name = "v-alt"\ncases = ["{path.as_posix()}"]\ntire_models = ["gim"]\nstarts = 2\n'
+                   "speed_scan = 0\nprofile_steps = 8\nrefit_evals = 300\nmax_evals = 400\ndiagnose = false\n")
+    out = tmp_path / "out"
+    assert main(["validate", str(cfg), "--out", str(out), "--quiet"]) == 0
+    row = pd.read_csv(out / "tables" / "validation.csv").iloc[0]
+    assert row.speed_low_kmh < 50.0 < row.speed_high_kmh
+    assert "discrete alternatives" in row.speed_status_scaled
+    text = json.dumps(json.loads((out / "validation.json").read_text()))
+    assert '"best_alternative"' in text and '"shifted"' in text
