@@ -229,3 +229,12 @@ def test_validate_runs_a_case_with_alternatives(tmp_path, capsys):
     assert "discrete alternatives" in row.speed_status_scaled
     text = json.dumps(json.loads((out / "validation.json").read_text()))
     assert '"best_alternative"' in text and '"shifted"' in text
+
+
+def test_impact_model_override_with_alternatives_is_refused(tmp_path, capsys):
+    """`speed --impact-model` on a case with alternatives: refused (exit 2, file and key), since
+    the members are read as written and would be compared under different impact models."""
+    path = _write_cases(tmp_path, [{"name": "shifted", "case": "shifted.toml", "prior": 0.5}])
+    assert main(["speed", str(path), "--impact-model", "ishikawa", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and "alternatives" in err and "Traceback" not in err

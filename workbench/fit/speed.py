@@ -368,7 +368,13 @@ def speed_command(case_path: str, tire: str = "gim", estimator: str = "box_compl
     from workbench.cases.case import load_case
     from workbench.fit.estimate import check_estimate_options
 
-    case = impact_models.use(load_case(case_path, data_root=data_root), impact_model)
+    case = load_case(case_path, data_root=data_root)
+    if impact_model is not None and case.alternatives:
+        # the members are read as they are written (workbench.fit.alternatives): an override of one
+        # would compare members under different impact models
+        raise InputError("--impact-model cannot be combined with [[alternatives]]: set [impact] model in the "
+                         "case and in each alternative's file", file=str(case.path), key="alternatives")
+    case = impact_models.use(case, impact_model)
     outs = io.output_set(Path(out) if out else Path("results") / case.name / "speed", ["speed.json"], force=force,
                          command="speed")
     registry.load("tire_models", tire)
