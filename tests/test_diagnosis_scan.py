@@ -21,7 +21,7 @@ NOISE = (0.03, 0.5)
 
 
 def test_a_steering_change_the_bent_base_mimics_is_found_from_the_written_values():
-    """The scan from the case's written values (scan.written_base_starts). Data the fit did
+    """The scan from the case's written values (scan.scan_starts, its second part). Data the fit did
     not make: the rolling-cars scenario simulated with Gim tyres 30 % stiffer than the fit's, car
     B's steering changed from 0 to 15 deg at 1.0 s (the mismatch study's case), seed 7000.
 

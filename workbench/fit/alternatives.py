@@ -156,8 +156,7 @@ def combine(name: str, mem, profiles, penalty, d_best: float, k_best: int):
                 split = True
             reach = math.inf if hb else max(reach if reach is not None else -math.inf, hi)
         gaps[level] = split
-    for level in ("95s",):
-        low[level] = high[level] = low_b[level] = high_b[level] = None
+    low["95s"] = high["95s"] = low_b["95s"] = high_b["95s"] = None     # no common Birge scale
     for k, ((mname, _, prior), pr) in enumerate(zip(mem, profiles)):
         entry = {"alternative": mname, "prior": prior, "profiled": pr is not None}
         if pr is not None:

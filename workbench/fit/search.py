@@ -84,17 +84,14 @@ class BestFit:
     message: str
 
 
-#: parameters that are assumptions of a reconstruction, estimated as nuisances where the case
-#: gives them a prior (docs/case-format.md, "Assumptions as nuisance parameters")
-ASSUMPTION_NAMES = ("impact.x", "impact.y", "impact.normal_deg")
-ASSUMPTION_SUFFIXES = (".mass", ".yaw_inertia")
-
-
 def nuisance_names(problem: CaseProblem) -> list[str]:
-    """The problem's free parameters that are assumptions with a prior (impact geometry, masses,
-    yaw inertias)."""
-    return [n for n in problem.names if (n in ASSUMPTION_NAMES or n.endswith(ASSUMPTION_SUFFIXES))
-            and n in problem.case.priors]
+    """The problem's free parameters that are assumptions of the reconstruction with a prior: the
+    impact geometry and the vehicle's own numbers (mass, yaw inertia), as addressing.py names them
+    (docs/case-format.md, "Assumptions as nuisance parameters")."""
+    from workbench.cases.addressing import IMPACT_NAMES, VEHICLE_NAMES
+
+    own = tuple("." + k for k, (table, _, _) in VEHICLE_NAMES.items() if table == "")
+    return [n for n in problem.names if (n in IMPACT_NAMES or n.endswith(own)) and n in problem.case.priors]
 
 
 def lhs_starts(problem: CaseProblem, n: int, seed: int = 0) -> list[np.ndarray]:

@@ -141,7 +141,7 @@ class Candidate:
     base_change: dict | None = None                      # a tyre change fitted with it (base_model)
     raced_chi2: float = math.nan
     #: the global scan's best points with the case's own parameters at their written values
-    #: (:func:`workbench.loop.scan.written_base_starts`), a race of their own in the refit
+    #: (:func:`workbench.loop.scan.scan_starts`), a race of their own in the refit
     written_starts: list[np.ndarray] = field(default_factory=list)
     #: on the best variant of an effect (best_variants): its other variants, as refitted
     variant_cands: list = field(default_factory=list)
@@ -213,11 +213,10 @@ def score_candidates(current: ModelFit, cands: list[Candidate], threshold: float
         b = c.problem.model.bounds()[current.k:]
         h = SIG_REL_STEP * (b[:, 1] - b[:, 0])
         declared = c.fit_starts or [{}]
-        from workbench.loop.scan import scan_grid, scan_starts, written_base_starts
+        from workbench.loop.scan import scan_grid, scan_starts
 
-        grid = scan_grid(current, c) if scan else []
-        c.fit_starts = declared + (scan_starts(current, c, grid) if scan else [])
-        c.written_starts = written_base_starts(current, c, grid) if scan else []
+        scanned, c.written_starts = scan_starts(current, c, scan_grid(current, c)) if scan else ([], [])
+        c.fit_starts = declared + scanned
         starts = c.fit_starts
         k = len(added.free)
         rows = []
@@ -342,7 +341,7 @@ def refit_candidate(current: ModelFit, c: Candidate, seed: int) -> None:
     - from the global scan's best points (and their linearised steps) and the current fit with
       the effect switched off (:func:`null_start`);
     - from the scan's best points with the case's own parameters at their written values
-      (:func:`workbench.loop.scan.written_base_starts`).
+      (:func:`workbench.loop.scan.scan_starts`).
 
     Separate races: the scan's points have the lowest chi2 at the start, and in one pool they
     displaced the declared starts whose basins held the truth (issue 11: a friction zone, a

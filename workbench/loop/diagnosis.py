@@ -54,9 +54,9 @@ from workbench.cases.case import Case, load_case
 from workbench.errors import InputError
 from workbench.fit.estimate import check_estimate_options
 from workbench.loop.base_model import adequate_base, with_effect_and_base_change
-from workbench.loop.candidates import (VARIANT_REFITS, Candidate, best_variants, both_from_single, variant_entry, variant_key, candidate_effects,
-                                       path_anchors, race_variants, restart_from_bases,
-                                       rank_key, refit_candidate, score_candidates, situational_starts, start_chi2,
+from workbench.loop.candidates import (VARIANT_REFITS, Candidate, best_variants, both_from_single, candidate_effects,
+                                       path_anchors, race_variants, rank_key, refit_candidate, restart_from_bases,
+                                       score_candidates, situational_starts, start_chi2, variant_entry, variant_key,
                                        variants)
 from workbench.loop.evidence import delta_bic, noise_test, residual_location
 from workbench.loop.global_refit import global_refit
@@ -288,8 +288,6 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
                      base_model=base_model, original_base=original, nested_evidence=nested)
 
 
-
-
 def stand_for(c: Candidate, v: Candidate, *lists: list[Candidate]) -> None:
     """Variant ``v`` of ``c``'s effect stands for it from now on: in each of ``lists`` in place of
     ``c``, which joins its other variants."""
@@ -301,6 +299,7 @@ def stand_for(c: Candidate, v: Candidate, *lists: list[Candidate]) -> None:
     for lst in lists:
         if c in lst:
             lst[lst.index(c)] = v
+
 
 def joint_round(current: ModelFit, trials: list, tested: list[Candidate], cands: list[Candidate], seed: int,
                 threshold: float, say) -> None:
@@ -321,6 +320,7 @@ def joint_round(current: ModelFit, trials: list, tested: list[Candidate], cands:
         stand_for(c, v, tested, cands)
         say(f"  {v.name} ({v.variant or 'one variant'}) with the {v.base_change['change']}: chi2 "
             f"{v.base_change['chi2_before']:.1f} -> {v.base_change['chi2_after']:.1f}, at the noise")
+
 
 def candidate_round(current: ModelFit, effects: list, ids, seed: int, threshold: float, first: bool,
                     estimator: str, max_evals: int, say) -> list[Candidate]:

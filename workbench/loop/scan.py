@@ -57,51 +57,48 @@ def scan_grid(current: ModelFit, c: Candidate) -> list[dict]:
     return grid
 
 
-def scan_starts(current: ModelFit, c: Candidate, grid: list[dict] | None = None) -> list[dict]:
-    """The global scan of a candidate's event time, direction and line (issue 11, point 3).
+def written_base(current: ModelFit) -> np.ndarray | None:
+    """The current fit with the case's own parameters at their written values (the effects already
+    in the model at their fits); None where that is the current fit itself."""
+    k0 = current.k - sum(len(a.free) for a in current.added)
+    xb = current.x.copy()
+    xb[:k0] = np.clip(current.problem.model.x0[:k0], *current.problem.model.bounds()[:k0].T)
+    return None if np.allclose(xb, current.x) else xb
+
+
+def scan_starts(current: ModelFit, c: Candidate, grid: list[dict]) -> tuple[list[dict], list[np.ndarray]]:
+    """The global scan of a candidate's event time, direction and line (issue 11, point 3), from
+    the current fit and from the case's written values, in one batch of the batched model.
 
     Times over (0, time to rest), directions over the full circle, for a place-bound effect
     lines through points along the fitted paths (of the candidate's vehicle), sizes at the
-    values of its fit starts and at the quarter points of its plausible range; the base
-    parameters at the current fit. All grid points in one batch of the batched model; the
-    :data:`SCAN_KEEP` best (lowest chi2) become fit starts, where the signatures, the
-    linearised steps and then least squares go on from.
-    """
-    grid = scan_grid(current, c) if grid is None else grid
-    if not grid:
-        return []
-    b = c.problem.model.bounds()[current.k:]
-    th = np.array([np.clip(effect_start(c.effect, c.added, g), b[:, 0], b[:, 1]) for g in grid])
-    X = np.hstack([np.repeat(current.x[None, :], len(grid), axis=0), th])
-    chi2 = np.einsum("ij,ij->i", *(2 * [c.problem.residuals(X)]))
-    c.scanned = len(grid)
-    best = np.argsort(chi2)[:SCAN_KEEP]
-    return [{k: v for k, v in grid[i].items()} for i in best if chi2[i] < current.chi2]
+    values of its fit starts and at the quarter points of its plausible range (:func:`scan_grid`).
+    Returns (1) the :data:`SCAN_KEEP` best grid points (lowest chi2) with the base parameters at
+    the current fit, below its chi2: fit starts, where the signatures, the linearised steps and
+    then least squares go on from; (2) the :data:`SCAN_KEEP` best full points with the base at
+    the written values (:func:`written_base`), a refit race of their own.
 
-
-def written_base_starts(current: ModelFit, c: Candidate, grid: list[dict]) -> list[np.ndarray]:
-    """The same scan with the case's own parameters at their written values (the effects already
-    in the model at their fitted values): the :data:`SCAN_KEEP` best full starting points.
-
-    Why: a model without the effect bends its base parameters to mimic it, and then the effect
-    added on top changes little. Measured (issue 11, rolling cars, data with Gim tyres 30 %
-    stiffer than the fit's and car B's steering changed to 15 deg at 1.0 s): the base fit had
+    Why the second: a model without the effect bends its base parameters to mimic it, and then
+    the effect added on top changes little. Measured (issue 11, rolling cars, data with Gim tyres
+    30 % stiffer than the fit's and car B's steering changed to 15 deg at 1.0 s): the base fit had
     moved B's constant steering to 15.3 deg, so every scan point from it ranked a change late in
     the slide best and the refit of "on B" ended at chi2 about 28,000; from the written values
     (steer 0) the scan's best point at 0.63 s, 20 deg leads least squares to 0.99 s, 15.0 deg and
     chi2 323 for 323 residuals with the stiffness freed (2,656 without)."""
     if not grid:
-        return []
-    k0 = current.k - sum(len(a.free) for a in current.added)
-    xb = current.x.copy()
-    xb[:k0] = np.clip(current.problem.model.x0[:k0], *current.problem.model.bounds()[:k0].T)
-    if np.allclose(xb, current.x):
-        return []
+        return [], []
     b = c.problem.model.bounds()[current.k:]
     th = np.array([np.clip(effect_start(c.effect, c.added, g), b[:, 0], b[:, 1]) for g in grid])
-    X = np.hstack([np.repeat(xb[None, :], len(grid), axis=0), th])
+    bases = [current.x] + [xb for xb in [written_base(current)] if xb is not None]
+    X = np.vstack([np.hstack([np.repeat(xb[None, :], len(grid), axis=0), th]) for xb in bases])
     r = c.problem.residuals(X)
     chi2 = np.einsum("ij,ij->i", r, r)
-    ok = ~np.all(r == PENALTY_RESIDUAL, axis=1)     # rows the objective refused (not large residuals)
-    order = [i for i in np.argsort(chi2) if ok[i]][:SCAN_KEEP]
-    return [X[i] for i in order]
+    c.scanned = len(grid)
+    n = len(grid)
+    best = np.argsort(chi2[:n])[:SCAN_KEEP]
+    starts = [dict(grid[i]) for i in best if chi2[i] < current.chi2]
+    if len(bases) == 1:
+        return starts, []
+    ok = ~np.all(r[n:] == PENALTY_RESIDUAL, axis=1)     # rows the objective refused (not large residuals)
+    written = [X[n + i] for i in np.argsort(chi2[n:]) if ok[i]][:SCAN_KEEP]
+    return starts, written
