@@ -11,7 +11,10 @@ noise (3 cm, 0.5 deg), rest positions. What is checked:
   brings the RMS position error to the noise level (<= 1.5 x the noise RMS: a fit of
   the right model leaves about 1.0 x, since the residual IS the noise). To keep CI
   short each of these diagnoses tries the true effect against two rivals, the ones
-  that came closest in the full study (docs/diagnosis.md); the study tries them all;
+  that came closest in the full study (docs/diagnosis.md); the study tries them all. The
+  friction zone's scenario is issue 11's: a line that car A drives into (B's path beside
+  it enters it too), against the curb strike, found from the default starts (the global
+  scan and refit run);
 - effects that are not identifiable: a grade along a straight path (a friction change
   mimics it) and rest positions only (6 numbers for 10 unknowns): the verdict is not
   "explained", nothing is selected, and the report says why;
@@ -42,7 +45,8 @@ from workbench.cli import main
 from workbench.fit.objective import CaseProblem
 from workbench.loop.diagnosis import diagnose_case
 from workbench.loop.refit import parameter_sd, time_ordered
-from workbench.loop.synth import EffectSpec, make_synthetic
+from workbench.loop.synth import EffectSpec, base_values, make_synthetic
+from workbench.physics.model import CaseModel
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = ROOT / "experiments" / "cases" / "diagnosis"
@@ -54,6 +58,36 @@ NOISE = (0.03, 0.5)
 
 def angle_error(a, b):
     return (a - b + 180.0) % 360.0 - 180.0
+
+
+def zone_across_a(case):
+    """A friction-zone line that car A's clean path drives into (both cars start outside it, A goes
+    >= 1.5 m beyond): lines through A's path at
+    20-70 % of its time to rest, normals every 15 deg, the one A goes furthest beyond compared with
+    B (the paths run side by side from a common impact point, so no line separates them fully).
+    From the model's own clean simulation, independent of the diagnosis. Returns the zone and how
+    far A comes beyond it."""
+    values = base_values(case)
+    names = list(values)
+    model = CaseModel(case, "gim", names)
+    x = np.array([[values[n] for n in names]])
+    t_rest = model.simulate(x).t_rest[0]
+    times = np.round(np.arange(1, int(t_rest.max() / case.dt)) * case.dt, 9)
+    s = model.simulate(x, times).samples[0]                      # (2, K, 6)
+    a_path = s[0, times <= t_rest[0], :2]
+    b_path = s[1, times <= t_rest[1], :2]
+    best = None
+    for f in (0.2, 0.3, 0.4, 0.5, 0.6, 0.7):
+        p = a_path[int(f * (len(a_path) - 1))]
+        for deg in range(0, 360, 15):
+            u = np.array([math.cos(math.radians(deg)), math.sin(math.radians(deg))])
+            d_a, d_b = (a_path - p) @ u, (b_path - p) @ u
+            gain = d_a.max() - max(d_b.max(), 0.0)
+            entered = d_a[0] < -0.5 and d_b[0] < -0.5          # both start outside: A drives into it
+            if entered and d_a.max() >= 1.5 and (best is None or gain > best[0]):
+                best = (float(gain), p, deg, float(d_a.max()))
+    _, p, deg, a_reach = best
+    return {"x": float(p[0]), "y": float(p[1]), "normal_deg": float(deg), "friction": 0.45}, a_reach
 
 
 # effect -> (scenario, parameters in the data, rivals tried beside it, tolerances)
@@ -68,8 +102,9 @@ SCENARIOS = {
                   {"cd_area": ("rel", 0.25)}),
     "load_transfer": (SPIN, {"height_factor": 2.0}, ["road_grade", "friction_zone"],
                       {"height_factor": ("rel", 0.15)}),
-    "friction_zone": (SPIN, {"x": 4.0, "y": 6.0, "normal_deg": 90.0, "friction": 0.45},
-                      ["curb_strike", "road_grade"],
+    # the zone's line is where car A drives furthest into it (zone_across_a, computed in jobs()), against
+    # the curb strike alone (issue 11's spurious first choice on such data)
+    "friction_zone": (SPIN, None, ["curb_strike"],
                       {"friction": ("abs", 0.05), "normal_deg": ("angle", 10.0), "line": ("abs", 0.3)}),
     "locked_wheel": (SPIN, {"wheel": 2.0, "friction_ratio": 1.0}, ["friction_zone", "curb_strike"],
                      {"wheel": ("abs", 0.0), "friction_ratio": ("abs", 0.15)}),
@@ -104,7 +139,8 @@ def run_diagnosis(job: dict) -> dict:
     clean = make_synthetic(case, [], *NOISE, 10.0, seed=job["seed"]).truth["rest"]
     moved = max(math.hypot(syn.truth["rest"][v]["x"] - clean[v]["x"], syn.truth["rest"][v]["y"] - clean[v]["y"])
                 for v in case.vehicle_ids)
-    return {"data": data, "report": report_markdown(d, data), "moved": moved}
+    return {"data": data, "report": report_markdown(d, data), "moved": moved, "params": job.get("params"),
+            "a_reach": job.get("a_reach")}
 
 
 def jobs() -> dict:
@@ -114,6 +150,9 @@ def jobs() -> dict:
             scenario, params, rivals, _ = SCENARIOS[name]
             out[name] = {"scenario": str(scenario), "effect": name, "params": params, "seed": 1,
                          "candidates": [name] + rivals}
+    if "friction_zone" in out:   # the line across car A's clean path (seed fixed beforehand)
+        zone, a_reach = zone_across_a(load_case(SPIN))
+        out["friction_zone"].update(params=zone, seed=31, a_reach=a_reach)
     out["straight-grade"] = {"scenario": str(STRAIGHT), "effect": "road_grade", "seed": 1,
                              "params": {"grade_percent": 4.0, "direction_deg": 0.0},
                              "candidates": ["road_grade", "rolling_resistance"]}
@@ -145,7 +184,8 @@ def test_identifiable_effect_is_found_and_recovered(name, diagnoses):
     if not loadable(name):
         pytest.fail(f"effect {name!r} is registered but its module does not load")
     assert name in SCENARIOS, f"registered effect {name!r} has no diagnosis scenario here: add one"
-    scenario, params, rivals, tol = SCENARIOS[name]
+    scenario, _, rivals, tol = SCENARIOS[name]
+    params = diagnoses[name]["params"]
     data = diagnoses[name]["data"]
     assert [s["effect"] for s in data["selected"]] == [name], data["rounds"]
     assert data["residual_verdict"] == "explained"
@@ -169,6 +209,19 @@ def test_identifiable_effect_is_found_and_recovered(name, diagnoses):
     assert before["rms_position_m"] > after["rms_position_m"]
     assert after["rms_position_m"] <= 1.5 * after["noise_rms_position_m"]
     assert data["selected"][0]["delta_bic"] == pytest.approx(before["bic"] - after["bic"], rel=1e-9)
+
+
+def test_friction_zone_crossed_by_one_car_is_found_from_default_starts(diagnoses):
+    """The friction zone's scenario (issue 11): the line car A drives furthest into (:func:`zone_across_a`,
+    from the model's clean simulation, A >= 1.5 m beyond it), found from the default starts (no start at
+    the true line) beside the curb strike; its recovery is checked by
+    test_identifiable_effect_is_found_and_recovered. Here: the data are what the test says (A goes well
+    beyond the line) and the global scan ran: more than 100 grid points (10 points along each path x 12
+    normals x 3 frictions, thinned to at most 600)."""
+    run = diagnoses["friction_zone"]
+    assert run["a_reach"] >= 1.5
+    zone = next(c for c in run["data"]["rounds"][0] if c["effect"] == "friction_zone")
+    assert zone["scanned"] > 100
 
 
 def test_grade_along_a_straight_path_is_not_claimed(diagnoses):

@@ -10,10 +10,8 @@ loaded machine. What is checked, and why it can fail:
   refitted, nothing suggested (data made by the same model, no effect in it);
 - per-vehicle variants are really tried: a curb strike on car A alone in the data; the curb
   strike is tried on A only, on B only and on both, and the one kept is the one on A;
-- a friction zone that car A drives into (the line across A's path that A goes furthest
-  beyond compared with B; B's path, beside A's, enters it too) is found from the default starts, with its line within 0.3 m and its friction
-  within 0.05 (about 3 sd at this noise, docs/diagnosis.md), although the curb strike, the
-  spurious first choice of issue 11, is tried beside it;
+- a friction zone crossed by one car, found from the default starts: in tests/test_diagnosis.py
+  (its scenario there, so that one diagnosis serves both);
 - a fitted effect parameter at its bound is never kept: a 6 % grade in the data and the grade's
   bounds narrowed to +-3 % for the test: the fit ends at 3 %, is flagged, nothing is kept;
 - clean data made with another tyre model (Sakai) and fitted with Gim: no effect is kept;
@@ -44,36 +42,6 @@ from workbench.physics.model import CaseModel
 ROOT = Path(__file__).resolve().parents[1]
 SPIN = ROOT / "experiments" / "cases" / "diagnosis" / "intersection-spin.toml"
 NOISE = (0.03, 0.5)
-
-
-def zone_across_a(case):
-    """A friction-zone line that car A's clean path drives into (both cars start outside it, A goes
-    >= 1.5 m beyond): lines through A's path at
-    20-70 % of its time to rest, normals every 15 deg, the one A goes furthest beyond compared with
-    B (the paths run side by side from a common impact point, so no line separates them fully).
-    From the model's own clean simulation, independent of the diagnosis. Returns the zone and how
-    far A comes beyond it."""
-    values = base_values(case)
-    names = list(values)
-    model = CaseModel(case, "gim", names)
-    x = np.array([[values[n] for n in names]])
-    t_rest = model.simulate(x).t_rest[0]
-    times = np.round(np.arange(1, int(t_rest.max() / case.dt)) * case.dt, 9)
-    s = model.simulate(x, times).samples[0]                      # (2, K, 6)
-    a_path = s[0, times <= t_rest[0], :2]
-    b_path = s[1, times <= t_rest[1], :2]
-    best = None
-    for f in (0.2, 0.3, 0.4, 0.5, 0.6, 0.7):
-        p = a_path[int(f * (len(a_path) - 1))]
-        for deg in range(0, 360, 15):
-            u = np.array([math.cos(math.radians(deg)), math.sin(math.radians(deg))])
-            d_a, d_b = (a_path - p) @ u, (b_path - p) @ u
-            gain = d_a.max() - max(d_b.max(), 0.0)
-            entered = d_a[0] < -0.5 and d_b[0] < -0.5          # both start outside: A drives into it
-            if entered and d_a.max() >= 1.5 and (best is None or gain > best[0]):
-                best = (float(gain), p, deg, float(d_a.max()))
-    _, p, deg, a_reach = best
-    return {"x": float(p[0]), "y": float(p[1]), "normal_deg": float(deg), "friction": 0.45}, a_reach
 
 
 def run(job: dict) -> dict:
@@ -117,11 +85,7 @@ def narrow(limit: float):
 def results():
     from concurrent.futures import ProcessPoolExecutor
 
-    case = load_case(SPIN)
-    zone, a_reach = zone_across_a(case)
     jobs = {
-        "zone": {"seed": 31, "effects": [{"name": "friction_zone", "params": zone}],
-                 "candidates": ["friction_zone", "curb_strike"], "truth": zone, "a_reach": a_reach},
         "curb_on_a": {"seed": 32, "effects": [{"name": "curb_strike", "vehicle": "A",
                                                "params": {"time_s": 1.0, "delta_v_kmh": 6.0,
                                                           "direction_deg": 200.0}}],
@@ -138,11 +102,9 @@ def results():
     }
     # each job in its own process (the bound test replaces a registry entry in its process only)
     with ProcessPoolExecutor(max_workers=2) as pool:
-        futures = {k: pool.submit(run, {kk: v for kk, v in j.items() if kk not in ("truth", "a_reach")})
-                   for k, j in jobs.items()}
+        futures = {k: pool.submit(run, j) for k, j in jobs.items()}
         out = {k: f.result() for k, f in futures.items()}
-    out["_jobs"] = jobs
-    print("CPU seconds per diagnosis:", {k: round(v["_cpu_s"], 1) for k, v in out.items() if k != "_jobs"})
+    print("CPU seconds per diagnosis:", {k: round(v["_cpu_s"], 1) for k, v in out.items()})
     return out
 
 
@@ -174,29 +136,6 @@ def test_per_vehicle_variants_are_tried(results):
     assert [s["effect"] for s in data["selected"]] == ["curb_strike"]
     assert data["selected"][0]["vehicle"] == "A"
     assert data["residual_verdict"] == "explained"
-
-
-def test_friction_zone_crossed_by_one_car_is_found_from_default_starts(results):
-    """A friction zone (0.45 against the cars' 0.75) whose line car A drives furthest into
-    (:func:`zone_across_a`, from the model's clean simulation), found from the default starts
-    (no start at the true line): selected alone, beside the curb strike of issue 11.
-
-    Reference: the zone written into the data. Tolerances: the line within 0.3 m and the
-    friction within 0.05, about 3 sd of what the diagnosis reports at this noise
-    (docs/diagnosis.md, "Parameter recovery": line 0.01-0.18 m, friction below 0.001 on the
-    study's zones). The global scan must have run: more than 100 grid points (10 points along each
-    path x 12 normals x 3 frictions, thinned to at most 600)."""
-    data = results["zone"]
-    truth = results["_jobs"]["zone"]["truth"]
-    assert results["_jobs"]["zone"]["a_reach"] >= 1.5           # A goes well beyond the line
-    assert [s["effect"] for s in data["selected"]] == ["friction_zone"], data["rounds"]
-    est = data["selected"][0]["params"]
-    n = math.radians(est["normal_deg"])
-    off = (truth["x"] - est["x"]) * math.cos(n) + (truth["y"] - est["y"]) * math.sin(n)
-    assert abs(off) <= 0.3, est
-    assert est["friction"] == pytest.approx(0.45, abs=0.05)
-    zone = next(c for c in data["rounds"][0] if c["effect"] == "friction_zone")
-    assert zone["scanned"] > 100                                # the global scan ran
 
 
 def test_parameter_at_its_bound_is_never_kept(results):
