@@ -322,6 +322,9 @@ def _run(state0, veh, inp, fz, pf, pr, ep, eon, eoff, dt, n_steps, gravity, samp
             d2 = _derivative(math.cos(PSI2), math.sin(PSI2), VX + dt * d1[3], VY + dt * d1[4], R + dt * d1[5],
                              m, iz, lf, lr, ch, sh, fzf, fzr, mu, s_f, s_r, pf, pr, _TIRE, cap_f, cap_r)
         else:
+            # the derivative and the hooks are inlined here (_INLINED): a call with array arguments costs
+            # about 60 ns; one call site in a two-stage loop would compile them once instead of twice,
+            # but measured slower (107 against 61 us per run, a grade)
             d1 = _DERIVATIVE_EFFECTS(t0, X, Y, PSI, VX, VY, R, base, ch, sh, ctx, st, ep, eon, eoff,
                                      pf, pr, cap_f, cap_r)
             d2 = _DERIVATIVE_EFFECTS(t0 + dt, X + dt * d1[0], Y + dt * d1[1], PSI + dt * d1[2],
@@ -397,8 +400,11 @@ def _simulate_runs(state0, veh, inp, fz, tire_p, dt, t_max, sample_times, sample
                          eff_on[i % n_eon], eff_off, dt, n_steps, gravity, sample_times, samples[i], final[i])
 
 
-_TEMPLATES = {"_DERIVATIVE_EFFECTS": _derivative_effects, "_HELD": _held, "_RUN": _run,
-              "simulate_runs": _simulate_runs}
+#: templates inlined into their callers, with the hooks inlined into them: a run with one effect on took
+#: 79-105 us with them called, 59-61 with them inlined (a grade; benchmarks/bench_effect_runs.py, README
+#: "Hooks inlined"); the shared kernel's first compilation takes longer (`workbench precompile` 72 -> 123 s)
+_INLINED = {"_DERIVATIVE_EFFECTS": _derivative_effects}
+_TEMPLATES = {"_HELD": _held, "_RUN": _run, "simulate_runs": _simulate_runs}
 
 
 @dataclass(frozen=True)
@@ -449,7 +455,7 @@ def kernels(tire_model, effects=()) -> Kernels:
         fp = fingerprint(functions)
         suffix = f"{tag([tire_model.name] + [e.name for e in effects])}_{fp or 'uncached'}"
         cache = fp is not None
-        hooks = [_plugin_copy(e.hook, e.name) for e in effects]
+        hooks = [_plugin_copy(e.hook, e.name, inline=True) for e in effects]
         if len(hooks) <= MAX_FLAT_HOOKS:
             slots = {f"_H{k}": hooks[k] if k < len(hooks) else _no_hook for k in range(MAX_FLAT_HOOKS)}
             chain = specialise({"_HOOKS": _hooks_flat}, slots | {"_N": len(hooks)}, suffix, cache,
@@ -466,8 +472,11 @@ def kernels(tire_model, effects=()) -> Kernels:
         # overlap, so it vectorises without run-time overlap checks (too many of them stop it)
         lanes_derivative = specialise({"d": lanes._lanes_derivative}, {"_TIRE": tire}, suffix, cache,
                                       KERNEL_OPTIONS | {"inline": "always"})["d"]
+        inner = specialise(_INLINED,
+                           {"_TIRE": tire, "_HOOKS": chain, "_N_HOOKS": len(effects)}, suffix, cache,
+                           KERNEL_OPTIONS | {"inline": "always"})
         done = specialise(_TEMPLATES | {"_RUN_LANES": lanes._run_lanes},
-                          {"_TIRE": tire, "_HOOKS": chain, "_N_HOOKS": len(effects), "_MIN_LANE_RUNS": lanes.MIN_RUNS,
+                          inner | {"_TIRE": tire, "_HOOKS": chain, "_N_HOOKS": len(effects), "_MIN_LANE_RUNS": lanes.MIN_RUNS,
                            "_LANES": lanes.LANES, "_MAX_LANE_PARAMS": lanes.MAX_PARAMS,
                            "_LANES_DERIVATIVE": lanes_derivative}, suffix, cache, KERNEL_OPTIONS)
         found = _KERNELS[functions] = Kernels(suffix, cache, done["_RUN"], done["simulate_runs"],
