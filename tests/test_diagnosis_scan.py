@@ -19,7 +19,6 @@ ROOT = Path(__file__).resolve().parents[1]
 NOISE = (0.03, 0.5)
 
 
-
 def test_a_steering_change_the_bent_base_mimics_is_found_from_the_written_values():
     """The scan from the case's written values (scan.scan_starts, its second part). Data the fit did
     not make: the rolling-cars scenario simulated with Gim tyres 30 % stiffer than the fit's, car

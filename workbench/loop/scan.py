@@ -14,11 +14,11 @@ from workbench.loop.candidates import (SCAN_DIRECTIONS, SCAN_KEEP, SCAN_MAX, SCA
 from workbench.loop.refit import ModelFit, effect_start
 
 
-def scan_values(p, anchors_t_end: float) -> list[float] | None:
-    """Grid values of one free parameter for the global scan: None where it is not scanned."""
-    lo, hi = p.bounds
+def scan_values(p, t_end: float) -> list[float] | None:
+    """Grid values of one free parameter for the global scan (``t_end``: the time to rest): None
+    where it is not scanned."""
     if p.name == "time_s":
-        return list(np.linspace(0.05, max(0.1, 0.95 * anchors_t_end), SCAN_TIMES))
+        return list(np.linspace(0.05, max(0.1, 0.95 * t_end), SCAN_TIMES))
     if periodic(p):
         return list(np.arange(SCAN_DIRECTIONS) * 360.0 / SCAN_DIRECTIONS)
     return None

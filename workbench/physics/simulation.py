@@ -472,13 +472,12 @@ def kernels(tire_model, effects=()) -> Kernels:
         # overlap, so it vectorises without run-time overlap checks (too many of them stop it)
         lanes_derivative = specialise({"d": lanes._lanes_derivative}, {"_TIRE": tire}, suffix, cache,
                                       KERNEL_OPTIONS | {"inline": "always"})["d"]
-        inner = specialise(_INLINED,
-                           {"_TIRE": tire, "_HOOKS": chain, "_N_HOOKS": len(effects)}, suffix, cache,
-                           KERNEL_OPTIONS | {"inline": "always"})
+        plugins = {"_TIRE": tire, "_HOOKS": chain, "_N_HOOKS": len(effects)}
+        inner = specialise(_INLINED, plugins, suffix, cache, KERNEL_OPTIONS | {"inline": "always"})
         done = specialise(_TEMPLATES | {"_RUN_LANES": lanes._run_lanes},
-                          inner | {"_TIRE": tire, "_HOOKS": chain, "_N_HOOKS": len(effects), "_MIN_LANE_RUNS": lanes.MIN_RUNS,
-                           "_LANES": lanes.LANES, "_MAX_LANE_PARAMS": lanes.MAX_PARAMS,
-                           "_LANES_DERIVATIVE": lanes_derivative}, suffix, cache, KERNEL_OPTIONS)
+                          plugins | inner | {"_MIN_LANE_RUNS": lanes.MIN_RUNS, "_LANES": lanes.LANES,
+                                             "_MAX_LANE_PARAMS": lanes.MAX_PARAMS,
+                                             "_LANES_DERIVATIVE": lanes_derivative}, suffix, cache, KERNEL_OPTIONS)
         found = _KERNELS[functions] = Kernels(suffix, cache, done["_RUN"], done["simulate_runs"],
                                               done["_RUN_LANES"])
     return found
