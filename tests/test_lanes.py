@@ -54,3 +54,41 @@ def test_lanes_equal_scalar_runs_with_mixed_stop_times(tire, n):
         np.testing.assert_allclose(final[i], f1[0], rtol=0, atol=1e-12, err_msg=f"run {i}")
         np.testing.assert_allclose(samples[i], s1[0], rtol=0, atol=1e-12, err_msg=f"run {i}")
         assert (np.isnan(t_rest[i]) and np.isnan(t1[0])) or t_rest[i] == t1[0], f"run {i}"
+
+
+def test_runs_no_hook_acts_on_take_the_lanes_and_keep_every_runs_numbers():
+    """With effects, the runs no hook acts on (an effect declared for the other vehicle) are the
+    base model's and go through the lanes (simulation._simulate_runs); the others stay scalar.
+    A batch of 3 LANES + 1 runs with a friction zone and a steering change in the shared kernel,
+    switched per run: on the first run of every three the zone, on the second the steering
+    change, on the third neither. Reference, run by run: the hook-free runs against the same run
+    without effects, the others against the same run alone (one run: the scalar path); tolerance
+    as above. And the hooks acted: their runs differ from the base model's."""
+    model = registry.load("tire_models", "gim")
+    effects = [registry.load("effects", "friction_zone"), registry.load("effects", "steering_change")]
+    n = 3 * lanes.LANES + 1
+    rng = np.random.default_rng(7)
+    state0, inp = mixed_batch(n, rng)
+    tire_p = np.stack([np.stack([model.defaults(f[0]), model.defaults(f[1])]) for f in FZ])
+    times = np.array([0.0, 0.3, 1.0, 2.5])
+    # the zone beyond x = 0 with friction 0.3 (SI values as packed: point, unit normal, friction); the
+    # steering change at 0.2 s to 0.2 rad (time, angle)
+    ep = np.array([[0.0, 0.0, 1.0, 0.0, 0.3] + [0.2, 0.2]])
+    if [e.n_packed for e in effects] != [5, 2]:
+        pytest.fail("the packed layout of friction_zone / steering_change changed: update this test")
+    on = np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]])[np.arange(n) % 3]
+    final, t_rest, samples = run_batch(model, state0, VEH, inp, FZ, tire_p, 0.01, 4.0, times, G, effects, ep, on)
+    changed = 0
+    for i in range(n):
+        j = i % 2
+        alone = (state0[i:i + 1], VEH[j:j + 1], inp[i:i + 1], FZ[j:j + 1], tire_p[j:j + 1], 0.01, 4.0, times, G)
+        f0, t0, s0 = run_batch(model, *alone)
+        if on[i].any():
+            f1, t1, s1 = run_batch(model, *alone, effects, ep, on[i:i + 1])
+            changed += not np.array_equal(f1, f0)
+        else:
+            f1, t1, s1 = f0, t0, s0
+        np.testing.assert_allclose(final[i], f1[0], rtol=0, atol=1e-12, err_msg=f"run {i}")
+        np.testing.assert_allclose(samples[i], s1[0], rtol=0, atol=1e-12, err_msg=f"run {i}")
+        assert (np.isnan(t_rest[i]) and np.isnan(t1[0])) or t_rest[i] == t1[0], f"run {i}"
+    assert changed >= n // 3  # most runs with a hook on were changed by it

@@ -92,6 +92,17 @@ def test_effects_fixed_varied_and_per_vehicle_equal_numpy_path():
     assert_same(problem, candidates(problem))
 
 
+def test_an_effect_on_one_vehicle_equals_numpy_path_and_one_candidate_calls():
+    """A steering change estimated on one vehicle: the other vehicle's runs have no hook on and go
+    through the lanes (when a chunk has enough of them), the first vehicle's stay scalar.
+    Reference: the numpy path, and (tolerance 0, assert_same) the same candidates one per call,
+    whose two runs are too few for the lanes."""
+    case = load_case(CASES + "front-to-rear-tracked.toml")
+    case, _ = with_effect(case, registry.load("effects", "steering_change"), vehicle=case.vehicle_ids[1])
+    problem = CaseProblem(case, "gim", "wls")
+    assert_same(problem, candidates(problem, n=12, seed=5))
+
+
 def test_several_chunks_with_penalised_candidates_equal_numpy_path():
     """More candidates than one chunk of the compiled evaluation (residual_kernel.CHUNK), some
     penalised (not approaching) so that chunks hold fewer runs than candidates: every row equals

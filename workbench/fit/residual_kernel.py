@@ -14,8 +14,9 @@ overhead costs more than the simulation; and a tracked case of thousands of
 points would need an (N, 2, K, 6) sample array at batch N, whereas here the
 candidates go in chunks of at most CHUNK whose (2 CHUNK, K, 6) buffer is
 reused, so the cost per candidate does not grow with the batch. The runs of a
-chunk advance side by side in the lanes of workbench.physics.lanes when there
-are no effects (vectorised; the same numbers as one run at a time). The numpy
+chunk that no effect hook acts on (all of them without effects) advance side
+by side in the lanes of workbench.physics.lanes (vectorised; the same numbers
+as one run at a time). The numpy
 path stays the readable reference;
 ``tests/test_residual_kernel.py`` checks the two agree.
 
@@ -31,8 +32,8 @@ import math
 import numba as nb
 import numpy as np
 
-from workbench.physics.simulation import (KERNEL_OPTIONS, N_STATE, _plugin_copy, kernel_plan, kernels, n_steps_for,
-                                         spread_switches)
+from workbench.physics.simulation import (KERNEL_OPTIONS, N_STATE, _plugin_copy, any_hook_on, kernel_plan, kernels,
+                                         n_steps_for, spread_switches)
 from workbench.physics.specialise import kernel_array, specialise
 
 _RUN = None  # the specialised run, bound per tyre model and effect list
@@ -92,6 +93,7 @@ def _evaluate(X, base_si, param_cols, si, cols, has_impact, imp_cols, imp_data, 
     finals = np.empty((nv * n_w, N_STATE))
     t_rest = np.empty(nv * n_w)
     runs = np.empty(nv * n_w, dtype=np.int64)
+    plain_runs = np.empty(nv * n_w, dtype=np.int64)
     n_steps = n_steps_for(t_max, dt)
     n_ep = eff_p.shape[0]
     n_eon = eff_on.shape[0]
@@ -149,15 +151,24 @@ def _evaluate(X, base_si, param_cols, si, cols, has_impact, imp_cols, imp_data, 
                     inps[r, q] = row[inp_cols[i, q]]
                 runs[n_runs] = r
                 n_runs += 1
-        if _LANES_OK and n_runs >= _MIN_LANE_RUNS and tire_p.shape[2] <= _MAX_LANE_PARAMS:
-            _RUN_LANES(runs[:n_runs], state0s, vcs, inps, fzcs, tpcs, dt, n_steps, sample_times, all_samples,
-                       finals, t_rest, _LANES)
-        else:
+        # the runs no hook acts on (every run without effects; with them, e.g. the other vehicle's runs of
+        # an effect declared for one) go through the lanes where there are enough of them, the rest one by one
+        n_plain = 0
+        if n_runs >= _MIN_LANE_RUNS and tire_p.shape[2] <= _MAX_LANE_PARAMS:
             for o in range(n_runs):
-                r = runs[o]
-                g = nv * c0 + r  # the run's row in the whole batch
-                _RUN(state0s[r], vcs[r], inps[r], fzcs[r], tpcs[r, 0], tpcs[r, 1], eff_p[g % n_ep],
-                     eff_on[g % n_eon], eff_off, dt, n_steps, gravity, sample_times, all_samples[r], finals[r])
+                if _LANES_OK or not any_hook_on(eff_on[(nv * c0 + runs[o]) % n_eon]):
+                    plain_runs[n_plain] = runs[o]
+                    n_plain += 1
+        if n_plain >= _MIN_LANE_RUNS:
+            _RUN_LANES(plain_runs[:n_plain], state0s, vcs, inps, fzcs, tpcs, dt, n_steps, sample_times,
+                       all_samples, finals, t_rest, _LANES)
+        for o in range(n_runs):
+            r = runs[o]
+            g = nv * c0 + r  # the run's row in the whole batch
+            if n_plain >= _MIN_LANE_RUNS and (_LANES_OK or not any_hook_on(eff_on[g % n_eon])):
+                continue  # done in the lanes
+            _RUN(state0s[r], vcs[r], inps[r], fzcs[r], tpcs[r, 0], tpcs[r, 1], eff_p[g % n_ep],
+                 eff_on[g % n_eon], eff_off, dt, n_steps, gravity, sample_times, all_samples[r], finals[r])
         for cc in range(n_c):  # residuals
             if not simulated[cc]:
                 continue

@@ -176,6 +176,15 @@ def _no_hook(phase, t, st, ctx, p, off):
     """An empty slot of :func:`_hooks_flat` (compiled out: its slot number is not below _N)."""
 
 
+@nb.njit(cache=True, inline="always")
+def any_hook_on(eon):
+    """Whether a hook acts on a run (its row of switches); a run none acts on is the base model's."""
+    for q in range(eon.shape[0]):
+        if eon[q] != 0.0:
+            return True
+    return False
+
+
 #: hooks that :func:`_hooks_flat` calls in one function; a longer list is chained (:func:`_hooks_step`)
 MAX_FLAT_HOOKS = 12
 
@@ -300,6 +309,9 @@ def _run(state0, veh, inp, fz, pf, pr, ep, eon, eoff, dt, n_steps, gravity, samp
     ctx[AX] = 0.0
     cap_f = effective_mass(m, iz, lf) / dt
     cap_r = effective_mass(m, iz, lr) / dt
+    # a run no hook acts on (its effect declared for the other vehicle) is the base model's: its derivative
+    # gives the same numbers (tests/test_effects.py) without the hooks' bookkeeping (a third of the time)
+    plain = not any_hook_on(eon)
     k = 0
     while k < n_samples and sample_times[k] <= 0.0:
         samples[k, 0], samples[k, 1], samples[k, 2] = X, Y, PSI
@@ -309,13 +321,13 @@ def _run(state0, veh, inp, fz, pf, pr, ep, eon, eoff, dt, n_steps, gravity, samp
     t0 = 0.0
     for step in range(n_steps + 1):
         if math.sqrt(VX * VX + VY * VY) < V_STOP and abs(R) < R_STOP:
-            if _N_HOOKS == 0 or _HELD(t0, X, Y, PSI, base, ctx, st, ep, eon, eoff):
+            if _N_HOOKS == 0 or plain or _HELD(t0, X, Y, PSI, base, ctx, st, ep, eon, eoff):
                 t_rest = t0
                 VX, VY, R = 0.0, 0.0, 0.0
                 break
         if step == n_steps:
             break
-        if _N_HOOKS == 0:
+        if _N_HOOKS == 0 or plain:
             d1 = _derivative(math.cos(PSI), math.sin(PSI), VX, VY, R, m, iz, lf, lr, ch, sh, fzf, fzr, mu, s_f,
                              s_r, pf, pr, _TIRE, cap_f, cap_r)
             PSI2 = PSI + dt * d1[2]
@@ -382,19 +394,22 @@ def _simulate_runs(state0, veh, inp, fz, tire_p, dt, t_max, sample_times, sample
     own, V = 2 with runs ordered candidate by candidate gives the two vehicles
     of a case to all candidates without copying them N times (likewise eff_p).
     Samples are linear interpolations between integration steps; after rest
-    (or t_max) a run's samples hold its last state. A batch of at least
-    ``lanes.MIN_RUNS`` runs without effects goes through the lanes of
+    (or t_max) a run's samples hold its last state. At least ``lanes.MIN_RUNS``
+    runs without effects, or no hook on, go through the lanes of
     workbench.physics.lanes (the same numbers, vectorised).
     """
     n_steps = n_steps_for(t_max, dt)
-    if _N_HOOKS == 0 and state0.shape[0] >= _MIN_LANE_RUNS and tire_p.shape[2] <= _MAX_LANE_PARAMS:
-        _RUN_LANES(np.arange(state0.shape[0]), state0, veh, inp, fz, tire_p, dt, n_steps, sample_times, samples,
-                   final, t_rest, _LANES)
-        return
-    n_veh = veh.shape[0]
-    n_ep = eff_p.shape[0]
-    n_eon = eff_on.shape[0]
-    for i in range(state0.shape[0]):
+    n_veh, n_ep, n_eon = veh.shape[0], eff_p.shape[0], eff_on.shape[0]
+    todo = np.arange(state0.shape[0])
+    if state0.shape[0] >= _MIN_LANE_RUNS and tire_p.shape[2] <= _MAX_LANE_PARAMS:
+        # every run without effects; with effects the runs no hook acts on (half of an effect tried on one
+        # vehicle), which are the base model's
+        plain = np.array([_N_HOOKS == 0 or not any_hook_on(eff_on[i % n_eon]) for i in todo])
+        if plain.sum() >= _MIN_LANE_RUNS:
+            _RUN_LANES(np.flatnonzero(plain), state0, veh, inp, fz, tire_p, dt, n_steps, sample_times, samples,
+                       final, t_rest, _LANES)
+            todo = np.flatnonzero(~plain)
+    for i in todo:
         j = i % n_veh
         t_rest[i] = _RUN(state0[i], veh[j], inp[i], fz[j], tire_p[j, 0], tire_p[j, 1], eff_p[i % n_ep],
                          eff_on[i % n_eon], eff_off, dt, n_steps, gravity, sample_times, samples[i], final[i])
@@ -468,18 +483,23 @@ def kernels(tire_model, effects=()) -> Kernels:
         tire = _plugin_copy(tire_model.force, tire_model.name, inline=True)
         from workbench.physics import lanes  # imports this module: here, not at the top
 
-        # the lanes' derivative is inlined into their loop: there the compiler knows their arrays do not
-        # overlap, so it vectorises without run-time overlap checks (too many of them stop it)
-        lanes_derivative = specialise({"d": lanes._lanes_derivative}, {"_TIRE": tire}, suffix, cache,
-                                      KERNEL_OPTIONS | {"inline": "always"})["d"]
-        plugins = {"_TIRE": tire, "_HOOKS": chain, "_N_HOOKS": len(effects)}
+        plugins = {"_TIRE": tire, "_HOOKS": chain, "_N_HOOKS": len(effects),
+                   "_MIN_LANE_RUNS": lanes.MIN_RUNS, "_LANES": lanes.LANES, "_MAX_LANE_PARAMS": lanes.MAX_PARAMS}
         inner = specialise(_INLINED, plugins, suffix, cache, KERNEL_OPTIONS | {"inline": "always"})
-        done = specialise(_TEMPLATES | {"_RUN_LANES": lanes._run_lanes},
-                          plugins | inner | {"_MIN_LANE_RUNS": lanes.MIN_RUNS, "_LANES": lanes.LANES,
-                                             "_MAX_LANE_PARAMS": lanes.MAX_PARAMS,
-                                             "_LANES_DERIVATIVE": lanes_derivative}, suffix, cache, KERNEL_OPTIONS)
-        found = _KERNELS[functions] = Kernels(suffix, cache, done["_RUN"], done["simulate_runs"],
-                                              done["_RUN_LANES"])
+        if effects:
+            # the runs no hook acts on go through the lanes of the tyre model's kernel without effects: the
+            # same compiled code, compiled once (a copy of its own: precompile 176 -> 210 s CPU, one measurement)
+            run_lanes = kernels(tire_model, ()).run_lanes
+            done = specialise(_TEMPLATES, plugins | inner | {"_RUN_LANES": run_lanes}, suffix, cache, KERNEL_OPTIONS)
+        else:
+            # the lanes' derivative is inlined into their loop: there the compiler knows their arrays do not
+            # overlap, so it vectorises without run-time overlap checks (too many of them stop it)
+            lanes_derivative = specialise({"d": lanes._lanes_derivative}, {"_TIRE": tire}, suffix, cache,
+                                          KERNEL_OPTIONS | {"inline": "always"})["d"]
+            done = specialise(_TEMPLATES | {"_RUN_LANES": lanes._run_lanes},
+                              plugins | inner | {"_LANES_DERIVATIVE": lanes_derivative}, suffix, cache, KERNEL_OPTIONS)
+            run_lanes = done["_RUN_LANES"]
+        found = _KERNELS[functions] = Kernels(suffix, cache, done["_RUN"], done["simulate_runs"], run_lanes)
     return found
 
 
