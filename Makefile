@@ -24,7 +24,7 @@ study: setup
 	$(BIN)/workbench run experiments/paper-artificial.toml --workers $(WORKERS) --resume
 
 test: setup
-	$(BIN)/python -m pytest -q -n 2 --dist loadfile
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile --no-loadscope-reorder
 
 # The studies in experiments/: the `workbench run` experiments (resumed where they stopped),
 # the measured validations (assumptions fixed, and as nuisances) and the undeclared-effects study

@@ -1,10 +1,11 @@
 """Test order: the longest files first, so that the two workers of ``pytest -n 2 --dist loadfile`` end together.
 
-pytest-xdist hands whole files to its workers in collection order, each worker taking the
-next file when it is done. Collected alphabetically, a file of one or two minutes (the
-diagnosis fixtures, the cache test's child processes) could start last and run alone
-while the other worker sits idle. Started first, they run beside the short files, which
-then fill in the end on both workers. The order changes no test's outcome: every file
+pytest-xdist hands whole files to its workers, each worker taking the next file when it is
+done; by default the files with the most tests first, so the cache test (one test, 50 s of
+child processes) started last and ran alone for its 50 s while the other worker sat idle
+(measured with ``-v``). With ``--no-loadscope-reorder`` (the Makefile's test command) they go
+in collection order, which this hook sets: the long files first, beside each other and the
+short files, which then fill in the end on both workers. The order changes no test's outcome: every file
 sets up its own data and fixtures. The list is by measured wall time (``--durations``);
 a file not in it keeps its place after these.
 """
