@@ -132,3 +132,30 @@ def test_separate_processes_reuse_the_kernel_and_the_cache_stops_growing(tmp_pat
             assert (run["final"], run["samples"], run["t_rest"]) == (first["final"], first["samples"],
                                                                        first["t_rest"])
     assert outs[0]["runs"]["sakai"]["final"] != outs[0]["runs"]["linear_test"]["final"]
+
+
+def test_an_edit_of_a_core_file_gives_every_kernel_new_cache_files(tmp_path, monkeypatch):
+    """numba checks a cached function against its own file only, and the kernels link code from other
+    files (the residual evaluation links simulation.py's run, which links lanes.py's lanes), so an
+    edit of one of those alone would leave stale machine code in the cache. The kernels' names carry
+    a fingerprint of specialise.CORE_FILES: the same bytes give the same fingerprint (the cache is
+    reused), one edited file another (new cache files). Checked on copies of the core files."""
+    import shutil
+
+    from workbench import registry
+    from workbench.physics import specialise
+
+    force = registry.load("tire_models", "gim").force
+    for name in specialise.CORE_FILES:
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(ROOT / name, tmp_path / name)
+    original = specialise.fingerprint((force,))
+    monkeypatch.setattr(specialise, "_ROOT", tmp_path)
+    assert specialise.fingerprint((force,)) == original          # the same bytes elsewhere: the same names
+    for name in specialise.CORE_FILES:
+        path = tmp_path / name
+        path.write_text(path.read_text() + "\n# an edit\n")
+        specialise._file_digest.cache_clear()
+        edited = specialise.fingerprint((force,))
+        assert edited != original, name
+        original = edited

@@ -21,8 +21,13 @@ own, after which numba names its cache files: the plugin names and a
 fingerprint of the plugins' functions (module, name and the bytes of their
 source file). numba does not notice an edited global function (a documented
 limitation of its cache), so an edited plugin gets new cache files rather
-than stale machine code; the kernel's own module is covered by numba's source
-stamp. A plugin whose function is a closure cannot be fingerprinted from its
+than stale machine code. Nor does it notice an edit of another file whose code
+a cached function calls ("changes in symbols defined in a different file",
+numba's Notes on Caching): the residual evaluation (fit/residual_kernel.py)
+links the run of physics/simulation.py, which links the lanes of
+physics/lanes.py. So the fingerprint also holds the bytes of those core files
+(:data:`CORE_FILES`): after a ``git pull`` that changes one of them, every
+kernel gets new cache files. A plugin whose function is a closure cannot be fingerprinted from its
 source: its kernel is compiled in every process and not written to the cache.
 
 One cache entry per plugin combination and signature (registered effects share one combination:
@@ -37,6 +42,7 @@ import inspect
 import re
 import types
 from functools import lru_cache
+from pathlib import Path
 
 import numba as nb
 import numpy as np
@@ -64,9 +70,19 @@ def _file_digest(path: str) -> str:
         return "no-source"
 
 
+#: the files (relative to the repository root) whose code the kernels compile in besides the plugins'
+#: own: the kernels' templates and the modules they take functions and constants from
+CORE_FILES = ("workbench/physics/simulation.py", "workbench/physics/lanes.py", "workbench/fit/residual_kernel.py",
+              "workbench/effects/__init__.py", "tire_models/__init__.py", "impact_models/__init__.py")
+_ROOT = Path(__file__).resolve().parents[2]
+
+
 def fingerprint(functions) -> str | None:
-    """Short hash naming what a specialisation binds; None when one of them is a closure (not cacheable)."""
+    """Short hash naming what a specialisation binds (and the :data:`CORE_FILES` it is compiled with);
+    None when one of them is a closure (not cacheable)."""
     h = hashlib.sha256()
+    for name in CORE_FILES:
+        h.update(f"{name}:{_file_digest(str(_ROOT / name))};".encode())
     for fn in functions:
         py = getattr(fn, "py_func", fn)
         if py.__closure__ is not None:
