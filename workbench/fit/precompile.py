@@ -6,8 +6,7 @@ On a fresh installation the first commands pay for the compiling: 124 s of CPU f
 the first `workbench diagnose` (the diagnosis tries every tyre model), and processes
 started side by side (`--workers 2`, a test run on two cores) each compile the same
 kernel before either has written it to the cache. ``workbench precompile`` (run by
-``make setup``) compiles them once, each tyre model's kernels without and with effects
-as two tasks of a process pool (the second takes the first's lanes).
+``make setup``) compiles them once, one tyre model per process.
 
 What it compiles, per registered tyre model: the simulation kernel and the compiled
 residual evaluation (with the default impact model) without effects, and the same
@@ -125,26 +124,17 @@ def _cases():
     return case, dataclasses.replace(case, effects=decls)
 
 
-def precompile_tire(tire: str, parts: tuple[int, ...] = (0, 1)) -> float:
-    """Compile (or load from the cache) one tyre model's kernels; returns the CPU seconds it took.
-
-    ``parts``: 0 the kernels without effects, 1 those of the kernel shared by the registered
-    effects (which takes the lanes of part 0's kernel: compiled there, or here when part 0 has not
-    run yet)."""
+def precompile_tire(tire: str) -> float:
+    """Compile (or load from the cache) one tyre model's kernels; returns the CPU seconds it took."""
     from workbench.fit.objective import CaseProblem
 
     t = time.process_time()
-    cases = _cases()
-    for case in (cases[p] for p in parts):
+    for case in _cases():
         problem = CaseProblem(case, tire)
         x = np.vstack([problem.model.x0, problem.model.x0])
         problem.residuals(x)      # the compiled evaluation
         problem.simulate(x)       # the simulation kernel (synth, the numpy reference path)
     return time.process_time() - t
-
-
-def _part(task: tuple[str, int]) -> float:
-    return precompile_tire(task[0], (task[1],))
 
 
 def precompile(tires: list[str] | None = None, workers: int = 1, say=print) -> dict[str, float]:
@@ -156,12 +146,8 @@ def precompile(tires: list[str] | None = None, workers: int = 1, say=print) -> d
     if workers > 1 and len(tires) > 1:
         from concurrent.futures import ProcessPoolExecutor
 
-        # each model's two parts as tasks of their own, every part 0 before any part 1 (which takes the
-        # lanes part 0 compiled): three models on two workers no longer leave one worker two whole models
-        tasks = [(name, part) for part in (0, 1) for name in tires]
-        with ProcessPoolExecutor(max_workers=min(workers, len(tasks))) as pool:
-            spent = list(pool.map(_part, tasks))
-        cpu = {name: sum(c for (n, _), c in zip(tasks, spent) if n == name) for name in tires}
+        with ProcessPoolExecutor(max_workers=min(workers, len(tires))) as pool:
+            cpu = dict(zip(tires, pool.map(precompile_tire, tires)))
     else:
         cpu = {name: precompile_tire(name) for name in tires}
     for name in tires:
