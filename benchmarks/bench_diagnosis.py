@@ -22,18 +22,16 @@ from pathlib import Path
 from workbench.cases.case import load_case
 from workbench.loop.diagnosis import diagnose_case
 from workbench.loop.mismatch_study import data_case
-from workbench.loop.synth import EffectSpec, make_synthetic
+from workbench.loop.synth import EffectSpec, make_synthetic, zone_across_a
 
 ROOT = Path(__file__).resolve().parents[1]
 SPIN = ROOT / "experiments" / "cases" / "diagnosis" / "intersection-spin.toml"
 NOISE = (0.03, 0.5)
 
-# name -> (effects in the data, candidates tried, seed, the data's mass scale per vehicle or None)
+# name -> (effects in the data (None: synth.zone_across_a), candidates tried, seed, data mass scales or None)
 SCENARIOS = {
-    # the line of tests/test_diagnosis.py's friction_zone scenario (test_diagnosis.zone_across_a)
-    "zone_across_a": ([EffectSpec("friction_zone", {"x": 3.605394998116468, "y": 4.854962000991208,
-                                                    "normal_deg": 135.0, "friction": 0.45})],
-                      ["friction_zone", "curb_strike"], 31, None),
+    # tests/test_diagnosis.py's friction_zone scenario: its line from synth.zone_across_a (None here)
+    "zone_across_a": (None, ["friction_zone", "curb_strike"], 31, None),
     "steer_b_masses_off": ([EffectSpec("steering_change", {"time_s": 1.0, "steer_deg": 15.0}, vehicle="B")],
                            ["steering_change", "road_grade", "curb_strike"], 7000, {"A": 1.05, "B": 0.95}),
     "curb_on_a": ([EffectSpec("curb_strike", {"time_s": 1.0, "delta_v_kmh": 6.0, "direction_deg": 200.0},
@@ -44,6 +42,8 @@ SCENARIOS = {
 def run(name: str) -> tuple[float, dict]:
     effects, candidates, seed, scale = SCENARIOS[name]
     case = load_case(SPIN)
+    if effects is None:
+        effects = [EffectSpec("friction_zone", zone_across_a(case)[0])]
     world = data_case(case, {"mass_scale": scale})[0] if scale else case
     syn = make_synthetic(world, effects, *NOISE, 10.0, seed=seed)
     data = dataclasses.replace(case, observations=syn.case.observations)  # the fit has the written masses

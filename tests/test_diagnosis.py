@@ -45,8 +45,7 @@ from workbench.cli import main
 from workbench.fit.objective import CaseProblem
 from workbench.loop.diagnosis import diagnose_case
 from workbench.loop.refit import parameter_sd, time_ordered
-from workbench.loop.synth import EffectSpec, base_values, make_synthetic
-from workbench.physics.model import CaseModel
+from workbench.loop.synth import EffectSpec, make_synthetic, zone_across_a
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = ROOT / "experiments" / "cases" / "diagnosis"
@@ -58,36 +57,6 @@ NOISE = (0.03, 0.5)
 
 def angle_error(a, b):
     return (a - b + 180.0) % 360.0 - 180.0
-
-
-def zone_across_a(case):
-    """A friction-zone line that car A's clean path drives into (both cars start outside it, A goes
-    >= 1.5 m beyond): lines through A's path at
-    20-70 % of its time to rest, normals every 15 deg, the one A goes furthest beyond compared with
-    B (the paths run side by side from a common impact point, so no line separates them fully).
-    From the model's own clean simulation, independent of the diagnosis. Returns the zone and how
-    far A comes beyond it."""
-    values = base_values(case)
-    names = list(values)
-    model = CaseModel(case, "gim", names)
-    x = np.array([[values[n] for n in names]])
-    t_rest = model.simulate(x).t_rest[0]
-    times = np.round(np.arange(1, int(t_rest.max() / case.dt)) * case.dt, 9)
-    s = model.simulate(x, times).samples[0]                      # (2, K, 6)
-    a_path = s[0, times <= t_rest[0], :2]
-    b_path = s[1, times <= t_rest[1], :2]
-    best = None
-    for f in (0.2, 0.3, 0.4, 0.5, 0.6, 0.7):
-        p = a_path[int(f * (len(a_path) - 1))]
-        for deg in range(0, 360, 15):
-            u = np.array([math.cos(math.radians(deg)), math.sin(math.radians(deg))])
-            d_a, d_b = (a_path - p) @ u, (b_path - p) @ u
-            gain = d_a.max() - max(d_b.max(), 0.0)
-            entered = d_a[0] < -0.5 and d_b[0] < -0.5          # both start outside: A drives into it
-            if entered and d_a.max() >= 1.5 and (best is None or gain > best[0]):
-                best = (float(gain), p, deg, float(d_a.max()))
-    _, p, deg, a_reach = best
-    return {"x": float(p[0]), "y": float(p[1]), "normal_deg": float(deg), "friction": 0.45}, a_reach
 
 
 # effect -> (scenario, parameters in the data, rivals tried beside it, tolerances)

@@ -177,6 +177,39 @@ class Synthetic:
     rows: list[dict]        # trajectory rows: vehicle, t, x, y, yaw_deg, sigma_xy, sigma_yaw_deg
 
 
+def zone_across_a(case: Case, friction: float = 0.45) -> tuple[dict[str, float], float]:
+    """A friction-zone line that car A's clean path drives into (both cars start outside it, A goes
+    >= 1.5 m beyond): lines through A's path at
+    20-70 % of its time to rest, normals every 15 deg, the one A goes furthest beyond compared with
+    B (the paths run side by side from a common impact point, so no line separates them fully).
+    From the model's own clean simulation (Gim tyres), independent of the diagnosis: the friction
+    zone scenario of tests/test_diagnosis.py and benchmarks/bench_diagnosis.py, one place for both.
+    Returns the zone (its line and ``friction``) and how far A comes beyond the line."""
+    values = base_values(case)
+    names = list(values)
+    model = CaseModel(case, "gim", names)
+    x = np.array([[values[n] for n in names]])
+    t_rest = model.simulate(x).t_rest[0]
+    times = np.round(np.arange(1, int(t_rest.max() / case.dt)) * case.dt, 9)
+    s = model.simulate(x, times).samples[0]                      # (2, K, 6)
+    a_path = s[0, times <= t_rest[0], :2]
+    b_path = s[1, times <= t_rest[1], :2]
+    best = None
+    for f in (0.2, 0.3, 0.4, 0.5, 0.6, 0.7):
+        p = a_path[int(f * (len(a_path) - 1))]
+        for deg in range(0, 360, 15):
+            u = np.array([math.cos(math.radians(deg)), math.sin(math.radians(deg))])
+            d_a, d_b = (a_path - p) @ u, (b_path - p) @ u
+            gain = d_a.max() - max(d_b.max(), 0.0)
+            entered = d_a[0] < -0.5 and d_b[0] < -0.5          # both start outside: A drives into it
+            if entered and d_a.max() >= 1.5 and (best is None or gain > best[0]):
+                best = (float(gain), p, deg, float(d_a.max()))
+    if best is None:
+        raise ValueError(f"{case.name}: no line that car A drives >= 1.5 m into with both cars starting outside it")
+    _, p, deg, a_reach = best
+    return {"x": float(p[0]), "y": float(p[1]), "normal_deg": float(deg), "friction": friction}, a_reach
+
+
 def make_synthetic(case: Case, effects: list[EffectSpec], sigma_xy: float, sigma_yaw_deg: float, rate: float,
                    seed: int, tire: str = "gim", dt: float | None = None) -> Synthetic:
     """Simulate ``case`` with ``effects`` added and sample noisy observations (see the module docstring).
