@@ -18,6 +18,8 @@ loaded machine. What is checked, and why it can fail:
 - masses and yaw inertias of the data 5 % off (A up, B down) and a steering change on B: the
   steering change is found with the masses freed beside it, by the provisional round (it ranks
   below a grade and a curb strike on the written masses; without that round it was missed);
+- effects are kept only when the final residual passes as the noise by the correlation-corrected
+  AND the plain chi-square test (the two tests on constructed residuals; the verdict's wiring);
 - the building blocks: each effect's declared null values switch it off exactly (the start
   that makes a refit never worse than the base), the effective sample size and noise test
   (against the AR(1) formula), and where a residual is (a residual put on B's yaw).
@@ -235,6 +237,83 @@ def test_effective_sample_size_and_noise_test():
     assert test["n_eff"] < 0.1 * smooth.n + 10
 
 
+def test_the_noise_is_asked_by_the_corrected_and_the_plain_test():
+    """evidence.is_the_noise: a residual passes as the noise only by BOTH the correlation-corrected
+    test and the plain chi-square test. Two residual vectors of the spin scenario's layout:
+
+    - white: standard normal values scaled to unit RMS (chi2 = n exactly = 167, below the plain
+      99 % critical value of chi2(157), 201.1; every channel's lag-1 autocorrelation below the
+      3 / sqrt(n) threshold, so the corrected test is the plain one): the noise;
+    - the same with car A's yaw replaced by a cosine of 7.06 rad/s (lag-1 autocorrelation near
+      cos(0.706) = 0.76 at 10 Hz, a deflated tyre's yaw residual in the mismatch study) sized so
+      that the plain chi2 is 1.3 x its critical value: the corrected test discounts that channel
+      to n (1 - rho) / (1 + rho) points and passes, the plain one fails: not the noise.
+
+    Reference values computed here independently (uncentred lag-1 autocorrelation, AR(1) weight,
+    scipy's chi-square quantile at the 99 % level of docs/diagnosis.md)."""
+    from scipy import stats
+
+    from workbench.loop.evidence import is_the_noise, noise_test, plain_test, residual_blocks
+
+    rng = np.random.default_rng(7)
+    z = None
+
+    def unit_white(p, r):
+        nonlocal z
+        z = rng.standard_normal(r.size)
+        r[:] = z / np.sqrt(np.mean(z * z))
+
+    white = _fit_with_residual(unit_white)
+    crit = float(stats.chi2.ppf(0.99, white.n - white.k))
+    assert white.chi2 == pytest.approx(white.n, rel=1e-12) and white.chi2 < crit
+    assert noise_test(white)["consistent"] and plain_test(white) and is_the_noise(white)
+
+    def yaw_cosine(p, r):
+        r[:] = white.r
+        (idx,) = [i for vid, ch, i in residual_blocks(p) if (vid, ch) == ("A", "yaw")]
+        t = np.arange(idx.size) * 0.1
+        r[idx] = 0.0
+        c = np.cos(7.06 * t)
+        r[idx] = math.sqrt((1.3 * crit - float(r @ r)) / float(c @ c)) * c
+
+    smooth = _fit_with_residual(yaw_cosine)
+    (idx,) = [i for vid, ch, i in residual_blocks(smooth.problem) if (vid, ch) == ("A", "yaw")]
+    v = smooth.r[idx]
+    rho = float(v[1:] @ v[:-1] / (v @ v))
+    assert rho > 3.0 / math.sqrt(idx.size)                     # counted as correlated
+    w = np.ones(smooth.n)
+    w[idx] = (1.0 - rho) / (1.0 + rho)
+    chi2_eff, n_eff = float(w @ smooth.r ** 2), float(w.sum())
+    crit_eff = float(stats.chi2.ppf(0.99, n_eff - smooth.k))
+    test = noise_test(smooth)
+    assert test["chi2_eff"] == pytest.approx(chi2_eff, rel=1e-9)
+    assert test["chi2_eff_critical"] == pytest.approx(crit_eff, rel=1e-9)
+    assert smooth.chi2 == pytest.approx(1.3 * crit, rel=1e-9)
+    assert chi2_eff < crit_eff and test["consistent"]            # the corrected test passes ...
+    assert not plain_test(smooth) and not is_the_noise(smooth)   # ... the plain one does not
+
+
+def test_an_effect_leaving_a_residual_the_plain_test_rejects_is_not_kept(monkeypatch):
+    """The final verdict asks evidence.is_the_noise (both tests), not the corrected test alone.
+    Data: a 6 km/h curb strike on car A (the per-vehicle job's data, made by the fit's own model),
+    where the curb strike on A is found and kept at the noise; with the plain test made to reject
+    every final residual (patched: the wiring is what is checked, the test itself is checked
+    above), nothing is kept, the verdict is `unexplained`, the curb strike is a suggestion and the
+    notes say which test failed."""
+    from workbench.loop import diagnosis
+
+    case = load_case(SPIN)
+    syn = make_synthetic(case, [EffectSpec("curb_strike", {"time_s": 1.0, "delta_v_kmh": 6.0,
+                                                           "direction_deg": 200.0}, "A")], *NOISE, 10.0, seed=32)
+    kept = diagnose_case(syn.case, candidates=["curb_strike"]).to_json()
+    assert kept["residual_verdict"] == "explained" and [s["effect"] for s in kept["selected"]] == ["curb_strike"]
+    monkeypatch.setattr(diagnosis, "is_the_noise", lambda fit: False)
+    d = diagnose_case(syn.case, candidates=["curb_strike"]).to_json()
+    assert d["residual_verdict"] == "unexplained" and d["selected"] == []
+    assert [s["effect"] for s in d["suggestions"]][:1] == ["curb_strike"]
+    assert any("not the plain chi-square test" in n for n in d["notes"])
+
+
 def test_residual_location_names_vehicle_channel_and_window():
     """All of the residual put on car B's yaw between 1.0 and 1.4 s: the location says B, yaw,
     share 1, a window inside [1.0, 1.4] s and the largest at 1.2 s (where it was put largest)."""
@@ -354,6 +433,9 @@ def test_base_change_is_adopted_only_when_it_also_passes_the_plain_chi2_test(mon
     monkeypatch.setattr(base_model, "fit_summary", lambda fit: {"chi2_per_dof": fit.chi2 / 154,
                                                                  "consistent_with_noise": True,
                                                                  "chi2_critical": 198.0})
+    # both consistent by the corrected test; the plain test at its critical value 198 (the two
+    # tests themselves: test_the_noise_is_asked_by_the_corrected_and_the_plain_test)
+    monkeypatch.setattr(base_model, "is_the_noise", lambda fit: fit.chi2 <= 198.0)
     monkeypatch.setattr(base_model, "alternatives", lambda b, seed: [correlated, white])
     fit, record = base_model.adequate_base(base, 0, 2.0)
     assert fit is white[0] and record["chosen"]["tire_model"] == "sakai"

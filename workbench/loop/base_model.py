@@ -34,7 +34,7 @@ import numpy as np
 from workbench import registry
 from workbench.errors import InputError
 from workbench.fit.objective import CaseProblem
-from workbench.loop.evidence import delta_bic, ess_weights
+from workbench.loop.evidence import delta_bic, ess_weights, is_the_noise
 from workbench.loop.refit import ModelFit, fit_summary, least_squares
 
 #: stiffness scales tried (a grid: the scale is not an addressable parameter)
@@ -167,8 +167,7 @@ def adequate_base(base: ModelFit, seed: int, threshold: float, log=None) -> tupl
         # base is the data's world, whose residual is the noise alone (mass nuisances passed only
         # the correlation-corrected test on data holding a steering change: chi2 424 for 154 dof,
         # critical 198, and no effect was tried)
-        white = s["chi2_critical"] is not None and fit.chi2 <= s["chi2_critical"]
-        if db > threshold and s["consistent_with_noise"] and white and (best is None or db > best[2]):
+        if db > threshold and is_the_noise(fit) and (best is None or db > best[2]):
             best = (fit, rec, db)
     record = {"tire_model_before": tire, "chi2_before": base.chi2, "tried": tried, "chosen": None,
               "tire_model": tire, "parameters_freed": [], "chi2_after": base.chi2,
@@ -196,9 +195,7 @@ def judge_joint(current: ModelFit, alone: ModelFit, joint: ModelFit, k_extra: in
     penalty = k_extra * math.log(n_eff)
     db = delta_bic(current, joint) - penalty
     db_change = delta_bic(alone, joint) - penalty
-    s = fit_summary(joint)
-    white = s["chi2_critical"] is not None and joint.chi2 <= s["chi2_critical"]
-    return db, db_change, bool(db > threshold and db_change > threshold and s["consistent_with_noise"] and white)
+    return db, db_change, bool(db > threshold and db_change > threshold and is_the_noise(joint))
 
 
 def with_effect_and_base_change(current: ModelFit, c, seed: int, threshold: float,

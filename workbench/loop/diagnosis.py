@@ -58,7 +58,7 @@ from workbench.loop.candidates import (VARIANT_REFITS, Candidate, best_variants,
                                        path_anchors, race_variants, rank_key, refit_candidate, restart_from_bases,
                                        score_candidates, situational_starts, start_chi2, variant_entry, variant_key,
                                        variants)
-from workbench.loop.evidence import delta_bic, noise_test, residual_location
+from workbench.loop.evidence import delta_bic, is_the_noise, noise_test, residual_location
 from workbench.loop.global_refit import global_refit
 from workbench.loop.nested_evidence import compare as compare_evidence
 from workbench.loop.diagnosis_report import report_markdown, residual_figure
@@ -256,15 +256,22 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
         remaining = [e for e in remaining if e.name != best.name]
 
     # honest verdicts (issue 11, point 5): effects are kept only when they bring the residual to
-    # the noise; otherwise nothing is kept and what was tried is listed as suggestions
-    explained = bool(path) and not ambiguous and fit_summary(current)["consistent_with_noise"]
+    # the noise; otherwise nothing is kept and what was tried is listed as suggestions. "The noise"
+    # as for a base-model change adopted alone: by the correlation-corrected AND the plain test
+    # (evidence.is_the_noise); the search above stops at the corrected one
+    explained = bool(path) and not ambiguous and is_the_noise(current)
     selected = path if explained else []
     final = current if explained else base
     suggestions = [] if explained else suggestion_list(path, rounds, ambiguous_fits)
     if path and not explained:
+        s_cur = fit_summary(current)
+        plain_only = s_cur["consistent_with_noise"] and not ambiguous
         notes.append("nothing kept: " + " + ".join(f"`{c.name}`" for c in path)
-                     + " would leave a residual above the noise" + (" (and the candidates are ambiguous)"
-                                                                    if ambiguous else "")
+                     + " would leave a residual above the noise"
+                     + (f" (it passes the correlation-corrected test but not the plain chi-square test: chi2 "
+                        f"{current.chi2:.1f} for {current.dof} dof, critical {s_cur['chi2_critical'] or 0:.1f}; a "
+                        "correlated residual is what a stand-in for something else leaves)" if plain_only else "")
+                     + (" (and the candidates are ambiguous)" if ambiguous else "")
                      + "; listed as suggestions")
     after = fit_summary(final)
     verdict = decide_verdict(detectable, ambiguous, selected, fit_summary(base), after)

@@ -154,6 +154,22 @@ def noise_test(fit: "ModelFit") -> dict:
             "consistent": bool(chi2 <= crit) if crit is not None else None, "lag1_rho": rho}
 
 
+def plain_test(fit: "ModelFit") -> bool:
+    """The plain chi-square test: chi2 <= the CHI2_LEVEL quantile of chi2(n - k), every residual
+    counted as independent (False without degrees of freedom)."""
+    return fit.dof > 0 and fit.chi2 <= float(stats.chi2.ppf(CHI2_LEVEL, fit.dof))
+
+
+def is_the_noise(fit: "ModelFit") -> bool:
+    """Does the residual pass as the noise itself, by the correlation-corrected test AND the plain
+    one? Asked of a model claimed to be the data's world: a base-model change adopted alone, a joint
+    step and the final model of an `explained` verdict. The corrected test alone discounts a
+    correlated residual, which is what a compensating stand-in leaves (a grade and a friction zone
+    for a deflated tyre, stiffness x1.3: chi2_eff 164.6 for a critical 167.7, chi2 282 for 151 dof,
+    plain critical 194; car A's yaw residual lag-1 autocorrelation 0.76)."""
+    return bool(noise_test(fit)["consistent"]) and plain_test(fit)
+
+
 
 
 #: the time window of a tracked channel's residual: where its cumulative chi2 goes from
