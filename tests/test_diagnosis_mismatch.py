@@ -256,10 +256,8 @@ def test_the_noise_is_asked_by_the_corrected_and_the_plain_test():
     from workbench.loop.evidence import is_the_noise, noise_test, plain_test, residual_blocks
 
     rng = np.random.default_rng(7)
-    z = None
 
     def unit_white(p, r):
-        nonlocal z
         z = rng.standard_normal(r.size)
         r[:] = z / np.sqrt(np.mean(z * z))
 

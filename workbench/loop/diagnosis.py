@@ -269,7 +269,7 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
         notes.append("nothing kept: " + " + ".join(f"`{c.name}`" for c in path)
                      + " would leave a residual above the noise"
                      + (f" (it passes the correlation-corrected test but not the plain chi-square test: chi2 "
-                        f"{current.chi2:.1f} for {current.dof} dof, critical {s_cur['chi2_critical'] or 0:.1f}; a "
+                        f"{current.chi2:.1f} for {current.dof} dof, critical {s_cur['chi2_critical']:.1f}; a "
                         "correlated residual is what a stand-in for something else leaves)" if plain_only else "")
                      + (" (and the candidates are ambiguous)" if ambiguous else "")
                      + "; listed as suggestions")

@@ -142,13 +142,18 @@ def delta_bic(current: "ModelFit", other: "ModelFit") -> float:
     return effective_bic(current, w) - effective_bic(other, w)
 
 
+def chi2_critical(dof: float) -> float | None:
+    """The CHI2_LEVEL quantile of chi2(dof), the limit of pure noise (None without degrees of freedom)."""
+    return float(stats.chi2.ppf(CHI2_LEVEL, dof)) if dof > 0 else None
+
+
 def noise_test(fit: "ModelFit") -> dict:
     """Is the residual consistent with the stated noise? chi2_eff <= the CHI2_LEVEL quantile of
     chi2(n_eff - k) (each tracked channel counted with its effective sample size)."""
     w, rho = ess_weights(fit)
     chi2, n = effective_chi2(fit, w)
     dof = n - fit.k
-    crit = float(stats.chi2.ppf(CHI2_LEVEL, dof)) if dof > 0 else None
+    crit = chi2_critical(dof)
     return {"chi2_eff": chi2, "n_eff": n, "dof_eff": dof, "chi2_eff_critical": crit,
             "p_value_eff": float(stats.chi2.sf(chi2, dof)) if dof > 0 else None,
             "consistent": bool(chi2 <= crit) if crit is not None else None, "lag1_rho": rho}
@@ -157,7 +162,8 @@ def noise_test(fit: "ModelFit") -> dict:
 def plain_test(fit: "ModelFit") -> bool:
     """The plain chi-square test: chi2 <= the CHI2_LEVEL quantile of chi2(n - k), every residual
     counted as independent (False without degrees of freedom)."""
-    return fit.dof > 0 and fit.chi2 <= float(stats.chi2.ppf(CHI2_LEVEL, fit.dof))
+    crit = chi2_critical(fit.dof)
+    return crit is not None and fit.chi2 <= crit
 
 
 def is_the_noise(fit: "ModelFit") -> bool:

@@ -21,7 +21,7 @@ from scipy import stats
 from workbench import registry
 from workbench.cases.case import Case, EffectDecl
 from workbench.fit.objective import CaseProblem, wrap_angle
-from workbench.loop.evidence import CHI2_LEVEL, noise_test  # noqa: F401 - CHI2_LEVEL re-exported
+from workbench.loop.evidence import CHI2_LEVEL, chi2_critical, noise_test  # noqa: F401 - CHI2_LEVEL re-exported
 
 #: finite-difference step as a fraction of each parameter's range: Jacobians for
 #: the projection and the uncertainties (central)
@@ -273,7 +273,7 @@ def fit_summary(fit: ModelFit) -> dict:
         s2.append(2 * problem.traj.sigma_xy ** 2)
     d2, s2 = np.concatenate(d2), np.concatenate(s2)
     dof = fit.dof
-    crit = float(stats.chi2.ppf(CHI2_LEVEL, dof)) if dof > 0 else None
+    crit = chi2_critical(dof)
     test = noise_test(fit)
     return {
         "fun": fit.chi2,
