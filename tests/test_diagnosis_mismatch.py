@@ -18,6 +18,9 @@ loaded machine. What is checked, and why it can fail:
 - masses and yaw inertias of the data 5 % off (A up, B down) and a steering change on B: the
   steering change is found with the masses freed beside it, by the provisional round (it ranks
   below a grade and a curb strike on the written masses; without that round it was missed);
+- a base-model change that alone reaches the noise is weighed against the effects refitted on
+  the written base model: a 6 % grade at 10 cm noise, which the masses freed as nuisances
+  absorbed (verdict ``none`` at f88fe2a), is found; the rule itself on stubbed candidates;
 - effects are kept only when the final residual passes as the noise by the correlation-corrected
   AND the plain chi-square test (the two tests on constructed residuals; the verdict's wiring);
 - the building blocks: each effect's declared null values switch it off exactly (the start
@@ -55,7 +58,8 @@ def run(job: dict) -> dict:
     world = case
     if "mass_scale" in job:              # the data's world: masses and yaw inertias scaled per vehicle
         world, _ = data_case(case, {"mass_scale": job["mass_scale"]})
-    syn = make_synthetic(world, effects, *NOISE, 10.0, seed=job["seed"], tire=job.get("data_tire", "gim"))
+    syn = make_synthetic(world, effects, *job.get("noise", NOISE), 10.0, seed=job["seed"],
+                         tire=job.get("data_tire", "gim"))
     if "mass_scale" in job:              # the fit has the case's written masses
         syn = dataclasses.replace(syn, case=dataclasses.replace(case, observations=syn.case.observations))
     original = registry.load
@@ -101,6 +105,10 @@ def results():
                        "effects": [{"name": "steering_change", "vehicle": "B",
                                     "params": {"time_s": 1.0, "steer_deg": 15.0}}],
                        "candidates": ["steering_change", "road_grade", "curb_strike"]},
+        # the effects study's 6 % grade at 10 cm, seed 1: the masses freed alone reach the noise
+        "grade_under_masses": {"seed": 1, "noise": (0.10, 1.0), "candidates": ["road_grade"],
+                               "effects": [{"name": "road_grade",
+                                            "params": {"grade_percent": 6.0, "direction_deg": 30.0}}]},
     }
     # each job in its own process (the bound test replaces a registry entry in its process only)
     with ProcessPoolExecutor(max_workers=2) as pool:
@@ -592,3 +600,66 @@ def test_joint_step_lets_another_variant_stand_for_the_effect(monkeypatch):
     asked.clear()
     diagnosis.joint_round(None, [(on_a, [{"change": "x"}])], [on_a], [on_a], 0, 2.0, lambda *_: None)
     assert asked == [("A", [{"change": "x"}])]
+
+
+def test_a_base_change_at_the_noise_is_weighed_against_the_effects(results):
+    """Own-simulator data (Gim, written masses, dt 0.01: the effects study's 6 % grade towards
+    30 deg on the spinning cars, 10 cm and 1 deg noise, seed 1). The masses and yaw inertias freed
+    as nuisances bring the fit to the noise alone; before the contest that ended the diagnosis
+    with `none` (f88fe2a: chi2 341.5 -> 137.3 for 145 dof). The grade on the written masses fits
+    the data with two parameters instead of four, and the data hold it: it must beat the change
+    by the ambiguity gap, the change be set aside and the grade kept. Exact outcomes (the truth
+    is known), no tolerance."""
+    data = results["grade_under_masses"]
+    bm = data["base_model"]
+    assert bm["contest"]["effect"] == "road_grade" and bm["contest"]["winner"] == "effect"
+    assert bm["contest"]["effect_delta_bic"] - bm["contest"]["change_delta_bic"] >= 6.0
+    assert bm["chosen"] is None and bm["set_aside"]["mass_nuisances"] is True
+    assert [s["effect"] for s in data["selected"]] == ["road_grade"]
+    assert data["residual_verdict"] == "explained"
+
+
+def test_the_contest_of_a_base_change_and_an_effect(monkeypatch):
+    """diagnosis.effect_against_change on stubbed candidates (their fits and delta-BICs
+    constructed, the noise test stubbed): an effect takes the place of a change already at the
+    noise only when it too is at the noise and its delta-BIC is at least AMBIGUITY_GAP above the
+    change's; within the gap, or above the noise, the change stays, and the note says why."""
+    from types import SimpleNamespace
+
+    from workbench.loop import diagnosis
+    from workbench.loop.verdict import AMBIGUITY_GAP
+
+    def fit(chi2):
+        return SimpleNamespace(chi2=chi2)
+
+    def record():
+        return {"chosen": {"change": "masses and yaw inertias as nuisances", "delta_bic": 100.0, "chi2": 150.0,
+                           "mass_nuisances": True},
+                "tire_model_before": "gim", "tire_model": "gim", "parameters_freed": ["A.mass"], "chi2_after": 150.0}
+
+    def contest(effect_db, at_noise, flags=()):
+        c = SimpleNamespace(name="road_grade", variant=None, vehicle=None, fit=fit(140.0), flags=list(flags),
+                            delta_bic=effect_db)
+        rival = SimpleNamespace(name="curb_strike", variant="on both", vehicle=None, fit=fit(160.0), flags=[],
+                                delta_bic=effect_db - 50.0)
+        monkeypatch.setattr(diagnosis, "candidate_round", lambda *a, **k: [rival, c])
+        monkeypatch.setattr(diagnosis, "is_the_noise", lambda f: at_noise if f is c.fit else False)
+        monkeypatch.setattr(diagnosis, "rank_key", lambda o: (bool(o.flags), -o.delta_bic))
+        bm = record()
+        cands, note = diagnosis.effect_against_change(fit(341.0), bm, [], ("A", "B"), 0, 2.0, "box_complex",
+                                                      100, lambda *_: None)
+        assert cands == [rival, c]
+        return bm, note
+
+    bm, note = contest(100.0 + AMBIGUITY_GAP, True)                 # at the gap, at the noise: the effect
+    assert bm["chosen"] is None and bm["set_aside"]["change"].startswith("masses")
+    assert bm["contest"]["winner"] == "effect" and bm["chi2_after"] == 341.0 and bm["parameters_freed"] == []
+    assert "set aside" in note
+    bm, note = contest(100.0 + AMBIGUITY_GAP - 0.1, True)           # within the gap: the change stays
+    assert bm["chosen"]["change"].startswith("masses") and bm["contest"]["winner"] == "change"
+    assert "cannot be told apart" in note
+    bm, note = contest(500.0, False)                                 # far better, but above the noise
+    assert bm["chosen"] is not None and bm["contest"]["effect_consistent_with_noise"] is False
+    assert "above the noise" in note
+    bm, note = contest(500.0, True, flags=["at its bound"])          # flagged: the next, above the noise
+    assert bm["chosen"] is not None and bm["contest"]["effect"] == "curb_strike"

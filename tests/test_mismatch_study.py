@@ -110,6 +110,20 @@ def test_mismatch_study_refuses_a_foreign_runs_csv_and_bad_workers(tmp_path, cap
     assert (tmp_path / "runs.csv").read_text() == "earlier rows\n"
     assert cli.main(["mismatch-study", CONFIG, "--out", str(tmp_path / "new"), "--workers", "0"]) == 2
     assert "--workers" in capsys.readouterr().err and not (tmp_path / "new").exists()
+    for bad in ("0", "4"):      # the study file has three seeds
+        assert cli.main(["mismatch-study", CONFIG, "--out", str(tmp_path / "new"), "--seeds", bad]) == 2
+        err = capsys.readouterr().err
+        assert "--seeds" in err and "3" in err and "Traceback" not in err and not (tmp_path / "new").exists()
+
+
+def test_mismatch_study_seeds_option_keeps_the_first_seeds():
+    """--seeds N: the tasks of the study's first N seeds, nothing else (the same tasks the full
+    study has for those seeds; reference: the full task list filtered by seed)."""
+    full_cfg = ms.load_config(CONFIG)
+    first = full_cfg["seeds"]["first"]
+    full = [ms.task_row_key(t) for t in ms.tasks(full_cfg)]
+    one = [ms.task_row_key(t) for t in ms.tasks(ms.load_config(CONFIG, seeds=1))]
+    assert one == [k for k in full if k[4] == first] and 0 < len(one) < len(full)
 
 
 def test_mass_nuisances_at_their_prior_means_leave_the_residual_unchanged():

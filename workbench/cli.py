@@ -125,7 +125,7 @@ def _cmd_mismatch_study(args) -> int:
     from workbench.loop.mismatch_study import run_study
 
     out, summary = run_study(args.config, args.out, workers=args.workers, smoke=args.smoke, resume=args.resume,
-                             force=args.force, progress=not args.quiet)
+                             force=args.force, progress=not args.quiet, seeds=args.seeds)
     print(json.dumps(summary, indent=2))
     print(f"wrote {out}/runs.csv, {out}/summary.json")
     return 0
@@ -190,6 +190,8 @@ def _add_diagnosis_commands(sub) -> None:
     sp.add_argument("--out", default=None, help="output folder (default results/<study name>[-smoke])")
     sp.add_argument("--resume", action="store_true", help="continue an interrupted run: keep every whole row of "
                     "DIR/runs.csv, run only the tasks it lacks")
+    sp.add_argument("--seeds", type=int, default=None, metavar="N",
+                    help="only the study's first N seeds (default all; --seeds 1 runs a third of a three-seed study)")
     sp.add_argument("--quiet", action="store_true", help="no progress line per finished task on stderr")
     sp.add_argument("--force", action="store_true", help="start over where DIR/runs.csv exists (it is replaced), "
                     "and replace a summary.json this workbench did not write (or that was changed since)")

@@ -98,7 +98,13 @@ def diagnose_lines(out: Path) -> tuple[list[str], list[str]]:
         ch = bm.get("chosen")
         lines.append(f"  base model: {len(bm['tried'])} tyre model / stiffness / mass changes tried; "
                      + (f"chosen {ch['change']} (chi2 {bm['chi2_before']:.1f} -> {bm['chi2_after']:.1f})" if ch
+                        else f"{bm['set_aside']['change']} set aside for an effect that does better" if bm.get("set_aside")
                         else f"none better by the evidence rule (chi2 {bm['chi2_before']:.1f} stays)"))
+        co = bm.get("contest")
+        if co and co.get("effect"):
+            lines.append(f"  weighed against the best effect on the written base model, {co['effect']}: delta BIC "
+                         f"{co['effect_delta_bic']:.1f} against the change's {co['change_delta_bic']:.1f}; "
+                         f"the {co['winner']} is kept")
     if d["selected"]:
         for s in d["selected"]:
             params = ", ".join(f"{k} = {_num(v, '.3g', unit_of(k))}" for k, v in s["params"].items())

@@ -157,12 +157,20 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
     restarts = 0
     ambiguous_fits: dict[str, Candidate] = {}
     adequate = bool(fit_summary(base)["consistent_with_noise"])
-    remaining = list(effects) if detectable and not adequate else []
-    if detectable and adequate and not before["consistent_with_noise"]:
-        notes.append(f"with the base model's {base_model['chosen']['change']} the fit is consistent with the "
-                     "noise: no effect was tried")
     ids = case.vehicle_ids
-    if detectable and adequate:
+    pending = None   # the first round of effects, where the contest below has already run it
+    if detectable and adequate and base_model["chosen"] is not None:
+        pending, note = effect_against_change(original, base_model, effects, ids, seed, threshold, estimator,
+                                              max_evals, say)
+        notes.append(note)
+        if base_model["chosen"] is None:   # an effect beat the change: the case's own base model
+            base = current = original
+            adequate = False
+        else:
+            rounds.append(pending)
+            pending = None
+    remaining = list(effects) if detectable and not adequate else []
+    if detectable and adequate and not rounds:
         # nothing to explain; the signatures alone (no refit, nothing kept) still say what these
         # data could hide: effects the base parameters mimic almost entirely
         anchors = {v: path_anchors(base, vehicle=v) for v in [None] + list(ids)}
@@ -180,7 +188,8 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
             # followed by a spurious steering change at 10 cm noise), so stop
             notes.append(f"stopped after `{path[-1].name}`: the residual is at the noise level")
             break
-        cands = candidate_round(current, remaining, ids, seed, threshold, not path, estimator, max_evals, say)
+        cands = pending or candidate_round(current, remaining, ids, seed, threshold, not path, estimator, max_evals, say)
+        pending = None
         tested = sorted((c for c in cands if c.fit is not None), key=rank_key)
         for c in [c for c in tested if not c.flags][:RESTARTS_TOP]:
             bases = [o.fit.x[:current.k] for o in tested if o is not c]
@@ -295,6 +304,59 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
                      base_model=base_model, original_base=original, nested_evidence=nested)
 
 
+def effect_against_change(original: ModelFit, base_model: dict, effects: list, ids, seed: int, threshold: float,
+                          estimator: str, max_evals: int, say) -> tuple[list[Candidate], str]:
+    """A base-model change that alone brings the fit to the noise, weighed against the effects.
+
+    The change has parameters of its own (four masses and yaw inertias, a stiffness scale) and
+    can absorb a real effect where the noise is high: in the own-simulator effects study at
+    10 cm (f88fe2a) the masses freed as nuisances took 3 % and 6 % grades and a steering change,
+    a stiffness x0.7 a 0.7 m^2 drag (9 of 48 effects ended `none`). So the first round of effects
+    is run on the case's own base model (``original``; local refits, no global search: an effect
+    that needs one is no rival for a change already at the noise), and the best unflagged
+    candidate takes the change's place when it too is the noise (the corrected and the plain
+    test, evidence.is_the_noise) and its delta-BIC against ``original`` beats the change's by
+    :data:`AMBIGUITY_GAP` (both against the same model, each with its own fit's weights, as the
+    candidates of a round are compared). Then ``base_model["chosen"]`` is set to None (the change
+    moved to ``set_aside``) and the round is returned for the loop to go on from; otherwise the
+    change stays and the round is what the report lists as tried. ``base_model["contest"]``
+    records the comparison. Returns (the round, a note)."""
+    ch = base_model["chosen"]
+    say(f"base model: the {ch['change']} reaches the noise alone (delta-BIC {ch['delta_bic']:.1f}); "
+        "the effects on the case's own base model, against it")
+    cands = candidate_round(original, effects, ids, seed, threshold, True, estimator, max_evals, say,
+                            global_search=False)
+    usable = sorted((c for c in cands if c.fit is not None and not c.flags), key=rank_key)
+    contest = {"change": ch["change"], "change_delta_bic": ch["delta_bic"], "change_chi2": ch["chi2"],
+               "effect": None, "rule": f"an effect takes the change's place when its fit is consistent with "
+                                       f"the noise (corrected and plain test) and its delta-BIC beats the "
+                                       f"change's by {AMBIGUITY_GAP:g}", "winner": "change"}
+    base_model["contest"] = contest
+    if not usable:
+        return cands, (f"with the base model's {ch['change']} the fit is consistent with the noise; no effect "
+                       "refitted on the case's own base model rivals it")
+    best = usable[0]
+    at_noise = is_the_noise(best.fit)
+    gap = float(best.delta_bic - ch["delta_bic"])
+    contest.update(effect=best.name, variant=best.variant, vehicle=best.vehicle, effect_delta_bic=float(best.delta_bic),
+                   effect_chi2=best.fit.chi2, effect_consistent_with_noise=bool(at_noise))
+    what = f"`{best.name}`{' (' + best.variant + ')' if best.variant else ''}"
+    if at_noise and best.delta_bic > threshold and gap >= AMBIGUITY_GAP:
+        contest["winner"] = "effect"
+        base_model.update(set_aside=ch, chosen=None, tire_model=base_model["tire_model_before"], parameters_freed=[],
+                          chi2_after=original.chi2)
+        say(f"  {best.name} ({best.variant or 'one variant'}) beats it: delta-BIC {best.delta_bic:.1f}")
+        return cands, (f"the base model's {ch['change']} alone brings the fit to the noise (delta-BIC "
+                       f"{ch['delta_bic']:.1f}), but {what} on the case's own base model does too with delta-BIC "
+                       f"{best.delta_bic:.1f}, better by more than {AMBIGUITY_GAP:g}: the change is set aside and "
+                       "the effects are tried on the case's own base model")
+    why = (f"it leaves a residual above the noise (chi2 {best.fit.chi2:.1f})" if not at_noise else
+           f"its delta-BIC {best.delta_bic:.1f} is not {AMBIGUITY_GAP:g} above the change's {ch['delta_bic']:.1f}"
+           + (" (the two cannot be told apart from these data)" if abs(gap) < AMBIGUITY_GAP else ""))
+    return cands, (f"with the base model's {ch['change']} the fit is consistent with the noise; the best effect "
+                   f"on the case's own base model, {what}, does not take its place: {why}")
+
+
 def stand_for(c: Candidate, v: Candidate, *lists: list[Candidate]) -> None:
     """Variant ``v`` of ``c``'s effect stands for it from now on: in each of ``lists`` in place of
     ``c``, which joins its other variants."""
@@ -330,7 +392,7 @@ def joint_round(current: ModelFit, trials: list, tested: list[Candidate], cands:
 
 
 def candidate_round(current: ModelFit, effects: list, ids, seed: int, threshold: float, first: bool,
-                    estimator: str, max_evals: int, say) -> list[Candidate]:
+                    estimator: str, max_evals: int, say, global_search: bool = True) -> list[Candidate]:
     """One round of candidates on top of ``current``: every variant of every effect scored
     (signatures, scan), the promising ones refitted (``first``: every effect's best variants raced,
     and where none reaches the noise the best effects refitted globally, global_refit.py); the
@@ -346,7 +408,7 @@ def candidate_round(current: ModelFit, effects: list, ids, seed: int, threshold:
     for c in refit_choice(cands, later=not first, seed=seed):
         refit_candidate(current, c, seed)
     both_from_single(current, cands, seed)
-    if first:
+    if first and global_search:
         for c in global_choice(cands, threshold):
             if global_refit(current, c, estimator, seed, max_evals):
                 say(f"  {c.name} ({c.variant}): global refit with the base parameters: chi2 {c.fit.chi2:.1f}")

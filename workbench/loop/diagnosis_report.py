@@ -218,10 +218,22 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
             lines.append(f"| {t['tire_model']} | {t['stiffness_scale']:g} | "
                          f"{'freed' if t.get('mass_nuisances') else 'as written'} | {t['chi2']:.1f} | "
                          f"{_fmt(t['chi2_per_dof'], '.2f')} | {t['delta_bic']:.1f} |")
-        ch = bm.get("chosen")
-        lines += ["", (f"Chosen: {ch['change']} (chi2 {bm['chi2_before']:.1f} -> {bm['chi2_after']:.1f}); the "
-                       "effects below are tried against it." if ch else
+        ch, co = bm.get("chosen"), bm.get("contest")
+        lines += ["", (f"Chosen: {ch['change']} (chi2 {bm['chi2_before']:.1f} -> {bm['chi2_after']:.1f}), at the "
+                       "noise alone." if ch else
+                       f"Set aside: {bm['set_aside']['change']} (chi2 {bm['chi2_before']:.1f} -> "
+                       f"{bm['set_aside']['chi2']:.1f}), at the noise alone, but an effect does better (below)."
+                       if bm.get("set_aside") else
                        f"None is better by the rule: the {bm['tire_model_before']} tyre model stays."), ""]
+        if co:
+            lines += [f"A change that alone reaches the noise can absorb a real effect, so the effects were "
+                      f"refitted on the case's own base model and weighed against it ({co['rule']}): "
+                      + (f"the best, `{co['effect']}`{' (' + co['variant'] + ')' if co.get('variant') else ''}, "
+                         f"chi2 {co['effect_chi2']:.1f}, delta-BIC {co['effect_delta_bic']:.1f} against the "
+                         f"change's {co['change_delta_bic']:.1f}" + (", at the noise" if co[
+                             "effect_consistent_with_noise"] else ", above the noise") if co["effect"] else
+                         "no refitted, unflagged effect")
+                      + f": the {'effect' if co['winner'] == 'effect' else 'change'} is kept.", ""]
         for s in data["selected"]:
             bc = s.get("base_model_change")
             if bc:

@@ -1,7 +1,7 @@
 """The mismatch study: the diagnosis on data made by settings the fit does not share (issue 11, point 6).
 
 ``workbench mismatch-study experiments/undeclared-effects-mismatch.toml [--smoke] [--workers N]
-[--out DIR] [--resume] [--force]`` (:func:`run_study`). Each task makes tracked data from a scenario with one
+[--out DIR] [--seeds N] [--resume] [--force]`` (:func:`run_study`). Each task makes tracked data from a scenario with one
 *mismatch* (another tyre model, the tyres' stiffness scaled, a finer time step, mass and yaw
 inertia scaled: settings the fit keeps at the scenario's values), clean or with one effect:
 a library effect, or one the library lacks (workbench/loop/foreign_effects.py, written only
@@ -39,7 +39,8 @@ COLUMNS = ["scenario", "mismatch", "kind", "effect", "seed", "max_evals", "verdi
            "rms_before_m", "rms_after_m", "noise_rms_m", "outcome", "wall_time_s"]
 
 
-def load_config(path: str | Path, smoke: bool = False) -> dict:
+def load_config(path: str | Path, smoke: bool = False, seeds: int | None = None) -> dict:
+    """The study file, checked; ``seeds``: only its first that many seeds (``--seeds``)."""
     path = Path(path)
     try:
         cfg = tomllib.loads(path.read_text(encoding="utf-8"))
@@ -62,6 +63,12 @@ def load_config(path: str | Path, smoke: bool = False) -> dict:
         if "scenario" in e and e["scenario"] not in cfg["scenarios"]:
             raise InputError(f"{e.get('name')}: scenario {e['scenario']!r} is not one of the study's scenarios",
                              file=str(path), key="scenario")
+    if seeds is not None:
+        count = int(cfg["seeds"].get("count", 1))
+        if not isinstance(seeds, int) or not 1 <= seeds <= count:
+            raise InputError(f"must be a whole number from 1 to the study's {count} seeds, not {seeds!r}",
+                             key="--seeds")
+        cfg["seeds"] = {**cfg["seeds"], "count": seeds}
     cfg["smoke"] = smoke
     if smoke:
         cfg["max_evals"] = int(cfg.get("smoke_settings", {}).get("max_evals", 500))
@@ -202,7 +209,7 @@ def task_row_key(task: dict) -> tuple:
 
 
 def run_study(config: str, out: str | None = None, workers: int = 1, smoke: bool = False, resume: bool = False,
-              force: bool = False, progress: bool = True) -> tuple[Path, dict]:
+              force: bool = False, progress: bool = True, seeds: int | None = None) -> tuple[Path, dict]:
     """``workbench mismatch-study``: run (or, with ``resume``, continue) the study into ``out``
     (default ``results/<name>[-smoke]``); returns the folder and the summary.
 
@@ -219,7 +226,7 @@ def run_study(config: str, out: str | None = None, workers: int = 1, smoke: bool
 
     if not isinstance(workers, int) or workers < 1:
         raise InputError(f"must be a positive integer, not {workers!r}", key="--workers")
-    cfg = load_config(config, smoke)
+    cfg = load_config(config, smoke, seeds)
     outs = io.output_set(Path(out) if out else Path("results") / (cfg.get("name", "mismatch") + ("-smoke" if smoke else "")),
                          ["summary.json"], force=force, command="mismatch-study")
     out_dir = outs.out_dir
