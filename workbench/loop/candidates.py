@@ -19,7 +19,7 @@ from workbench import registry
 from workbench.cases.case import Case
 from workbench.errors import InputError
 from workbench.fit.objective import PENALTY_RESIDUAL, CaseProblem
-from workbench.loop.evidence import delta_bic, noise_test
+from workbench.loop.evidence import delta_bic, is_the_noise, noise_test
 from workbench.loop.refit import (RACE_ITERATIONS, RACE_KEEP, AddedEffect, ModelFit, effect_params, effect_start,
                                   jacobian, least_squares, with_effect)
 
@@ -544,6 +544,7 @@ def candidate_json(c: Candidate) -> dict:
         "delta_bic": float(c.delta_bic) if math.isfinite(c.delta_bic) else None,
         "l1_weight": float(c.l1_weight),
         "chi2": c.fit.chi2 if ok else None,
+        "consistent_with_noise": is_the_noise(c.fit) if ok else None,   # both tests (evidence.is_the_noise)
         "k": len(c.added.free) if c.added else None,
         "absorbed": c.absorbed,
         "variant": c.variant,

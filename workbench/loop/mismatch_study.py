@@ -36,7 +36,8 @@ from workbench.loop.foreign_effects import EFFECTS as FOREIGN
 from workbench.loop.foreign_effects import available
 
 COLUMNS = ["scenario", "mismatch", "kind", "effect", "seed", "max_evals", "verdict", "kept", "base_model_change",
-           "rms_before_m", "rms_after_m", "noise_rms_m", "outcome", "wall_time_s"]
+           "rms_before_m", "rms_after_m", "noise_rms_m", "outcome", "delta_bic_kept", "best_candidate",
+           "best_delta_bic", "best_at_noise", "wall_time_s"]
 
 
 def load_config(path: str | Path, smoke: bool = False, seeds: int | None = None) -> dict:
@@ -174,11 +175,19 @@ def run_one(task: dict) -> dict:
     joint = [s["base_model_change"]["change"] for s in data["selected"] if s.get("base_model_change")]
     if not chosen and joint:
         chosen = {"change": " and ".join(joint) + " (with the effect)"}
+    # what the selection threshold is weighed on (docs/diagnosis.md, "The threshold on mismatched data"):
+    # the kept effects' delta-BIC, and the first round's best refitted, unflagged candidate
+    first = [c for c in (data["rounds"][0] if data["rounds"] else [])
+             if c.get("delta_bic") is not None and not c.get("flags")]
+    top = max(first, key=lambda c: c["delta_bic"], default=None)
     return {"scenario": Path(task["scenario"]).stem, "mismatch": m["label"], "kind": j["kind"],
             "effect": j.get("name", ""), "seed": task["seed"], "max_evals": task["max_evals"], "verdict": data["residual_verdict"],
             "kept": ";".join(kept), "base_model_change": chosen["change"] if chosen else "",
             "rms_before_m": data["before"]["rms_position_m"], "rms_after_m": after, "noise_rms_m": noise,
-            "outcome": outcome, "wall_time_s": round(time.perf_counter() - t0, 1)}
+            "outcome": outcome, "delta_bic_kept": ";".join(f"{s['delta_bic']:.1f}" for s in data["selected"]),
+            "best_candidate": top["effect"] if top else "", "best_delta_bic": f"{top['delta_bic']:.1f}" if top else "",
+            "best_at_noise": "" if top is None else bool(top.get("consistent_with_noise")),
+            "wall_time_s": round(time.perf_counter() - t0, 1)}
 
 
 def summarise(rows: list[dict]) -> dict:
