@@ -161,3 +161,26 @@ def test_mass_nuisances_at_their_prior_means_leave_the_residual_unchanged():
     r2 = nuis.residuals(x1[None, :])[0]
     assert abs(r2[r0.size] - 1.0) < 1e-9 and np.abs(r2[:r0.size] - r0).max() > 0.1
     assert with_mass_nuisances(freed) == (None, [])       # nothing left to free
+
+
+def test_threshold_table_reads_the_outcomes_again_from_the_recorded_delta_bic():
+    """summary.json's threshold_table: the outcome at a higher selection threshold, read off the
+    recorded delta-BICs (mismatch_study.at_threshold). Constructed rows, the expected counts worked
+    out by hand: a kept effect whose delta-BIC is not above the threshold is dropped with everything
+    kept beside it (clean: right; library: missed; foreign: not kept); at the run's own threshold
+    (2) the table is the study's own rates."""
+    def row(kind, outcome, kept):
+        return {"kind": kind, "outcome": outcome, "delta_bic_kept": kept, "mismatch": "m"}
+
+    rows = [row("clean", "false claim", "4.0"), row("clean", "right", ""),
+            row("library", "found", "15.0"), row("library", "found", "8.0;40.0"), row("library", "missed", ""),
+            row("foreign", "wrong", "30.0"), row("foreign", "stand-in", "12.0")]
+    summary = ms.summarise(rows)
+    table = {t["threshold"]: t for t in summary["threshold_table"]}
+    assert table[2.0]["clean_false_claims"] == summary["clean_false_claims"] == {"count": 1, "of": 2, "rate": 0.5}
+    assert table[2.0]["library_found_first_alone"]["count"] == summary["library_found_first_alone"]["count"] == 2
+    assert table[6.0]["clean_false_claims"]["count"] == 0 and table[6.0]["library_found_first_alone"]["count"] == 2
+    assert table[10.0]["library_found_first_alone"]["count"] == 1          # 8;40 dropped whole
+    assert table[20.0]["library_found_first_alone"]["count"] == 0 and table[20.0]["foreign_wrong"]["count"] == 1
+    assert table[50.0]["foreign_wrong"] == {"count": 0, "of": 2, "rate": 0.0}
+    assert ms.at_threshold(rows[6], 20.0) == "not kept" and ms.at_threshold(rows[6], 10.0) == "stand-in"

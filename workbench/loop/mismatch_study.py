@@ -190,15 +190,38 @@ def run_one(task: dict) -> dict:
             "wall_time_s": round(time.perf_counter() - t0, 1)}
 
 
+#: selection thresholds at which the study's rates are read again from the recorded delta-BICs
+#: (:func:`at_threshold`; the diagnosis' own is verdict.DELTA_BIC_THRESHOLD, 2)
+THRESHOLDS = (2.0, 6.0, 10.0, 20.0, 50.0, 100.0)
+#: what a task's outcome becomes when nothing is kept
+NOTHING_KEPT = {"clean": "right", "library": "missed", "foreign": "not kept"}
+
+
+def at_threshold(row: dict, threshold: float) -> str:
+    """The task's outcome had the selection threshold been ``threshold`` (at least the run's): read
+    off the recorded delta-BICs, not rerun. A kept effect whose delta-BIC is not above it would not
+    have been selected, and what was kept with it would not have brought the residual to the noise
+    alone, so nothing is kept (exact for a single kept effect, the usual case; the base-model and
+    joint steps use the threshold too, which this reading does not follow)."""
+    kept = [float(v) for v in str(row.get("delta_bic_kept") or "").split(";") if v]
+    if kept and min(kept) <= threshold:
+        return NOTHING_KEPT[row["kind"]]
+    return row["outcome"]
+
+
 def summarise(rows: list[dict]) -> dict:
-    def rate(sel, what):
+    def rate(sel, what, outcome=lambda r: r["outcome"]):
         n = len(sel)
-        k = sum(1 for r in sel if r["outcome"] in what)
+        k = sum(1 for r in sel if outcome(r) in what)
         return {"count": k, "of": n, "rate": k / n if n else None}
 
-    return {"clean_false_claims": rate([r for r in rows if r["kind"] == "clean"], {"false claim"}),
-            "library_found_first_alone": rate([r for r in rows if r["kind"] == "library"], {"found"}),
-            "foreign_wrong": rate([r for r in rows if r["kind"] == "foreign"], {"wrong"}),
+    clean, library, foreign = ([r for r in rows if r["kind"] == kind] for kind in ("clean", "library", "foreign"))
+    table = [{"threshold": t,
+              "clean_false_claims": rate(clean, {"false claim"}, lambda r: at_threshold(r, t)),
+              "library_found_first_alone": rate(library, {"found"}, lambda r: at_threshold(r, t)),
+              "foreign_wrong": rate(foreign, {"wrong"}, lambda r: at_threshold(r, t))} for t in THRESHOLDS]
+    return {"clean_false_claims": rate(clean, {"false claim"}), "library_found_first_alone": rate(library, {"found"}),
+            "foreign_wrong": rate(foreign, {"wrong"}), "threshold_table": table,
             "by_mismatch": {m: {o: sum(1 for r in rows if r["mismatch"] == m and r["outcome"] == o)
                                 for o in sorted({r["outcome"] for r in rows})}
                             for m in sorted({r["mismatch"] for r in rows})}}
