@@ -68,7 +68,7 @@ def load_config(path: str | Path, smoke: bool = False, seeds: int | None = None)
         count = int(cfg["seeds"].get("count", 1))
         if not isinstance(seeds, int) or not 1 <= seeds <= count:
             raise InputError(f"must be a whole number from 1 to the study's {count} seeds, not {seeds!r}",
-                             key="--seeds")
+                             file=str(path), key="--seeds")
         cfg["seeds"] = {**cfg["seeds"], "count": seeds}
     cfg["smoke"] = smoke
     if smoke:
