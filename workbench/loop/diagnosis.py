@@ -11,7 +11,11 @@ the data supports and report the error before and after.
    Deterministic for a seed.
 2. **Residual.** chi2 = sum of squared residuals (priors included), dof = n - p,
    a chi-square test at :data:`CHI2_LEVEL`; RMS position error over tracked
-   points and rest positions together; rest distance per vehicle.
+   points and rest positions together; rest distance per vehicle. Where the base fit is not
+   at the noise, the base model is questioned first (:mod:`workbench.loop.base_model`: tyre
+   models, a stiffness scale, the masses as nuisances); a change that alone reaches the noise
+   is weighed against the effects refitted on the written base model
+   (:func:`effect_against_change`).
 3. **Signatures.** For every registered effect the model lacks, switched on at
    each of its ``fit_starts`` (several grade directions), the change of the
    residual vector and its Jacobian in the effect's free parameters, at the base
