@@ -192,6 +192,8 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
             # followed by a spurious steering change at 10 cm noise), so stop
             notes.append(f"stopped after `{path[-1].name}`: the residual is at the noise level")
             break
+        # the contest's round, where an effect won it, is this first round itself: its global search was
+        # skipped, but global_choice runs none once an unflagged candidate is at the noise, as the winner is
         cands = pending or candidate_round(current, remaining, ids, seed, threshold, not path, estimator, max_evals, say)
         pending = None
         tested = sorted((c for c in cands if c.fit is not None), key=rank_key)
