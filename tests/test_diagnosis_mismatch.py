@@ -663,3 +663,45 @@ def test_the_contest_of_a_base_change_and_an_effect(monkeypatch):
     assert "above the noise" in note
     bm, note = contest(500.0, True, flags=["at its bound"])          # flagged: the next, above the noise
     assert bm["chosen"] is not None and bm["contest"]["effect"] == "curb_strike"
+
+
+def test_the_joint_steps_change_is_asked_of_every_rival(monkeypatch):
+    """diagnosis.rivals_on_the_change on stubbed candidates (the joint refit stubbed): once the joint
+    step has brought one candidate to the noise with a base-model change, that change, and only
+    that one, is asked of every other refitted, unflagged candidate above the threshold, so the
+    ambiguity rule compares the effects on one base; flagged candidates, candidates below the
+    threshold and those without a fit are not asked. Checks the wiring, not accuracy on any data
+    (the mismatch study measures that: a road grade with the masses freed had been kept for
+    rolling resistance and for drag)."""
+    from types import SimpleNamespace
+
+    from workbench.loop import diagnosis
+
+    change = {"tire_model": "gim", "stiffness_scale": 1.0, "mass_nuisances": True,
+              "change": "masses and yaw inertias as nuisances", "chi2_before": 4347.5, "chi2_after": 342.5}
+
+    def cand(name, db, flags=(), fit=True, base_change=None):
+        return SimpleNamespace(name=name, variant=None, fit=SimpleNamespace(chi2=1.0) if fit else None,
+                               flags=list(flags), delta_bic=db, base_change=base_change)
+
+    top = cand("road_grade", 39233.0, base_change=change)
+    other_joint = cand("curb_strike", 500.0, base_change={**change, "change": "x"})
+    rival = cand("rolling_resistance", 708.0)
+    low = cand("locked_wheel", 1.0)
+    flagged = cand("aero_drag", 440.0, flags=["at its bound"])
+    unfitted = cand("friction_zone", 900.0, fit=False)
+    asked = []
+
+    def joint(current, c, seed, threshold, only):
+        asked.append((c.name, only))
+        c.base_change = {**only[0], "chi2_before": 9577.3, "chi2_after": 317.9}
+        return c.base_change
+
+    monkeypatch.setattr(diagnosis, "with_effect_and_base_change", joint)
+    diagnosis.rivals_on_the_change(None, [top, other_joint, rival, low, flagged, unfitted], 2.0, 0, lambda *_: None)
+    assert asked == [("rolling_resistance", [change])]
+    assert rival.base_change["chi2_after"] == 317.9
+    asked.clear()
+    diagnosis.rivals_on_the_change(None, [cand("road_grade", 900.0), cand("curb_strike", 800.0)], 2.0, 0,
+                                   lambda *_: None)
+    assert asked == []        # no candidate at the noise with a change: nothing asked

@@ -395,6 +395,26 @@ def joint_round(current: ModelFit, trials: list, tested: list[Candidate], cands:
         stand_for(c, v, tested, cands)
         say(f"  {v.name} ({v.variant or 'one variant'}) with the {v.base_change['change']}: chi2 "
             f"{v.base_change['chi2_before']:.1f} -> {v.base_change['chi2_after']:.1f}, at the noise")
+    rivals_on_the_change(current, tested, threshold, seed, say)
+
+
+def rivals_on_the_change(current: ModelFit, tested: list[Candidate], threshold: float, seed: int, say) -> None:
+    """The joint step's best change asked of every other refitted, unflagged candidate above the
+    threshold (one local refit each), so that the ambiguity rule compares the effects on the same
+    changed base: the joint step asks only the best :data:`RESTARTS_TOP`, and a rival whose fit
+    alone ranked lower can be the right effect (mismatch study, masses A x0.95 / B x1.05 on the
+    rolling car: a road grade with the masses freed, chi2 342.5, was kept for rolling resistance
+    and for drag; drag with the masses freed reached 318.3)."""
+    joint = [c for c in tested if c.base_change and not c.flags]
+    if not joint:
+        return
+    top = max(joint, key=lambda c: c.delta_bic)
+    for c in tested:
+        if c.fit is None or c.flags or c.base_change or c.delta_bic <= threshold:
+            continue
+        if with_effect_and_base_change(current, c, seed, threshold, [top.base_change]):
+            say(f"  {c.name} ({c.variant or 'one variant'}) with the {c.base_change['change']} too: chi2 "
+                f"{c.base_change['chi2_before']:.1f} -> {c.base_change['chi2_after']:.1f}, at the noise")
 
 
 def candidate_round(current: ModelFit, effects: list, ids, seed: int, threshold: float, first: bool,
