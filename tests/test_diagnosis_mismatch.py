@@ -705,3 +705,62 @@ def test_the_joint_steps_change_is_asked_of_every_rival(monkeypatch):
     diagnosis.rivals_on_the_change(None, [cand("road_grade", 900.0), cand("curb_strike", 800.0)], 2.0, 0,
                                    lambda *_: None)
     assert asked == []        # no candidate at the noise with a change: nothing asked
+
+
+def test_the_tyre_round_asks_the_best_effects_on_each_other_tyre_models_own_base(monkeypatch):
+    """tyre_round.on_other_tyres with the fits stubbed: the best TYRE_TOP unflagged effects above the
+    threshold (and only those) are asked on each other registered tyre model's own base fit; a
+    candidate there replaces the same effect's one only when it passes the joint judgement AND the
+    effect earns its place against that tyre model's base (its delta-BIC there above the
+    threshold); otherwise the round is returned unchanged. Checks the wiring, not accuracy (the
+    mismatch study measures that: a friction zone in Sakai- and modified-Sakai-made data)."""
+    from types import SimpleNamespace
+
+    from workbench import registry
+    from workbench.loop import base_model, diagnosis, tyre_round
+
+    def cand(name, db, flags=(), chi2=100.0):
+        return SimpleNamespace(name=name, variant=None, fit=SimpleNamespace(chi2=chi2, x=np.zeros(3)),
+                               flags=list(flags), delta_bic=db, base_change=None)
+
+    current = SimpleNamespace(problem=SimpleNamespace(model=SimpleNamespace(tire=SimpleNamespace(name="gim"))),
+                              case=None, chi2=5000.0)
+    zone, grade, curb, drag = cand("friction_zone", 900.0), cand("road_grade", 800.0), cand("curb_strike", 700.0), \
+        cand("aero_drag", 950.0, flags=["at its bound"])
+    tested = [drag, zone, grade, curb]
+    effects = [SimpleNamespace(name=n) for n in ("friction_zone", "road_grade", "curb_strike", "aero_drag")]
+    bases, asked = [], []
+
+    def fake_fit_base(case, tire, estimator, seed, max_evals):
+        bases.append(tire)
+        return SimpleNamespace(chi2=4000.0, k=2, problem=None, case=None, nfev=1, added=[], tire=tire), {}
+
+    def fake_round(base, chosen, *args, **kw):
+        asked.append((base.tire, sorted(e.name for e in chosen)))
+        # the zone reaches the noise on sakai tyres only; the grade is good there but does not earn its place
+        at_noise = base.tire == "sakai"
+        return [SimpleNamespace(name="friction_zone", variant="on both", fit=SimpleNamespace(
+                    chi2=300.0 if at_noise else 2000.0, x=np.zeros(3)), flags=[], delta_bic=3000.0, base_change=None),
+                SimpleNamespace(name="road_grade", variant=None, fit=SimpleNamespace(chi2=310.0, x=np.zeros(3)),
+                                flags=[], delta_bic=1.0, base_change=None)]
+
+    monkeypatch.setattr(tyre_round, "fit_base", fake_fit_base)
+    monkeypatch.setattr(tyre_round, "rank_key", lambda c: (bool(c.flags), -c.delta_bic))   # no noise test on stubs
+    monkeypatch.setattr(diagnosis, "candidate_round", fake_round)
+    monkeypatch.setattr(tyre_round, "least_squares", lambda problem, starts, seed: (None, np.full(1, 100.0), 1))
+    monkeypatch.setattr(base_model, "judge_joint",
+                        lambda cur, alone, joint, k, thr: (4700.0, 500.0, joint.chi2 < 400.0))
+    cands, out = tyre_round.on_other_tyres(current, effects, ("A", "B"), list(tested), list(tested), 0, 2.0,
+                                           "box_complex", 100, lambda *_: None)
+    others = [t for t in registry.names("tire_models") if t != "gim"]
+    assert bases == others and "sakai" in others
+    assert all(names == ["friction_zone", "road_grade"] for _, names in asked)   # the flagged drag is not asked
+    new_zone = [c for c in out if c.name == "friction_zone"]
+    assert len(new_zone) == 1 and new_zone[0] is not zone
+    assert new_zone[0].base_change["tire_model"] == "sakai" and new_zone[0].delta_bic == 4700.0
+    assert [c for c in out if c.name == "road_grade"] == [grade]        # at the noise, but earns nothing over sakai's base
+    assert zone not in cands and new_zone[0] in cands
+    monkeypatch.setattr(base_model, "judge_joint", lambda cur, alone, joint, k, thr: (10.0, 1.0, False))
+    cands, out = tyre_round.on_other_tyres(current, effects, ("A", "B"), list(tested), list(tested), 0, 2.0,
+                                           "box_complex", 100, lambda *_: None)
+    assert out == tested and cands == tested      # nothing passes: the round unchanged

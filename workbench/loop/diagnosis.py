@@ -66,6 +66,7 @@ from workbench.loop.evidence import delta_bic, is_the_noise, noise_test, residua
 from workbench.loop.global_refit import global_refit
 from workbench.loop.nested_evidence import compare as compare_evidence
 from workbench.loop.diagnosis_report import report_markdown, residual_figure
+from workbench.loop.tyre_round import on_other_tyres
 from workbench.loop.refit import ModelFit, effect_params, fit_base, fit_summary, least_squares, time_ordered
 from workbench.loop.verdict import AMBIGUITY_GAP, DELTA_BIC_THRESHOLD, Diagnosis, decide_verdict
 
@@ -227,6 +228,11 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
             cands, tested = provisional_round(current, base_model, remaining, ids, cands, tested, seed,
                                               threshold, estimator, max_evals, say)
             usable = [c for c in tested if not c.flags]
+            if not (usable and fit_summary(usable[0].fit)["consistent_with_noise"]):
+                # nor on the changed base: the best effects on each other tyre model's own base fit
+                cands, tested = on_other_tyres(current, remaining, ids, cands, tested, seed, threshold,
+                                               estimator, max_evals, say)
+                usable = [c for c in tested if not c.flags]
         if tested:
             first = tested[0]
             # guard: the base model from the candidate's base parameters
