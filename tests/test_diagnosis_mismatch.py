@@ -750,8 +750,11 @@ def test_the_tyre_round_asks_the_best_effects_on_each_other_tyre_models_own_base
     monkeypatch.setattr(tyre_round, "least_squares", lambda problem, starts, seed: (None, np.full(1, 100.0), 1))
     monkeypatch.setattr(base_model, "judge_joint",
                         lambda cur, alone, joint, k, thr: (4700.0, 500.0, joint.chi2 < 400.0))
-    cands, out = tyre_round.on_other_tyres(current, effects, ("A", "B"), list(tested), list(tested), 0, 2.0,
-                                           "box_complex", 100, lambda *_: None)
+    cands, out, record = tyre_round.on_other_tyres(current, effects, ("A", "B"), list(tested), list(tested), 0, 2.0,
+                                                   "box_complex", 100, lambda *_: None)
+    assert [r["tire_model"] for r in record] == [t for t in registry.names("tire_models") if t != "gim"]
+    sakai = record[[r["tire_model"] for r in record].index("sakai")]
+    assert [(c["effect"], c["compared"]) for c in sakai["candidates"]] == [("friction_zone", True), ("road_grade", False)]
     others = [t for t in registry.names("tire_models") if t != "gim"]
     assert bases == others and "sakai" in others
     assert all(names == ["friction_zone", "road_grade"] for _, names in asked)   # the flagged drag is not asked
@@ -761,6 +764,6 @@ def test_the_tyre_round_asks_the_best_effects_on_each_other_tyre_models_own_base
     assert [c for c in out if c.name == "road_grade"] == [grade]        # at the noise, but earns nothing over sakai's base
     assert zone not in cands and new_zone[0] in cands
     monkeypatch.setattr(base_model, "judge_joint", lambda cur, alone, joint, k, thr: (10.0, 1.0, False))
-    cands, out = tyre_round.on_other_tyres(current, effects, ("A", "B"), list(tested), list(tested), 0, 2.0,
-                                           "box_complex", 100, lambda *_: None)
+    cands, out, _ = tyre_round.on_other_tyres(current, effects, ("A", "B"), list(tested), list(tested), 0, 2.0,
+                                              "box_complex", 100, lambda *_: None)
     assert out == tested and cands == tested      # nothing passes: the round unchanged

@@ -36,7 +36,9 @@ the data supports and report the error before and after.
    with it (greedy forward selection). Where no candidate of the first round
    reaches the noise, the best effects' variants are refitted globally, base and
    effect parameters together (:mod:`workbench.loop.global_refit`): a base fit
-   bent by the missing effect can hold a local refit in another basin.
+   bent by the missing effect can hold a local refit in another basin. Where
+   still none does (with a base-model change or without), the best effects are
+   asked on each other tyre model's own base fit (:mod:`workbench.loop.tyre_round`).
 5. **Verdict.** ``none``, ``explained`` or ``unexplained`` (docs/interface.md), with
    "cannot tell" (two candidates alike) and "cannot detect" (no more
    observations than unknowns, e.g. rest positions only) said plainly.
@@ -230,8 +232,8 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
             usable = [c for c in tested if not c.flags]
             if not (usable and fit_summary(usable[0].fit)["consistent_with_noise"]):
                 # nor on the changed base: the best effects on each other tyre model's own base fit
-                cands, tested = on_other_tyres(current, remaining, ids, cands, tested, seed, threshold,
-                                               estimator, max_evals, say)
+                cands, tested, base_model["tyre_round"] = on_other_tyres(current, remaining, ids, cands, tested,
+                                                                         seed, threshold, estimator, max_evals, say)
                 usable = [c for c in tested if not c.flags]
         if tested:
             first = tested[0]

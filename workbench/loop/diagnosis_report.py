@@ -240,6 +240,26 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
                 lines += [f"With `{s['effect']}` added, the same question was asked again (neither alone brought "
                           f"the fit to the noise): the {bc['change']} with it brings chi2 {bc['chi2_before']:.1f} "
                           f"-> {bc['chi2_after']:.1f}, to the noise, and is part of the model kept.", ""]
+        if bm.get("tyre_round"):
+            lines += ["No first-round candidate reached the noise on this tyre model, with a base change or "
+                      "without, so the best effects were asked on each other tyre model's own base fit (fitted as "
+                      "the base fit was, the base refitted from the best candidate's base parameters where that "
+                      "fits better); a candidate there is compared only when it passes what a joint model must "
+                      "(against the model with neither, the tyre model against the same effect on this one, the "
+                      "effect against that tyre model's base, both noise tests).", "",
+                      "| tyre model | its base chi2 | effect | chi2 | delta-BIC | effect given the tyre model "
+                      "| tyre model given the effect | compared |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+            for t in bm["tyre_round"]:
+                base = f"{t['base_chi2']:.1f}" + (f" -> {t['base_chi2_refitted']:.1f}" if "base_chi2_refitted" in t else "")
+                for c in t["candidates"] or [{"effect": "-", "chi2": math.nan, "compared": False}]:
+                    what = c["effect"] + (f" ({c['variant']})" if c.get("variant") else "")
+                    lines.append(f"| {t['tire_model']} | {base} | {what} | {_fmt(c['chi2'], '.1f')} | "
+                                 f"{_fmt(c.get('delta_bic'), '.1f')} | "
+                                 f"{_fmt(c.get('delta_bic_effect_given_tyre_model'), '.1f')} | "
+                                 f"{_fmt(c.get('delta_bic_tyre_model_given_effect'), '.1f')} | "
+                                 + ("yes" if c["compared"] else "no" + (" (" + "; ".join(c["flags"]) + ")"
+                                                                       if c.get("flags") else "")) + " |")
+            lines.append("")
 
     # candidates
     lines += ["## Effects tried", ""]

@@ -38,10 +38,11 @@ GUARD_TOL = 1.0
 
 
 def on_other_tyres(current: ModelFit, effects: list, ids, cands: list, tested: list, seed: int, threshold: float,
-                   estimator: str, max_evals: int, say) -> tuple[list, list]:
+                   estimator: str, max_evals: int, say) -> tuple[list, list, list[dict]]:
     """The tyre round (module docstring). Returns the round and the tested list, with each effect's
-    candidate replaced by its best passing one on another tyre model (``base_change`` set); both
-    unchanged where none passed."""
+    candidate replaced by its best passing one on another tyre model (``base_change`` set), both
+    unchanged where none passed, and what was tried (diagnosis.json ``base_model.tyre_round``: per
+    tyre model its base fit's chi2 and each candidate's fit and judgement)."""
     from workbench.loop.base_model import change_text, judge_joint
     from workbench.loop.diagnosis import candidate_round
 
@@ -49,10 +50,11 @@ def on_other_tyres(current: ModelFit, effects: list, ids, cands: list, tested: l
     names = {c.name for c in top}
     chosen = [e for e in effects if e.name in names]
     if not chosen:
-        return cands, tested
+        return cands, tested, []
     tire = current.problem.model.tire.name
     alone = {c.name: c for c in tested}
     found: dict[str, object] = {}
+    record: list[dict] = []
     for other in registry.names("tire_models"):
         if other == tire:
             continue
@@ -62,6 +64,8 @@ def on_other_tyres(current: ModelFit, effects: list, ids, cands: list, tested: l
             continue
         say(f"tyre round: the base model with {other} tyres, fitted as the base fit: chi2 {base_t.chi2:.1f} "
             f"(with {tire} tyres {current.chi2:.1f}); {', '.join(sorted(names))} on it")
+        entry = {"tire_model": other, "effects": sorted(names), "base_chi2": base_t.chi2, "candidates": []}
+        record.append(entry)
         round_t = candidate_round(base_t, chosen, ids, seed, threshold, True, estimator, max_evals, say,
                                   global_search=False)
         fitted = [c for c in round_t if c.fit is not None]
@@ -74,15 +78,23 @@ def on_other_tyres(current: ModelFit, effects: list, ids, cands: list, tested: l
                 say(f"  the {other} base refitted from the {best.name} fit's base parameters: chi2 "
                     f"{base_t.chi2:.1f} -> {float(gr @ gr):.1f}; scored again")
                 base_t = ModelFit(base_t.case, base_t.problem, gx, gr, base_t.nfev + gn, base_t.added)
+                entry["base_chi2_refitted"] = base_t.chi2
                 round_t = candidate_round(base_t, chosen, ids, seed, threshold, True, estimator, max_evals, say,
                                           global_search=False)
         for c in round_t:
-            if c.fit is None or c.flags:
+            if c.fit is None:
+                continue
+            if c.flags:
+                entry["candidates"].append({"effect": c.name, "variant": c.variant, "chi2": c.fit.chi2,
+                                            "flags": list(c.flags), "compared": False})
                 continue
             own = alone.get(c.name)
             db, db_change, ok = judge_joint(current, own.fit if own is not None and own.fit is not None else current,
                                             c.fit, 0, threshold)
             ok = ok and c.delta_bic > threshold      # the effect, given the other tyre model
+            entry["candidates"].append({"effect": c.name, "variant": c.variant, "chi2": c.fit.chi2,
+                                        "delta_bic": float(db), "delta_bic_effect_given_tyre_model": float(c.delta_bic),
+                                        "delta_bic_tyre_model_given_effect": float(db_change), "compared": bool(ok)})
             say(f"  {c.name} ({c.variant or 'one variant'}) with {other} tyres: chi2 {c.fit.chi2:.1f}, delta-BIC "
                 f"{db:.1f} (the effect given the tyre model {c.delta_bic:.1f}, the tyre model given the effect "
                 f"{db_change:.1f})" + ("" if ok else "; not kept"))
@@ -96,7 +108,7 @@ def on_other_tyres(current: ModelFit, effects: list, ids, cands: list, tested: l
             if c.name not in found or c.delta_bic > found[c.name].delta_bic:
                 found[c.name] = c
     if not found:
-        return cands, tested
+        return cands, tested, record
     cands = [o for o in cands if o.name not in found] + list(found.values())
     tested = sorted([o for o in tested if o.name not in found] + list(found.values()), key=rank_key)
-    return cands, tested
+    return cands, tested, record
