@@ -146,18 +146,26 @@ def data_case(case, m: dict):
     return case, tire
 
 
-def run_one(task: dict) -> dict:
-    from workbench.loop.diagnosis import diagnose_case
+def study_data(task: dict):
+    """The case the fit sees for ``task``: the scenario as written (the fit's own settings) with
+    the observations the study's generator made with the mismatch's settings and the task's effect."""
     from workbench.loop.synth import EffectSpec, make_synthetic
 
-    t0 = time.perf_counter()
     case = load_case(task["scenario"])
     j, m = task["job"], task["mismatch"]
     world, data_tire = data_case(case, m)
     effects = [] if j["kind"] == "clean" else [EffectSpec(j["name"], dict(j.get("params", {})), j.get("vehicle"))]
     with available([j["name"]] if j["kind"] == "foreign" else []):
         syn = make_synthetic(world, effects, *task["noise"], task["rate"], seed=task["seed"], tire=data_tire)
-    fit_case = dataclasses.replace(case, observations=syn.case.observations)
+    return dataclasses.replace(case, observations=syn.case.observations)
+
+
+def run_one(task: dict) -> dict:
+    from workbench.loop.diagnosis import diagnose_case
+
+    t0 = time.perf_counter()
+    j = task["job"]
+    fit_case = study_data(task)
     d = diagnose_case(fit_case, task["tire"], task["estimator"], task["seed"], task["max_evals"])
     data = d.to_json()
     kept = [s["effect"] for s in data["selected"]]
