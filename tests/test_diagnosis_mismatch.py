@@ -767,3 +767,37 @@ def test_the_tyre_round_asks_the_best_effects_on_each_other_tyre_models_own_base
     cands, out, _ = tyre_round.on_other_tyres(current, effects, ("A", "B"), list(tested), list(tested), 0, 2.0,
                                               "box_complex", 100, lambda *_: None)
     assert out == tested and cands == tested      # nothing passes: the round unchanged
+
+
+def test_the_joint_step_prefers_an_unflagged_joint_variant(monkeypatch):
+    """diagnosis.joint_round with the joint refit stubbed: where two variants of one effect pass
+    the joint judgement and the one with the larger delta-BIC comes out flagged (the joint refit
+    judges the flags again: at a bound), the unflagged one stands for the effect, so the effect can
+    be kept. The numbers are the mismatch study's (spinning cars, Sakai-made data, car A's wheel 2
+    locked: wheel 4 with the Sakai tyres 508.2 at the friction-ratio bound, wheel 2 507.4 within
+    it). Checks the choice, not accuracy (the study measures that)."""
+    from types import SimpleNamespace
+
+    from workbench.loop import diagnosis
+
+    def variant(name, chi2):
+        return SimpleNamespace(name="locked_wheel", variant=name, vehicle="A", fit=SimpleNamespace(chi2=chi2),
+                               flags=[], delta_bic=0.0, note=None, base_change=None, variant_cands=[],
+                               other_variants=[])
+
+    wheel4, wheel2 = variant("on A, wheel=4", 259.6), variant("on A, wheel=2", 261.2)
+    wheel4.variant_cands = [wheel2]
+    after = {"on A, wheel=4": (508.2, ["friction_ratio = 1.5 1 is at its bound [0, 1.5]"], 114.6),
+             "on A, wheel=2": (507.4, [], 115.5)}
+
+    def joint(current, v, seed, threshold, only):
+        v.delta_bic, v.flags, chi2 = after[v.variant]
+        v.base_change = {"change": "sakai tyre model", "chi2_before": v.fit.chi2, "chi2_after": chi2}
+        return v.base_change
+
+    monkeypatch.setattr(diagnosis, "with_effect_and_base_change", joint)
+    monkeypatch.setattr(diagnosis, "rivals_on_the_change", lambda *a: None)
+    tested, cands = [wheel4], [wheel4]
+    diagnosis.joint_round(None, [(wheel4, None)], tested, cands, 0, 2.0, lambda *_: None)
+    assert tested == [wheel2] and cands == [wheel2]
+    assert wheel4 in wheel2.variant_cands and not wheel2.flags

@@ -392,14 +392,18 @@ def joint_round(current: ModelFit, trials: list, tested: list[Candidate], cands:
     on the mismatched base the best variant can be the wrong vehicle (a steering change on B in
     modified-Sakai data fitted with Gim: "on both" ranked first on the Gim base, chi2 928.7;
     "on B" with the modified Sakai model reaches the noise, 309.9 for 317 residuals). The best
-    joint variant (delta-BIC against ``current``) stands for the effect: it replaces the candidate
+    joint variant (unflagged first, then by delta-BIC against ``current``) stands for the effect: it replaces the candidate
     in ``tested`` and ``cands``, the candidate listed among its other variants."""
     for c, only in trials:
         joint = [v for v in [c] + (c.variant_cands if only is None else [])
                  if v.fit is not None and not v.flags and with_effect_and_base_change(current, v, seed, threshold, only)]
         if not joint:
             continue
-        v = max(joint, key=lambda v: v.delta_bic)
+        # unflagged first: the joint refit judges the flags again, and a variant that passes at a bound
+        # must not stand for the effect over one that passes within its range (spinning cars, Sakai-made
+        # data, car A's wheel 2 locked: wheel 4 with the Sakai tyres 508.2 but its friction ratio at
+        # the bound 1.5; wheel 2 with them 507.4, chi2 115.5 for 137 residuals, within it)
+        v = max(joint, key=lambda v: (not v.flags, v.delta_bic))
         stand_for(c, v, tested, cands)
         say(f"  {v.name} ({v.variant or 'one variant'}) with the {v.base_change['change']}: chi2 "
             f"{v.base_change['chi2_before']:.1f} -> {v.base_change['chi2_after']:.1f}, at the noise")
