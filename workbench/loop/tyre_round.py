@@ -33,8 +33,6 @@ from workbench.loop.refit import ModelFit, fit_base, least_squares
 
 #: the first round's best this many effects (unflagged, above the threshold) asked on each other tyre model
 TYRE_TOP = 2
-#: a base refit from a candidate's base parameters must improve chi2 by more than this (diagnosis.GUARD_TOL)
-GUARD_TOL = 1.0
 
 
 def on_other_tyres(current: ModelFit, effects: list, ids, cands: list, tested: list, seed: int, threshold: float,
@@ -44,7 +42,7 @@ def on_other_tyres(current: ModelFit, effects: list, ids, cands: list, tested: l
     unchanged where none passed, and what was tried (diagnosis.json ``base_model.tyre_round``: per
     tyre model its base fit's chi2 and each candidate's fit and judgement)."""
     from workbench.loop.base_model import change_text, judge_joint
-    from workbench.loop.diagnosis import candidate_round
+    from workbench.loop.diagnosis import GUARD_TOL, candidate_round   # here: diagnosis imports this module
 
     top = [c for c in tested if c.fit is not None and not c.flags and c.delta_bic > threshold][:TYRE_TOP]
     names = {c.name for c in top}
@@ -88,9 +86,9 @@ def on_other_tyres(current: ModelFit, effects: list, ids, cands: list, tested: l
                 entry["candidates"].append({"effect": c.name, "variant": c.variant, "chi2": c.fit.chi2,
                                             "flags": list(c.flags), "compared": False})
                 continue
-            own = alone.get(c.name)
-            db, db_change, ok = judge_joint(current, own.fit if own is not None and own.fit is not None else current,
-                                            c.fit, 0, threshold)
+            # the same effect on the case's tyre model (the case's base where it was not refitted)
+            own = alone[c.name].fit if c.name in alone and alone[c.name].fit is not None else current
+            db, db_change, ok = judge_joint(current, own, c.fit, 0, threshold)
             ok = ok and c.delta_bic > threshold      # the effect, given the other tyre model
             entry["candidates"].append({"effect": c.name, "variant": c.variant, "chi2": c.fit.chi2,
                                         "delta_bic": float(db), "delta_bic_effect_given_tyre_model": float(c.delta_bic),
@@ -102,7 +100,7 @@ def on_other_tyres(current: ModelFit, effects: list, ids, cands: list, tested: l
                 continue
             what = {"tire_model": other, "stiffness_scale": 1.0, "parameters_freed": []}
             c.base_change = {**what, "change": change_text(what, tire), "delta_bic_given_effect": float(db_change),
-                             "chi2_before": own.fit.chi2 if own is not None and own.fit is not None else current.chi2,
+                             "chi2_before": own.chi2,
                              "chi2_after": c.fit.chi2, "base_fit": "global"}
             c.delta_bic = float(db)
             if c.name not in found or c.delta_bic > found[c.name].delta_bic:
