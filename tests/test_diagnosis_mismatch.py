@@ -182,7 +182,7 @@ def test_an_effect_under_a_large_base_change_is_searched_on_the_changed_base(res
     hundred, not to the noise, so the base step does not adopt it; on the written masses the
     steering change ranks below a road grade and a curb strike (the mass mismatch's own
     signature), and the joint step, which asks the base change for the best two, never tried it
-    (the mismatch study at seed 7000: missed). The provisional round (diagnosis.provisional_round)
+    (the mismatch study at seed 7000: missed). The provisional round (rounds.provisional_round)
     scores and refits the effects on the freed masses.
 
     Reference: the data's own declaration (steering change on B). Exact outcomes: the steering
@@ -563,12 +563,12 @@ def test_a_full_turn_direction_at_its_bound_is_wrapped_not_flagged():
 
 
 def test_joint_step_lets_another_variant_stand_for_the_effect(monkeypatch):
-    """The joint step's bookkeeping (diagnosis.joint_round), with the joint fit stubbed: where only
+    """The joint step's bookkeeping (rounds.joint_round), with the joint fit stubbed: where only
     the candidate's "on B" variant passes with a base change, that variant replaces the candidate
     in the tested list and the round, lists the candidate among its other variants, and a variant
     with flags or without a fit is never asked; where ``changes`` are given (a candidate flagged
     for its size) only the candidate itself is asked."""
-    from workbench.loop import diagnosis
+    from workbench.loop import rounds
     from workbench.loop.candidates import Candidate
 
     effect = registry.load("effects", "steering_change")
@@ -590,15 +590,15 @@ def test_joint_step_lets_another_variant_stand_for_the_effect(monkeypatch):
             return c.base_change
         return None
 
-    monkeypatch.setattr(diagnosis, "with_effect_and_base_change", joint)
+    monkeypatch.setattr(rounds, "with_effect_and_base_change", joint)
     tested, cands = [both], [both]
-    diagnosis.joint_round(None, [(both, None)], tested, cands, 0, 2.0, lambda *_: None)
+    rounds.joint_round(None, [(both, None)], tested, cands, 0, 2.0, lambda *_: None)
     assert asked == [(None, None), ("A", None), ("B", None)]
     assert tested == [on_b] and cands == [on_b]
     assert [o["variant"] for o in on_b.other_variants] == ["on A", "on A (flagged)", "on both"]
     assert both in on_b.variant_cands and on_b not in on_b.variant_cands
     asked.clear()
-    diagnosis.joint_round(None, [(on_a, [{"change": "x"}])], [on_a], [on_a], 0, 2.0, lambda *_: None)
+    rounds.joint_round(None, [(on_a, [{"change": "x"}])], [on_a], [on_a], 0, 2.0, lambda *_: None)
     assert asked == [("A", [{"change": "x"}])]
 
 
@@ -666,7 +666,7 @@ def test_the_contest_of_a_base_change_and_an_effect(monkeypatch):
 
 
 def test_the_joint_steps_change_is_asked_of_every_rival(monkeypatch):
-    """diagnosis.rivals_on_the_change on stubbed candidates (the joint refit stubbed): once the joint
+    """rounds.rivals_on_the_change on stubbed candidates (the joint refit stubbed): once the joint
     step has brought one candidate to the noise with a base-model change, that change, and only
     that one, is asked of every other refitted, unflagged candidate above the threshold, so the
     ambiguity rule compares the effects on one base; flagged candidates, candidates below the
@@ -675,7 +675,7 @@ def test_the_joint_steps_change_is_asked_of_every_rival(monkeypatch):
     rolling resistance and for drag)."""
     from types import SimpleNamespace
 
-    from workbench.loop import diagnosis
+    from workbench.loop import rounds
 
     change = {"tire_model": "gim", "stiffness_scale": 1.0, "mass_nuisances": True,
               "change": "masses and yaw inertias as nuisances", "chi2_before": 4347.5, "chi2_after": 342.5}
@@ -697,12 +697,12 @@ def test_the_joint_steps_change_is_asked_of_every_rival(monkeypatch):
         c.base_change = {**only[0], "chi2_before": 9577.3, "chi2_after": 317.9}
         return c.base_change
 
-    monkeypatch.setattr(diagnosis, "with_effect_and_base_change", joint)
-    diagnosis.rivals_on_the_change(None, [top, other_joint, rival, low, flagged, unfitted], 2.0, 0, lambda *_: None)
+    monkeypatch.setattr(rounds, "with_effect_and_base_change", joint)
+    rounds.rivals_on_the_change(None, [top, other_joint, rival, low, flagged, unfitted], 2.0, 0, lambda *_: None)
     assert asked == [("rolling_resistance", [change])]
     assert rival.base_change["chi2_after"] == 317.9
     asked.clear()
-    diagnosis.rivals_on_the_change(None, [cand("road_grade", 900.0), cand("curb_strike", 800.0)], 2.0, 0,
+    rounds.rivals_on_the_change(None, [cand("road_grade", 900.0), cand("curb_strike", 800.0)], 2.0, 0,
                                    lambda *_: None)
     assert asked == []        # no candidate at the noise with a change: nothing asked
 
@@ -717,7 +717,7 @@ def test_the_tyre_round_asks_the_best_effects_on_each_other_tyre_models_own_base
     from types import SimpleNamespace
 
     from workbench import registry
-    from workbench.loop import base_model, diagnosis, tyre_round
+    from workbench.loop import base_model, tyre_round
 
     def cand(name, db, flags=(), chi2=100.0):
         return SimpleNamespace(name=name, variant=None, fit=SimpleNamespace(chi2=chi2, x=np.zeros(3)),
@@ -746,7 +746,7 @@ def test_the_tyre_round_asks_the_best_effects_on_each_other_tyre_models_own_base
 
     monkeypatch.setattr(tyre_round, "fit_base", fake_fit_base)
     monkeypatch.setattr(tyre_round, "rank_key", lambda c: (bool(c.flags), -c.delta_bic))   # no noise test on stubs
-    monkeypatch.setattr(diagnosis, "candidate_round", fake_round)
+    monkeypatch.setattr(tyre_round, "candidate_round", fake_round)
     monkeypatch.setattr(tyre_round, "least_squares", lambda problem, starts, seed: (None, np.full(1, 100.0), 1))
     monkeypatch.setattr(base_model, "judge_joint",
                         lambda cur, alone, joint, k, thr: (4700.0, 500.0, joint.chi2 < 400.0))
@@ -770,7 +770,7 @@ def test_the_tyre_round_asks_the_best_effects_on_each_other_tyre_models_own_base
 
 
 def test_the_joint_step_prefers_an_unflagged_joint_variant(monkeypatch):
-    """diagnosis.joint_round with the joint refit stubbed: where two variants of one effect pass
+    """rounds.joint_round with the joint refit stubbed: where two variants of one effect pass
     the joint judgement and the one with the larger delta-BIC comes out flagged (the joint refit
     judges the flags again: at a bound), the unflagged one stands for the effect, so the effect can
     be kept. The numbers are the mismatch study's (spinning cars, Sakai-made data, car A's wheel 2
@@ -778,7 +778,7 @@ def test_the_joint_step_prefers_an_unflagged_joint_variant(monkeypatch):
     it). Checks the choice, not accuracy (the study measures that)."""
     from types import SimpleNamespace
 
-    from workbench.loop import diagnosis
+    from workbench.loop import rounds
 
     def variant(name, chi2):
         return SimpleNamespace(name="locked_wheel", variant=name, vehicle="A", fit=SimpleNamespace(chi2=chi2),
@@ -795,9 +795,9 @@ def test_the_joint_step_prefers_an_unflagged_joint_variant(monkeypatch):
         v.base_change = {"change": "sakai tyre model", "chi2_before": v.fit.chi2, "chi2_after": chi2}
         return v.base_change
 
-    monkeypatch.setattr(diagnosis, "with_effect_and_base_change", joint)
-    monkeypatch.setattr(diagnosis, "rivals_on_the_change", lambda *a: None)
+    monkeypatch.setattr(rounds, "with_effect_and_base_change", joint)
+    monkeypatch.setattr(rounds, "rivals_on_the_change", lambda *a: None)
     tested, cands = [wheel4], [wheel4]
-    diagnosis.joint_round(None, [(wheel4, None)], tested, cands, 0, 2.0, lambda *_: None)
+    rounds.joint_round(None, [(wheel4, None)], tested, cands, 0, 2.0, lambda *_: None)
     assert tested == [wheel2] and cands == [wheel2]
     assert wheel4 in wheel2.variant_cands and not wheel2.flags

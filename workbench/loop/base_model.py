@@ -185,7 +185,7 @@ def adequate_base(base: ModelFit, seed: int, threshold: float, log=None) -> tupl
 def judge_joint(current: ModelFit, alone: ModelFit, joint: ModelFit, k_extra: int,
                 threshold: float) -> tuple[float, float, bool]:
     """A joint model (an effect AND a base-model change) judged as both joint steps judge it
-    (:func:`with_effect_and_base_change`, diagnosis.provisional_round): delta-BIC against
+    (:func:`with_effect_and_base_change`, rounds.provisional_round): delta-BIC against
     ``current`` (neither) and against ``alone`` (the effect alone: the change, given the effect),
     each less ``k_extra`` ln n_eff (a stiffness scale) with the joint fit's weights; passing when
     both exceed ``threshold`` and the joint residual is consistent with the noise by the

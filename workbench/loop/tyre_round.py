@@ -30,6 +30,7 @@ from workbench import registry
 from workbench.errors import InputError
 from workbench.loop.candidates import rank_key
 from workbench.loop.refit import ModelFit, fit_base, least_squares
+from workbench.loop.rounds import GUARD_TOL, candidate_round
 
 #: the first round's best this many effects (unflagged, above the threshold) asked on each other tyre model
 TYRE_TOP = 2
@@ -42,7 +43,6 @@ def on_other_tyres(current: ModelFit, effects: list, ids, cands: list, tested: l
     unchanged where none passed, and what was tried (diagnosis.json ``base_model.tyre_round``: per
     tyre model its base fit's chi2 and each candidate's fit and judgement)."""
     from workbench.loop.base_model import change_text, judge_joint
-    from workbench.loop.diagnosis import GUARD_TOL, candidate_round   # here: diagnosis imports this module
 
     top = [c for c in tested if c.fit is not None and not c.flags and c.delta_bic > threshold][:TYRE_TOP]
     names = {c.name for c in top}
