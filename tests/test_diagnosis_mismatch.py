@@ -712,7 +712,8 @@ def test_the_tyre_round_asks_the_best_effects_on_each_other_tyre_models_own_base
     threshold (and only those) are asked on each other registered tyre model's own base fit; a
     candidate there replaces the same effect's one only when it passes the joint judgement AND the
     effect earns its place against that tyre model's base (its delta-BIC there above the
-    threshold); otherwise the round is returned unchanged. Checks the wiring, not accuracy (the
+    threshold); otherwise the round is returned unchanged; run again with one memo (a guard
+    restart), nothing on the other tyre models is fitted again. Checks the wiring, not accuracy (the
     mismatch study measures that: a friction zone in Sakai- and modified-Sakai-made data)."""
     from types import SimpleNamespace
 
@@ -767,6 +768,53 @@ def test_the_tyre_round_asks_the_best_effects_on_each_other_tyre_models_own_base
     cands, out, _ = tyre_round.on_other_tyres(current, effects, ("A", "B"), list(tested), list(tested), 0, 2.0,
                                               "box_complex", 100, lambda *_: None)
     assert out == tested and cands == tested      # nothing passes: the round unchanged
+    # run again (after a guard restart) with one memo: the other tyre models' fits are not made again,
+    # and each candidate is judged from the round's own delta-BIC, not the one the pass before set
+    monkeypatch.setattr(base_model, "judge_joint",
+                        lambda cur, alone, joint, k, thr: (4700.0, 500.0, joint.chi2 < 400.0))
+    bases.clear()
+    asked.clear()
+    memo = {}
+    for _ in range(2):
+        cands, out, record = tyre_round.on_other_tyres(current, effects, ("A", "B"), list(tested), list(tested), 0,
+                                                       2.0, "box_complex", 100, lambda *_: None, memo)
+        sakai = record[[r["tire_model"] for r in record].index("sakai")]
+        assert sakai["candidates"][0]["delta_bic_effect_given_tyre_model"] == 3000.0
+        assert [c.delta_bic for c in out if c.name == "friction_zone"] == [4700.0]
+    assert bases == others and len(asked) == len(others)
+
+
+def test_a_better_base_from_the_guard_rejudges_a_round_whose_best_is_at_the_noise(monkeypatch):
+    """diagnosis.held_by_the_better_base on stubbed fits (delta_bic stubbed as the chi2 difference,
+    the noise test as chi2 <= 350): where the guard's base refit improves chi2 by 7.3 and the round's
+    best, unflagged, is at the noise and still beats the better base by more than the threshold, every
+    fitted candidate's delta-BIC is lowered by what the better base changes in it (here the 7.3
+    itself: the stub's evidence is the plain chi2 difference) and the round stands; where the best is
+    flagged, above the noise, or no longer beats the better base, nothing changes and the round is
+    run again (the behaviour before)."""
+    from types import SimpleNamespace
+
+    from workbench.loop import diagnosis
+
+    monkeypatch.setattr(diagnosis, "delta_bic", lambda a, b: a.chi2 - b.chi2)
+    monkeypatch.setattr(diagnosis, "is_the_noise", lambda fit: fit.chi2 <= 350.0)
+    current, refitted = SimpleNamespace(chi2=45801.0), SimpleNamespace(chi2=45793.7)
+
+    def round_(first_chi2=347.8, first_db=45453.2, flags=()):
+        first = SimpleNamespace(fit=SimpleNamespace(chi2=first_chi2), delta_bic=first_db, flags=list(flags))
+        rival = SimpleNamespace(fit=SimpleNamespace(chi2=3498.0), delta_bic=42303.0, flags=[])
+        unfitted = SimpleNamespace(fit=None, delta_bic=float("-inf"), flags=[])
+        return first, [first, rival, unfitted]
+
+    first, tested = round_()
+    assert diagnosis.held_by_the_better_base(first, tested, current, refitted, 2.0)
+    assert [c.delta_bic for c in tested[:2]] == pytest.approx([45453.2 - 7.3, 42303.0 - 7.3], abs=1e-6)
+    assert tested[2].delta_bic == float("-inf")
+    for kw in ({"flags": ["at its bound"]}, {"first_chi2": 400.0}, {"first_db": 9.0}):
+        first, tested = round_(**kw)
+        before = [c.delta_bic for c in tested]
+        assert not diagnosis.held_by_the_better_base(first, tested, current, refitted, 2.0)
+        assert [c.delta_bic for c in tested] == before
 
 
 def test_the_joint_step_prefers_an_unflagged_joint_variant(monkeypatch):

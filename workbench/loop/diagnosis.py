@@ -152,6 +152,7 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
     ambiguous: list[tuple[str, str, float]] = []
     restarts = 0
     ambiguous_fits: dict[str, Candidate] = {}
+    tyre_memo: dict = {}   # the tyre round's fits on the other tyre models, kept across the guard's restarts
     adequate = bool(fit_summary(base)["consistent_with_noise"])
     ids = case.vehicle_ids
     pending = None   # the first round of effects, where the contest below has already run it
@@ -222,7 +223,8 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
             if not (usable and fit_summary(usable[0].fit)["consistent_with_noise"]):
                 # nor on the changed base: the best effects on each other tyre model's own base fit
                 cands, tested, base_model["tyre_round"] = on_other_tyres(current, remaining, ids, cands, tested,
-                                                                         seed, threshold, estimator, max_evals, say)
+                                                                         seed, threshold, estimator, max_evals, say,
+                                                                         tyre_memo)
                 usable = [c for c in tested if not c.flags]
         if tested:
             first = tested[0]
@@ -230,9 +232,13 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
             gx, gr, gn = least_squares(current.problem, [first.fit.x[:current.k]], seed)
             if float(gr @ gr) < current.chi2 - GUARD_TOL and restarts < 3:
                 restarts += 1
+                refitted = ModelFit(current.case, current.problem, gx, gr, current.nfev + gn, current.added)
+                held = held_by_the_better_base(first, tested, current, refitted, threshold)
                 say(f"base refit from the {first.name} fit's base parameters improved chi2 "
-                    f"{current.chi2:.1f} -> {float(gr @ gr):.1f}; re-scoring")
-                current = ModelFit(current.case, current.problem, gx, gr, current.nfev + gn, current.added)
+                    f"{current.chi2:.1f} -> {float(gr @ gr):.1f}; "
+                    + (f"{first.name} still at the noise, delta-BIC {first.delta_bic:.1f} against it: the round "
+                       "judged against the better base" if held else "re-scoring"))
+                current = refitted
                 if not path:
                     base = current
                     if base_model["chosen"] is None:   # a better fit of the case's own model: `before`
@@ -243,7 +249,10 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
                 if fit_summary(current)["consistent_with_noise"] and not path:
                     notes.append("the refitted base model is consistent with the noise: no effect is needed")
                     break
-                continue
+                if not held:
+                    continue
+                tested.sort(key=rank_key)
+                usable = [c for c in tested if not c.flags]
         rounds.append(cands)
         for c in tested:
             say(f"  {c.name} ({c.variant or 'one variant'}): linearised drop {c.score:.1f}, "
@@ -358,6 +367,34 @@ def effect_against_change(original: ModelFit, base_model: dict, effects: list, i
            + (" (the two cannot be told apart from these data)" if abs(gap) < AMBIGUITY_GAP else ""))
     return cands, (f"with the base model's {ch['change']} the fit is consistent with the noise; the best effect "
                    f"on the case's own base model, {what}, does not take its place: {why}")
+
+
+def held_by_the_better_base(first: Candidate, tested: list[Candidate], current: ModelFit, refitted: ModelFit,
+                            threshold: float) -> bool:
+    """Whether the round stands once the guard has found a better base fit (``refitted``, from
+    ``first``'s base parameters), judged against it, instead of being run again on it.
+
+    The round is run again so that no effect gets the credit for a base fit that had stopped in
+    a local minimum, and so that every candidate starts from the better base. Neither matters
+    when ``first``, unflagged, already brings the residual to the noise (both tests) and still
+    beats the better base by more than the threshold: its evidence is then measured against the
+    better base, and a rival the ambiguity rule must weigh is one at the noise too, which the
+    round has already fitted. Running it again is not only slow: on a base that moved a little
+    the global refits and the tyre round can choose other effects (the mismatch study's rolling
+    car crossing a friction zone in modified-Sakai data: the zone with the modified Sakai tyres
+    at the noise, 347.8 for 344 residuals, then the guard improved the Gim base by 7.3 of 45,801
+    and the round run again asked other effects of the tyre round; verdict `unexplained`). So
+    there every fitted candidate's delta-BIC is moved by what the better base changes in it
+    (each with its own fit's weights, evidence.delta_bic; a joint model's too, as each is
+    measured against the base) and True returned; otherwise nothing is changed and False."""
+    if first.flags or first.fit is None or not is_the_noise(first.fit):
+        return False
+    if first.delta_bic + delta_bic(refitted, first.fit) - delta_bic(current, first.fit) <= threshold:
+        return False
+    for c in tested:
+        if c.fit is not None and math.isfinite(c.delta_bic):
+            c.delta_bic += delta_bic(refitted, c.fit) - delta_bic(current, c.fit)
+    return True
 
 
 def suggestion_list(path: list[Candidate], rounds: list[list[Candidate]], ambiguous_fits: dict) -> list[dict]:

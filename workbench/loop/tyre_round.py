@@ -37,11 +37,17 @@ TYRE_TOP = 2
 
 
 def on_other_tyres(current: ModelFit, effects: list, ids, cands: list, tested: list, seed: int, threshold: float,
-                   estimator: str, max_evals: int, say) -> tuple[list, list, list[dict]]:
+                   estimator: str, max_evals: int, say, memo: dict | None = None) -> tuple[list, list, list[dict]]:
     """The tyre round (module docstring). Returns the round and the tested list, with each effect's
     candidate replaced by its best passing one on another tyre model (``base_change`` set), both
     unchanged where none passed, and what was tried (diagnosis.json ``base_model.tyre_round``: per
-    tyre model its base fit's chi2 and each candidate's fit and judgement)."""
+    tyre model its base fit's chi2 and each candidate's fit and judgement).
+
+    ``memo`` (one dict per diagnosis): the other tyre models' fits, which do not depend on
+    ``current``, kept for the round's next run after the guard has refitted the case's base: per
+    tyre model its base fit, and per set of effects asked the round on it. Without it every guard
+    restart fitted them all again (the rolling car's grade crest in Sakai-made data: over 36 min
+    of wall, against 557 s before the tyre round)."""
     from workbench.loop.base_model import change_text, judge_joint
 
     top = [c for c in tested if c.fit is not None and not c.flags and c.delta_bic > threshold][:TYRE_TOP]
@@ -51,37 +57,32 @@ def on_other_tyres(current: ModelFit, effects: list, ids, cands: list, tested: l
         return cands, tested, []
     tire = current.problem.model.tire.name
     alone = {c.name: c for c in tested}
+    memo = {} if memo is None else memo
     found: dict[str, object] = {}
     record: list[dict] = []
     for other in registry.names("tire_models"):
         if other == tire:
             continue
-        try:
-            base_t, _ = fit_base(current.case, other, estimator, seed, max_evals)
-        except InputError:   # a case this tyre model cannot take (e.g. a parameter it lacks)
+        if other not in memo:
+            try:
+                memo[other] = fit_base(current.case, other, estimator, seed, max_evals)[0]
+            except InputError:   # a case this tyre model cannot take (e.g. a parameter it lacks)
+                memo[other] = None
+        if memo[other] is None:
             continue
-        say(f"tyre round: the base model with {other} tyres, fitted as the base fit: chi2 {base_t.chi2:.1f} "
+        key = (other, tuple(sorted(names)))
+        if key not in memo:
+            memo[key] = round_on(memo[other], chosen, ids, seed, threshold, estimator, max_evals, say)
+        base_chi2, refitted_chi2, round_t = memo[key]
+        for c, given_tyre in round_t:   # as the round left them: a pass before may have judged them
+            c.delta_bic, c.base_change = given_tyre, None
+        say(f"tyre round: the base model with {other} tyres, fitted as the base fit: chi2 {base_chi2:.1f} "
             f"(with {tire} tyres {current.chi2:.1f}); {', '.join(sorted(names))} on it")
-        entry = {"tire_model": other, "effects": sorted(names), "base_chi2": base_t.chi2, "candidates": []}
+        entry = {"tire_model": other, "effects": sorted(names), "base_chi2": base_chi2, "candidates": []}
+        if refitted_chi2 is not None:
+            entry["base_chi2_refitted"] = refitted_chi2
         record.append(entry)
-        round_t = candidate_round(base_t, chosen, ids, seed, threshold, True, estimator, max_evals, say,
-                                  global_search=False)
-        fitted = [c for c in round_t if c.fit is not None]
-        if fitted:
-            # the base model without the effect bends to mimic it: from the best candidate's base
-            # parameters the base can fit better, and the effect is then scored against that base
-            best = min(fitted, key=lambda c: c.fit.chi2)
-            gx, gr, gn = least_squares(base_t.problem, [best.fit.x[:base_t.k]], seed)
-            if float(gr @ gr) < base_t.chi2 - GUARD_TOL:
-                say(f"  the {other} base refitted from the {best.name} fit's base parameters: chi2 "
-                    f"{base_t.chi2:.1f} -> {float(gr @ gr):.1f}; scored again")
-                base_t = ModelFit(base_t.case, base_t.problem, gx, gr, base_t.nfev + gn, base_t.added)
-                entry["base_chi2_refitted"] = base_t.chi2
-                round_t = candidate_round(base_t, chosen, ids, seed, threshold, True, estimator, max_evals, say,
-                                          global_search=False)
-        for c in round_t:
-            if c.fit is None:
-                continue
+        for c, _ in round_t:
             if c.flags:
                 entry["candidates"].append({"effect": c.name, "variant": c.variant, "chi2": c.fit.chi2,
                                             "flags": list(c.flags), "compared": False})
@@ -110,3 +111,28 @@ def on_other_tyres(current: ModelFit, effects: list, ids, cands: list, tested: l
     cands = [o for o in cands if o.name not in found] + list(found.values())
     tested = sorted([o for o in tested if o.name not in found] + list(found.values()), key=rank_key)
     return cands, tested, record
+
+
+def round_on(base_t: ModelFit, chosen: list, ids, seed: int, threshold: float, estimator: str, max_evals: int,
+             say) -> tuple[float, float | None, list]:
+    """The chosen effects on another tyre model's base fit ``base_t``, as the diagnosis's first
+    round with that tyre model (no global search). Returns the base's chi2, its chi2 refitted
+    from the best candidate's base parameters (None where that did not lower it), and the fitted
+    candidates, each with its delta-BIC against that base (the effect given the tyre model)."""
+    round_t = candidate_round(base_t, chosen, ids, seed, threshold, True, estimator, max_evals, say,
+                              global_search=False)
+    base_chi2, refitted_chi2 = base_t.chi2, None
+    fitted = [c for c in round_t if c.fit is not None]
+    if fitted:
+        # the base model without the effect bends to mimic it: from the best candidate's base
+        # parameters the base can fit better, and the effect is then scored against that base
+        best = min(fitted, key=lambda c: c.fit.chi2)
+        gx, gr, gn = least_squares(base_t.problem, [best.fit.x[:base_t.k]], seed)
+        if float(gr @ gr) < base_t.chi2 - GUARD_TOL:
+            say(f"  the {base_t.problem.model.tire.name} base refitted from the {best.name} fit's base "
+                f"parameters: chi2 {base_t.chi2:.1f} -> {float(gr @ gr):.1f}; scored again")
+            base_t = ModelFit(base_t.case, base_t.problem, gx, gr, base_t.nfev + gn, base_t.added)
+            refitted_chi2 = base_t.chi2
+            round_t = candidate_round(base_t, chosen, ids, seed, threshold, True, estimator, max_evals, say,
+                                      global_search=False)
+    return base_chi2, refitted_chi2, [(c, c.delta_bic) for c in round_t if c.fit is not None]
