@@ -217,6 +217,55 @@ def test_shared_kernel_gives_the_numbers_of_the_lists_own_kernel():
     assert kernel_plan(es + es[:1]) == (tuple(es + es[:1]), None)
 
 
+def test_the_order_of_two_effects_changes_the_motion_only_by_rounding_but_load_transfer_with_grade():
+    """Every pair of registered effects, both active, on the sliding, spinning run, in registry
+    order and reversed, through the plain reference (simulate_reference: the hooks run in the
+    list's order). The diagnosis puts an added effect at its registry place (refit.in_registry_order:
+    the shared kernel) instead of after those selected before it, so the order must not matter:
+    the states agree within 1e-9 (m, rad, m/s: rounding of sums taken in another order, far below
+    any noise) for every pair but load transfer with a road grade, where one scales the normal
+    loads the other shifts: the difference there is the shift times 1 - cos(grade angle) (6 %:
+    0.18 % of the shift), so it must be nonzero and small: under 1 cm in a 3 s slide. (Measured:
+    27 of the 28 pairs bit for bit equal, two terms added in either order; the odd pair 2.8 mm.)"""
+    t_max = 3.0
+    es = {n: effect(n) for n in EFFECTS}
+    ps = {n: pack(es[n], **ACTIVE[n]) for n in EFFECTS}
+    worst = {}
+    for i, a in enumerate(EFFECTS):
+        for b in EFFECTS[i + 1:]:
+            runs = [simulate_reference(TIRE, SLIDE, VEH, SLIDE_INPUTS, FZ, TP, DT_CASE, t_max, G,
+                                       [es[u], es[v]], np.concatenate([ps[u], ps[v]]))[1] for u, v in ((a, b), (b, a))]
+            n = min(len(runs[0]), len(runs[1]))
+            worst[(a, b)] = float(np.max(np.abs(runs[0][:n] - runs[1][:n])))
+    odd = ("load_transfer", "road_grade")
+    assert {k: v for k, v in worst.items() if k != odd and v > 1e-9} == {}
+    assert 0.0 < worst[odd] < 0.01
+
+
+def test_an_effect_the_diagnosis_adds_joins_the_shared_kernel():
+    """refit.with_effect (each candidate of a diagnosis) puts the added effect at its registry place
+    among registered effects in registry order, so the list runs in the shared kernel
+    (kernel_plan gives positions) instead of compiling its own; the added effect's parameters stay
+    the last of the parameter vector (the diagnosis slices the base parameters off the front). A
+    case whose own declarations are not in registry order keeps them, the effect appended."""
+    from workbench.loop.refit import with_effect
+    from workbench.physics.simulation import kernel_plan
+
+    grade = effect("road_grade")
+    decl = EffectDecl(name="road_grade", id="road_grade", params={p.name: float(p.default) for p in grade.params})
+    selected = dataclasses.replace(CASE, effects=(decl,))
+    case, added = with_effect(selected, effect("curb_strike"), vehicle="B")
+    assert [e.name for e in case.effects] == ["curb_strike", "road_grade"]
+    assert kernel_plan([registry.load("effects", e.name) for e in case.effects])[1] is not None
+    names = CaseModel(case, "gim").param_names
+    assert names[-len(added.free):] == added.free
+    steer = effect("steering_change")
+    own = dataclasses.replace(CASE, effects=(EffectDecl(name="steering_change", id="steering_change", params={
+        p.name: float(p.default) for p in steer.params}), decl))
+    case, _ = with_effect(own, effect("curb_strike"))
+    assert [e.name for e in case.effects] == ["steering_change", "road_grade", "curb_strike"]
+
+
 @pytest.mark.parametrize("name", EFFECTS)
 def test_switched_off_changes_nothing(name):
     """At its switched-off value (grade 0, coefficient 0, cd_area 0, height_factor 0,

@@ -113,8 +113,31 @@ def with_effect(case: Case, effect, fixed: dict | None = None,
     bounds = dict(case.parameters)
     for p in free:
         bounds[f"{eid}.{p.name}"] = (float(p.bounds[0]), float(p.bounds[1]))
-    new = dataclasses.replace(case, effects=tuple(case.effects) + (decl,), parameters=bounds)
+    new = dataclasses.replace(case, effects=in_registry_order(case.effects, decl), parameters=bounds)
     return new, AddedEffect(effect, decl, [f"{eid}.{p.name}" for p in free])
+
+
+def in_registry_order(effects, decl: EffectDecl) -> tuple:
+    """The declarations ``effects`` with ``decl`` added: where they are registered effects in
+    registry order, each once, at its place in that order, else at the end.
+
+    Why: registered effects in registry order run in the one kernel per tyre model that holds
+    every registered effect (simulation.kernel_plan); any other list compiles a kernel of its
+    own, 20-60 s of CPU each. A diagnosis adds a candidate to the effects selected before it, and
+    appended, 5 of the 7 candidates after a road grade came out of order: in a fresh installation
+    (or after an upgrade, which changes the kernels' fingerprints) a diagnosis that selected one
+    effect compiled a kernel for each. The order of the library's hooks changes the motion only by
+    rounding, except a load transfer with a road grade, whose normal loads differ by the
+    transfer times 1 - cos(grade angle) (tests/test_effects.py); a case's own declarations keep
+    the order they are written in. The parameter vector is ordered by ``[parameters]``, not by
+    the declarations, so the added effect's parameters stay the last ones."""
+    order = registry.names("effects")
+    pos = [order.index(e.name) if e.name in order else -1 for e in effects]
+    k = order.index(decl.name) if decl.name in order else -1
+    if k < 0 or any(p < 0 for p in pos) or any(b <= a for a, b in zip(pos, pos[1:])) or k in pos:
+        return tuple(effects) + (decl,)
+    i = sum(p < k for p in pos)
+    return tuple(effects[:i]) + (decl,) + tuple(effects[i:])
 
 
 def effect_start(effect, added: AddedEffect, start: dict) -> np.ndarray:
