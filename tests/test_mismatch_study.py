@@ -184,3 +184,73 @@ def test_threshold_table_reads_the_outcomes_again_from_the_recorded_delta_bic():
     assert table[20.0]["library_found_first_alone"]["count"] == 0 and table[20.0]["foreign_wrong"]["count"] == 1
     assert table[50.0]["foreign_wrong"] == {"count": 0, "of": 2, "rate": 0.0}
     assert ms.at_threshold(rows[6], 20.0) == "not kept" and ms.at_threshold(rows[6], 10.0) == "stand-in"
+
+
+def test_run_one_turns_a_diagnosis_into_the_studys_row(monkeypatch):
+    """mismatch_study.run_one with the data making and the diagnosis stubbed (the real diagnosis is
+    the study itself; the other tests here stub run_one whole): the row has every column, and its
+    outcome follows the rules of docs/diagnosis.md: a library effect kept alone with the error at
+    most 1.5x the noise is `found`, the same kept with the error above that is `wrong` (a kept
+    effect that does not explain the data is not the effect found); a foreign effect's declared
+    stand-in kept is `stand-in`; anything kept in clean data is a false claim. (Session 20's
+    refactor left a name undefined here, and every task of the study failed: this is the test that
+    was missing.)"""
+    from types import SimpleNamespace
+
+    from workbench.loop import diagnosis
+
+    cfg = ms.load_config(str(ROOT / "experiments" / "undeclared-effects-mismatch.toml"), False, 1)
+    todo = ms.tasks(cfg)
+    pick = {k: next(t for t in todo if t["job"]["kind"] == k and (k != "foreign" or t["job"].get("stand_ins")))
+            for k in ("clean", "library", "foreign")}
+    answer = {}
+
+    def fake_diagnosis(case, *args, **kw):
+        kept, after = answer["kept"], answer["after"]
+        return SimpleNamespace(to_json=lambda: {
+            "selected": [{"effect": e, "delta_bic": 500.0} for e in kept], "residual_verdict": "explained",
+            "before": {"rms_position_m": 0.30}, "after": {"rms_position_m": after, "noise_rms_position_m": 0.042},
+            "base_model": {"chosen": None},
+            "rounds": [[{"effect": kept[0] if kept else "curb_strike", "delta_bic": 500.0, "flags": [],
+                         "consistent_with_noise": True}]]})
+
+    monkeypatch.setattr(ms, "study_data", lambda task: None)
+    monkeypatch.setattr(diagnosis, "diagnose_case", fake_diagnosis)
+    lib, foreign = pick["library"]["job"]["name"], pick["foreign"]["job"]
+    for task, kept, after, outcome in [(pick["library"], [lib], 0.05, "found"),
+                                       (pick["library"], [lib], 0.07, "wrong"),
+                                       (pick["library"], [], 0.30, "missed"),
+                                       (pick["foreign"], [foreign["stand_ins"][0]], 0.05, "stand-in"),
+                                       (pick["foreign"], ["aero_drag"] if "aero_drag" not in foreign["stand_ins"]
+                                        else ["load_transfer"], 0.05, "wrong"),
+                                       (pick["clean"], ["road_grade"], 0.04, "false claim"),
+                                       (pick["clean"], [], 0.04, "right")]:
+        answer.update(kept=kept, after=after)
+        row = ms.run_one(task)
+        assert list(row) == ms.COLUMNS
+        assert row["outcome"] == outcome, (task["job"], kept, after)
+        assert row["mismatch"] == task["mismatch"]["label"] and row["kept"] == ";".join(kept)
+
+
+def _started(task):
+    """A task of the test below: marks that it started; the first one fails."""
+    Path(task["dir"], f"started-{task['i']}").touch()
+    if task["i"] == 0:
+        raise RuntimeError("task 0 failed")
+    import time
+    time.sleep(0.3)
+    return task["i"]
+
+
+def test_a_failed_task_ends_a_run_on_workers_without_running_the_rest(tmp_path):
+    """studies.execution.execute on two worker processes: the first of 24 tasks raises; the error
+    reaches the caller, and the tasks not yet started are cancelled rather than run (before, the
+    pool's `with` waited for all of them before the error was seen). Counted, not timed: the tasks
+    that started, at most the two running and the few the pool had already queued."""
+    from workbench.studies.execution import execute
+
+    todo = [{"i": i, "dir": str(tmp_path)} for i in range(24)]
+    with pytest.raises(RuntimeError, match="task 0 failed"):
+        execute(todo, _started, lambda row: None, workers=2)
+    started = len(list(tmp_path.glob("started-*")))
+    assert 1 <= started <= 8, started

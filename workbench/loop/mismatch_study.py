@@ -164,7 +164,7 @@ def run_one(task: dict) -> dict:
     from workbench.loop.diagnosis import diagnose_case
 
     t0 = time.perf_counter()
-    j = task["job"]
+    j, m = task["job"], task["mismatch"]
     fit_case = study_data(task)
     d = diagnose_case(fit_case, task["tire"], task["estimator"], task["seed"], task["max_evals"])
     data = d.to_json()

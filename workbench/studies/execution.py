@@ -30,8 +30,17 @@ def execute(todo: list[dict], run, finished, workers: int = 1, executor: str = "
         for t in todo:
             finished(run(t))
     elif pool is not None:
-        for f in as_completed([pool.submit(run, t) for t in todo]):
-            finished(f.result())
+        futures = [pool.submit(run, t) for t in todo]
+        try:
+            for f in as_completed(futures):
+                finished(f.result())
+        except BaseException:
+            # a failed task (or a kill) ends the run: cancel the tasks not yet started, or leaving the
+            # pool's `with` waits for every one of them before the error is seen (a mismatch study whose
+            # every task failed ran on silently for hours, writing no row)
+            for f in futures:
+                f.cancel()
+            raise
     else:
         with ProcessPoolExecutor(max_workers=workers, initializer=die_with_parent, initargs=(os.getpid(),)) as own:
             execute(todo, run, finished, workers, executor, pool=own)
