@@ -123,8 +123,9 @@ def in_registry_order(effects, decl: EffectDecl) -> tuple:
 
     Why: registered effects in registry order run in the one kernel per tyre model that holds
     every registered effect (simulation.kernel_plan); any other list compiles a kernel of its
-    own, 20-60 s of CPU each. A diagnosis adds a candidate to the effects selected before it, and
-    appended, 5 of the 7 candidates after a road grade came out of order: in a fresh installation
+    own (23.7 and 25.5 s of CPU measured, benchmarks/bench_added_effect_kernel.py). A diagnosis
+    adds a candidate to the effects selected before it; appended, 5 of the 7 candidates after a
+    road grade came out of registry order: in a fresh installation
     (or after an upgrade, which changes the kernels' fingerprints) a diagnosis that selected one
     effect compiled a kernel for each. The order of the library's hooks changes the motion only by
     rounding, except a load transfer with a road grade, whose normal loads differ by the

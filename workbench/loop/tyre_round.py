@@ -46,8 +46,7 @@ def on_other_tyres(current: ModelFit, effects: list, ids, cands: list, tested: l
     ``memo`` (one dict per diagnosis): the other tyre models' fits, which do not depend on
     ``current``, kept for the round's next run after the guard has refitted the case's base: per
     tyre model its base fit, and per set of effects asked the round on it. Without it every guard
-    restart fitted them all again (the rolling car's grade crest in Sakai-made data: over 36 min
-    of wall, against 557 s before the tyre round)."""
+    restart fitted them all again."""
     from workbench.loop.base_model import change_text, judge_joint
 
     top = [c for c in tested if c.fit is not None and not c.flags and c.delta_bic > threshold][:TYRE_TOP]
