@@ -254,3 +254,29 @@ def test_a_failed_task_ends_a_run_on_workers_without_running_the_rest(tmp_path):
         execute(todo, _started, lambda row: None, workers=2)
     started = len(list(tmp_path.glob("started-*")))
     assert 1 <= started <= 8, started
+
+
+def test_the_shared_kernel_never_holds_a_foreign_effect():
+    """A foreign effect is loadable while the study makes its data, and the diagnosis after it runs
+    on the shared kernel of the installed effects alone (`simulation.kernel_plan`). Before, a process
+    whose first kernel was the data generator's cached the foreign hook into the shared list (it
+    is read once per process), so every later diagnosis in that process compiled a kernel family
+    of its own (the same numbers, the hook switched off, but 210 of a 333 s diagnosis on a fresh
+    cache). Reference: the installed effects, read from the registry outside the block."""
+    from workbench import registry
+    from workbench.loop.foreign_effects import available
+    from workbench.physics import simulation
+
+    installed = registry.names("effects")
+    simulation._registered_effects.cache_clear()   # as in a fresh worker process
+    try:
+        with available(["deflated_side"]):
+            foreign = registry.load("effects", "deflated_side")
+            own, positions = simulation.kernel_plan([foreign])   # the data generator's kernel
+            assert positions is None and [e.name for e in own] == ["deflated_side"]
+        assert "deflated_side" not in registry.names("effects")
+        assert [e.name for e in simulation._registered_effects()] == installed
+        shared, _ = simulation.kernel_plan([registry.load("effects", "road_grade")])
+        assert [e.name for e in shared] == installed
+    finally:
+        simulation._registered_effects.cache_clear()

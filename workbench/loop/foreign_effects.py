@@ -157,6 +157,13 @@ def available(names):
     and not listed by ``registry.names`` outside it (the diagnosis never sees them)."""
     from importlib.metadata import EntryPoint
 
+    from workbench.physics.simulation import _registered_effects
+
+    # the shared kernel's effects (cached per process) are the installed ones: taken before the foreign
+    # ones are listed, or a process whose first kernel was the data generator's would run every later
+    # diagnosis on a kernel holding the foreign hook too (switched off: the same numbers, but a
+    # compilation per foreign effect and tyre model, 210 of a diagnosis's 333 s on a fresh cache)
+    _registered_effects()
     eps = registry._entry_points("effects")   # the cached dict registry.load and names read
     added = []
     for n in names:
