@@ -20,12 +20,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from numba import njit
 
 from workbench import registry
 from workbench.cases.addressing import DEG, KMH, si_factor
 from workbench.cases.case import EffectDecl, Vehicle, load_case
-from workbench.effects import (AX, DT, FXB, FYB, FZF, FZR, G as G_SLOT, HOOK_SIG, IZ, LF, LR, M, MUF, MUR, MZB,
-                               N_CTX, PHASE_FORCES, PHASE_LOADS, SF, SR, STEER, Effect)
+from workbench.effects import (AX, COS_STEER, COS_YAW, DT, FXB, FYB, FZF, FZR, G as G_SLOT, HOOK_SIG, IZ, LF, LR, M,
+                               MUF, MUR, MZB, N_CTX, PHASE_FORCES, PHASE_LOADS, SF, SIN_STEER, SIN_YAW, SR, STEER,
+                               Effect)
 from workbench.errors import InputError
 from workbench.physics.model import CaseModel
 from workbench.params import param_table
@@ -423,10 +425,11 @@ def test_aero_drag_follows_the_v_squared_law_against_the_velocity():
     np.testing.assert_allclose(np.arctan2(samples[:, 4], samples[:, 3]), course, atol=1e-12)
 
 
-def context(fzf=FZ[0], fzr=FZ[1], mu=0.8, steer=0.0, sf=0.0, sr=0.0, ax=0.0):
-    """A hook's ctx for car A, as the kernel fills it."""
+def context(fzf=FZ[0], fzr=FZ[1], mu=0.8, steer=0.0, sf=0.0, sr=0.0, ax=0.0, yaw=0.0):
+    """A hook's ctx for car A, as the kernel fills it (``yaw``: the state's, ``state[2]``)."""
     ctx = np.zeros(N_CTX)
     ctx[[FZF, FZR, MUF, MUR, STEER, SF, SR]] = fzf, fzr, mu, mu, steer, sf, sr
+    ctx[[COS_YAW, SIN_YAW, COS_STEER, SIN_STEER]] = math.cos(yaw), math.sin(yaw), math.cos(steer), math.sin(steer)
     ctx[[M, IZ, LF, LR, G_SLOT, DT]] = *VEH, G, DT_CASE
     ctx[AX] = ax
     return ctx
@@ -635,3 +638,36 @@ def test_effect_declared_for_one_vehicle_acts_on_that_vehicle_only(tmp_path):
     p.write_text(text.replace('vehicle = "B"', 'vehicle = "C"'))
     with pytest.raises(InputError, match=r"effects\[0\]\.vehicle: no vehicle has id 'C'"):
         load_case(p)
+
+
+@njit(HOOK_SIG, cache=True)
+def _slots_checker(phase, t, state, ctx, p, off):
+    """A test hook: pushes the car hard (and in the hold test, off its rest) wherever the kernel's
+    cosines and sines in ctx are not exactly those of the yaw and of the steering angle in force."""
+    wrong = ctx[COS_YAW] != math.cos(state[2]) or ctx[SIN_YAW] != math.sin(state[2])
+    if phase == PHASE_FORCES:
+        wrong = wrong or ctx[COS_STEER] != math.cos(ctx[STEER]) or ctx[SIN_STEER] != math.sin(ctx[STEER])
+        if wrong:
+            ctx[FXB] += 1.0e6
+            ctx[FYB] += 1.0e6
+
+
+def test_the_kernel_gives_hooks_the_cosines_and_sines_of_the_yaw_and_the_steering_it_uses():
+    """Hooks read cos and sin of the yaw (COS_YAW, SIN_YAW) and of the steering angle the tyre
+    forces used (COS_STEER, SIN_STEER) from ctx instead of computing them (workbench.effects).
+    Reference: math.cos and math.sin of state[2] and of ctx[STEER], which must be the same
+    numbers exactly (the kernel computes them from the same doubles). A spinning car whose
+    steering changes mid-run (a hook that steers, so the kernel's cached angle is used) and that
+    comes to rest (with a hook on, the hold test calls the hooks too): with a hook on that pushes
+    the car by 1 MN wherever a slot is off, the run is bit for bit the run without it."""
+    sc = effect("steering_change")
+    checker = Effect(name="slots_checker", description="test", params=(), hook=_slots_checker,
+                     pack=lambda values, vehicle, gravity: np.zeros((1, 0)), n_packed=0)
+    ps = [pack(sc, time_s=0.4, steer_deg=12.0)]
+    start, inp, times = [0, 0, 0.7, 9.0, 4.0, 2.0], [0.8, math.radians(-6.0), 0.1, 0.2], grid(4.0)
+    with_checker = run(start, inp, [sc, checker], ps, 4.0, times)
+    without = run(start, inp, [sc], ps, 4.0, times)
+    assert not np.isnan(without[1])                  # it comes to rest: the hold test ran
+    assert abs(without[0][2] - start[2]) > 1.0       # it turned: the yaw's slots changed
+    for a, b in zip(with_checker, without):
+        np.testing.assert_array_equal(a, b)

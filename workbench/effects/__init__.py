@@ -25,9 +25,11 @@ a constant, so that numba's cache can reuse it: workbench.physics.specialise):
 
 ``t`` is the time since the impact (s); ``state`` the run's
 ``X, Y, PSI, VX, VY, R`` (global frame); ``ctx`` also holds the vehicle's
-constants (``M, IZ, LF, LR, G, DT``) and its body-frame longitudinal
+constants (``M, IZ, LF, LR, G, DT``), its body-frame longitudinal
 acceleration at the previous evaluation (``AX``, for quasi-static load
-transfer). ``p`` is the run's row of effect parameters and ``off`` the index
+transfer), the cosine and sine of the yaw ``state[2]`` (``COS_YAW, SIN_YAW``)
+and, in phase 1, of the steering angle the tyre forces were computed with
+(``COS_STEER, SIN_STEER``). ``p`` is the run's row of effect parameters and ``off`` the index
 where this effect's parameters start in it, in the order its :meth:`Effect.pack`
 returns them (SI).
 
@@ -65,7 +67,11 @@ AX = 13
 # ... what a phase-1 hook adds, and the tyre forces it may read.
 FXB, FYB, MZB = 14, 15, 16
 DFF, SFF, DFR, SFR = 17, 18, 19, 20
-N_CTX = 21
+# ... and cos and sin of the yaw (both phases) and of the steering angle the tyre forces were
+# computed with (phase 1), which the kernel has: a hook reads them instead of computing them
+# again (the same numbers; a run with one library effect on 5-23 % faster, docs/effects.md)
+COS_YAW, SIN_YAW, COS_STEER, SIN_STEER = 21, 22, 23, 24
+N_CTX = 25
 
 
 @dataclass(frozen=True)
@@ -114,14 +120,24 @@ class Effect:
 
 
 @njit(cache=True, inline="always")
+def in_body(ctx, gx, gy):
+    """A global-frame vector (gx, gy) in the body frame, from the yaw's cosine and sine in ``ctx``
+    (hooks: the body velocity is ``in_body(ctx, state[3], state[4])``)."""
+    c, s = ctx[COS_YAW], ctx[SIN_YAW]
+    return c * gx + s * gy, -s * gx + c * gy
+
+
+@njit(cache=True, inline="always")
 def body_velocity(state):
-    """CG velocity (vx, vy) in the body frame, for hooks."""
+    """CG velocity (vx, vy) in the body frame, for hooks (computing the yaw's cosine and sine: :func:`in_body`
+    reads the kernel's)."""
     c, s = math.cos(state[2]), math.sin(state[2])
     return c * state[3] + s * state[4], -s * state[3] + c * state[4]
 
 
 @njit(cache=True, inline="always")
 def to_body(state, fx, fy):
-    """A global-frame vector in the body frame, for hooks."""
+    """A global-frame vector in the body frame, for hooks (computing the yaw's cosine and sine: :func:`in_body`
+    reads the kernel's)."""
     c, s = math.cos(state[2]), math.sin(state[2])
     return c * fx + s * fy, -s * fx + c * fy

@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 from workbench.params import ParamSpec
-from . import FXB, FYB, HOOK_SIG, PHASE_FORCES, Effect, body_velocity
+from . import FXB, FYB, HOOK_SIG, PHASE_FORCES, Effect, in_body
 
 
 @njit(HOOK_SIG, cache=True)
@@ -27,7 +27,7 @@ def _hook(phase, t, state, ctx, p, off):
     if phase != PHASE_FORCES:
         return
     k = p[off]                      # 0.5 rho cd_area, N s^2 / m^2
-    vx, vy = body_velocity(state)
+    vx, vy = in_body(ctx, state[3], state[4])
     speed = math.sqrt(vx * vx + vy * vy)
     ctx[FXB] -= k * speed * vx
     ctx[FYB] -= k * speed * vy

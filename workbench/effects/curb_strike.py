@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit
 
 from workbench.params import ParamSpec
-from . import DT, FXB, FYB, HOOK_SIG, PHASE_FORCES, Effect, M, to_body
+from . import DT, FXB, FYB, HOOK_SIG, PHASE_FORCES, Effect, M, in_body
 
 
 @njit(HOOK_SIG, cache=True)
@@ -40,7 +40,7 @@ def _hook(phase, t, state, ctx, p, off):
     if overlap <= 0.0:
         return
     f = ctx[M] * acc * overlap / dt
-    fx, fy = to_body(state, f * ux, f * uy)
+    fx, fy = in_body(ctx, f * ux, f * uy)
     ctx[FXB] += fx
     ctx[FYB] += fy
 

@@ -35,13 +35,11 @@ later one wins.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
 from workbench.params import ParamSpec
-from . import DT, HOOK_SIG, LF, LR, MUF, MUR, PHASE_LOADS, Effect
+from . import COS_YAW, DT, HOOK_SIG, SIN_YAW, LF, LR, MUF, MUR, PHASE_LOADS, Effect
 
 
 @njit(cache=True, inline="always")
@@ -65,7 +63,7 @@ def _hook(phase, t, state, ctx, p, off):
     if phase != PHASE_LOADS:
         return
     x0, y0, nx, ny, mu = p[off], p[off + 1], p[off + 2], p[off + 3], p[off + 4]
-    c, s = math.cos(state[2]), math.sin(state[2])
+    c, s = ctx[COS_YAW], ctx[SIN_YAW]
     r, dt = state[5], ctx[DT]
     # the CG's distance beyond the line and velocity along its normal; an axle at l (c, s) from
     # the CG adds l (c, s).n to the distance and r l (-s, c).n to the velocity

@@ -42,8 +42,8 @@ import numpy as np
 from numba import njit
 
 from workbench.params import ParamSpec
-from . import DT, FXB, FYB, FZF, FZR, HOOK_SIG, IZ, LF, LR, MUF, MUR, MZB, PHASE_FORCES, SF, SR, STEER, Effect, M, \
-    body_velocity
+from . import COS_STEER, DT, FXB, FYB, FZF, FZR, HOOK_SIG, IZ, LF, LR, MUF, MUR, MZB, PHASE_FORCES, SF, SIN_STEER, \
+    SR, Effect, M, in_body
 
 #: speed scale of the smooth sign (m/s), the kernel's U_EPS (workbench.physics.simulation)
 U_EPS = 0.01
@@ -54,13 +54,14 @@ def _hook(phase, t, state, ctx, p, off):
     if phase != PHASE_FORCES:
         return
     front, b, ratio = p[off], p[off + 1], p[off + 2]
+    # the wheel's heading in the body frame (ch, sh): the front wheels' steering angle, whose cosine
+    # and sine the kernel has (ctx), the rear's 0
     if front > 0.5:
-        a, h, fz, mu, s = ctx[LF], ctx[STEER], ctx[FZF], ctx[MUF], ctx[SF]
+        a, ch, sh, fz, mu, s = ctx[LF], ctx[COS_STEER], ctx[SIN_STEER], ctx[FZF], ctx[MUF], ctx[SF]
     else:
-        a, h, fz, mu, s = -ctx[LR], 0.0, ctx[FZR], ctx[MUR], ctx[SR]
-    vx, vy = body_velocity(state)
+        a, ch, sh, fz, mu, s = -ctx[LR], 1.0, 0.0, ctx[FZR], ctx[MUR], ctx[SR]
+    vx, vy = in_body(ctx, state[3], state[4])
     r = state[5]
-    ch, sh = math.cos(h), math.sin(h)
     # velocity of the contact point (a, b): v_cg + r e_z x (a, b), along the wheel's heading (ch, sh)
     u = ch * (vx - r * b) + sh * (vy + r * a)
     arm = a * sh - b * ch                        # yaw moment of a unit force along (ch, sh) at (a, b)

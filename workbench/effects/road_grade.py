@@ -10,13 +10,11 @@ separates a grade from a change of friction once a path changes direction
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
 from workbench.params import ParamSpec
-from . import FXB, FYB, FZF, FZR, G, HOOK_SIG, M, PHASE_LOADS, Effect
+from . import COS_YAW, FXB, FYB, FZF, FZR, G, HOOK_SIG, M, PHASE_LOADS, SIN_YAW, Effect
 
 
 @njit(HOOK_SIG, cache=True)
@@ -27,7 +25,7 @@ def _hook(phase, t, state, ctx, p, off):
         ctx[FZR] *= cos_theta
     else:
         pull = ctx[M] * ctx[G] * sin_theta          # along the downhill unit vector (global)
-        c, s = math.cos(state[2]), math.sin(state[2])
+        c, s = ctx[COS_YAW], ctx[SIN_YAW]
         ctx[FXB] += pull * (c * down_x + s * down_y)
         ctx[FYB] += pull * (-s * down_x + c * down_y)
 

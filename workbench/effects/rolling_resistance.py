@@ -28,7 +28,7 @@ import numpy as np
 from numba import njit
 
 from workbench.params import ParamSpec
-from . import FXB, FYB, FZF, FZR, HOOK_SIG, LF, MZB, PHASE_FORCES, SF, SR, STEER, Effect, body_velocity
+from . import COS_STEER, FXB, FYB, FZF, FZR, HOOK_SIG, LF, MZB, PHASE_FORCES, SF, SIN_STEER, SR, Effect, in_body
 
 #: speed scale of the smooth sign (m/s), the kernel's U_EPS (workbench.physics.simulation)
 U_EPS = 0.01
@@ -39,9 +39,8 @@ def _hook(phase, t, state, ctx, p, off):
     if phase != PHASE_FORCES:
         return
     c_rr = p[off]
-    vx, vy = body_velocity(state)
-    h = ctx[STEER]
-    ch, sh = math.cos(h), math.sin(h)
+    vx, vy = in_body(ctx, state[3], state[4])
+    ch, sh = ctx[COS_STEER], ctx[SIN_STEER]   # of ctx[STEER], the angle the tyre forces were computed with
     # front axle: velocity of the axle centre (vx, vy + r l_f), in the wheel frame turned by H
     u_f = ch * vx + sh * (vy + state[5] * ctx[LF])
     f_f = -c_rr * ctx[FZF] * max(0.0, 1.0 - ctx[SF]) * (u_f / math.sqrt(u_f * u_f + U_EPS * U_EPS))

@@ -14,8 +14,8 @@ import numpy as np
 
 from tire_models import V_REG
 
-from workbench.effects import (DFF, DFR, DT, FXB, FYB, FZF, FZR, IZ, LF, LR, MUF, MUR, MZB, N_CTX, PHASE_FORCES,
-                               PHASE_LOADS, SF, SFF, SFR, SR, STEER, AX, G, M)
+from workbench.effects import (COS_STEER, COS_YAW, DFF, DFR, DT, FXB, FYB, FZF, FZR, IZ, LF, LR, MUF, MUR, MZB, N_CTX,
+                               PHASE_FORCES, PHASE_LOADS, SF, SFF, SFR, SIN_STEER, SIN_YAW, SR, STEER, AX, G, M)
 from workbench.physics.simulation import R_STOP, U_EPS, V_STOP, effect_offsets, n_steps_for
 
 
@@ -31,9 +31,11 @@ def _reference_derivative(t, state, veh, inp, fz, tire_py, tire_p, dt, effects, 
     ctx[[M, IZ, LF, LR, G, DT]] = m, iz, lf, lr, gravity, dt
     ctx[[FZF, FZR, MUF, MUR, STEER, SF, SR]] = fz[0], fz[1], inp[0], inp[0], inp[1], inp[2], inp[3]
     ctx[AX] = _reference_derivative.ax
+    ctx[[COS_YAW, SIN_YAW]] = math.cos(state[2]), math.sin(state[2])
     hooks = [e.hook.py_func for e in effects]
     for hook, o in zip(hooks, off):
         hook(PHASE_LOADS, t, state, ctx, ep, o)
+    ctx[[COS_STEER, SIN_STEER]] = math.cos(ctx[STEER]), math.sin(ctx[STEER])
     body_from_global = _rot(state[2]).T
     v_body = body_from_global @ state[3:5]
     r = state[5]
@@ -76,8 +78,10 @@ def _reference_held(t, state, veh, inp, fz, effects, ep, off, gravity, dt) -> bo
     ctx[[M, IZ, LF, LR, G, DT]] = *veh, gravity, dt
     ctx[[FZF, FZR, MUF, MUR, STEER, SF, SR]] = fz[0], fz[1], inp[0], inp[0], inp[1], inp[2], inp[3]
     still = np.array([state[0], state[1], state[2], 0.0, 0.0, 0.0])
+    ctx[[COS_YAW, SIN_YAW]] = math.cos(state[2]), math.sin(state[2])
     for e, o in zip(effects, off):
         e.hook.py_func(PHASE_LOADS, t, still, ctx, ep, o)
+    ctx[[COS_STEER, SIN_STEER]] = math.cos(ctx[STEER]), math.sin(ctx[STEER])
     for e, o in zip(effects, off):
         e.hook.py_func(PHASE_FORCES, t, still, ctx, ep, o)
     grip = ctx[MUF] * ctx[FZF], ctx[MUR] * ctx[FZR]

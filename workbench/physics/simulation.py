@@ -63,8 +63,8 @@ import numpy as np
 
 from tire_models import V_REG
 
-from workbench.effects import (AX, DFF, DFR, DT, FXB, FYB, FZF, FZR, IZ, LF, LR, MUF, MUR, MZB, N_CTX, N_INPUTS, PHASE_FORCES,
-                      PHASE_LOADS, SF, SFF, SFR, SR, STEER, G, M)
+from workbench.effects import (AX, COS_STEER, COS_YAW, DFF, DFR, DT, FXB, FYB, FZF, FZR, IZ, LF, LR, MUF, MUR, MZB, N_CTX,
+                               N_INPUTS, PHASE_FORCES, PHASE_LOADS, SF, SFF, SFR, SIN_STEER, SIN_YAW, SR, STEER, G, M)
 from workbench.physics.specialise import fingerprint, kernel_array, specialise, tag
 
 #: a run rests below this CG speed (m/s) ...
@@ -77,6 +77,8 @@ R_STOP = math.radians(0.5)
 U_EPS = 0.01
 
 N_STATE = 6
+#: where a run's ``base`` array keeps the last angle a hook steered to, then its cos and sin
+STEERED = N_INPUTS
 
 
 @nb.njit(cache=True, inline="always")
@@ -236,16 +238,22 @@ def _hooks_step(phase, t, st, ctx, ep, eon, eoff):
 def _derivative_effects(t, X, Y, PSI, VX, VY, R, base, ch, sh, ctx, st, ep, eon, eoff, pf, pr, cap_f, cap_r):
     """Template: time derivative with effect hooks; ``ctx`` carries their view of the run (workbench.effects).
 
-    ``base``: the run's (F_zf, F_zr, mu_f, mu_r, H, s_f, s_r); ``ch, sh``: cos, sin H.
+    ``base``: the run's (F_zf, F_zr, mu_f, mu_r, H, s_f, s_r), then the last angle a hook steered
+    to and its cos and sin (:data:`STEERED`); ``ch, sh``: cos, sin H.
     """
     for q in range(N_INPUTS):
         ctx[q] = base[q]
     st[0], st[1], st[2], st[3], st[4], st[5] = X, Y, PSI, VX, VY, R
-    _HOOKS(PHASE_LOADS, t, st, ctx, ep, eon, eoff)
-    if ctx[STEER] != base[STEER]:  # a hook steered: only then pay for the trigonometry
-        ch, sh = math.cos(ctx[STEER]), math.sin(ctx[STEER])
-    m = ctx[M]
     c, s = math.cos(PSI), math.sin(PSI)
+    ctx[COS_YAW], ctx[SIN_YAW] = c, s
+    _HOOKS(PHASE_LOADS, t, st, ctx, ep, eon, eoff)
+    if ctx[STEER] != base[STEER]:  # a hook steered: only then pay for the trigonometry, once per angle
+        if ctx[STEER] != base[STEERED]:
+            h = ctx[STEER]
+            base[STEERED], base[STEERED + 1], base[STEERED + 2] = h, math.cos(h), math.sin(h)
+        ch, sh = base[STEERED + 1], base[STEERED + 2]
+    ctx[COS_STEER], ctx[SIN_STEER] = ch, sh
+    m = ctx[M]
     lf, lr = ctx[LF], ctx[LR]
     uf, vf, ur, vr = _axle_velocities(c, s, VX, VY, R, lf, lr, ch, sh)
     dff, sff = _axle_force(uf, vf, ctx[SF], ctx[FZF], ctx[MUF], pf, _TIRE, cap_f)
@@ -274,9 +282,11 @@ def _held(t, X, Y, PSI, base, ctx, st, ep, eon, eoff):
     for q in range(N_INPUTS):
         ctx[q] = base[q]
     st[0], st[1], st[2], st[3], st[4], st[5] = X, Y, PSI, 0.0, 0.0, 0.0
+    ctx[COS_YAW], ctx[SIN_YAW] = math.cos(PSI), math.sin(PSI)
     ax = ctx[AX]
     ctx[AX] = 0.0  # standing still: no acceleration, so no load transfer, whatever the last step had
     _HOOKS(PHASE_LOADS, t, st, ctx, ep, eon, eoff)
+    ctx[COS_STEER], ctx[SIN_STEER] = math.cos(ctx[STEER]), math.sin(ctx[STEER])
     ctx[DFF], ctx[SFF], ctx[DFR], ctx[SFR] = 0.0, 0.0, 0.0, 0.0
     ctx[FXB], ctx[FYB], ctx[MZB] = 0.0, 0.0, 0.0
     _HOOKS(PHASE_FORCES, t, st, ctx, ep, eon, eoff)
@@ -298,7 +308,8 @@ def _run(state0, veh, inp, fz, pf, pr, ep, eon, eoff, dt, n_steps, gravity, samp
     n_samples = sample_times.shape[0]
     ctx = np.zeros(N_CTX)
     st = np.zeros(N_STATE)
-    base = np.zeros(N_INPUTS)
+    base = np.zeros(N_INPUTS + 3)
+    base[STEERED] = math.nan  # no angle steered to yet
     X, Y, PSI, VX, VY, R = state0[0], state0[1], state0[2], state0[3], state0[4], state0[5]
     m, iz, lf, lr = veh[0], veh[1], veh[2], veh[3]
     fzf, fzr, mu, s_f, s_r = fz[0], fz[1], inp[0], inp[2], inp[3]
