@@ -536,3 +536,16 @@ def test_effects_study_checks_its_output_folder_before_any_run(tmp_path, capsys)
         code, err = cli(capsys, "effects-study", study, "--smoke", "--out", out, "--no-progress")
         assert code == 2 and "--out" in err, (out, err)
     assert a_file.read_text() == "mine" and not Path("/runs.csv").exists()
+
+
+def test_a_tracking_rate_past_the_work_budget_exits_2_before_allocating(tmp_path, capsys):
+    """Probe: `workbench synth --rate 1e9` asked numpy for 127 GiB and ended in a MemoryError (exit 1).
+    The tracked samples per vehicle are now held to the steps' work budget (plausibility.MAX_STEPS):
+    exit 2 naming --rate, nothing written (before, 1 MHz wrote 250 MB for 20 s and failed as a bug,
+    exit 1: the case it made was over the loader's file limit). 10 kHz over the case's 2.65 s of
+    motion (26,500 samples) is still allowed; 1 MHz (2.65 million) is not."""
+    out = tmp_path / "s.toml"
+    code, err = cli(capsys, "synth", CASE, "--effect", "road_grade:grade_percent=5", "--noise", "0.03,0.5",
+                    "--rate", "1e6", "--seed", "1", "--out", out)
+    assert code == 2 and "--rate:" in err and "work budget" in err, err
+    assert not list(tmp_path.iterdir())

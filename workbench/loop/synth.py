@@ -34,6 +34,7 @@ import numpy as np
 from workbench import io, registry
 from workbench.cases.case import Case, EffectDecl, RestObservation, Trajectory, load_case
 from workbench.cases.addressing import TIME_OFFSET
+from workbench.cases.plausibility import MAX_STEPS
 from workbench.errors import InputError, Problem
 from workbench.physics.model import CaseModel
 from workbench.fit.objective import wrap_angle
@@ -235,6 +236,10 @@ def make_synthetic(case: Case, effects: list[EffectSpec], sigma_xy: float, sigma
     first = model.simulate(x, dt=dt)
     t_end = np.where(first.at_rest[0], first.t_rest[0], case.t_max)
     n_samples = int(math.floor(float(t_end.max()) * rate + 1e-9))
+    if n_samples > MAX_STEPS:  # the work budget a case's steps have (--rate 1e9 asked for 127 GiB)
+        raise InputError(f"{rate:g} samples per second over the {float(t_end.max()):.3g} s the vehicles move is "
+                         f"{n_samples:,} tracked samples per vehicle, over the work budget of {MAX_STEPS:,}; "
+                         f"lower the rate", key="--rate")
     times = np.round(np.arange(1, n_samples + 1) / rate, 9)
     out = model.simulate(x, times, dt=dt)
     rng = np.random.default_rng(seed)
