@@ -155,11 +155,12 @@ def test_bad_options_are_named(walkers, steps, burn, message):
 
 
 def test_cli_bad_options_exit_2_and_write_nothing(tmp_path, capsys):
-    """`workbench posterior` with an odd walker count, or burn-in as long as the chain: exit 2, one
-    line naming the option, no traceback, no output folder."""
+    """`workbench posterior` with an odd walker count, burn-in as long as the chain, or a chain too
+    big to keep in memory (10^6 walkers x 100 steps asked for 9 GB before the limit
+    posterior.MAX_CHAIN_NUMBERS): exit 2, one line naming the option, no traceback, no output folder."""
     out = tmp_path / "post"
     for extra, named in ((["--walkers", "21"], "--walkers"), (["--steps", "50", "--burn", "50"], "--burn"),
-                         (["--seed", "-1"], "--seed")):
+                         (["--seed", "-1"], "--seed"), (["--walkers", "1000000", "--steps", "100", "--burn", "10"], "--walkers")):
         assert main(["posterior", str(TRACKED), "--out", str(out), *extra]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "error" in err[0] and named in err[0], err

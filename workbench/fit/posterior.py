@@ -67,6 +67,10 @@ BURN = 1000
 MIN_TAU_MULTIPLE = 50
 #: start ball: this fraction of the Laplace approximation's standard deviations
 BALL = 0.1
+#: the chain is kept in memory: at most this many numbers (walkers x steps x parameters, 8 bytes
+#: each: 400 MB; the longest run measured, 48 x 40,000 x 15, is 29 million); 10^6 walkers x 100
+#: steps asked for 9 GB before any step
+MAX_CHAIN_NUMBERS = 50_000_000
 #: split R-hat above this warns (Vehtari et al. 2021)
 RHAT_LIMIT = 1.01
 #: credible levels, percent -> (lower, upper) quantiles (equal-tailed)
@@ -358,6 +362,10 @@ def check_options(n_params: int, walkers: int | None, steps: int, burn: int, mov
         problems.append(Problem("", "--steps", f"must be at least 2, not {steps}"))
     if burn < 0 or burn > steps - 2:
         problems.append(Problem("", "--burn", f"must be in [0, steps - 2] = [0, {max(steps - 2, 0)}], not {burn}"))
+    if not problems and w * steps * n_params > MAX_CHAIN_NUMBERS:
+        problems.append(Problem("", "--walkers", f"{w:,} walkers x {steps:,} steps x {n_params} parameters is a chain "
+                                f"of {w * steps * n_params:,} numbers, over the limit of {MAX_CHAIN_NUMBERS:,} "
+                                f"(kept in memory); fewer walkers or steps (--steps)"))
     if problems:
         raise InputError(problems)
     return w
