@@ -549,3 +549,26 @@ def test_a_tracking_rate_past_the_work_budget_exits_2_before_allocating(tmp_path
                     "--rate", "1e6", "--seed", "1", "--out", out)
     assert code == 2 and "--rate:" in err and "work budget" in err, err
     assert not list(tmp_path.iterdir())
+
+
+def test_local_workers_are_held_to_the_cpus_this_process_may_use(monkeypatch, capsys):
+    """Probe: `workbench run ... --workers 400` on the 2-core machine started 401 processes holding
+    7 GB within 15 s (and 100000 would have exhausted the machine) with no error. Now local
+    workers beyond the CPUs this process may use (os.sched_getaffinity, here made {0, 1}) are
+    cut to that many with a warning on stderr; a remote Dask scheduler's are not cut; what is
+    not a positive integer is refused (InputError: exit 2 naming --workers)."""
+    from workbench.errors import InputError
+    from workbench.studies.execution import local_workers
+
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    assert local_workers(2) == 2 and capsys.readouterr().err == ""
+    assert local_workers(400) == 2
+    assert "--workers 400" in capsys.readouterr().err
+    assert local_workers(400, local=False) == 400
+    for bad in (0, -1, 1.5, True, "2"):
+        with pytest.raises(InputError, match="--workers"):
+            local_workers(bad)
+    # through a command: refused before any work (nothing written)
+    out = ROOT / "results" / "never-written-by-this-test"
+    code = main(["run", str(ROOT / "experiments" / "paper-artificial.toml"), "--workers", "0", "--out", str(out)])
+    assert code == 2 and "--workers" in capsys.readouterr().err and not out.exists()

@@ -34,7 +34,7 @@ import numpy as np
 from workbench import io
 from workbench.cases.schema import read_toml
 from workbench.errors import InputError, Problem
-from workbench.studies.execution import execute
+from workbench.studies.execution import execute, local_workers
 
 KEY_COLUMNS = ["role", "scenario", "effect", "size", "noise_xy", "noise_yaw_deg", "seed"]
 ROLES = ("calibration", "clean", "effect")
@@ -296,8 +296,7 @@ def run_study(config: str, out: str | None = None, workers: int = 1, only: list[
     """Run the study (or, with ``smoke``, :func:`smoke_tasks` into ``results/<name>-smoke``: a smoke
     run has a smaller budget, so its rows must never be taken for the study's on resuming)."""
     study = load_study(config)
-    if not isinstance(workers, int) or workers < 1:
-        raise InputError(f"must be a positive integer, not {workers!r}", key="--workers")
+    workers = local_workers(workers)
     # --out checked (a file, a system folder, unwritable) before any work; the tables' output set too
     out_dir = io.output_set(Path(out) if out else Path("results") / (study["name"] + ("-smoke" if smoke else "")),
                             TABLE_FILES, force=force, command="effects-study").out_dir

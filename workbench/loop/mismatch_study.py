@@ -261,11 +261,10 @@ def run_study(config: str, out: str | None = None, workers: int = 1, smoke: bool
     without ``--force`` (start over) and never continued without ``--resume``.
     """
     from workbench import io
-    from workbench.studies.execution import execute
+    from workbench.studies.execution import execute, local_workers
     from workbench.studies.experiment import read_done
 
-    if not isinstance(workers, int) or workers < 1:
-        raise InputError(f"must be a positive integer, not {workers!r}", key="--workers")
+    workers = local_workers(workers)
     cfg = load_config(config, smoke, seeds)
     outs = io.output_set(Path(out) if out else Path("results") / (cfg.get("name", "mismatch") + ("-smoke" if smoke else "")),
                          ["summary.json"], force=force, command="mismatch-study")

@@ -43,7 +43,7 @@ from workbench import io, registry
 from workbench.cases.case import load_case
 from workbench.cases.schema import Key, Walker, read_toml
 from workbench.errors import InputError, Problem
-from workbench.studies.execution import die_with_parent
+from workbench.studies.execution import die_with_parent, local_workers
 
 COLUMNS = [
     "case", "tire_model", "vehicle", "speed_parameter", "speed_measured_kmh", "speed_estimated_kmh",
@@ -355,8 +355,7 @@ def run_validation(config: str | Path, out: str | Path | None = None, workers: i
     ``resume`` keeps those made with the same settings and runs only the rest. Returns the folder
     and the terminal summary (:func:`summary_lines`)."""
     cfg = load_config(config)
-    if not isinstance(workers, int) or workers < 1:
-        raise InputError(f"must be a positive integer, not {workers!r}", key="--workers")
+    workers = local_workers(workers)
     outs = io.output_set(Path(out) if out else Path("results") / cfg["name"],
                          ["tables/validation.csv", "validation.json", "plots/speed_profiles.png"], force=force,
                          command="validate")

@@ -17,6 +17,23 @@ from workbench.cases.schema import Key, Walker, read_toml
 from workbench.errors import InputError
 
 
+def local_workers(workers, local: bool = True) -> int:
+    """The worker processes to start for ``--workers``: InputError (exit 2) unless a positive integer;
+    where they run on this machine (``local``), at most the CPUs this process may use, with a
+    warning on stderr. Why: every worker is a process that loads numpy, numba and the compiled
+    kernels; ``--workers 400`` on the 2-core machine started 401 processes holding 7 GB within
+    15 s, still growing (``--workers 100000`` would have taken the machine down), and more
+    processes than CPUs run no faster."""
+    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
+        raise InputError(f"must be a positive integer, not {workers!r}", key="--workers")
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    if local and workers > cpus:
+        print(f"warning: --workers {workers}: this process may use {cpus} CPU(s); running {cpus} worker "
+              f"process(es)", file=sys.stderr)
+        return cpus
+    return workers
+
+
 def execute(todo: list[dict], run, finished, workers: int = 1, executor: str = "local",
             scheduler: str | None = None, security=None, pool=None) -> None:
     """Call ``run(task)`` for every task, and ``finished(row)`` in this process as each one ends.
