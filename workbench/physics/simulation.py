@@ -56,7 +56,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numba as nb
 import numpy as np
@@ -66,6 +65,8 @@ from tire_models import V_REG
 from workbench.effects import (AX, COS_STEER, COS_YAW, DFF, DFR, DT, FXB, FYB, FZF, FZR, IZ, LF, LR, MUF, MUR, MZB, N_CTX,
                                N_INPUTS, PHASE_FORCES, PHASE_LOADS, SF, SFF, SFR, SIN_STEER, SIN_YAW, SR, STEER, G, M)
 from workbench.physics.specialise import fingerprint, kernel_array, specialise, tag
+# the shared kernel's plan (MAX_FLAT_HOOKS: how many hooks _hooks_flat holds), re-exported here
+from workbench.physics.shared_kernel import MAX_FLAT_HOOKS, _registered_effects, kernel_plan, spread_switches
 
 #: a run rests below this CG speed (m/s) ...
 V_STOP = 0.05
@@ -187,8 +188,6 @@ def any_hook_on(eon):
     return False
 
 
-#: hooks that :func:`_hooks_flat` calls in one function; a longer list is chained (:func:`_hooks_step`)
-MAX_FLAT_HOOKS = 12
 
 
 def _hooks_flat(phase, t, st, ctx, ep, eon, eoff):
@@ -512,60 +511,6 @@ def kernels(tire_model, effects=()) -> Kernels:
             run_lanes = done["_RUN_LANES"]
         found = _KERNELS[functions] = Kernels(suffix, cache, done["_RUN"], done["simulate_runs"], run_lanes)
     return found
-
-
-@lru_cache(maxsize=None)
-def _registered_effects() -> tuple:
-    """Every registered effect the cache can key, in registry (name) order; () when one fails to load."""
-    from workbench import registry  # here: the registry's plugins import this package
-
-    try:
-        effects = tuple(registry.load("effects", name) for name in registry.names("effects"))
-    except Exception:  # a broken plugin is reported where it is used; here it only costs the shared kernel
-        return ()
-    if fingerprint(tuple(e.hook for e in effects)) is None:
-        effects = tuple(e for e in effects if fingerprint((e.hook,)) is not None)
-    return effects
-
-
-def kernel_plan(effects) -> tuple[tuple, np.ndarray | None]:
-    """The effect list whose kernel serves ``effects``, and where each of them sits in it.
-
-    Why: a kernel compiled per effect list costs a compilation (several seconds) for every
-    list a diagnosis tries, in every fresh installation. So registered effects, each at
-    most once and in registry order, share one kernel per tyre model that holds every
-    registered effect's hook; the hooks of effects not asked for are switched off per run
-    (``eon`` 0), and a switched-off hook is skipped, so the numbers are those of a kernel
-    compiled for ``effects`` alone: the same hooks run in the same order on the same
-    parameters. An effect counts as registered when its hook is a registered effect's (a
-    copy of a plugin with other bounds shares the kernel). Any other list (a
-    repeated effect, another order, a hook not in the registry) gets a kernel of its own,
-    its hooks run in its order. Returns
-    ``(effects, None)`` then, else ``(registered effects, positions)``.
-    """
-    effects = tuple(effects)
-    if not effects:
-        return effects, None
-    registered = _registered_effects()
-    if len(registered) > MAX_FLAT_HOOKS:  # switched-off hooks would be chained calls: slower than a compilation
-        return effects, None
-    pos = []
-    for e in effects:
-        k = next((i for i, r in enumerate(registered) if r.hook is e.hook), None)  # a kernel is its hooks
-        if k is None or (pos and k <= pos[-1]):
-            return effects, None
-        pos.append(k)
-    return registered, np.asarray(pos, dtype=np.int64)
-
-
-def spread_switches(positions, n_hooks: int, on: np.ndarray, off: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``on`` (rows, n) and ``off`` (n,) of a plan's effects as the shared kernel's (rows, n_hooks), (n_hooks,)."""
-    on = np.atleast_2d(on)
-    wide_on = np.zeros((on.shape[0], n_hooks))
-    wide_on[:, positions] = on
-    wide_off = np.zeros(n_hooks, dtype=np.int64)
-    wide_off[positions] = off
-    return np.ascontiguousarray(wide_on), wide_off
 
 
 _NO_EFFECT_PARAMS = np.zeros((1, 1))
