@@ -640,6 +640,24 @@ def test_effect_declared_for_one_vehicle_acts_on_that_vehicle_only(tmp_path):
         load_case(p)
 
 
+@pytest.mark.parametrize("name", EFFECTS)
+def test_every_effect_declared_for_one_vehicle_leaves_the_other_bitwise_alone(name):
+    """Each registered effect declared on B only, at values where it acts: A's rest position is
+    bitwise the base model's, B's is not. A's post-impact run sees no hook (CaseModel packs an
+    effect's parameters only for the vehicles it acts on, and the kernel runs a hook only where it
+    is switched on), and the impact comes before the effects; so any difference in A's rest
+    means an effect leaked onto the wrong car. B's rest moves: the values act (ACTIVE)."""
+    e = effect(name)
+    decl = EffectDecl(name, name, {p.name: float(ACTIVE[name].get(p.name, p.default)) for p in e.params},
+                      vehicle="B")
+    case = dataclasses.replace(CASE, effects=(decl,))
+    x = np.array([[CASE.truth[n] for n in CASE.parameters]])
+    with_effect = CaseModel(case, "gim").simulate(x).rest
+    base = BASE.simulate(x).rest
+    assert (with_effect[0, 0] == base[0, 0]).all()
+    assert np.abs(with_effect[0, 1] - base[0, 1]).max() > 1e-6
+
+
 @njit(HOOK_SIG, cache=True)
 def _slots_checker(phase, t, state, ctx, p, off):
     """A test hook: pushes the car hard (and in the hold test, off its rest) wherever the kernel's

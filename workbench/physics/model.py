@@ -113,6 +113,9 @@ class CaseModel:
             self.effects.append((effect, [col[f"{decl.id}.{n}"] for n in effect.param_names]))
         # which declared effect acts on which vehicle (rows: vehicles, in case order)
         self.effect_on = np.array([[1.0 if d.vehicle in (None, v.id) else 0.0 for d in case.effects] for v in vs])
+        # where each effect's block starts in a run's packed parameters (the kernel's eff_off)
+        self._packed_at = np.cumsum([0] + [e.n_packed for e, _ in self.effects]).tolist()
+        self._packed_width = self._packed_at[-1]
 
     @property
     def x0(self) -> np.ndarray:
@@ -207,15 +210,25 @@ class CaseModel:
         return veh.reshape(m, 4), fz.reshape(m, 2), tire_p.reshape((m,) + self.tire_p.shape[1:])
 
     def effect_params(self, v: np.ndarray) -> np.ndarray | None:
-        """Packed effect parameters per run, (V N, K), runs ordered candidate by candidate."""
+        """Packed effect parameters per run, (V N, K), runs ordered candidate by candidate.
+
+        A vehicle an effect does not act on (``effect_on`` 0) gets zeros in that effect's block: its
+        hook never runs there, so the values are never read, and skipping the pack halves the
+        Python work of a one-vehicle variant (this runs at every evaluation of a diagnosis:
+        14 of 127 s profiled in one, benchmarks/bench_mismatch_task.py)."""
         if not self.effects:
             return None
-        per_vehicle = []
-        for vehicle in self.case.vehicles:
-            blocks = [effect.pack({name: v[:, c] for name, c in zip(effect.param_names, cols)}, vehicle,
-                                  self.case.gravity) for effect, cols in self.effects]
-            per_vehicle.append(np.concatenate([np.atleast_2d(b).reshape(v.shape[0], -1) for b in blocks], axis=1))
-        return np.stack(per_vehicle, axis=1).reshape(self.n_vehicles * v.shape[0], -1)
+        n = v.shape[0]
+        out = np.zeros((n, self.n_vehicles, self._packed_width))
+        for k, vehicle in enumerate(self.case.vehicles):
+            for e, (effect, cols) in enumerate(self.effects):
+                if self.effect_on[k, e] == 0.0:
+                    continue
+                a = self._packed_at[e]
+                block = effect.pack({name: v[:, c] for name, c in zip(effect.param_names, cols)}, vehicle,
+                                    self.case.gravity)
+                out[:, k, a:a + effect.n_packed] = np.reshape(block, (n, effect.n_packed))
+        return out.reshape(self.n_vehicles * n, -1)
 
     def simulate(self, X: np.ndarray, sample_times: np.ndarray | None = None, *, dt: float | None = None) -> BatchResult:
         """Impact and post-impact simulation of every row of X (N, P)."""
