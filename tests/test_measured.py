@@ -348,7 +348,7 @@ def test_speed_warns_of_no_degrees_of_freedom_and_of_parameters_held_by_a_bound(
     from workbench.fit.speed import fit_warnings
 
     bounds = np.array([[0.0, 1.0], [-1.0, 1.0], [5.0, 100.0]])
-    res = SimpleNamespace(n_residuals=3, n_parameters=3, chi2_min=2.0, model_adequate=True,
+    res = SimpleNamespace(n_residuals=3, n_parameters=3, chi2_min=2.0, model_adequate=True, case=None,
                           problem=SimpleNamespace(names=["e_n", "e_t", "A.speed_kmh"],
                                                   model=SimpleNamespace(bounds=lambda: bounds)),
                           fit=SimpleNamespace(x=np.array([1.0, -0.66, 5.0 + 1e-7])))

@@ -248,3 +248,84 @@ def test_shipped_cases_pass_the_limits():
     for p in cases:
         case = load_case(p)
         assert np.isfinite(case.t_max / case.dt)
+
+
+def test_a_point_outside_a_cars_outline_is_measured_from_its_rectangle():
+    """plausibility.outside_outline against closed forms on car A of the example (at the origin,
+    yaw 0; front = l_f 1.10 + overhang 0.90 = 2.00 m ahead of the CG, rear 2.40 m behind, half width
+    0.875 m): the impact centre (2.0, 0.2) is on the bumper (0), (5, 0) is 3 m ahead, (0, 1.875)
+    1 m beside, (5, 4.875) sqrt(3^2 + 4^2) = 5 m from the corner, (-3.4, 0) 1 m behind."""
+    from workbench.cases.case import load_case
+
+    a = load_case(CASE).vehicles[0]
+    for (px, py), d in (((2.0, 0.2), 0.0), ((5.0, 0.0), 3.0), ((0.0, 1.875), 1.0), ((5.0, 4.875), 5.0),
+                        ((-3.4, 0.0), 1.0), ((0.0, 0.0), 0.0)):
+        assert plausibility.outside_outline(a, px, py) == pytest.approx(d, abs=1e-12), (px, py)
+
+
+GEOMETRY_PROBES = [  # each gave exit 0 and a confident answer before
+    ("centre 198 m away", ("x = 2.0                                     # A", "x = 200.0  # A"),
+     ("impact.x", "lies 198 m outside vehicle A's outline")),
+    ("the cars on top of each other", ("x = 4.35\ny = 0.3", "x = 0.0\ny = 0.0"),
+     ("vehicles[0].impact_state", "lies inside vehicle B's outline")),
+]
+
+
+@pytest.mark.parametrize("what,change,needles", GEOMETRY_PROBES, ids=[p[0] for p in GEOMETRY_PROBES])
+def test_an_impact_configuration_no_collision_has_exits_2(what, change, needles, tmp_path, capsys):
+    """An impact centre more than CENTRE_OUTSIDE_HARD_M (2 m) outside a car's outline, or a car's CG
+    inside the other's outline (an overlap of half a car), describes no collision: exit 2 naming
+    the key, nothing written, for simulate and estimate alike."""
+    case = _case(tmp_path, change)
+    for cmd in ("simulate", "estimate"):
+        _exit_2_nothing_written(tmp_path, capsys, [cmd, case], *needles)
+
+
+def test_an_impact_centre_a_metre_outside_a_car_warns(tmp_path):
+    """The centre 1 m ahead of A's front bumper (3.0, 0.2), inside neither car's reach of 2 m but
+    beyond the 0.5 m plausible: exit 0 with a warning naming A; the example's own centre, on the
+    bumper, gives none."""
+    out = tmp_path / "sim"
+    case = _case(tmp_path, ("x = 2.0                                     # A", "x = 3.0  # A"),
+                 ("x = 4.35\ny = 0.3", "x = 5.35\ny = 0.3"))
+    assert main(["simulate", str(case), "--out", str(out)]) == 0
+    w = json.loads((out / "summary.json").read_text())["warnings"]
+    assert any("lies 1 m outside vehicle A's outline" in m for m in w), w
+    from workbench.cases.case import load_case
+
+    assert plausibility.geometry_warnings(load_case(CASE), {}) == []
+
+
+def test_estimate_warns_where_the_fit_misses_or_a_bound_holds_it(tmp_path, capsys):
+    """A's observed rest moved 86 m behind the impact, where no post-impact slide of a forward-moving
+    car ends: the fit ends far from it. `estimate` exits 0 (the answer is written) but warns, on
+    the terminal and in result.json: A's rest missed by more than 5 sigma (the default 0.05 m),
+    and the parameters the fit drove to a bound named. The example itself (its rest positions made
+    by the model) gives none of these warnings."""
+    case = _case(tmp_path, ("x = 5.936", "x = -80.0"))
+    out = tmp_path / "est"
+    assert main(["estimate", str(case), "--max-evals", "300", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    w = json.loads((out / "result.json").read_text())["warnings"]
+    assert any(m.startswith("A: the fitted rest position is") and "the defaults" in m for m in w), w
+    assert any("end of its range" in m for m in w), w
+    assert "warning: A: the fitted rest position" in err
+    out2 = tmp_path / "est2"
+    assert main(["estimate", str(CASE), "--max-evals", "300", "--out", str(out2)]) == 0
+    w = json.loads((out2 / "result.json").read_text())["warnings"]
+    assert not any("fitted rest position" in m or "end of its range" in m or "inadequate" in m for m in w), w
+
+
+def test_a_bound_that_is_a_physical_limit_is_named_as_one():
+    """adequacy.bound_warnings: a slip at 0 (its physical limit, plausibility.QUANTITIES) is said to be
+    at its physical limit; a friction at the bound 1.0 (physical limit 3) is said to be held by
+    the bound; a value inside its range is not named."""
+    from workbench.cases.case import load_case
+    from workbench.fit.adequacy import bound_warnings
+
+    case = load_case(CASE)
+    w = bound_warnings(["A.slip_front", "A.friction", "B.friction"], [0.0, 1.0, 0.5],
+                       [[0.0, 1.0], [0.0, 1.0], [0.0, 1.0]], case)
+    assert len(w) == 2
+    assert w[0].startswith("A.slip_front = 0 is at the low end") and "its physical limit" in w[0]
+    assert w[1].startswith("A.friction = 1 is at the high end") and "the bound, not the data, holds it" in w[1]

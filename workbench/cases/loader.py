@@ -566,6 +566,9 @@ def load(path: Path, data_root: str | Path | None = None) -> Case:
                   f"({impact.x:g}, {impact.y:g}): closing speed along the normal {closing:+.3f} m/s "
                   f"(g.n = {-closing:+.3f} m/s, must be negative; n points from vehicles[0] "
                   "towards vehicles[1])")
+    if len(vehicles) == 2 and w.clean("vehicles", "impact"):
+        for key, msg in plausibility.geometry_problems(case):
+            w.add(key, msg)
     if w.problems:
         raise InputError(w.problems)
     return dataclasses.replace(case, parameters=dict(d["parameters"]), priors=dict(d["priors"]),

@@ -175,6 +175,17 @@ def _hard(spec, si, factor, unit):
     return spec.check(si)  # a ParamSpec: its bounds are the limit
 
 
+def physical_limits(case, name: str) -> tuple[float, float] | None:
+    """The physical limit [lo, hi] of parameter ``name`` in its name's unit (a quantity's hard
+    range, an effect or impact-model parameter's bounds), or None if unknown."""
+    found = _spec(case, name)
+    if found is None:
+        return None
+    spec, factor, _ = found
+    lo, hi = spec.hard if isinstance(spec, Quantity) else spec.bounds
+    return lo / factor, hi / factor
+
+
 def check_value(case, name: str, value: float) -> str | None:
     """Message when parameter ``name`` (in its name's unit) is outside its physical limit."""
     found = _spec(case, name)
@@ -218,6 +229,70 @@ def check_case(case) -> list[tuple[str, str]]:
         if speed and math.isfinite(v.impact_state.speed):
             out.append((f"{where}.{case.state_table}.speed_kmh", speed))
     return out + budget_problems(case, case.dt)
+
+
+#: the impact centre is where the impulse acts: in the contact region, which lies inside both
+#: undeformed outlines (they overlap there by the crush). Farther than this (m) outside a car's
+#: outline at the impact no part of that car is there: bad input (exit 2)
+CENTRE_OUTSIDE_HARD_M = 2.0
+#: farther than this (m) outside an outline: a warning (the impact positions, or a fitted centre,
+#: deserve a second look; a reconstruction places them to a few decimetres)
+CENTRE_OUTSIDE_PLAUSIBLE_M = 0.5
+
+
+def outside_outline(v, px: float, py: float) -> float:
+    """Distance (m) of the point (px, py) from vehicle ``v``'s undeformed body rectangle at the
+    impact (its impact_state position and yaw; length, width, front = l_f + front overhang);
+    0 inside."""
+    s = v.impact_state
+    c, sn = math.cos(s.yaw), math.sin(s.yaw)
+    dx, dy = px - s.x, py - s.y
+    along, across = c * dx + sn * dy, -sn * dx + c * dy
+    front = v.cg_to_front_axle + v.front_overhang
+    d_along = max(front - v.length - along, 0.0, along - front)
+    d_across = max(abs(across) - v.width / 2.0, 0.0)
+    return math.hypot(d_along, d_across)
+
+
+def _centre_outside(case, cx: float, cy: float) -> list[tuple[int, float]]:
+    return [(i, outside_outline(v, cx, cy)) for i, v in enumerate(case.vehicles)]
+
+
+def geometry_problems(case) -> list[tuple[str, str]]:
+    """(key, message) for an impact configuration no collision has: the centre beyond
+    :data:`CENTRE_OUTSIDE_HARD_M` outside a car's outline, or a car's CG inside the other's
+    outline (half a car or more of overlap: far beyond any crush). Two-vehicle cases only."""
+    if case.impact is None or len(case.vehicles) != 2:
+        return []
+    out = []
+    imp = case.impact
+    for i, d in _centre_outside(case, imp.x, imp.y):
+        if d > CENTRE_OUTSIDE_HARD_M:
+            v = case.vehicles[i]
+            out.append(("impact.x", f"the impact centre ({imp.x:g}, {imp.y:g}) lies {d:.3g} m outside "
+                        f"vehicle {v.id}'s outline at the impact (CG at ({v.impact_state.x:g}, "
+                        f"{v.impact_state.y:g}), yaw {math.degrees(v.impact_state.yaw):g} deg): the impulse "
+                        f"acts where both cars are, and more than {CENTRE_OUTSIDE_HARD_M:g} m from a car none "
+                        f"of it is there; check [impact] x, y and vehicles[{i}].impact_state"))
+    for i, (v, other) in enumerate(zip(case.vehicles, case.vehicles[::-1])):
+        if outside_outline(other, v.impact_state.x, v.impact_state.y) == 0.0:
+            out.append((f"vehicles[{i}].impact_state", f"vehicle {v.id}'s CG ({v.impact_state.x:g}, "
+                        f"{v.impact_state.y:g}) lies inside vehicle {other.id}'s outline at the impact: the "
+                        "bodies would overlap by half a car or more, far beyond any crush; check both "
+                        "vehicles' impact_state positions and yaws"))
+    return out
+
+
+def geometry_warnings(case, values: dict[str, float]) -> list[str]:
+    """The impact centre used (``values``' impact.x, impact.y over the case's) more than
+    :data:`CENTRE_OUTSIDE_PLAUSIBLE_M` outside a car's outline at the impact."""
+    if case.impact is None or len(case.vehicles) != 2:
+        return []
+    cx, cy = values.get("impact.x", case.impact.x), values.get("impact.y", case.impact.y)
+    return [f"impact: the centre ({cx:.3g}, {cy:.3g}) lies {d:.2g} m outside vehicle {case.vehicles[i].id}'s "
+            f"outline at the impact (more than {CENTRE_OUTSIDE_PLAUSIBLE_M:g} m): an impulse acts where both "
+            "cars are; check the centre and the positions at impact"
+            for i, d in _centre_outside(case, cx, cy) if d > CENTRE_OUTSIDE_PLAUSIBLE_M]
 
 
 def budget_problems(case, dt: float) -> list[tuple[str, str]]:
@@ -270,6 +345,7 @@ def warnings(case, values: dict[str, float], *, dt: float | None = None) -> list
             out.append(f"{v.id}.yaw_inertia: {v.yaw_inertia:g} kg m^2 is {ratio:.3g} x the regression m a b = "
                        f"{v.mass * v.cg_to_front_axle * v.cg_to_rear_axle:.4g} kg m^2 of road vehicles "
                        f"(plausible {INERTIA_RATIO[0]:g}-{INERTIA_RATIO[1]:g} x)")
+    out += geometry_warnings(case, values)
     for key, value in (("road.gravity", case.gravity), ("simulation.dt", case.dt if dt is None else dt),
                        ("simulation.t_max", case.t_max)):
         msg = QUANTITIES[key.split(".")[1]].implausible(value)

@@ -64,16 +64,26 @@ class Fit:
         return bool(r.success), str(r.message)
 
     def warnings(self) -> tuple[dict, list[str]]:
-        """Step-size check and warnings about the answer (plausibility, rest, energy)."""
+        """Step-size check and warnings about the answer: plausibility, rest, energy, and the fit
+        itself (workbench.fit.adequacy: chi2 of a ``wls`` fit, parameters on a bound, rest
+        positions missed by more than 5 sigma)."""
         from workbench.cases import addressing, plausibility
+        from workbench.fit import adequacy
         from workbench.physics import checks
 
         case = self.problem.case
         x = np.asarray(self.result.x, dtype=float)
         sim = self.problem.model.simulate(x[None, :])
         step, step_warnings = checks.step_size_check(case, self.problem.model, x, sim, case.dt)
+        fit = []
+        if self.problem.objective_name == "wls" and math.isfinite(self.result.fun):
+            bad = adequacy.inadequacy_warning(float(self.result.fun), self.problem.n_residuals, len(x))
+            fit += [bad] if bad else []
+        fit += adequacy.bound_warnings(self.problem.names, x, self.problem.model.bounds(), case)
+        if case.observations is not None and case.observations.rest:
+            fit += adequacy.rest_miss_warnings(case, self.rest_error())
         return step, (plausibility.warnings(case, addressing.values_used(case, self.x)) + checks.outcome_warnings(case, sim)
-                      + step_warnings)
+                      + step_warnings + fit)
 
     def parameter_error(self) -> dict[str, float]:
         truth = self.problem.case.truth

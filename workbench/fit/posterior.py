@@ -416,7 +416,7 @@ def sample(problem: CaseProblem, *, walkers: int | None = None, steps: int = STE
 
 def posterior_warnings(res: PosteriorResult) -> list[str]:
     """What a reader must know before trusting the intervals: convergence and model adequacy."""
-    from scipy.stats import chi2 as chi2_dist
+    from workbench.fit.adequacy import inadequacy_warning
 
     out = []
     alts = res.problem.case.alternatives
@@ -438,7 +438,8 @@ def posterior_warnings(res: PosteriorResult) -> list[str]:
     if not 0.15 <= acc <= 0.6:
         out.append(f"mean acceptance fraction {acc:.2f} is outside 0.15-0.6: the ensemble is stuck or the "
                    "posterior is badly scaled")
-    if res.fit.chi2 > chi2_dist.ppf(0.99, max(res.problem.n_residuals, 1)):
-        out.append(f"model inadequate: chi2 {res.fit.chi2:.1f} for {res.problem.n_residuals} residuals (above "
-                   "the 99 % point): the credible intervals are too narrow by an unknown factor")
+    bad = inadequacy_warning(res.fit.chi2, res.problem.n_residuals, len(res.names),
+                             "the credible intervals are too narrow by an unknown factor")
+    if bad:
+        out.append(bad)
     return out

@@ -278,9 +278,9 @@ class SpeedResult:
     @property
     def model_adequate(self) -> bool:
         """chi2_min within the 99 % range for the number of residuals (a generous test: dof unknown)."""
-        from scipy.stats import chi2 as chi2_dist
+        from workbench.fit.adequacy import chi2_adequate
 
-        return bool(self.chi2_min <= chi2_dist.ppf(0.99, max(self.n_residuals, 1)))
+        return chi2_adequate(self.chi2_min, self.n_residuals)
 
     def x_best(self) -> dict[str, float]:
         return {n: float(v) for n, v in zip(self.problem.names, self.fit.x)}
@@ -404,23 +404,18 @@ def profile_warnings(p: SpeedProfile) -> list[str]:
 
 def fit_warnings(res: SpeedResult) -> list[str]:
     """Model adequacy (chi2_min against the residuals' count and the degrees of freedom), and the
-    best fit's parameters that sit on a bound of their range."""
-    dof = res.n_residuals - res.n_parameters
-    ratio = f", chi2/dof {res.chi2_min / dof:.1f}" if dof > 0 else ""
+    best fit's parameters that sit on a bound of their range (workbench.fit.adequacy)."""
+    from workbench.fit.adequacy import bound_warnings, inadequacy_warning
+
     out = []
-    if dof <= 0:
+    if res.n_residuals - res.n_parameters <= 0:
         out.append(f"{res.n_parameters} parameters for {res.n_residuals} residuals (priors counted): no degrees "
                    "of freedom are left, so chi2 cannot test the model and the intervals rest on the priors")
-    if not res.model_adequate:
-        out.append(f"model inadequate: chi2 {res.chi2_min:.1f} for {res.n_residuals} residuals{ratio} (above the "
-                   "99 % point): the model does not explain the data at the stated sigmas, the intervals are too narrow")
-    names, bounds = (res.problem.names, res.problem.model.bounds()) if res.problem is not None else ([], [])
-    for name, v, (lo, hi) in zip(names, res.fit.x, bounds):
-        tol = 1e-6 * (hi - lo)
-        if v <= lo + tol or v >= hi - tol:
-            out.append(f"{name} = {v:.4g} is at the {'low' if v <= lo + tol else 'high'} end of its range "
-                       f"[{lo:g}, {hi:g}] in the best fit: the data push it there and the bound, not the data, "
-                       "holds it")
+    bad = inadequacy_warning(res.chi2_min, res.n_residuals, res.n_parameters, "the intervals are too narrow")
+    if bad:
+        out.append(bad)
+    if res.problem is not None:
+        out += bound_warnings(res.problem.names, res.fit.x, res.problem.model.bounds(), res.case)
     return out
 
 

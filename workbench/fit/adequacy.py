@@ -1,0 +1,81 @@
+"""What a reader must know about a best fit before trusting it: does the model explain the data,
+does a bound hold a parameter, is an observation missed by far.
+
+Shared by ``workbench estimate`` (workbench/fit/estimate.py) and ``workbench speed``
+(workbench/fit/speed.py), which print these as warnings on the terminal and list them under
+``warnings`` in their JSON.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+#: a fit is inadequate when its weighted chi2 exceeds this quantile of the chi-square distribution
+#: with as many degrees of freedom as residuals: a generous test (the parameters' count is not
+#: subtracted, since how many of them the data determine is not known)
+ADEQUACY_LEVEL = 0.99
+#: a rest position missed by more than this many of its sigmas (position or yaw) is named: at 5
+#: sigma a Gaussian error is a one-in-a-million event, so the model (or the sigma) is wrong there
+MISS_SIGMAS = 5.0
+
+
+def chi2_adequate(chi2: float, n_residuals: int) -> bool:
+    """chi2 within the :data:`ADEQUACY_LEVEL` quantile for ``n_residuals`` degrees of freedom."""
+    from scipy.stats import chi2 as chi2_dist
+
+    return bool(chi2 <= chi2_dist.ppf(ADEQUACY_LEVEL, max(n_residuals, 1)))
+
+
+def inadequacy_warning(chi2: float, n_residuals: int, n_parameters: int,
+                       consequence: str = "the answer is not to be trusted as it stands") -> str | None:
+    """A warning where :func:`chi2_adequate` fails (saying ``consequence``), else None."""
+    if chi2_adequate(chi2, n_residuals):
+        return None
+    dof = n_residuals - n_parameters
+    ratio = f", chi2/dof {chi2 / dof:.1f}" if dof > 0 else ""
+    return (f"model inadequate: chi2 {chi2:.1f} for {n_residuals} residuals{ratio} (above the "
+            f"{100 * ADEQUACY_LEVEL:g} % point): the model does not explain the data at the stated sigmas, "
+            f"{consequence}")
+
+
+def bound_warnings(names, x, bounds, case=None) -> list[str]:
+    """One warning per parameter of the fit ``x`` within 1e-6 of its range from a bound. With
+    ``case``, a bound that is the parameter's physical limit (a slip of 0, a friction of 0) is
+    said to be one: there the model, not the range, is what stops the fit."""
+    from workbench.cases.plausibility import physical_limits
+
+    out = []
+    for name, v, (lo, hi) in zip(names, np.asarray(x, dtype=float), np.asarray(bounds, dtype=float)):
+        tol = 1e-6 * (hi - lo)
+        if not (v <= lo + tol or v >= hi - tol):
+            continue
+        low = v <= lo + tol
+        end = lo if low else hi
+        limits = physical_limits(case, name) if case is not None else None
+        what = f"{name} = {v:.4g} is at the {'low' if low else 'high'} end of its range [{lo:g}, {hi:g}] in the best fit"
+        if limits is not None and abs(end - (limits[0] if low else limits[1])) <= tol:
+            out.append(f"{what}, its physical limit: the data push it there and the model cannot follow "
+                       "(an effect it lacks, or an observation it cannot explain)")
+        else:
+            out.append(f"{what}: the data push it there and the bound, not the data, holds it")
+    return out
+
+
+def rest_miss_warnings(case, rest_error: dict[str, dict[str, float]]) -> list[str]:
+    """A warning per observed rest position the fit misses by more than :data:`MISS_SIGMAS` of its
+    sigma in position or in yaw. ``rest_error``: vehicle -> distance_m, yaw_deg (Fit.rest_error)."""
+    out = []
+    for r in case.observations.rest if case.observations is not None else ():
+        e = rest_error.get(r.vehicle)
+        if e is None:
+            continue
+        n_xy, n_yaw = e["distance_m"] / r.sigma_xy, abs(math.radians(e["yaw_deg"])) / r.sigma_yaw
+        if max(n_xy, n_yaw) > MISS_SIGMAS:
+            default = "" if case.observations.has_sigmas else "; the defaults, the case writes none"
+            out.append(f"{r.vehicle}: the fitted rest position is {e['distance_m']:.3g} m and {e['yaw_deg']:+.3g} deg "
+                       f"from the observed one, {n_xy:.3g} and {n_yaw:.3g} times its sigmas "
+                       f"({r.sigma_xy:g} m, {math.degrees(r.sigma_yaw):g} deg{default}): the model within its "
+                       "bounds does not reach it")
+    return out
