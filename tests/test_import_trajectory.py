@@ -4,6 +4,7 @@ foreign column names and units: the importer must give back exactly what was sim
 """
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -59,8 +60,10 @@ def test_round_trip_gives_back_the_simulated_trajectory(tmp_path, capsys):
     _export(data, sims)
     out = tmp_path / "imported.toml"
     assert main(["import-trajectory", str(data), "--case", str(CASE), "--out", str(out), *ARGS]) == 0
-    printed = capsys.readouterr().out
+    cap = capsys.readouterr()
+    printed = cap.out
     assert "dropped 2 samples before the impact" in printed and printed.count("at rest at the end") == 2
+    assert "warning" not in cap.err                     # the data start where the case has the cars
     case = load_case(out)
     tr = case.observations.trajectory
     for i, (vid, s) in enumerate(sims.items()):
@@ -130,6 +133,52 @@ def test_bad_rows_exit_2_naming_line_and_column(tmp_path, capsys):
     code = main(["import-trajectory", str(data), "--case", str(CASE), "--out", str(out)])
     assert code == 2 and "no column for" in capsys.readouterr().err
     assert not out.exists() and not (tmp_path / "bad.trajectory.csv").exists()
+
+
+def test_a_sample_the_car_cannot_reach_exits_2(tmp_path, capsys):
+    """One sample of car A 1000 ft off its path (at 10 Hz: 300 m in 0.1 s, 3000 m/s), and one of
+    car B's headings turned by pi (180 deg in 0.1 s, over the physical yaw-rate limit of 20 rad/s
+    = 115 deg per 0.1 s plus 6 sigma of noise, 17 deg): exit 2 naming each line and the columns,
+    nothing written. The samples after each bad one are compared with the last good one, so
+    each error is reported once."""
+    sims, _, _ = _simulated(1.0)
+    data = tmp_path / "jumps.csv"
+    _export(data, sims)
+    lines = data.read_text().splitlines()
+    a = [i for i, l in enumerate(lines) if ",A," in l][5]
+    b = [i for i, l in enumerate(lines) if ",B," in l][6]
+    cells = lines[a].split(",")
+    cells[2] = repr(float(cells[2]) + 1000.0)
+    lines[a] = ",".join(cells)
+    cells = lines[b].split(",")
+    cells[4] = repr(float(cells[4]) + math.pi)
+    lines[b] = ",".join(cells)
+    data.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "jumps.toml"
+    code = main(["import-trajectory", str(data), "--case", str(CASE), "--out", str(out), *ARGS])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err
+    # 304.8 m off its path, plus what the car moved in that 0.1 s; pi minus what it turned
+    assert re.search(rf"line {a + 1}: columns 'X', 'Y', 'heading': the car moves 30[4-9]\.\d m in 0\.1 s", err), err
+    assert re.search(rf"line {b + 1}: columns 'X', 'Y', 'heading': the heading turns 1[78]\d\.\d deg in 0\.1 s", err), err
+    assert err.count("the car moves") == 1 and err.count("the heading turns") == 1
+    assert not out.exists()
+
+
+def test_data_that_do_not_start_where_the_case_has_the_cars_warn(tmp_path, capsys):
+    """The export's positions are in feet; read as metres (--units x=m,y=m), B's first sample
+    (4.35 m from the origin at the impact, in the case) lies at 4.35 / 0.3048 = 14.3 m, 9.9 m
+    from where the case has it, beyond the 2 m allowed: a warning naming B and --units, exit 0
+    (the case's impact position is itself an estimate; the import stays the user's call)."""
+    sims, _, _ = _simulated(1.0)
+    data = tmp_path / "frame.csv"
+    _export(data, sims)
+    out = tmp_path / "frame.toml"
+    args = [a if a != "t=ms,x=ft,y=ft,yaw=rad" else "t=ms,x=m,y=m,yaw=rad" for a in ARGS]
+    assert main(["import-trajectory", str(data), "--case", str(CASE), "--out", str(out), *args]) == 0
+    err = capsys.readouterr().err
+    assert "workbench import-trajectory: warning: B: its first sample after the impact (t = 0 s)" in err, err
+    assert "check --units" in err
 
 
 def test_an_existing_case_file_is_not_replaced_without_force(tmp_path, capsys):

@@ -345,14 +345,31 @@ def test_large_files_are_refused_without_reading_them_whole(tmp_path, capsys):
     ("A,0.5,1,0,0\nA,0.2,2,0,0\n", "line 3: column 't': time 0.2 s of vehicle A goes back"),
     ("A,-0.1,1,0,0\n", "line 2: column 't': time -0.1 s is outside"),
     ("A,25,1,0,0\n", "line 2: column 't': time 25 s is outside the simulated span, 0 to simulation.t_max = 20 s"),
+    ("A,0.1,1,0,0\nA,0.2,40,0,0\n", "line 3: the car moves 39 m in 0.1 s since its previous sample (390 m/s"),
+    ("A,0.1,1,0,0\nA,0.1,3,0,0\n", "line 3: the car moves 2 m in 0 s since its previous sample (at one time"),
 ])
 def test_tracked_times_are_checked(rows, where, tmp_path, capsys):
     """Probe (issue 8): tracked times going backwards, negative or past t_max gave exit 0. Now
-    exit 2 naming the file, the line and the column. (Equal times stay allowed: several points
-    of one car are tracked at one instant.)"""
+    exit 2 naming the file, the line and the column. So does a car that would move 39 m in 0.1 s
+    (over the 500 km/h limit plus 6 sigma of noise, 1.4 m at the default 0.10 m) or be 2 m apart
+    from itself at one instant (one tracked point, the CG). (Equal times stay allowed: several
+    points of one car are tracked at one instant; see the next test.)"""
     case = tracked_copy(tmp_path, "vehicle,t,x,y,yaw_deg\n" + rows)
     code, err = cli(capsys, "simulate", case, "--out", tmp_path / "o")
     assert code == 2 and "front-to-rear-tracked.trajectory.csv " + where in err, err
+
+
+def test_two_points_of_one_car_at_one_instant_may_lie_apart(tmp_path, capsys):
+    """Two tracked points of car A at one instant, its front corner (2.0, 0.8) and its CG, 2.15 m
+    apart: accepted (their body-frame distance bounds it, trajectory_file.jump_problem); the same
+    rows with both points at the CG are one point 2.15 m from itself: exit 2."""
+    rows = "vehicle,t,x,y,yaw_deg,point_x,point_y\nA,0.1,2.0,0.8,0,2.0,0.8\nA,0.1,0.0,0.0,0,0,0\n"
+    case = tracked_copy(tmp_path, rows)
+    code, err = cli(capsys, "simulate", case, "--out", tmp_path / "o")
+    assert code == 0, err
+    case = tracked_copy(tmp_path, rows.replace(",2.0,0.8\n", ",0,0\n", 1))
+    code, err = cli(capsys, "simulate", case, "--out", tmp_path / "o2")
+    assert code == 2 and "the car moves 2.154 m in 0 s" in err, err
 
 
 @pytest.mark.parametrize("name", ["../escape", "a/b", "/abs", ".hidden", "x" * 101])

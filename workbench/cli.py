@@ -246,6 +246,8 @@ def _cmd_import_trajectory(args) -> int:
                                           if rest else "still moving at the end of its data: no rest position"))
     if imp.dropped_before_impact:
         print(f"dropped {imp.dropped_before_impact} samples before the impact (t < 0)")
+    for w in imp.warnings:
+        print(f"workbench import-trajectory: warning: {w}", file=sys.stderr)
     stem = out.name[: -len(".toml")]
     print(f"wrote {out}, {out.parent / (stem + '.trajectory.csv')}")
     return 0

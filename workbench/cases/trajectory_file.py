@@ -50,6 +50,40 @@ TRAJECTORY_COLUMNS = {
 TRAJECTORY_SIGMAS = ("sigma_xy", "sigma_yaw_deg")
 
 
+def jump_problem(prev: tuple, cur: tuple, sigma_xy: float, sigma_yaw_deg: float,
+                 points: tuple = ((0.0, 0.0), (0.0, 0.0))) -> str | None:
+    """Why two consecutive samples (t, x, y, yaw deg) of one car cannot both be right, or None: the
+    car would move faster than the physical limit of a CG speed, or turn faster than that of a yaw
+    rate (workbench/cases/plausibility.py), by more than the tracking noise allows (6 sigma of a
+    difference of two samples, sqrt(2) sigma each). A mis-tracked sample, a typing error, or two
+    cars' rows under one id.
+
+    ``points``: the tracked points of the two samples in the body frame (point_x, point_y; the CG
+    is (0, 0)). With x_i = c_i + R_i p_i, x_2 - x_1 = (c_2 - c_1) + R_2 (p_2 - p_1) + (R_2 - R_1) p_1,
+    and |R_2 - R_1| = 2 sin(dyaw / 2) <= min(yaw rate dt, 2): two points of one car tracked at one
+    instant may lie |p_2 - p_1| apart."""
+    from workbench.cases.plausibility import QUANTITIES
+
+    dt = max(cur[0] - prev[0], 0.0)
+    (p1x, p1y), (p2x, p2y) = points
+    r_max = QUANTITIES["yaw_rate"].hard[1]
+    d = math.hypot(cur[1] - prev[1], cur[2] - prev[2])
+    reach = (QUANTITIES["speed"].hard[1] * dt + math.hypot(p2x - p1x, p2y - p1y)
+             + math.hypot(p1x, p1y) * min(r_max * dt, 2.0) + 6.0 * math.sqrt(2.0) * sigma_xy)
+    if d > reach:
+        speed = f"{d / dt:.4g} m/s" if dt > 0 else "at one time"
+        return (f"the car moves {d:.4g} m in {dt:.4g} s since its previous sample ({speed}; the physical "
+                f"limit of a CG speed and 6 sigma of tracking noise allow {reach:.3g} m): a mis-tracked sample, "
+                "a typing error or two cars under one id")
+    turn = abs((cur[3] - prev[3] + 180.0) % 360.0 - 180.0)
+    reach = math.degrees(r_max) * dt + 6.0 * math.sqrt(2.0) * sigma_yaw_deg
+    if turn > reach:
+        return (f"the heading turns {turn:.4g} deg in {dt:.4g} s since the previous sample (the physical limit of "
+                f"a yaw rate and 6 sigma of tracking noise allow {reach:.3g} deg): a mis-tracked heading or a "
+                "heading in radians read as degrees (--units yaw=rad)")
+    return None
+
+
 def read_trajectory(w: Walker, case_path: Path, d: dict, vehicle_ids: list[str],
                      data_root: Path | None = None, t_max: float | None = None) -> Trajectory | None:
     where = "observations.trajectory.file"
@@ -101,6 +135,7 @@ def read_trajectory(w: Walker, case_path: Path, d: dict, vehicle_ids: list[str],
         return None
     cols: dict[str, list] = {c: [] for c in TRAJECTORY_COLUMNS}
     last_t: dict[str, tuple[float, int]] = {}  # per vehicle: the latest time and its line
+    last_row: dict[str, tuple] = {}  # per vehicle: its last good row's (t, x, y, yaw_deg), point and sigmas
     n_bad = 0
 
     def bad(line: int, msg: str) -> None:
@@ -156,8 +191,20 @@ def read_trajectory(w: Walker, case_path: Path, d: dict, vehicle_ids: list[str],
                 ok = False
             else:
                 last_t[vid] = (values["t"], line)
+        if ok:
+            row_of = {c: values.get(c, default) for c, (_, default) in TRAJECTORY_COLUMNS.items()}
+            here = (tuple(row_of[c] for c in ("t", "x", "y", "yaw_deg")), (row_of["point_x"], row_of["point_y"]),
+                    (row_of["sigma_xy"], row_of["sigma_yaw_deg"]))
+            if vid in last_row:
+                before = last_row[vid]
+                jump = jump_problem(before[0], here[0], max(before[2][0], here[2][0]), max(before[2][1], here[2][1]),
+                                    (before[1], here[1]))
+                if jump:
+                    bad(line, f"{jump} (vehicle {vid})")
+                    ok = False
         if not ok:
             continue
+        last_row[vid] = here
         for c, (_, default) in TRAJECTORY_COLUMNS.items():
             cols[c].append(values.get(c, default))
     if n_bad > MAX_ROW_PROBLEMS:

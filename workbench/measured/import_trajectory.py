@@ -23,7 +23,7 @@ from __future__ import annotations
 import csv
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +31,7 @@ import numpy as np
 from workbench import io
 from workbench.cases.case import load_case
 from workbench.cases.schema import read_limited
+from workbench.cases.trajectory_file import jump_problem
 from workbench.errors import InputError, Problem
 
 #: the importer's quantities -> the units they may be given in (factor to the case's unit)
@@ -52,11 +53,47 @@ SIGMA_YAW_DEG = 2.0
 MAX_ROW_PROBLEMS = 10
 
 
+#: a car's first sample after the impact is compared with where the case has it at the impact only
+#: within this time (s) of the impact, and may lie this far (m) and turn this much (deg) from it,
+#: plus what the faster car's impact speed and a plausible yaw rate (360 deg/s) add by then: the
+#: case's impact position is itself a reconstruction's estimate, good to a metre or so, while a
+#: wrong unit, frame or impact time puts the data metres or tens of degrees away
+FIRST_SAMPLE_WINDOW_S = 0.5
+FIRST_SAMPLE_REACH_M = 2.0
+FIRST_SAMPLE_TURN_DEG = 45.0
+
+
 @dataclass
 class Imported:
     rows: list[dict]                 # trajectory rows in the case format
     at_rest: dict[str, bool]         # vehicle -> its data end at rest
     dropped_before_impact: int
+    warnings: list[str] = field(default_factory=list)
+
+
+def first_sample_warnings(case, rows: list[dict]) -> list[str]:
+    """Where a car's first sample after the impact is not where the case has it at the impact
+    (its ``impact_state``), beyond what it can have moved and turned since (the constants above)."""
+    if case.one_vehicle:
+        return []
+    v_max = max(v.impact_state.speed for v in case.vehicles)
+    out = []
+    for v in case.vehicles:
+        mine = [r for r in rows if r["vehicle"] == v.id]
+        if not mine or mine[0]["t"] > FIRST_SAMPLE_WINDOW_S:
+            continue
+        r, s = mine[0], v.impact_state
+        d = math.hypot(r["x"] - s.x, r["y"] - s.y)
+        turn = abs((r["yaw_deg"] - math.degrees(s.yaw) + 180.0) % 360.0 - 180.0)
+        reach = FIRST_SAMPLE_REACH_M + 1.2 * v_max * r["t"]
+        turns = FIRST_SAMPLE_TURN_DEG + 360.0 * r["t"]
+        if d > reach or turn > turns:
+            out.append(f"{v.id}: its first sample after the impact (t = {r['t']:.3g} s) is at ({r['x']:.4g}, "
+                       f"{r['y']:.4g}) m, heading {r['yaw_deg']:.4g} deg, but the case has it at ({s.x:.4g}, "
+                       f"{s.y:.4g}) m, heading {math.degrees(s.yaw):.4g} deg at the impact: {d:.3g} m and "
+                       f"{turn:.3g} deg apart (more than {reach:.3g} m or {turns:.3g} deg): check --units, "
+                       "--impact-time and whether the data and the case share one frame")
+    return out
 
 
 def parse_mapping(text: str | None, option: str, allowed) -> dict[str, str]:
@@ -86,9 +123,11 @@ def unit_factors(units: dict[str, str]) -> dict[str, float]:
 
 
 def read_time_history(path: Path, columns: dict[str, str], units: dict[str, str], vehicle: str | None,
-                      vehicle_ids: list[str], impact_time: float = 0.0) -> dict[str, np.ndarray]:
+                      vehicle_ids: list[str], impact_time: float = 0.0, sigma_xy: float = SIGMA_XY,
+                      sigma_yaw_deg: float = SIGMA_YAW_DEG) -> dict[str, np.ndarray]:
     """The CSV's samples per vehicle as arrays (t s from the impact, x m, y m, yaw deg), in time
-    order; every bad cell is a problem naming the file, line and column (at most MAX_ROW_PROBLEMS)."""
+    order; every bad cell is a problem naming the file, line and column (at most MAX_ROW_PROBLEMS),
+    and so is a sample the car could not reach from its previous one (:func:`jump_problem`)."""
     file = str(path)
     factors = unit_factors(units)
     try:
@@ -147,6 +186,11 @@ def read_time_history(path: Path, columns: dict[str, str], units: dict[str, str]
             bad(line, f"column {names['t']!r}: time {row[index['t']].strip()} is not after the previous sample "
                       f"of vehicle {vid} (times must increase)")
             continue
+        if prev:
+            jump = jump_problem(prev[-1], vals, sigma_xy, sigma_yaw_deg)
+            if jump:
+                bad(line, f"columns {names['x']!r}, {names['y']!r}, {names['yaw']!r}: {jump} (vehicle {vid})")
+                continue
         samples.setdefault(vid, []).append(tuple(vals))
     if problems:
         raise InputError(problems)
@@ -219,10 +263,12 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
     if vehicle is not None and vehicle not in case.vehicle_ids:
         raise InputError(f"no vehicle of the case has id {vehicle!r} (vehicles: {', '.join(case.vehicle_ids)})",
                          key="--vehicle")
-    samples = read_time_history(Path(data), cols, unit, vehicle, case.vehicle_ids, impact_time)
+    samples = read_time_history(Path(data), cols, unit, vehicle, case.vehicle_ids, impact_time, sigma_xy,
+                                sigma_yaw_deg)
     imp = import_samples(samples, sigma_xy, sigma_yaw_deg, rest_speed, rest_window)
     if not imp.rows:
         raise InputError("no samples at or after the impact (t >= 0; see --impact-time)", file=str(data))
+    imp.warnings = first_sample_warnings(case, imp.rows)
     text = Path(case_path).read_text(encoding="utf-8")
     d = tomllib.loads(text)
     obs = dict(d.get("observations", {}))
