@@ -18,7 +18,7 @@ COLOURS = ("tab:blue", "tab:orange")
 
 def outline(vehicle: Vehicle, x: float, y: float, yaw: float) -> np.ndarray:
     """Corners (5, 2) of the vehicle's rectangle, closed, plus nothing else; global frame."""
-    front = vehicle.cg_to_front_axle + vehicle.front_overhang
+    front = vehicle.front_extent
     rear = front - vehicle.length
     h = vehicle.width / 2
     body = np.array([[front, -h], [front, h], [rear, h], [rear, -h], [front, -h]])
@@ -32,7 +32,7 @@ def draw_vehicle(ax, vehicle: Vehicle, x, y, yaw, colour, *, style="-", fill=Fal
     if fill:
         ax.fill(pts[:, 0], pts[:, 1], color=colour, alpha=0.25)
     # a wedge behind the front bumper shows which way the car points
-    front = vehicle.cg_to_front_axle + vehicle.front_overhang
+    front = vehicle.front_extent
     h = 0.35 * vehicle.width
     wedge = np.array([[front - 0.15, 0.0], [front - 0.15 - 1.2 * h, h], [front - 0.15 - 1.2 * h, -h]])
     c, s = math.cos(yaw), math.sin(yaw)

@@ -74,6 +74,13 @@ class Vehicle:
     def wheelbase(self) -> float:
         return self.cg_to_front_axle + self.cg_to_rear_axle
 
+    @property
+    def front_extent(self) -> float:
+        """How far the front bumper lies ahead of the CG (m): l_f + front overhang; the body's
+        rectangle runs from there back by ``length``, ``width`` wide (the outline every plan,
+        contact model and geometry check uses)."""
+        return self.cg_to_front_axle + self.front_overhang
+
     def static_axle_loads(self, gravity: float) -> tuple[float, float]:
         """Static normal loads (front, rear), N: F_zf = m g l_r / L, F_zr = m g l_f / L."""
         w = self.mass * gravity

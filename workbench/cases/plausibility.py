@@ -248,7 +248,7 @@ def outside_outline(v, px: float, py: float) -> float:
     c, sn = math.cos(s.yaw), math.sin(s.yaw)
     dx, dy = px - s.x, py - s.y
     along, across = c * dx + sn * dy, -sn * dx + c * dy
-    front = v.cg_to_front_axle + v.front_overhang
+    front = v.front_extent
     d_along = max(front - v.length - along, 0.0, along - front)
     d_across = max(abs(across) - v.width / 2.0, 0.0)
     return math.hypot(d_along, d_across)
