@@ -32,12 +32,15 @@ from pathlib import Path
 import numpy as np
 
 from workbench import io
-from workbench.cases.schema import read_toml
+from workbench.cases.schema import near, read_toml
 from workbench.errors import InputError, Problem
 from workbench.studies.execution import execute, local_workers
 
 KEY_COLUMNS = ["role", "scenario", "effect", "size", "noise_xy", "noise_yaw_deg", "seed"]
 ROLES = ("calibration", "clean", "effect")
+#: at most this many runs in one study: a month of one core at about a minute per diagnosis; a
+#: count of 10^9 used to hang while listing its runs
+MAX_RUNS = 50_000
 
 
 # --------------------------------------------------------------------------- the study file
@@ -61,7 +64,8 @@ def load_study(path: str | Path) -> dict:
         if kind is float and isinstance(v, int) and not isinstance(v, bool):
             v = float(v)
         if not isinstance(v, kind) or isinstance(v, bool):
-            problems.append(Problem(file, f"{where}{key}", f"must be a {kind.__name__}, not {v!r}"))
+            what = {int: "a whole number", float: "a number", str: "a string", list: "a list"}.get(kind, kind.__name__)
+            problems.append(Problem(file, f"{where}{key}", f"must be {what}, not {v!r}"))
             return default
         return v
 
@@ -87,6 +91,8 @@ def load_study(path: str | Path) -> dict:
                                 "both positive"))
         levels = []
     study["noise_levels"] = [(float(a), float(b)) for a, b in levels]
+    if len(set(study["noise_levels"])) != len(study["noise_levels"]):
+        problems.append(Problem(file, "noise_levels", "a noise level is listed twice (its runs would count twice)"))
     cases: dict[str, object] = {}
 
     def case_at(rel, where):
@@ -99,36 +105,80 @@ def load_study(path: str | Path) -> dict:
                 return None
         return str(p)
 
+    def whole(d, key, where, default):
+        """A non-negative whole number (a seed, a count)."""
+        v = need(d, key, int, where, default)
+        if v < 0:
+            problems.append(Problem(file, f"{where}{key}", f"must not be negative, not {v}"))
+            return default
+        return v
+
+    def unknown_keys(d, allowed, where):
+        problems.extend(Problem(file, f"{where}{k}", "unknown key" + near(k, allowed)) for k in d if k not in allowed)
+
     for role in ("clean", "calibration"):
         d = data.get(role, {})
         if not isinstance(d, dict):
             problems.append(Problem(file, role, "must be a table"))
             d = {}
-        scen = d.get("scenarios", [])
-        paths = [case_at(s, f"{role}.scenarios[{i}]") for i, s in enumerate(scen)]
-        study[role] = {"scenarios": [p for p in paths if p], "first_seed": int(d.get("first_seed", 0)),
-                       "count": int(d.get("count", 0))}
+        unknown_keys(d, ("scenarios", "first_seed", "count"), f"{role}.")
+        scen = need(d, "scenarios", list, f"{role}.", [])
+        if len(set(map(str, scen))) != len(scen):
+            problems.append(Problem(file, f"{role}.scenarios", "a scenario is listed twice"))
+        paths = []
+        for i, sc in enumerate(scen):
+            if isinstance(sc, str):
+                paths.append(case_at(sc, f"{role}.scenarios[{i}]"))
+            else:
+                problems.append(Problem(file, f"{role}.scenarios[{i}]", f"must be a case path, not {sc!r}"))
+        study[role] = {"scenarios": [p for p in paths if p], "first_seed": whole(d, "first_seed", f"{role}.", 0),
+                       "count": whole(d, "count", f"{role}.", 0)}
     effects = []
-    for i, e in enumerate(data.get("effects", [])):
+    entries = data.get("effects", [])
+    if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):
+        problems.append(Problem(file, "effects", "must be an array of tables ([[effects]])"))
+        entries = []
+    for i, e in enumerate(entries):
         where = f"effects[{i}]."
+        unknown_keys(e, ("name", "scenario", "seeds", "sizes"), where)
         name = need(e, "name", str, where, "")
         scen = need(e, "scenario", str, where, "")
-        seeds = e.get("seeds", [0])
-        sizes = e.get("sizes", [])
+        seeds = need(e, "seeds", list, where, [0])
+        if not all(isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in seeds):
+            problems.append(Problem(file, f"{where}seeds", f"must be a list of non-negative whole numbers, not {seeds!r}"))
+            seeds = []
+        elif len(set(seeds)) != len(seeds):
+            problems.append(Problem(file, f"{where}seeds", "a seed is listed twice (its runs would count twice)"))
+        sizes = need(e, "sizes", list, where, [])
         p = case_at(scen, f"{where}scenario") if scen else None
         checked = []
         for j, size in enumerate(sizes):
+            if not isinstance(size, dict):
+                problems.append(Problem(file, f"{where}sizes[{j}]", f"must be a table of parameter = value, not {size!r}"))
+                continue
             size = dict(size)
             label = str(size.pop("label", j))
+            if label in [c[0] for c in checked]:
+                problems.append(Problem(file, f"{where}sizes[{j}].label", f"{label!r} is used twice in this effect"))
             try:
                 spec = check_effect_params(name, size, key=f"{where}sizes[{j}]")
                 checked.append((label, spec.params))
             except InputError as exc:
                 problems.extend(Problem(file, q.key, q.message) for q in exc.problems)
         if p and name:
-            effects.append({"name": name, "scenario": p, "sizes": checked, "seeds": [int(s) for s in seeds]})
+            effects.append({"name": name, "scenario": p, "sizes": checked, "seeds": list(seeds)})
     study["effects"] = effects
     study["cases"] = cases
+    if not problems:  # counted, not listed: listing 10^9 runs is what hung
+        levels = len(study["noise_levels"])
+        n = sum(len(study[r]["scenarios"]) * levels * study[r]["count"] for r in ("clean", "calibration"))
+        n += sum(len(e["sizes"]) * levels * len(e["seeds"]) for e in effects)
+        if n == 0:
+            problems.append(Problem(file, "", "the study has no runs (every count is 0 and no effect has a size)"))
+        elif n > MAX_RUNS:
+            problems.append(Problem(file, "", f"{n:,} runs (scenarios x noise levels x seeds, and effects x sizes x "
+                                    f"noise levels x seeds) exceed {MAX_RUNS:,}, a month of one core at a minute "
+                                    "per diagnosis; lower the counts"))
     if problems:
         raise InputError(problems)
     return study
@@ -296,6 +346,9 @@ def run_study(config: str, out: str | None = None, workers: int = 1, only: list[
     """Run the study (or, with ``smoke``, :func:`smoke_tasks` into ``results/<name>-smoke``: a smoke
     run has a smaller budget, so its rows must never be taken for the study's on resuming)."""
     study = load_study(config)
+    if not (smoke_tasks if smoke else tasks)(study, only):
+        raise InputError(f"the study has no runs of the kinds asked for ({', '.join(only or ROLES)}): their counts "
+                         "are 0 or their lists empty", file=str(study["path"]), key="--only")
     workers = local_workers(workers)
     # --out checked (a file, a system folder, unwritable) before any work; the tables' output set too
     out_dir = io.output_set(Path(out) if out else Path("results") / (study["name"] + ("-smoke" if smoke else "")),

@@ -40,30 +40,154 @@ COLUMNS = ["scenario", "mismatch", "kind", "effect", "seed", "max_evals", "verdi
            "best_delta_bic", "best_at_noise", "wall_time_s"]
 
 
+#: the study file's keys (anything else is a typo, refused with the nearest known key)
+KEYS = ("format", "name", "title", "fit_tire_model", "estimator", "max_evals", "rate_hz", "noise", "scenarios",
+        "seeds", "mismatch", "effects", "foreign", "smoke_settings", "clean")
+MISMATCH_KEYS = ("label", "tire_model", "stiffness_scale", "dt", "mass_scale")
+EFFECT_KEYS = ("name", "vehicle", "params", "scenario")
+#: at most this many tasks: a month of one core at about a minute per diagnosis
+MAX_TASKS = 50_000
+
+
+def _problems(cfg: dict, file: str) -> list:
+    """Every problem of a study file's contents, each naming its key (none: an empty list)."""
+    from workbench import registry
+    from workbench.cases.plausibility import MAX_STEPS
+    from workbench.cases.schema import near
+    from workbench.errors import Problem
+    from workbench.loop.synth import check_effect_params
+
+    out = []
+
+    def bad(key, msg):
+        out.append(Problem(file, key, msg))
+
+    def number(v, positive=True):
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and v == v and (v > 0 or not positive)
+
+    def whole(v, least):
+        return isinstance(v, int) and not isinstance(v, bool) and v >= least
+
+    for k in cfg:
+        if k not in KEYS and k != "_root":   # _root: the file's folder, added by load_config
+            bad(k, "unknown key" + near(k, KEYS))
+    for key, kind in (("fit_tire_model", "tire_models"), ("estimator", "estimators")):
+        if key in cfg and cfg[key] not in registry.names(kind):
+            bad(key, f"unknown {registry.SINGULAR[kind]} {cfg[key]!r}" + registry.suggest(str(cfg[key]), registry.names(kind)))
+    for key, v in (("max_evals", cfg.get("max_evals", 1)), ("smoke_settings.max_evals",
+                                                           (cfg.get("smoke_settings") or {}).get("max_evals", 1))):
+        if not whole(v, 1):
+            bad(key, f"must be a positive whole number, not {v!r}")
+    if not number(cfg.get("rate_hz", 10.0)):
+        bad("rate_hz", f"must be a positive number (samples per second), not {cfg.get('rate_hz')!r}")
+    noise = cfg.get("noise", [0.03, 0.5])
+    if not (isinstance(noise, list) and len(noise) == 2 and all(number(x) for x in noise)):
+        bad("noise", f"must be [sigma_xy_m, sigma_yaw_deg], both positive, not {noise!r}")
+    if not isinstance(cfg.get("clean", True), bool):
+        bad("clean", f"must be true or false, not {cfg.get('clean')!r}")
+    scen = cfg.get("scenarios")
+    cases = {}
+    if not (isinstance(scen, list) and scen and all(isinstance(x, str) for x in scen)):
+        bad("scenarios", f"must be a non-empty list of case paths, not {scen!r}")
+        scen = []
+    elif len(set(scen)) != len(scen):
+        bad("scenarios", "a scenario is listed twice")
+    for i, rel in enumerate(scen):
+        try:
+            cases[rel] = load_case(cfg["_root"] / rel)
+        except InputError as exc:
+            out += [Problem(file, f"scenarios[{i}]", str(q)) for q in exc.problems]
+    ids = {v for c in cases.values() for v in c.vehicle_ids}
+    seeds = cfg.get("seeds")
+    if not (isinstance(seeds, dict) and set(seeds) <= {"first", "count"} and whole(seeds.get("first", 0), 0)
+            and whole(seeds.get("count", 1), 1)):
+        bad("seeds", f"must be {{ first = N >= 0, count = N >= 1 }}, not {seeds!r}")
+    ms = cfg.get("mismatch")
+    if not (isinstance(ms, list) and ms and all(isinstance(m, dict) for m in ms)):
+        bad("mismatch", "must be a non-empty array of tables ([[mismatch]])")
+        ms = []
+    labels = []
+    for i, m in enumerate(ms):
+        where = f"mismatch[{i}]"
+        for k in m:
+            if k not in MISMATCH_KEYS:
+                bad(f"{where}.{k}", "unknown key" + near(k, MISMATCH_KEYS))
+        if not isinstance(m.get("label"), str) or m["label"] in labels:
+            bad(f"{where}.label", "needs a label of its own (runs.csv keys tasks by it)")
+        labels.append(m.get("label"))
+        if "tire_model" in m and m["tire_model"] not in registry.names("tire_models"):
+            bad(f"{where}.tire_model", f"unknown tyre model {m['tire_model']!r}")
+        for k in ("stiffness_scale", "dt"):
+            if k in m and not number(m[k]):
+                bad(f"{where}.{k}", f"must be a positive number, not {m[k]!r}")
+        sc = m.get("mass_scale", 1.0)
+        if not (number(sc) or (isinstance(sc, dict) and all(number(x) for x in sc.values()) and set(sc) <= ids)):
+            bad(f"{where}.mass_scale", f"must be a positive number or {{ vehicle id = positive number }} (ids "
+                f"{', '.join(sorted(ids))}), not {sc!r}")
+    for group, known in (("effects", registry.names("effects")), ("foreign", list(FOREIGN))):
+        entries = cfg.get(group, [])
+        if not (isinstance(entries, list) and all(isinstance(e, dict) for e in entries)):
+            bad(group, f"must be an array of tables ([[{group}]])")
+            continue
+        names = []
+        for i, e in enumerate(entries):
+            where = f"{group}[{i}]"
+            allowed = EFFECT_KEYS + (("stand_ins",) if group == "foreign" else ())
+            for k in e:
+                if k not in allowed:
+                    bad(f"{where}.{k}", "unknown key" + near(k, allowed))
+            name = e.get("name")
+            if name not in known:
+                bad(f"{where}.name", f"unknown {'effect' if group == 'effects' else 'foreign effect'} {name!r}"
+                    + near(str(name), known, "known"))
+                continue
+            if name in names:
+                bad(f"{where}.name", f"{name!r} is listed twice (runs.csv keys tasks by the effect's name)")
+            names.append(name)
+            if e.get("vehicle") is not None and e["vehicle"] not in ids:
+                bad(f"{where}.vehicle", f"no scenario has a vehicle {e['vehicle']!r}")
+            if "scenario" in e and e["scenario"] not in scen:
+                bad(f"{where}.scenario", f"{e['scenario']!r} is not one of the study's scenarios")
+            params = e.get("params", {})
+            if not isinstance(params, dict):
+                bad(f"{where}.params", f"must be a table of parameter = value, not {params!r}")
+                continue
+            try:
+                with available([name] if group == "foreign" else []):
+                    check_effect_params(name, params, key=f"{where}.params")
+            except InputError as exc:
+                out += [Problem(file, q.key, q.message) for q in exc.problems]
+            for k, st in enumerate(e.get("stand_ins", [])):
+                if st not in registry.names("effects"):
+                    bad(f"{where}.stand_ins[{k}]", f"unknown effect {st!r}")
+    if out:
+        return out
+    rate = float(cfg.get("rate_hz", 10.0))
+    for rel, c in cases.items():
+        if rate * c.t_max > MAX_STEPS:
+            bad("rate_hz", f"{rate:g} Hz over {rel}'s t_max of {c.t_max:g} s is {rate * c.t_max:,.0f} samples per "
+                f"vehicle, over the work budget of {MAX_STEPS:,}")
+    per = len(ms) * seeds.get("count", 1)
+    n = sum(per * (bool(cfg.get("clean", True)) + sum(e.get("scenario", sc) == sc for g in ("effects", "foreign")
+                                                        for e in cfg.get(g, []))) for sc in scen)
+    if n > MAX_TASKS:
+        bad("seeds", f"{n:,} tasks exceed {MAX_TASKS:,}, a month of one core at a minute per diagnosis")
+    elif n == 0:
+        bad("clean", "the study has no tasks (clean = false and no effects)")
+    return out
+
+
 def load_config(path: str | Path, smoke: bool = False, seeds: int | None = None) -> dict:
-    """The study file, checked; ``seeds``: only its first that many seeds (``--seeds``)."""
+    """The study file, checked (every problem named by its key, exit 2); ``seeds``: only its first
+    that many seeds (``--seeds``)."""
+    from workbench.cases.schema import read_toml
+
     path = Path(path)
-    try:
-        cfg = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise InputError(f"cannot read the study: {exc}", file=str(path)) from None
-    for key in ("scenarios", "mismatch", "seeds"):
-        if key not in cfg:
-            raise InputError(f"missing key {key!r}", file=str(path), key=key)
+    _, cfg = read_toml(path, "study")
     cfg["_root"] = path.parent
-    for m in cfg["mismatch"]:
-        unknown = set(m) - {"label", "tire_model", "stiffness_scale", "dt", "mass_scale"}
-        if unknown or "label" not in m:
-            raise InputError(f"a [[mismatch]] needs a label and knows tire_model, stiffness_scale, dt, "
-                             f"mass_scale (got {sorted(unknown) or 'no label'})", file=str(path), key="mismatch")
-    for e in cfg.get("foreign", []):
-        if e.get("name") not in FOREIGN:
-            raise InputError(f"unknown foreign effect {e.get('name')!r} (known: {', '.join(FOREIGN)})",
-                             file=str(path), key="foreign")
-    for e in cfg.get("effects", []) + cfg.get("foreign", []):
-        if "scenario" in e and e["scenario"] not in cfg["scenarios"]:
-            raise InputError(f"{e.get('name')}: scenario {e['scenario']!r} is not one of the study's scenarios",
-                             file=str(path), key="scenario")
+    problems = _problems(cfg, str(path))
+    if problems:
+        raise InputError(problems)
     if seeds is not None:
         count = int(cfg["seeds"].get("count", 1))
         if not isinstance(seeds, int) or not 1 <= seeds <= count:
@@ -79,7 +203,8 @@ def load_config(path: str | Path, smoke: bool = False, seeds: int | None = None)
 def tasks(cfg: dict) -> list[dict]:
     """Every task of the study (the ``--smoke`` subset: :func:`smoke_tasks`). An effect entry with a
     ``scenario`` runs only there (rolling resistance and drag show only on a rolling car)."""
-    seeds = range(cfg["seeds"]["first"], cfg["seeds"]["first"] + cfg["seeds"]["count"])
+    first = cfg["seeds"].get("first", 0)
+    seeds = range(first, first + cfg["seeds"].get("count", 1))
     out = []
     for sc in cfg["scenarios"]:
         for m in cfg["mismatch"]:
@@ -107,7 +232,7 @@ def smoke_tasks(cfg: dict, full: list[dict]) -> list[dict]:
     the mismatches in turn (the k-th effect at mismatch k mod their number), in its scenario (the
     first where it runs). Every case is made with a setting the fit does not share."""
     labels = [m["label"] for m in cfg["mismatch"]]
-    first_seed = cfg["seeds"]["first"]
+    first_seed = cfg["seeds"].get("first", 0)
     out, k = [], 0
     effects = [("library", e["name"]) for e in cfg.get("effects", [])] + \
               [("foreign", e["name"]) for e in cfg.get("foreign", [])]

@@ -226,8 +226,13 @@ def load_experiment(path: str | Path) -> Experiment:
     names = [c.name for c in loaded.values()]
     if len(set(names)) != len(names):
         problems.append(Problem(file, "cases", "two cases share a name; runs.csv keys runs by case name"))
-    if any(d[k] is not None and len(set(d[k])) != len(d[k]) for k in ("seeds", "budgets")):
-        problems.append(Problem(file, "seeds/budgets", "values must not repeat"))
+    # a repeated value would run the same runs twice and count them twice in every table
+    for k in ("seeds", "budgets", "tire_models", "truth_tire_models", "estimators", "truth_impact_models",
+              "impact_models"):
+        values = d.get(k) or []
+        twice = sorted({repr(v) for v in values if values.count(v) > 1})
+        if twice:
+            problems.append(Problem(file, k, f"{', '.join(twice)} listed twice: values must not repeat"))
     if problems:
         raise InputError(problems)
     return Experiment(path=path, name=d["name"], title=d["title"] or d["name"], cases=cases,

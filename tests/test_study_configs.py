@@ -1,0 +1,99 @@
+"""Study files that cannot be run as written: `workbench effects-study` and `workbench mismatch-study`
+refuse them before any work, exit 2, with the file, the key and the problem, and write nothing.
+
+Each probe is one change of the shipped study file (experiments/undeclared-effects.toml,
+experiments/undeclared-effects-mismatch.toml). Before these checks, each of them either failed
+as a bug (exit 1: a seed "x", a negative count), hung (a count of 10^9 listed its runs), ran
+the study with a setting the file did not mean (a misspelt key ignored, a negative tyre
+stiffness, a grade of 600 %), or counted runs twice (a seed or a noise level listed twice).
+"""
+
+from pathlib import Path
+
+import pytest
+
+from workbench.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+EXPERIMENTS = ROOT / "experiments"
+
+
+def _study(tmp_path, name, old, new):
+    text = (EXPERIMENTS / name).read_text()
+    assert old in text, old
+    text = text.replace(old, new, 1).replace('"cases/', f'"{EXPERIMENTS}/cases/')
+    p = tmp_path / "study.toml"
+    p.write_text(text)
+    return p
+
+
+EFFECTS_PROBES = [
+    ("first_seed = 1000", 'first_seed = "x"', "clean.first_seed: must be a whole number, not 'x'"),
+    ("count = 20", "count = -3", "clean.count: must not be negative, not -3"),
+    ("count = 20", "count = 1000000000", "6,000,000,174 runs"),
+    ("seeds = [1, 2, 3]", 'seeds = ["a"]', "effects[0].seeds: must be a list of non-negative whole numbers"),
+    ("seeds = [1, 2, 3]", "seeds = [1, 1]", "effects[0].seeds: a seed is listed twice"),
+    ("noise_levels = [[0.03, 0.5], [0.10, 1.0]]", "noise_levels = [[0.03, 0.5], [0.03, 0.5]]",
+     "noise_levels: a noise level is listed twice"),
+    ("first_seed = 1000", "first_sed = 1000", "clean.first_sed: unknown key; did you mean 'first_seed'?"),
+]
+
+
+@pytest.mark.parametrize("old,new,needle", EFFECTS_PROBES, ids=[p[1] for p in EFFECTS_PROBES])
+def test_an_effects_study_file_that_cannot_run_exits_2(old, new, needle, tmp_path, capsys):
+    study = _study(tmp_path, "undeclared-effects.toml", old, new)
+    out = tmp_path / "out"
+    code = main(["effects-study", str(study), "--smoke", "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and needle in err and "Traceback" not in err, err
+    assert not out.exists()
+
+
+def test_an_effects_study_with_no_runs_of_the_kind_asked_exits_2(tmp_path, capsys):
+    """`--only clean` where the clean count is 0: no runs to make. It ended in a FileNotFoundError
+    (no runs.csv to tabulate), exit 1, after creating the output folder."""
+    study = _study(tmp_path, "undeclared-effects.toml", "count = 20", "count = 0")
+    out = tmp_path / "out"
+    code = main(["effects-study", str(study), "--only", "clean", "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--only: the study has no runs of the kinds asked for (clean)" in err, err
+    assert not out.exists()
+
+
+MISMATCH_PROBES = [
+    ("count = 3", 'count = "x"', "seeds: must be { first = N >= 0, count = N >= 1 }"),
+    ("count = 3", "count = 100000", "16,800,000 tasks exceed 50,000"),
+    ("stiffness_scale = 0.7", "stiffness_scale = -0.7", "mismatch[2].stiffness_scale: must be a positive number"),
+    ('dt = 0.001', 'dt = "fine"', "mismatch[4].dt: must be a positive number, not 'fine'"),
+    ("mass_scale = { A = 1.05, B = 0.95 }", "mass_scale = { A = 1.05, C = 0.95 }", "mismatch[5].mass_scale"),
+    ('label = "stiffness x1.3"', 'label = "stiffness x0.7"', "mismatch[3].label: needs a label of its own"),
+    ("params = { grade_percent = 6.0, direction_deg = 30.0 }", "params = { grade_percent = 600.0, direction_deg = 30.0 }",
+     "effects[0].params: road_grade.grade_percent: 600.0 is outside"),
+    ('name = "pole_strike"', 'name = "pole_strik"', "foreign[0].name: unknown foreign effect 'pole_strik'; did you mean"),
+    ("params = { force_n = 600.0", "params = { force_n = -600.0", "foreign[1].params: side_wind.force_n"),
+    ("rate_hz = 10.0", "rate_hz = 1e6", "over the work budget of 50,000"),
+    ("rate_hz = 10.0", "rat_hz = 10.0", "rat_hz: unknown key; did you mean 'rate_hz'?"),
+    ("noise = [0.03, 0.5]", "noise = [0.03]", "noise: must be [sigma_xy_m, sigma_yaw_deg]"),
+    ('stand_ins = ["curb_strike"]', 'stand_ins = ["curb_strik"]', "foreign[0].stand_ins[0]: unknown effect"),
+    ('vehicle = "B"', 'vehicle = "Q"', "effects[3].vehicle: no scenario has a vehicle 'Q'"),
+]
+
+
+@pytest.mark.parametrize("old,new,needle", MISMATCH_PROBES, ids=[p[1] for p in MISMATCH_PROBES])
+def test_a_mismatch_study_file_that_cannot_run_exits_2(old, new, needle, tmp_path, capsys):
+    study = _study(tmp_path, "undeclared-effects-mismatch.toml", old, new)
+    out = tmp_path / "out"
+    code = main(["mismatch-study", str(study), "--smoke", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and needle in err and "Traceback" not in err, err
+    assert not out.exists()
+
+
+def test_the_shipped_study_files_pass_the_checks():
+    """The checks refuse none of the study files the project runs, and the task counts are the
+    documented ones (504 mismatch tasks, 42 clean; the effects study's runs as listed)."""
+    from workbench.loop import effects_study, mismatch_study
+
+    assert len(mismatch_study.tasks(mismatch_study.load_config(EXPERIMENTS / "undeclared-effects-mismatch.toml"))) == 504
+    assert len(mismatch_study.tasks(mismatch_study.load_config(EXPERIMENTS / "undeclared-effects-mismatch-clean.toml"))) == 42
+    assert effects_study.tasks(effects_study.load_study(EXPERIMENTS / "undeclared-effects.toml"))
