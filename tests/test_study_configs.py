@@ -97,3 +97,18 @@ def test_the_shipped_study_files_pass_the_checks():
     assert len(mismatch_study.tasks(mismatch_study.load_config(EXPERIMENTS / "undeclared-effects-mismatch.toml"))) == 504
     assert len(mismatch_study.tasks(mismatch_study.load_config(EXPERIMENTS / "undeclared-effects-mismatch-clean.toml"))) == 42
     assert effects_study.tasks(effects_study.load_study(EXPERIMENTS / "undeclared-effects.toml"))
+
+
+@pytest.mark.parametrize("key,line", [("tire_models", 'tire_models = ["gim", "gim"]'),
+                                      ("estimators", 'estimators = ["box_complex", "box_complex"]')])
+def test_an_experiment_listing_a_tyre_model_or_estimator_twice_exits_2(key, line, tmp_path, capsys):
+    """`workbench run` refused repeated seeds and budgets but ran a tyre model or an estimator
+    listed twice twice over, each run counted twice in every table."""
+    exp = tmp_path / "exp.toml"
+    exp.write_text(f'format = 1\nname = "twice"\ncases = ["{EXPERIMENTS}/cases/front-to-rear.toml"]\n{line}\n'
+                   "budgets = [50]\n")
+    out = tmp_path / "out"
+    code = main(["run", str(exp), "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and f"{key}: " in err and "listed twice" in err, err
+    assert not out.exists()
