@@ -270,7 +270,7 @@ class CompiledResiduals:
                 eff_p = None  # packed per call
             else:
                 eff_p = _f(model.effect_params(model.value_matrix(model.x0[None, :])))  # (2, Q), one row a vehicle
-            eff_off = _i(np.cumsum([0] + [e.n_packed for e, _ in model.effects[:-1]]))
+            eff_off = _i(model.packed_offsets)
             hooks, positions = kernel_plan([e for e, _ in model.effects])
             if positions is not None:  # the shared kernel of every registered effect: switch the others off
                 on, eff_off = spread_switches(positions, len(hooks), on, eff_off)

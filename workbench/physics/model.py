@@ -23,7 +23,7 @@ from workbench.cases import addressing
 from workbench.cases.case import Case
 from workbench.errors import InputError
 from workbench.physics.impact import ImpactResult, impact_kernel, impact_kernel_masses
-from workbench.physics.simulation import run_batch
+from workbench.physics.simulation import effect_offsets, run_batch
 
 
 @dataclass
@@ -113,9 +113,9 @@ class CaseModel:
             self.effects.append((effect, [col[f"{decl.id}.{n}"] for n in effect.param_names]))
         # which declared effect acts on which vehicle (rows: vehicles, in case order)
         self.effect_on = np.array([[1.0 if d.vehicle in (None, v.id) else 0.0 for d in case.effects] for v in vs])
-        # where each effect's block starts in a run's packed parameters (the kernel's eff_off)
-        self._packed_at = np.cumsum([0] + [e.n_packed for e, _ in self.effects]).tolist()
-        self._packed_width = self._packed_at[-1]
+        # a run's packed effect parameters: their width and where each effect's block starts (eff_off)
+        self.packed_width = sum(e.n_packed for e, _ in self.effects)
+        self.packed_offsets = effect_offsets([e for e, _ in self.effects], self.packed_width)
 
     @property
     def x0(self) -> np.ndarray:
@@ -219,12 +219,12 @@ class CaseModel:
         if not self.effects:
             return None
         n = v.shape[0]
-        out = np.zeros((n, self.n_vehicles, self._packed_width))
+        out = np.zeros((n, self.n_vehicles, self.packed_width))
         for k, vehicle in enumerate(self.case.vehicles):
             for e, (effect, cols) in enumerate(self.effects):
                 if self.effect_on[k, e] == 0.0:
                     continue
-                a = self._packed_at[e]
+                a = self.packed_offsets[e]
                 block = effect.pack({name: v[:, c] for name, c in zip(effect.param_names, cols)}, vehicle,
                                     self.case.gravity)
                 out[:, k, a:a + effect.n_packed] = np.reshape(block, (n, effect.n_packed))
