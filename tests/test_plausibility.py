@@ -329,3 +329,24 @@ def test_a_bound_that_is_a_physical_limit_is_named_as_one():
     assert len(w) == 2
     assert w[0].startswith("A.slip_front = 0 is at the low end") and "its physical limit" in w[0]
     assert w[1].startswith("A.friction = 1 is at the high end") and "the bound, not the data, holds it" in w[1]
+
+
+OBSERVATION_PROBES = [  # each loaded and ran with exit 0 before
+    ("observed rest 300,000 km away", ("x = 5.936", "x = 3.0e8"),
+     ("observations.rest[0]", "vehicle A rests 3e+08 m from where it starts, more than 2778 m")),
+    ("a delta-V of 1450 km/h", ('[[observations.rest]]\nvehicle = "A"', '[[observations.delta_v]]\nvehicle = "A"\n'
+                                'kmh = 1450.0\nsigma_kmh = 2.0\n\n[[observations.rest]]\nvehicle = "A"'),
+     ("observations.delta_v[0].kmh", "1450 is outside the physical limit [0, 500] km/h")),
+    ("a truth friction of -0.5", ('"A.friction" = 0.75', '"A.friction" = -0.5'),
+     ('truth."A.friction"', "must not be negative")),
+]
+
+
+@pytest.mark.parametrize("what,change,needles", OBSERVATION_PROBES, ids=[p[0] for p in OBSERVATION_PROBES])
+def test_observations_and_values_no_car_can_have_exit_2(what, change, needles, tmp_path, capsys):
+    """A rest position farther from the car's impact position than 500 km/h (the physical limit of
+    a speed, plausibility.QUANTITIES) covers in t_max = 20 s (2778 m), a delta-V over that limit,
+    and a [truth] value outside its physical limit: exit 2 naming the key, nothing written (the
+    staged-table importer passed a 1e9 ft displacement and a 900 mph delta-V through to a case)."""
+    case = _case(tmp_path, change)
+    _exit_2_nothing_written(tmp_path, capsys, ["simulate", case], *needles)

@@ -558,6 +558,12 @@ def load(path: Path, data_root: str | Path | None = None) -> Case:
             msg = plausibility.check_bounds(case, name, bounds)
             if msg:
                 w.add(join("parameters", name), msg)
+    for table_name in ("truth", "measured"):   # values a run or a comparison takes as physical
+        for name, value in d[table_name].items():
+            if offered is not None and name in offered and name.split(".", 1)[0] not in uncertain:
+                msg = plausibility.check_value(case, name, value)
+                if msg:
+                    w.add(join(table_name, name), msg)
 
     if len(vehicles) == 2 and w.clean("vehicles[0].impact_state", "vehicles[1].impact_state", "impact"):
         closing = closing_speed(vehicles[0], vehicles[1], impact)

@@ -228,7 +228,34 @@ def check_case(case) -> list[tuple[str, str]]:
         speed = QUANTITIES["speed"].hard_problem(v.impact_state.speed, KMH, "km/h")
         if speed and math.isfinite(v.impact_state.speed):
             out.append((f"{where}.{case.state_table}.speed_kmh", speed))
-    return out + budget_problems(case, case.dt)
+    return out + observation_problems(case) + budget_problems(case, case.dt)
+
+
+def observation_problems(case) -> list[tuple[str, str]]:
+    """(key, message) for observations no car can make: a delta-V beyond the physical limit of a
+    speed, a rest position farther from the car's start (its impact or initial position) than the
+    physical limit of a speed covers in t_max."""
+    obs = case.observations
+    if obs is None:
+        return []
+    out = []
+    for i, dv in enumerate(obs.delta_v):
+        msg = QUANTITIES["speed"].hard_problem(dv.delta_v, KMH, "km/h")
+        if msg and math.isfinite(dv.delta_v):
+            out.append((f"observations.delta_v[{i}].kmh", msg))
+    v_max = QUANTITIES["speed"].hard[1]
+    start = {v.id: v.impact_state for v in case.vehicles}
+    for i, r in enumerate(obs.rest):
+        s = start.get(r.vehicle)
+        if s is None or not all(map(math.isfinite, (r.x, r.y, s.x, s.y, case.t_max))):
+            continue
+        d = math.hypot(r.x - s.x, r.y - s.y)
+        if d > v_max * case.t_max:
+            out.append((f"observations.rest[{i}]", f"vehicle {r.vehicle} rests {d:.4g} m from where it starts, "
+                        f"more than {v_max * case.t_max:.4g} m, what the physical limit of a speed "
+                        f"({v_max / KMH:g} km/h) covers in t_max = {case.t_max:g} s: no run can reach it "
+                        "(a unit, a frame or a typing error)"))
+    return out
 
 
 #: the impact centre is where the impulse acts: in the contact region, which lies inside both
