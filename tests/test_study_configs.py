@@ -112,3 +112,28 @@ def test_an_experiment_listing_a_tyre_model_or_estimator_twice_exits_2(key, line
     err = capsys.readouterr().err
     assert code == 2 and f"{key}: " in err and "listed twice" in err, err
     assert not out.exists()
+
+
+SETTINGS_PROBES = [  # validate ran them (a repeat twice over, 10^8 starts or profile points without end)
+    ("measured-validation.toml", "validate", 'tire_models = ["gim", "modified_sakai", "sakai"]',
+     'tire_models = ["gim", "gim"]', "tire_models: 'gim' listed twice"),
+    ("measured-validation.toml", "validate", "starts = 8", "starts = 100000000", "starts: 100,000,000 is over 1,000"),
+    ("measured-validation.toml", "validate", "profile_steps = 24", "profile_steps = 100000000",
+     "profile_steps: 100,000,000 is over 1,000"),
+    ("measured-validation.toml", "validate", "max_evals = 3000", "max_evals = 0", "max_evals: must be at least 1"),
+    ("coverage.toml", "coverage", "cases = 30", "cases = 100000000", "cases: 100,000,000 is over 100,000"),
+    ("coverage.toml", "coverage", "seed = 0", "seed = -4", "seed: must not be negative"),
+]
+
+
+@pytest.mark.parametrize("name,command,old,new,needle", SETTINGS_PROBES, ids=[p[3] for p in SETTINGS_PROBES])
+def test_validation_and_coverage_settings_past_their_limits_exit_2(name, command, old, new, needle, tmp_path, capsys):
+    """A schema's range check on a whole number is applied (the walker used to check only the type
+    of an integer, so `max_evals = 0` in a validation file passed once its own check moved into
+    the schema): exit 2 naming the key, nothing written."""
+    study = _study(tmp_path, name, old, new)
+    out = tmp_path / "out"
+    code = main([command, str(study), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and needle in err and "Traceback" not in err, err
+    assert not out.exists()

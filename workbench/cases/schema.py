@@ -90,6 +90,29 @@ def unit_interval(v):
     return None if 0 <= v <= 1 else f"must be in [0, 1] (0 free rolling .. 1 locked), not {v!r}"
 
 
+def within(low: int, high: int, why: str) -> Check:
+    """A whole number from ``low`` to ``high``; ``why`` says what the upper limit guards."""
+    def check(v):
+        if v < low:
+            return f"must be at least {low}, not {v!r}"
+        return None if v <= high else f"{v:,} is over {high:,} ({why})"
+    return check
+
+
+def listed_once(values) -> str | None:
+    """A list (of names, numbers) in which nothing repeats: a repeat would run the same work twice
+    and count it twice."""
+    twice = sorted({repr(v) for v in values if list(values).count(v) > 1})
+    return f"{', '.join(twice)} listed twice: values must not repeat" if twice else None
+
+
+def every(*checks: Check) -> Check:
+    """The first message of ``checks`` on a value, or None."""
+    def check(v):
+        return next((m for m in (c(v) for c in checks) if m), None)
+    return check
+
+
 def matches(regex: re.Pattern, what: str) -> Check:
     def check(v):
         return None if regex.fullmatch(v) else f"{v!r} is not a valid {what} (it must match {regex.pattern})"
@@ -253,8 +276,10 @@ class Walker:
                 return math.nan
             return float(v) * (unit_factor(key) if spec.convert else 1.0)
         if kind == "integer":
-            if isinstance(v, bool) or not isinstance(v, int):
-                self.add(where, f"must be an integer, not {describe(v)}")
+            msg = f"must be an integer, not {describe(v)}" if isinstance(v, bool) or not isinstance(v, int) else None
+            msg = msg or (spec.check(v) if spec.check else None)
+            if msg:
+                self.add(where, msg)
                 return None
             return v
         if kind == "string":

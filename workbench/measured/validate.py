@@ -41,7 +41,7 @@ import pandas as pd
 
 from workbench import io, registry
 from workbench.cases.case import load_case
-from workbench.cases.schema import Key, Walker, read_toml
+from workbench.cases.schema import Key, Walker, every, listed_once, read_toml, within
 from workbench.errors import InputError, Problem
 from workbench.studies.execution import die_with_parent, local_workers
 
@@ -58,22 +58,31 @@ COLUMNS = [
     "estimator", "wall_time_s", "note",
 ]
 
+#: limits on the file's work settings: an evaluation at about 0.3 ms, a budget of 10^6 is five
+#: minutes of one core per fit, and every profile point refits
+_BUDGET = within(1, 1_000_000, "evaluations per fit; 10^6 is about five minutes of one core")
+_STARTS = within(0, 1_000, "starting points per fit, each a local search")
+
+
+def _nonempty(v):
+    return None if v else "must not be empty"
+
+
 SCHEMA = {
     "format": Key("integer", default=1),
     "name": Key("string", required=True, check=io.slug_problem),
     "title": Key("string"),
-    "cases": Key("strings", required=True, check=lambda v: None if v else "must not be empty"),
-    "tire_models": Key("strings", default=["gim", "modified_sakai", "sakai"],
-                       check=lambda v: None if v else "must not be empty"),
+    "cases": Key("strings", required=True, check=every(_nonempty, listed_once)),
+    "tire_models": Key("strings", default=["gim", "modified_sakai", "sakai"], check=every(_nonempty, listed_once)),
     "estimator": Key("string", default="box_complex"),
     "seed": Key("integer", default=0),
-    "max_evals": Key("integer", default=3000),
-    "starts": Key("integer", default=8),
-    "speed_scan": Key("integer", default=8),
-    "profile_steps": Key("integer", default=24),
-    "refit_evals": Key("integer", default=1500),
+    "max_evals": Key("integer", default=3000, check=_BUDGET),
+    "starts": Key("integer", default=8, check=_STARTS),
+    "speed_scan": Key("integer", default=8, check=_STARTS),
+    "profile_steps": Key("integer", default=24, check=within(1, 1_000, "points per speed profile, each a refit")),
+    "refit_evals": Key("integer", default=1500, check=_BUDGET),
     "diagnose": Key("boolean", default=True),
-    "diagnosis_max_evals": Key("integer", default=3000),
+    "diagnosis_max_evals": Key("integer", default=3000, check=_BUDGET),
 }
 
 
@@ -86,12 +95,8 @@ def load_config(path: str | Path) -> dict:
     if w.problems:
         raise InputError(w.problems)
     problems = []
-    for k in ("max_evals", "profile_steps", "refit_evals", "diagnosis_max_evals"):
-        if d[k] < 1:
-            problems.append(Problem(file, k, f"must be a positive integer, not {d[k]}"))
-    for k in ("seed", "starts", "speed_scan"):
-        if d[k] < 0:
-            problems.append(Problem(file, k, f"must not be negative, not {d[k]}"))
+    if d["seed"] < 0:
+        problems.append(Problem(file, "seed", f"must not be negative, not {d['seed']}"))
     for t in d["tire_models"]:
         if t not in registry.names("tire_models"):
             problems.append(Problem(file, "tire_models", f"unknown tyre model {t!r}"

@@ -47,16 +47,20 @@ from pathlib import Path
 import numpy as np
 
 from workbench import io, registry
-from workbench.cases.schema import Key, Walker, number, positive, read_toml
+from workbench.cases.schema import Key, Walker, number, positive, read_toml, within
 from workbench.errors import InputError, Problem
 from workbench.fit.posterior import DEFAULT_COORDS, DEFAULT_MOVES
+
+#: at most this many synthetic cases in one study (each samples a posterior: 3-7 s of one core)
+MAX_CASES = 100_000
 
 SCHEMA = {
     "name": Key("string", required=True, check=io.slug_problem),
     "title": Key("string"),
     "case": Key("string", required=True),
     "tire": Key("string", default="gim"),
-    "cases": Key("integer", required=True, check=lambda v: None if v >= 1 else "must be at least 1"),
+    "cases": Key("integer", required=True, check=within(1, MAX_CASES, "synthetic cases, each a posterior "
+                                                                       "sampled: a week of one core")),
     "seed": Key("integer", default=0, check=lambda v: None if v >= 0 else "must not be negative"),
     "data_dt": Key("number", required=True, check=positive),
     "noise": Key("table", required=True, schema={
@@ -106,10 +110,6 @@ def load_study(path: str | Path) -> tuple[Study, object]:
     w = Walker(file)
     d = w.table(data, SCHEMA, "")
     problems: list[Problem] = list(w.problems)
-    for key in ("cases", "seed", "starts"):   # the walker checks an integer's type; its range here
-        msg = SCHEMA[key].check(d[key]) if d[key] is not None else None
-        if msg:
-            problems.append(Problem(file, key, msg))
     if d["tire"] and d["tire"] not in registry.names("tire_models"):
         problems.append(Problem(file, "tire", f"unknown tyre model {d['tire']!r}"
                                 + registry.suggest(d["tire"], registry.names("tire_models"))))
@@ -274,8 +274,8 @@ def run_coverage(path: str | Path, out: str | Path | None = None, *, n_cases: in
 
     study, case = load_study(path)
     if n_cases is not None:
-        if n_cases < 1:
-            raise InputError(f"must be at least 1, not {n_cases}", key="--cases")
+        if not 1 <= n_cases <= MAX_CASES:
+            raise InputError(f"must be from 1 to {MAX_CASES:,}, not {n_cases}", key="--cases")
         study = dataclasses.replace(study, cases=n_cases)
     if seed is not None:
         if seed < 0:
