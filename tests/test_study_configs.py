@@ -18,6 +18,15 @@ ROOT = Path(__file__).resolve().parents[1]
 EXPERIMENTS = ROOT / "experiments"
 
 
+def _refused(tmp_path, capsys, argv, needle):
+    """``workbench`` with ``argv`` and ``--out``: exit 2, ``needle`` on stderr, no traceback, no output."""
+    out = tmp_path / "out"
+    code = main([*argv, "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and needle in err and "Traceback" not in err, err
+    assert not out.exists()
+
+
 def _study(tmp_path, name, old, new):
     text = (EXPERIMENTS / name).read_text()
     assert old in text, old
@@ -42,22 +51,15 @@ EFFECTS_PROBES = [
 @pytest.mark.parametrize("old,new,needle", EFFECTS_PROBES, ids=[p[1] for p in EFFECTS_PROBES])
 def test_an_effects_study_file_that_cannot_run_exits_2(old, new, needle, tmp_path, capsys):
     study = _study(tmp_path, "undeclared-effects.toml", old, new)
-    out = tmp_path / "out"
-    code = main(["effects-study", str(study), "--smoke", "--out", str(out), "--no-progress"])
-    err = capsys.readouterr().err
-    assert code == 2 and needle in err and "Traceback" not in err, err
-    assert not out.exists()
+    _refused(tmp_path, capsys, ["effects-study", str(study), "--smoke", "--no-progress"], needle)
 
 
 def test_an_effects_study_with_no_runs_of_the_kind_asked_exits_2(tmp_path, capsys):
     """`--only clean` where the clean count is 0: no runs to make. It ended in a FileNotFoundError
     (no runs.csv to tabulate), exit 1, after creating the output folder."""
     study = _study(tmp_path, "undeclared-effects.toml", "count = 20", "count = 0")
-    out = tmp_path / "out"
-    code = main(["effects-study", str(study), "--only", "clean", "--out", str(out), "--no-progress"])
-    err = capsys.readouterr().err
-    assert code == 2 and "--only: the study has no runs of the kinds asked for (clean)" in err, err
-    assert not out.exists()
+    _refused(tmp_path, capsys, ["effects-study", str(study), "--only", "clean", "--no-progress"],
+             "--only: the study has no runs of the kinds asked for (clean)")
 
 
 MISMATCH_PROBES = [
@@ -82,11 +84,7 @@ MISMATCH_PROBES = [
 @pytest.mark.parametrize("old,new,needle", MISMATCH_PROBES, ids=[p[1] for p in MISMATCH_PROBES])
 def test_a_mismatch_study_file_that_cannot_run_exits_2(old, new, needle, tmp_path, capsys):
     study = _study(tmp_path, "undeclared-effects-mismatch.toml", old, new)
-    out = tmp_path / "out"
-    code = main(["mismatch-study", str(study), "--smoke", "--out", str(out)])
-    err = capsys.readouterr().err
-    assert code == 2 and needle in err and "Traceback" not in err, err
-    assert not out.exists()
+    _refused(tmp_path, capsys, ["mismatch-study", str(study), "--smoke"], needle)
 
 
 def test_the_shipped_study_files_pass_the_checks():
@@ -99,19 +97,16 @@ def test_the_shipped_study_files_pass_the_checks():
     assert effects_study.tasks(effects_study.load_study(EXPERIMENTS / "undeclared-effects.toml"))
 
 
-@pytest.mark.parametrize("key,line", [("tire_models", 'tire_models = ["gim", "gim"]'),
-                                      ("estimators", 'estimators = ["box_complex", "box_complex"]')])
-def test_an_experiment_listing_a_tyre_model_or_estimator_twice_exits_2(key, line, tmp_path, capsys):
+@pytest.mark.parametrize("needle,line", [("tire_models: 'gim' listed twice", 'tire_models = ["gim", "gim"]'),
+                                         ("estimators: 'box_complex' listed twice",
+                                          'estimators = ["box_complex", "box_complex"]')])
+def test_an_experiment_listing_a_tyre_model_or_estimator_twice_exits_2(needle, line, tmp_path, capsys):
     """`workbench run` refused repeated seeds and budgets but ran a tyre model or an estimator
     listed twice twice over, each run counted twice in every table."""
     exp = tmp_path / "exp.toml"
     exp.write_text(f'format = 1\nname = "twice"\ncases = ["{EXPERIMENTS}/cases/front-to-rear.toml"]\n{line}\n'
                    "budgets = [50]\n")
-    out = tmp_path / "out"
-    code = main(["run", str(exp), "--out", str(out), "--no-progress"])
-    err = capsys.readouterr().err
-    assert code == 2 and f"{key}: " in err and "listed twice" in err, err
-    assert not out.exists()
+    _refused(tmp_path, capsys, ["run", str(exp), "--no-progress"], needle)
 
 
 SETTINGS_PROBES = [  # validate ran them (a repeat twice over, 10^8 starts or profile points without end)
@@ -131,9 +126,4 @@ def test_validation_and_coverage_settings_past_their_limits_exit_2(name, command
     """A schema's range check on a whole number is applied (the walker used to check only the type
     of an integer, so `max_evals = 0` in a validation file passed once its own check moved into
     the schema): exit 2 naming the key, nothing written."""
-    study = _study(tmp_path, name, old, new)
-    out = tmp_path / "out"
-    code = main([command, str(study), "--out", str(out)])
-    err = capsys.readouterr().err
-    assert code == 2 and needle in err and "Traceback" not in err, err
-    assert not out.exists()
+    _refused(tmp_path, capsys, [command, str(_study(tmp_path, name, old, new))], needle)
