@@ -350,3 +350,25 @@ def test_observations_and_values_no_car_can_have_exit_2(what, change, needles, t
     staged-table importer passed a 1e9 ft displacement and a 900 mph delta-V through to a case)."""
     case = _case(tmp_path, change)
     _exit_2_nothing_written(tmp_path, capsys, ["simulate", case], *needles)
+
+
+def test_speed_warns_where_the_fitted_impact_centre_leaves_the_cars():
+    """`speed` fits the impact centre as a nuisance on measured cases; a best fit that puts it 1 m
+    ahead of A's front bumper (3.0, 0.2: inside B, whose rear bumper is at x = 2.0) is named among its fit
+    warnings, one inside both outlines (2.0, 0.2) is not (stand-in results on the example case)."""
+    from types import SimpleNamespace
+
+    from workbench.cases.case import load_case
+    from workbench.fit.speed import fit_warnings
+
+    case = load_case(CASE)
+    bounds = np.array([[0.0, 5.0], [-1.0, 1.0]])
+
+    def res(x):
+        return SimpleNamespace(n_residuals=10, n_parameters=2, chi2_min=1.0, case=case,
+                               problem=SimpleNamespace(names=["impact.x", "impact.y"],
+                                                       model=SimpleNamespace(bounds=lambda: bounds)),
+                               fit=SimpleNamespace(x=np.array(x)))
+
+    assert any("lies 1 m outside vehicle A's outline" in m for m in fit_warnings(res([3.0, 0.2])))
+    assert not any("outline" in m for m in fit_warnings(res([2.0, 0.2])))

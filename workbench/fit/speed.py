@@ -403,8 +403,9 @@ def profile_warnings(p: SpeedProfile) -> list[str]:
 
 
 def fit_warnings(res: SpeedResult) -> list[str]:
-    """Model adequacy (chi2_min against the residuals' count and the degrees of freedom), and the
-    best fit's parameters that sit on a bound of their range (workbench.fit.adequacy)."""
+    """Model adequacy (chi2_min against the residuals' count and the degrees of freedom), the
+    best fit's parameters that sit on a bound of their range (workbench.fit.adequacy), and a
+    fitted impact centre off the cars' outlines (plausibility.geometry_warnings)."""
     from workbench.fit.adequacy import bound_warnings, inadequacy_warning
 
     out = []
@@ -416,6 +417,11 @@ def fit_warnings(res: SpeedResult) -> list[str]:
         out.append(bad)
     if res.problem is not None:
         out += bound_warnings(res.problem.names, res.fit.x, res.problem.model.bounds(), res.case)
+        # an impact centre fitted as a nuisance may wander off the cars
+        from workbench.cases.plausibility import geometry_warnings
+
+        if res.case is not None:
+            out += geometry_warnings(res.case, dict(zip(res.problem.names, map(float, res.fit.x))))
     return out
 
 
