@@ -135,6 +135,20 @@ def test_bad_rows_exit_2_naming_line_and_column(tmp_path, capsys):
     assert not out.exists() and not (tmp_path / "bad.trajectory.csv").exists()
 
 
+def test_a_record_too_short_to_tell_a_stop_says_so(tmp_path, capsys):
+    """Data that end 0.2 s after the impact (3 samples a car, over 0.2 s, under the 1 s rest
+    window): no rest position, and the summary says the record is too short to tell (it said
+    "still moving", which the data do not show either)."""
+    sims, _, _ = _simulated(0.2)
+    data = tmp_path / "brief.csv"
+    _export(data, sims)
+    out = tmp_path / "brief.toml"
+    assert main(["import-trajectory", str(data), "--case", str(CASE), "--out", str(out), *ARGS]) == 0
+    printed = capsys.readouterr().out
+    assert printed.count("too short a record to tell whether it stopped: no rest position") == 2, printed
+    assert load_case(out).observations.rest == ()
+
+
 def test_a_sample_the_car_cannot_reach_exits_2(tmp_path, capsys):
     """One sample of car A 1000 ft off its path (at 10 Hz: 300 m in 0.1 s, 3000 m/s), and one of
     car B's headings turned by pi (180 deg in 0.1 s, over the physical yaw-rate limit of 20 rad/s

@@ -242,8 +242,10 @@ def _cmd_import_trajectory(args) -> int:
                                  rest_window=args.rest_window, force=args.force)
     for vid, rest in imp.at_rest.items():
         n = sum(r["vehicle"] == vid for r in imp.rows)
-        print(f"{vid}: {n} samples; " + ("at rest at the end of its data: its last sample is a rest position"
-                                          if rest else "still moving at the end of its data: no rest position"))
+        print(f"{vid}: {n} samples; " + ("at rest at the end of its data: its last sample is a rest position" if rest
+                                          else "too short a record to tell whether it stopped: no rest position"
+                                          if imp.short.get(vid) else
+                                          "still moving at the end of its data: no rest position"))
     if imp.dropped_before_impact:
         print(f"dropped {imp.dropped_before_impact} samples before the impact (t < 0)")
     for w in imp.warnings:

@@ -69,6 +69,7 @@ class Imported:
     at_rest: dict[str, bool]         # vehicle -> its data end at rest
     dropped_before_impact: int
     warnings: list[str] = field(default_factory=list)
+    short: dict[str, bool] = field(default_factory=dict)   # vehicle -> too short a record to tell a stop
 
 
 def first_sample_warnings(case, rows: list[dict]) -> list[str]:
@@ -199,6 +200,12 @@ def read_time_history(path: Path, columns: dict[str, str], units: dict[str, str]
     return {vid: np.array(rows, dtype=float) for vid, rows in samples.items()}
 
 
+def too_short(s: np.ndarray, window: float = REST_WINDOW_S) -> bool:
+    """Whether samples (t, ...) are too few, or span too short a time, to tell a stop: fewer than
+    3, or less than ``window`` seconds."""
+    return len(s) < 3 or s[-1, 0] - s[0, 0] < window - 1e-9
+
+
 def at_rest(s: np.ndarray, speed: float = REST_SPEED, window: float = REST_WINDOW_S) -> bool:
     """Whether samples (t, x, y, yaw) end at rest: the data span at least ``window`` seconds and
     the CG speed over the last ``window`` seconds, the least-squares slope of x(t) and y(t), is
@@ -210,9 +217,9 @@ def at_rest(s: np.ndarray, speed: float = REST_SPEED, window: float = REST_WINDO
     the slope's standard error over n samples spread over the window is about
     sigma / (window sqrt(n / 12)) (0.03 m/s for 11 samples over 1 s): 0.1 m/s is then
     3 standard errors above a parked car and still under a car rolling to a stop."""
-    t = s[:, 0]
-    if len(t) < 3 or t[-1] - t[0] < window - 1e-9:
+    if too_short(s, window):
         return False
+    t = s[:, 0]
     k = np.flatnonzero(t >= t[-1] - window - 1e-9)
     if len(k) < 3:
         return False
@@ -224,15 +231,16 @@ def at_rest(s: np.ndarray, speed: float = REST_SPEED, window: float = REST_WINDO
 
 def import_samples(samples: dict[str, np.ndarray], sigma_xy: float, sigma_yaw_deg: float,
                    rest_speed: float = REST_SPEED, rest_window: float = REST_WINDOW_S) -> Imported:
-    rows, rest, dropped = [], {}, 0
+    rows, rest, short, dropped = [], {}, {}, 0
     for vid, s in samples.items():
         keep = s[:, 0] >= 0.0
         dropped += int((~keep).sum())
         s = s[keep]
         rest[vid] = len(s) > 0 and at_rest(s, rest_speed, rest_window)
+        short[vid] = too_short(s, rest_window)
         rows += [{"vehicle": vid, "t": float(t), "x": float(x), "y": float(y), "yaw_deg": float(yaw),
                   "sigma_xy": sigma_xy, "sigma_yaw_deg": sigma_yaw_deg} for t, x, y, yaw in s]
-    return Imported(rows=rows, at_rest=rest, dropped_before_impact=dropped)
+    return Imported(rows=rows, at_rest=rest, dropped_before_impact=dropped, short=short)
 
 
 def import_trajectory(data: str, case_path: str, out: str, *, columns: str | None = None,
