@@ -96,6 +96,12 @@ def test_import_table_bad_table_exit_2_names_file_and_key(tmp_path, capsys):
     assert code == 2 and "bad-number.csv" in err and "column v1_dx_ft" in err and "11l.4" in err
     code, err = _bad(tmp_path, capsys, [TABLE, "--test", "RICSAC-99", "--vehicles", SPECS, "--out", out])
     assert code == 2 and "--test" in err and "RICSAC-3" in err
+    # a speed over the physical limit (500 km/h = 310.7 mph) is named at its line and column; it
+    # was written into a case (impact speed) or refused only as "the generated case does not load"
+    t3 = tmp_path / "fast.csv"
+    t3.write_text(text.replace("21.23,0,10", "2123,0,10", 1))
+    code, err = _bad(tmp_path, capsys, [t3, "--test", "RICSAC-3", "--vehicles", SPECS, "--out", out])
+    assert code == 2 and "fast.csv: line 2, column v1_impact_mph: 2123 is outside the physical limit" in err, err
     assert not out.exists()
 
 

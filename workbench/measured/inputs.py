@@ -17,6 +17,8 @@ import re
 from pathlib import Path
 from typing import Any
 
+from workbench.cases.addressing import MPH
+from workbench.cases.plausibility import QUANTITIES
 from workbench.cases.schema import read_toml
 from workbench.cases.vehicle_table import DEFAULT_TABLE, parse_vehicles, read_vehicle_table
 from workbench.errors import InputError, Problem
@@ -122,6 +124,8 @@ def read_table(path: Path) -> list[dict]:
                 continue
             if (c.endswith("_impact_mph") or c.endswith("_delta_v_mph")) and v < 0:
                 problems.append(Problem(file, f"line {line}, column {c}", f"a speed must not be negative, not {v:g}"))
+            elif c.endswith("_mph") and (msg := QUANTITIES["speed"].hard_problem(v * MPH, MPH, "mph")):
+                problems.append(Problem(file, f"line {line}, column {c}", msg))
             d[c] = v
         rows.append(d)
     if problems:
