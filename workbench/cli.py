@@ -77,11 +77,16 @@ def _cmd_run(args) -> int:
 def _cmd_tire_curves(args) -> int:
     from workbench.physics.tire_curves import plot_tire_curves
 
-    names = args.tire or registry.names("tire_models")
+    from workbench.cases.plausibility import QUANTITIES
+
+    names = list(dict.fromkeys(args.tire or registry.names("tire_models")))   # a repeat is drawn once
     for n in names:
         registry.load("tire_models", n)
-    if not (args.fz > 0 and 0 < args.friction <= 2):
-        raise InputError("--fz must be positive and --friction in (0, 2]", key="--fz/--friction")
+    # an axle carries at most the whole weight of the heaviest vehicle the limits allow
+    fz_max = QUANTITIES["mass"].hard[1] * QUANTITIES["gravity"].hard[1]
+    if not (0 < args.fz <= fz_max and 0 < args.friction <= 2):
+        raise InputError(f"--fz must be in (0, {fz_max:.3g}] N (the weight of the heaviest vehicle the limits "
+                         "allow) and --friction in (0, 2]", key="--fz/--friction")
     path = plot_tire_curves(names, args.out, fz=args.fz, mu=args.friction)
     print(f"wrote {path}")
     return 0
