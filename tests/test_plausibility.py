@@ -281,6 +281,13 @@ def test_an_impact_configuration_no_collision_has_exits_2(what, change, needles,
         _exit_2_nothing_written(tmp_path, capsys, [cmd, case], *needles)
 
 
+def test_a_set_impact_centre_no_collision_has_exits_2(tmp_path, capsys):
+    """`simulate --set impact.x=200` puts the centre 198 m from the cars, as the written value would:
+    exit 2 naming --set impact.x, nothing written (it ran with exit 0 and no warning)."""
+    _exit_2_nothing_written(tmp_path, capsys, ["simulate", CASE, "--set", "impact.x=200"],
+                            "--set: impact.x: the impact centre (200, 0.2) lies 198 m outside vehicle A's outline")
+
+
 def test_an_impact_centre_a_metre_outside_a_car_warns(tmp_path):
     """The centre 1 m ahead of A's front bumper (3.0, 0.2), inside neither car's reach of 2 m but
     beyond the 0.5 m plausible: exit 0 with a warning naming A; the example's own centre, on the

@@ -43,6 +43,14 @@ def parse_sets(case: Case, sets: list[str]) -> dict[str, float]:
             problems.append(Problem("--set", name, msg))
             continue
         out[name] = v
+    if not problems and ("impact.x" in out or "impact.y" in out) and case.impact is not None:
+        # the impact configuration with the --set centre must still be a collision (as when written)
+        import dataclasses
+
+        moved = dataclasses.replace(case, impact=dataclasses.replace(
+            case.impact, x=out.get("impact.x", case.impact.x), y=out.get("impact.y", case.impact.y)))
+        problems += [Problem("--set", "impact.x" if "impact.x" in out else "impact.y", msg)
+                     for key, msg in plausibility.geometry_problems(moved) if key == "impact.x"]
     if problems:
         raise InputError(problems)
     return out
