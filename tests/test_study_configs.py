@@ -1,5 +1,6 @@
-"""Study files that cannot be run as written: `workbench effects-study` and `workbench mismatch-study`
-refuse them before any work, exit 2, with the file, the key and the problem, and write nothing.
+"""Study files and budgets that cannot be run as written: `workbench effects-study`, `workbench
+mismatch-study`, `run`, `validate`, `coverage` and the commands taking `--max-evals` refuse them
+before any work, exit 2, with the file, the key and the problem, and write nothing.
 
 Each probe is one change of the shipped study file (experiments/undeclared-effects.toml,
 experiments/undeclared-effects-mismatch.toml). Before these checks, each of them either failed
@@ -127,3 +128,23 @@ def test_validation_and_coverage_settings_past_their_limits_exit_2(name, command
     of an integer, so `max_evals = 0` in a validation file passed once its own check moved into
     the schema): exit 2 naming the key, nothing written."""
     _refused(tmp_path, capsys, [command, str(_study(tmp_path, name, old, new))], needle)
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["estimate", str(EXPERIMENTS / "cases" / "front-to-rear.toml"), "--estimator", "scipy.differential_evolution",
+      "--max-evals", "1000000000000"], "--max-evals: must be a whole number from 1 to 10,000,000"),
+    (["diagnose", str(EXPERIMENTS / "cases" / "front-to-rear-tracked.toml"), "--max-evals", "0"],
+     "--max-evals: must be a whole number from 1"),
+])
+def test_an_evaluation_budget_past_an_hour_of_one_core_exits_2(argv, needle, tmp_path, capsys):
+    """`estimate --max-evals 10^12` with differential evolution ran without end (the estimator
+    spends its whole budget); a budget is now at most 10^7 evaluations (about an hour of one core
+    at 0.3 ms each), for every command that takes --max-evals (fit.estimate.check_estimate_options)."""
+    _refused(tmp_path, capsys, argv, needle)
+
+
+def test_an_experiment_budget_past_an_hour_of_one_core_exits_2(tmp_path, capsys):
+    exp = tmp_path / "exp.toml"
+    exp.write_text(f'format = 1\nname = "long"\ncases = ["{EXPERIMENTS}/cases/front-to-rear.toml"]\n'
+                   "budgets = [100000000]\n")
+    _refused(tmp_path, capsys, ["run", str(exp), "--no-progress"], "budgets: a budget is over 10,000,000 evaluations")

@@ -103,11 +103,17 @@ class Fit:
         return out
 
 
+#: the largest evaluation budget of one estimator run: about an hour of one core at 0.3 ms per
+#: evaluation (a budget of 10^12 ran a differential evolution without end)
+MAX_EVALS = 10_000_000
+
+
 def check_estimate_options(seed, max_evals) -> None:
     if not isinstance(seed, int) or seed < 0:
         raise InputError(f"must be a non-negative integer, not {seed!r}", key="--seed")
-    if not isinstance(max_evals, int) or max_evals < 1:
-        raise InputError(f"must be a positive integer, not {max_evals!r}", key="--max-evals")
+    if not isinstance(max_evals, int) or not 1 <= max_evals <= MAX_EVALS:
+        raise InputError(f"must be a whole number from 1 to {MAX_EVALS:,} (about an hour of one core), "
+                         f"not {max_evals!r}", key="--max-evals")
 
 
 def fit_case(case: Case, tire: str = "gim", estimator: str = "box_complex", objective: str | None = None,

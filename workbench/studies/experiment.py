@@ -50,7 +50,11 @@ def _nonneg_ints(v):
 
 
 def _pos_ints(v):
-    return None if all(x >= 1 for x in v) else "budgets must be positive"
+    from workbench.fit.estimate import MAX_EVALS
+
+    if not all(x >= 1 for x in v):
+        return "budgets must be positive"
+    return None if all(x <= MAX_EVALS for x in v) else f"a budget is over {MAX_EVALS:,} evaluations (about an hour of one core per run)"
 
 
 SCHEMA = {
