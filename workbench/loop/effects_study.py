@@ -34,13 +34,10 @@ import numpy as np
 from workbench import io
 from workbench.cases.schema import near, read_toml
 from workbench.errors import InputError, Problem
-from workbench.studies.execution import execute, local_workers
+from workbench.studies.execution import MAX_DIAGNOSES, execute, local_workers
 
 KEY_COLUMNS = ["role", "scenario", "effect", "size", "noise_xy", "noise_yaw_deg", "seed"]
 ROLES = ("calibration", "clean", "effect")
-#: at most this many runs in one study: a month of one core at about a minute per diagnosis; a
-#: count of 10^9 used to hang while listing its runs
-MAX_RUNS = 50_000
 
 
 # --------------------------------------------------------------------------- the study file
@@ -175,9 +172,9 @@ def load_study(path: str | Path) -> dict:
         n += sum(len(e["sizes"]) * levels * len(e["seeds"]) for e in effects)
         if n == 0:
             problems.append(Problem(file, "", "the study has no runs (every count is 0 and no effect has a size)"))
-        elif n > MAX_RUNS:
+        elif n > MAX_DIAGNOSES:
             problems.append(Problem(file, "", f"{n:,} runs (scenarios x noise levels x seeds, and effects x sizes x "
-                                    f"noise levels x seeds) exceed {MAX_RUNS:,}, a month of one core at a minute "
+                                    f"noise levels x seeds) exceed {MAX_DIAGNOSES:,}, a month of one core at a minute "
                                     "per diagnosis; lower the counts"))
     if problems:
         raise InputError(problems)

@@ -45,8 +45,6 @@ KEYS = ("format", "name", "title", "fit_tire_model", "estimator", "max_evals", "
         "seeds", "mismatch", "effects", "foreign", "smoke_settings", "clean")
 MISMATCH_KEYS = ("label", "tire_model", "stiffness_scale", "dt", "mass_scale")
 EFFECT_KEYS = ("name", "vehicle", "params", "scenario")
-#: at most this many tasks: a month of one core at about a minute per diagnosis
-MAX_TASKS = 50_000
 
 
 def _problems(cfg: dict, file: str) -> list:
@@ -170,8 +168,10 @@ def _problems(cfg: dict, file: str) -> list:
     per = len(ms) * seeds.get("count", 1)
     n = sum(per * (bool(cfg.get("clean", True)) + sum(e.get("scenario", sc) == sc for g in ("effects", "foreign")
                                                         for e in cfg.get(g, []))) for sc in scen)
-    if n > MAX_TASKS:
-        bad("seeds", f"{n:,} tasks exceed {MAX_TASKS:,}, a month of one core at a minute per diagnosis")
+    from workbench.studies.execution import MAX_DIAGNOSES
+
+    if n > MAX_DIAGNOSES:
+        bad("seeds", f"{n:,} tasks exceed {MAX_DIAGNOSES:,}, a month of one core at a minute per diagnosis")
     elif n == 0:
         bad("clean", "the study has no tasks (clean = false and no effects)")
     return out

@@ -16,6 +16,10 @@ from pathlib import Path
 from workbench.cases.schema import Key, Walker, read_toml
 from workbench.errors import InputError
 
+#: at most this many diagnoses in one study (effects study runs, mismatch study tasks): a month of
+#: one core at about a minute each; a count of 10^9 used to hang while its runs were listed
+MAX_DIAGNOSES = 50_000
+
 
 def local_workers(workers, local: bool = True) -> int:
     """The worker processes to start for ``--workers``: InputError (exit 2) unless a positive integer;
