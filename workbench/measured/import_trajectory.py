@@ -55,9 +55,10 @@ MAX_ROW_PROBLEMS = 10
 
 #: a car's first sample after the impact is compared with where the case has it at the impact only
 #: within this time (s) of the impact, and may lie this far (m) and turn this much (deg) from it,
-#: plus what the faster car's impact speed and a plausible yaw rate (360 deg/s) add by then: the
-#: case's impact position is itself a reconstruction's estimate, good to a metre or so, while a
-#: wrong unit, frame or impact time puts the data metres or tens of degrees away
+#: plus what the faster car's impact speed and the plausible yaw rate (plausibility.QUANTITIES,
+#: 360 deg/s) add by then: the case's impact position is itself a reconstruction's estimate, good
+#: to a metre or so, while a wrong unit, frame or impact time puts the data metres or tens of
+#: degrees away
 FIRST_SAMPLE_WINDOW_S = 0.5
 FIRST_SAMPLE_REACH_M = 2.0
 FIRST_SAMPLE_TURN_DEG = 45.0
@@ -77,7 +78,10 @@ def first_sample_warnings(case, rows: list[dict]) -> list[str]:
     (its ``impact_state``), beyond what it can have moved and turned since (the constants above)."""
     if case.one_vehicle:
         return []
+    from workbench.cases.plausibility import QUANTITIES
+
     v_max = max(v.impact_state.speed for v in case.vehicles)
+    r_max = math.degrees(QUANTITIES["yaw_rate"].plausible[1])   # deg/s: the plausible yaw rate
     out = []
     for v in case.vehicles:
         mine = [r for r in rows if r["vehicle"] == v.id]
@@ -87,7 +91,7 @@ def first_sample_warnings(case, rows: list[dict]) -> list[str]:
         d = math.hypot(r["x"] - s.x, r["y"] - s.y)
         turn = abs((r["yaw_deg"] - math.degrees(s.yaw) + 180.0) % 360.0 - 180.0)
         reach = FIRST_SAMPLE_REACH_M + 1.2 * v_max * r["t"]
-        turns = FIRST_SAMPLE_TURN_DEG + 360.0 * r["t"]
+        turns = FIRST_SAMPLE_TURN_DEG + r_max * r["t"]
         if d > reach or turn > turns:
             out.append(f"{v.id}: its first sample after the impact (t = {r['t']:.3g} s) is at ({r['x']:.4g}, "
                        f"{r['y']:.4g}) m, heading {r['yaw_deg']:.4g} deg, but the case has it at ({s.x:.4g}, "

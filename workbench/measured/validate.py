@@ -41,7 +41,7 @@ import pandas as pd
 
 from workbench import io, registry
 from workbench.cases.case import load_case
-from workbench.cases.schema import Key, Walker, every, listed_once, read_toml, within
+from workbench.cases.schema import Key, Walker, every, listed_once, nonnegative, read_toml, within
 from workbench.errors import InputError, Problem
 from workbench.studies.execution import die_with_parent, local_workers
 
@@ -75,7 +75,7 @@ SCHEMA = {
     "cases": Key("strings", required=True, check=every(_nonempty, listed_once)),
     "tire_models": Key("strings", default=["gim", "modified_sakai", "sakai"], check=every(_nonempty, listed_once)),
     "estimator": Key("string", default="box_complex"),
-    "seed": Key("integer", default=0),
+    "seed": Key("integer", default=0, check=nonnegative),
     "max_evals": Key("integer", default=3000, check=_BUDGET),
     "starts": Key("integer", default=8, check=_STARTS),
     "speed_scan": Key("integer", default=8, check=_STARTS),
@@ -95,8 +95,6 @@ def load_config(path: str | Path) -> dict:
     if w.problems:
         raise InputError(w.problems)
     problems = []
-    if d["seed"] < 0:
-        problems.append(Problem(file, "seed", f"must not be negative, not {d['seed']}"))
     for t in d["tire_models"]:
         if t not in registry.names("tire_models"):
             problems.append(Problem(file, "tire_models", f"unknown tyre model {t!r}"

@@ -29,7 +29,7 @@ import numpy as np
 
 from workbench import io, registry
 from workbench.cases.case import Case, load_case
-from workbench.cases.schema import Key, Walker, near, read_toml
+from workbench.cases.schema import Key, Walker, listed_once, near, read_toml
 from workbench.errors import InputError, Problem
 from workbench.fit.objective import OBJECTIVES, wrap_angle
 from workbench.studies import impact_cross
@@ -233,10 +233,8 @@ def load_experiment(path: str | Path) -> Experiment:
     # a repeated value would run the same runs twice and count them twice in every table
     for k in ("seeds", "budgets", "tire_models", "truth_tire_models", "estimators", "truth_impact_models",
               "impact_models"):
-        values = d.get(k) or []
-        twice = sorted({repr(v) for v in values if values.count(v) > 1})
-        if twice:
-            problems.append(Problem(file, k, f"{', '.join(twice)} listed twice: values must not repeat"))
+        if msg := listed_once(d.get(k) or []):
+            problems.append(Problem(file, k, msg))
     if problems:
         raise InputError(problems)
     return Experiment(path=path, name=d["name"], title=d["title"] or d["name"], cases=cases,
