@@ -201,3 +201,25 @@ def test_a_bad_experiment_file_is_reported_in_one_round(tmp_path):
                       ("estimators", "'nope'"), ("cases[0]", "case file not found")):
         assert any(f": {key}: " in line and what in line for line in r.stderr.splitlines()), (key, r.stderr)
     assert "not an array" not in r.stderr and not (tmp_path / "out").exists()
+
+
+def test_a_dask_cluster_without_workers_is_a_clear_error_not_a_hang():
+    """A local cluster whose worker processes never register ends with exit-2 wording, not a wait without end.
+
+    The cluster here is asked for no worker at all (what a CI run looked like when one of its two worker
+    processes never started and the constructor waited for it); the 2-s deadline must end the wait.
+    """
+    pytest.importorskip("distributed")
+    from distributed import Client, LocalCluster
+
+    from workbench.errors import InputError
+    from workbench.studies.execution import _first_worker
+
+    cluster = LocalCluster(n_workers=0, processes=False, dashboard_address=None)
+    client = Client(cluster)
+    try:
+        with pytest.raises(InputError, match="started none of its 2 worker process"):
+            _first_worker(client, cluster, 2, timeout=2.0)
+    finally:
+        client.close()
+        cluster.close()

@@ -138,6 +138,21 @@ def dask_security(scheduler: str | None, security: str | None):
                     require_encryption=True)
 
 
+#: how long a local Dask cluster may take to start its first worker process (s); a worker starts in
+#: 2-10 s on the 2-core machine (numpy, numba and the kernels' cache loaded)
+DASK_START_TIMEOUT = 120.0
+
+
+def _first_worker(client, cluster, workers: int, timeout: float | None = None) -> None:
+    """Wait until the local cluster has a worker: a clear error (exit 2) if none starts within ``timeout``."""
+    timeout = DASK_START_TIMEOUT if timeout is None else timeout
+    try:
+        client.wait_for_workers(1, timeout=timeout)
+    except TimeoutError:
+        raise InputError(f"the local Dask cluster started none of its {workers} worker process(es) within "
+                         f"{timeout:g} s; run with --executor local", key="--executor") from None
+
+
 def _run_dask(todo: list[dict], run, finished, workers: int, scheduler: str | None, security=None) -> None:
     """Run the tasks on a Dask ``distributed`` cluster: at ``scheduler``, or a local one (TLS, loopback only)."""
     try:
@@ -156,12 +171,18 @@ def _run_dask(todo: list[dict], run, finished, workers: int, scheduler: str | No
         # (default :8787, its dashboard and JSON routes hand out addresses and state): here on a
         # random loopback port with no routes at all, so it answers nothing but 404.
         with dask.config.set({"distributed.scheduler.http.routes": [], "distributed.worker.http.routes": []}):
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+            # no workers in the constructor: it waits for every one it starts, with no deadline (a CI run
+            # hung there for over 5 min, one of two worker processes never registering); they are asked
+            # for below and the tasks start as soon as one is up
+            cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True,
                                    dashboard_address="127.0.0.1:0", worker_dashboard_address=None,
                                    scheduler_kwargs={"dashboard": False}, protocol="tls://", host="127.0.0.1",
                                    security=security)
         client = Client(cluster, security=security)
+        cluster.scale(workers)
     try:
+        if cluster is not None:
+            _first_worker(client, cluster, workers)
         futures = client.map(run, todo, pure=False)
         for f in dask_completed(futures):
             finished(f.result())
