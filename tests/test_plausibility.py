@@ -339,8 +339,12 @@ def test_a_bound_that_is_a_physical_limit_is_named_as_one():
 
 
 OBSERVATION_PROBES = [  # each loaded and ran with exit 0 before
+    ("observed rest 30 km away", ("x = 5.936", "x = 3.0e4"),
+     ("observations.rest[0]", "vehicle A rests 3e+04 m from where it starts, more than 2778 m")),
     ("observed rest 300,000 km away", ("x = 5.936", "x = 3.0e8"),
-     ("observations.rest[0]", "vehicle A rests 3e+08 m from where it starts, more than 2778 m")),
+     ("observations.rest[0].x", "3e+08 is outside the physical limit [-100000, 100000] m")),
+    ("a rest yaw of 3607 deg (compared as 7 deg)", ("yaw_deg = 7.49", "yaw_deg = 3607.0"),
+     ("observations.rest[0].yaw_deg", "3607 is outside the physical limit [-720, 720] deg")),
     ("a delta-V of 1450 km/h", ('[[observations.rest]]\nvehicle = "A"', '[[observations.delta_v]]\nvehicle = "A"\n'
                                 'kmh = 1450.0\nsigma_kmh = 2.0\n\n[[observations.rest]]\nvehicle = "A"'),
      ("observations.delta_v[0].kmh", "1450 is outside the physical limit [0, 500] km/h")),
@@ -352,7 +356,9 @@ OBSERVATION_PROBES = [  # each loaded and ran with exit 0 before
 @pytest.mark.parametrize("what,change,needles", OBSERVATION_PROBES, ids=[p[0] for p in OBSERVATION_PROBES])
 def test_observations_and_values_no_car_can_have_exit_2(what, change, needles, tmp_path, capsys):
     """A rest position farther from the car's impact position than 500 km/h (the physical limit of
-    a speed, plausibility.QUANTITIES) covers in t_max = 20 s (2778 m), a delta-V over that limit,
+    a speed, plausibility.QUANTITIES) covers in t_max = 20 s (2778 m), or off the scene's coordinate
+    limit; a rest yaw beyond the angle's limit (it is compared modulo 360 deg, so 3607 deg, a typo for
+    360.7 or 36.07, was silently read as 7 deg), a delta-V over that limit,
     and a [truth] value outside its physical limit: exit 2 naming the key, nothing written (the
     staged-table importer passed a 1e9 ft displacement and a 900 mph delta-V through to a case)."""
     case = _case(tmp_path, change)

@@ -112,9 +112,10 @@ RANGES = {
 }
 REST = {
     "vehicle": string(required=True),
-    "x": _REQ,
-    "y": _REQ,
-    "yaw_deg": _REQ,
+    "x": _POS,
+    "y": _POS,
+    # compared modulo 360 deg (objective.wrap_angle): beyond the angle's limit (+-720) a typo, not a heading
+    "yaw_deg": _ANGLE,
     "sigma_xy": number(default=0.05, check=positive),
     "sigma_yaw_deg": number(default=1.0, check=positive),
 }
