@@ -204,7 +204,7 @@ def test_ricsac_alternatives_are_what_the_script_makes(tmp_path):
     for test, n in (("ricsac-7", 24), ("ricsac-3", 12)):
         case = load_case(here / f"{test}-alternatives.toml")
         mem = members(case)
-        assert len(mem) == n and all(p == pytest.approx(1 / n) for _, _, p in mem)
+        assert len(mem) == n and all(p == pytest.approx(1 / n) for _, _, p, _ in mem)
         check_same_problem(case, [CaseProblem(c, "gim", "wls") for _, c, _ in mem])
 
 

@@ -327,7 +327,9 @@ def _add_measured_commands(sub) -> None:
     sp = sub.add_parser("speed", help="impact speeds (a one-vehicle case: initial speeds) with profile-likelihood "
                                         "intervals (68 %% and 95 %%)")
     sp.add_argument("case", help="case file (TOML) with '<id>.speed_kmh' under [parameters]")
-    _add_best_fit_options(sp, "estimator of the best fit, polished by least squares", "random seed")
+    _add_best_fit_options(sp, "estimator of the best fit, polished by least squares", "random seed",
+                          "tyre model; several separated by commas, or 'all': compared as discrete alternatives, "
+                          "the intervals profiled over the choice")
     sp.add_argument("--out", default=None, help="output folder (default results/<case name>/speed)")
     _add_safety_options(sp)
     sp.set_defaults(func=_cmd_speed)
@@ -378,9 +380,9 @@ def _add_measured_commands(sub) -> None:
 # --- end of the measured-data commands
 
 
-def _add_best_fit_options(sp, estimator_help: str, seed_help: str) -> None:
+def _add_best_fit_options(sp, estimator_help: str, seed_help: str, tire_help: str = "tyre model") -> None:
     """--tire, --estimator, --seed, --max-evals, --impact-model of the commands that start from a best fit."""
-    sp.add_argument("--tire", default="gim", help="tyre model (default gim)")
+    sp.add_argument("--tire", default="gim", help=f"{tire_help} (default gim)")
     sp.add_argument("--estimator", default="box_complex", help=f"{estimator_help} (default box_complex)")
     sp.add_argument("--seed", type=int, default=0, help=f"{seed_help} (default 0)")
     sp.add_argument("--max-evals", type=int, default=3000, help="budget of the estimator (default 3000)")

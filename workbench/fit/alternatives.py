@@ -23,6 +23,14 @@ contributes only where it fits nearly as well as the best one. Its own profile i
 if its best fit is within 6 of min D (the profile's stop band); its shifted thresholds are
 bisected like the ordinary ones.
 
+The tyre model is a discrete alternative of the same kind (``workbench speed --tire
+gim,sakai`` or ``--tire all``): every member is fitted with every listed tyre model, the prior
+of each split equally among them. The tyre models differ in their force law, not in what is
+fitted (the same case parameters, the same residuals and sigmas), so their chi-squares are
+compared as they are; on tracked data from a second simulator the Gim intervals missed both true
+speeds while the best-fitting model's covered them (docs/measured-data.md), so an interval
+conditional on a tyre model the data do not choose is not the answer to give.
+
 Alternatives must pose the same problem: the same speed parameters, the same free parameters
 and the same number of residuals (a comparison between models with different counts would need
 a complexity correction; Dauncey et al. add one per parameter, this module refuses instead and
@@ -46,8 +54,21 @@ from workbench.fit.search import best_fit, speed_names
 PROFILE_BAND = 6.0
 
 
-def members(case: Case) -> list[tuple[str, Case, float]]:
-    """(name, case, prior) of the case itself and of each alternative, checked to pose the same problem."""
+def members(case: Case, tires: list[str] | None = None) -> list[tuple[str, Case, float, str | None]]:
+    """(name, case, prior, tyre model) of the case itself and of each alternative, each with every
+    tyre model of ``tires`` (its prior split equally among them; one tyre model: its name is not
+    added to the member's), checked to pose the same problem."""
+    tires = list(tires or [None])
+    out = []
+    for name, c, prior in _case_members(case):
+        for t in tires:
+            label = name if len(tires) == 1 else (t if not case.alternatives else f"{name} / {t}")
+            out.append((label, c, prior / len(tires), t))
+    return out
+
+
+def _case_members(case: Case) -> list[tuple[str, Case, float]]:
+    """(name, case, prior) of the case itself and of each of its [[alternatives]]."""
     out = [(case.name, case, case.own_prior)]
     names = speed_names(case)
     for i, alt in enumerate(case.alternatives):
@@ -63,11 +84,19 @@ def members(case: Case) -> list[tuple[str, Case, float]]:
     return out
 
 
-def check_same_problem(case: Case, problems: list[CaseProblem]) -> None:
+def check_same_problem(case: Case, problems: list[CaseProblem], tires: list[str] | None = None) -> None:
     first = problems[0]
-    for i, p in enumerate(problems[1:]):
+    n_tires = len(tires or [None])
+    for j, p in enumerate(problems[1:], start=1):
+        i = j // n_tires - 1  # the alternative's index ([[alternatives]] after the case), -1: the case itself
         if p.n_residuals != first.n_residuals or sorted(p.names) != sorted(first.names):
             extra = sorted(set(p.names) ^ set(first.names))
+            if i < 0:  # the case itself with another tyre model
+                raise InputError(Problem(str(case.path), "--tire",
+                                         f"with the {tires[j % n_tires]} tyre model the case has {p.n_residuals} "
+                                         f"residuals and {len(p.names)} free parameters, with {tires[0]} "
+                                         f"{first.n_residuals} and {len(first.names)}: tyre models compared must "
+                                         "pose the same problem"))
             raise InputError(Problem(str(case.path), f"alternatives[{i}].case",
                                      f"{p.case.path.name} has {p.n_residuals} residuals and {len(p.names)} free "
                                      f"parameters, this case {first.n_residuals} and {len(first.names)}"
@@ -76,31 +105,32 @@ def check_same_problem(case: Case, problems: list[CaseProblem]) -> None:
                                      "problem"))
 
 
-def reconstruct_with_alternatives(case: Case, tire: str, estimator: str, seed: int, max_evals: int,
+def reconstruct_with_alternatives(case: Case, tires: list[str], estimator: str, seed: int, max_evals: int,
                                   options: dict | None, *, profile_steps: int, refit_evals: int, starts: int,
                                   scan_values: int, progress=None):
-    """Best fit of every member, profiles of those near the best, the envelope intervals."""
+    """Best fit of every member (each [[alternatives]] case with each tyre model of ``tires``),
+    profiles of those near the best, the envelope intervals."""
     import time
 
     from workbench.fit.speed import LEVELS, SpeedResult, profile
 
     t0 = time.perf_counter()
-    mem = members(case)
-    problems = [CaseProblem(c, tire, "wls") for _, c, _ in mem]
-    check_same_problem(case, problems)
+    mem = members(case, tires)
+    problems = [CaseProblem(c, t, "wls") for _, c, _, t in mem]
+    check_same_problem(case, problems, tires)
     names = speed_names(case)
     fits = []
-    for (name, _, _), problem in zip(mem, problems):
+    for (name, *_), problem in zip(mem, problems):
         fits.append(best_fit(problem, estimator, seed, max_evals, options, n_starts=starts,
                              scan_values=scan_values, staged=True))
         if progress:
             progress(f"alternative {name}: best fit chi2 {fits[-1].chi2:.2f}")
     # -2 ln p_k, plus the members' Gaussian normalisation relative to the case's own
     sigma_term = [2.0 * (pr.log_sigma_sum() - problems[0].log_sigma_sum()) for pr in problems]
-    penalty = [-2.0 * math.log(p) + st for (_, _, p), st in zip(mem, sigma_term)]
+    penalty = [-2.0 * math.log(p) + st for (_, _, p, _), st in zip(mem, sigma_term)]
     d_best = min(f.chi2 + pen for f, pen in zip(fits, penalty))
     profiles: list[dict | None] = []
-    for (name, _, _), problem, fit, pen in zip(mem, problems, fits, penalty):
+    for problem, fit, pen in zip(problems, fits, penalty):
         gap = fit.chi2 + pen - d_best
         if gap > PROFILE_BAND:
             profiles.append(None)
@@ -114,18 +144,19 @@ def reconstruct_with_alternatives(case: Case, tire: str, estimator: str, seed: i
     k_best = int(np.argmin(d_min))
     d_best = d_min[k_best]
     combined = {n: combine(n, mem, profiles, penalty, d_best, k_best) for n in names}
-    summary = [{"name": name, "file": str(c.path), "prior": prior, "sigma_term": st, "penalty": pen,
+    summary = [{"name": name, "file": str(c.path), "tire_model": t, "prior": prior, "sigma_term": st, "penalty": pen,
                 "chi2_min": dm - pen, "delta": dm - d_best, "profiled": pr is not None, "best": k == k_best}
-               for k, ((name, c, prior), st, pen, dm, pr) in enumerate(zip(mem, sigma_term, penalty, d_min, profiles))]
+               for k, ((name, c, prior, t), st, pen, dm, pr) in enumerate(zip(mem, sigma_term, penalty, d_min,
+                                                                              profiles))]
     best_problem, best = problems[k_best], fits[k_best]
     for p in (profiles[k_best] or {}).values():     # the best member's own best point
         if p.chi2_min < best.chi2 - 1e-6:
             best = type(best)(x=p.x_min, chi2=p.chi2_min, nfev=best.nfev + p.nfev, estimator=best.estimator,
                               message=best.message + f"; improved by the profile of {p.name}")
-    return SpeedResult(case=case, tire=tire, estimator=estimator, fit=best, profiles=combined,
+    return SpeedResult(case=case, tire=mem[k_best][3], estimator=estimator, fit=best, profiles=combined,
                        n_residuals=best_problem.n_residuals, n_parameters=len(best_problem.names),
                        wall_time_s=time.perf_counter() - t0, problem=best_problem, alternatives=summary,
-                       chosen=mem[k_best][0])
+                       chosen=mem[k_best][0], tires=list(tires))
 
 
 def combine(name: str, mem, profiles, penalty, d_best: float, k_best: int):
@@ -157,7 +188,7 @@ def combine(name: str, mem, profiles, penalty, d_best: float, k_best: int):
             reach = math.inf if hb else max(reach if reach is not None else -math.inf, hi)
         gaps[level] = split
     low["95s"] = high["95s"] = low_b["95s"] = high_b["95s"] = None     # no common Birge scale
-    for k, ((mname, _, prior), pr) in enumerate(zip(mem, profiles)):
+    for k, ((mname, _, prior, *_), pr) in enumerate(zip(mem, profiles)):
         entry = {"alternative": mname, "prior": prior, "profiled": pr is not None}
         if pr is not None:
             p = pr[name]

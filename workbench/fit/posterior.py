@@ -356,8 +356,8 @@ def check_options(n_params: int, walkers: int | None, steps: int, burn: int, mov
         problems.append(Problem("", "--moves", f"must be one of {', '.join(MOVES)}, not {moves!r}"))
     w = default_walkers(n_params) if walkers is None else walkers
     if walkers is not None and (walkers < 2 * n_params or walkers % 2):
-        problems.append(Problem("", "--walkers", f"must be even and at least twice the number of parameters "
-                                f"({2 * n_params}), not {walkers}"))
+        problems.append(Problem("", "--walkers", f"must be even and at least {2 * n_params} (twice the "
+                                f"{n_params} parameters), not {walkers}"))
     if steps < 2:
         problems.append(Problem("", "--steps", f"must be at least 2, not {steps}"))
     if burn < 0 or burn > steps - 2:

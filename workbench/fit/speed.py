@@ -270,6 +270,8 @@ class SpeedResult:
     #: name; ``fit`` and ``problem`` are then the best member's
     alternatives: list[dict] = field(default_factory=list)
     chosen: str | None = None
+    #: the tyre models compared as discrete alternatives (``--tire gim,sakai``); ``tire`` is the best one
+    tires: list[str] = field(default_factory=list)
 
     @property
     def chi2_min(self) -> float:
@@ -304,6 +306,7 @@ class SpeedResult:
                 "alternatives_method": "discrete profiling: D(v) = min over alternatives of chi2_k(v) + 2 sum ln sigma_k - 2 ln p_k; "
                                        "intervals from D as for one case (workbench.fit.alternatives)"}
                if self.alternatives else {}),
+            **({"tire_models_compared": self.tires} if len(self.tires) > 1 else {}),
             "fit_warnings": fit_warnings(self),
             "warnings": fit_warnings(self) + [w for p in self.profiles.values() for w in profile_warnings(p)],
         }
@@ -320,23 +323,28 @@ class SpeedResult:
         return out
 
 
-def reconstruct_speeds(case: Case, tire: str = "gim", estimator: str = "box_complex", seed: int = 0,
+def reconstruct_speeds(case: Case, tire: str | list[str] = "gim", estimator: str = "box_complex", seed: int = 0,
                        max_evals: int = 3000, options: dict | None = None, *, profile_steps: int = 24,
                        refit_evals: int = 1500, starts: int = 8, names: list[str] | None = None,
                        scan_values: int = 8) -> SpeedResult:
-    """Best fit (wls) and the profile interval of every speed parameter of ``case``."""
+    """Best fit (wls) and the profile interval of every speed parameter of ``case``.
+
+    ``tire``: a tyre model, or a list of them compared as discrete alternatives (workbench.fit.alternatives).
+    """
     t0 = time.perf_counter()
     names = speed_names(case) if names is None else list(names)
-    if case.alternatives and names:
+    tires = [tire] if isinstance(tire, str) else list(tire)
+    if (case.alternatives or len(tires) > 1) and names:
         from workbench.fit.alternatives import reconstruct_with_alternatives
 
-        return reconstruct_with_alternatives(case, tire, estimator, seed, max_evals, options,
+        return reconstruct_with_alternatives(case, tires, estimator, seed, max_evals, options,
                                              profile_steps=profile_steps, refit_evals=refit_evals, starts=starts,
                                              scan_values=scan_values)
     if not names:
         what = "initial speed (a one-vehicle case has no impact)" if case.one_vehicle else "impact speed"
         raise InputError(f"the case estimates no {what}: list '<id>.speed_kmh' under [parameters]",
                          file=str(case.path), key="parameters")
+    tire = tires[0]
     problem = CaseProblem(case, tire, "wls")
     fit = best_fit(problem, estimator, seed, max_evals, options, n_starts=starts, scan_values=scan_values,
                    staged=True)
@@ -377,13 +385,32 @@ def speed_command(case_path: str, tire: str = "gim", estimator: str = "box_compl
     case = impact_models.use(case, impact_model)
     outs = io.output_set(Path(out) if out else Path("results") / case.name / "speed", ["speed.json"], force=force,
                          command="speed")
-    registry.load("tire_models", tire)
+    tires = tire_list(tire)
     registry.load("estimators", estimator)
     check_estimate_options(seed, max_evals)
-    res = reconstruct_speeds(case, tire, estimator, seed, max_evals)
+    res = reconstruct_speeds(case, tires if len(tires) > 1 else tires[0], estimator, seed, max_evals)
     with outs:
         outs.write_json("speed.json", res.as_dict())
     return outs.out_dir, res
+
+
+def tire_list(text: str) -> list[str]:
+    """``--tire`` of ``workbench speed``: one tyre model, several separated by commas, or ``all``."""
+    from workbench.cases.schema import listed_once
+
+    names = registry.names("tire_models") if text.strip() == "all" else [t.strip() for t in text.split(",")]
+    if not all(names):
+        raise InputError(f"{text!r}: an empty name in the list (tyre models separated by commas, or 'all')",
+                         key="--tire")
+    repeat = listed_once(names)
+    if repeat:
+        raise InputError(repeat, key="--tire")
+    for t in names:
+        try:
+            registry.load("tire_models", t)
+        except InputError as e:
+            raise InputError(str(e), key="--tire") from None
+    return names
 
 
 def profile_warnings(p: SpeedProfile) -> list[str]:
@@ -429,14 +456,16 @@ def summary_lines(res: SpeedResult) -> list[str]:
     """The terminal summary of ``workbench speed``: each speed with its intervals, then warnings."""
     dof = res.n_residuals - res.n_parameters
     which = " (initial speeds at t = 0: one vehicle, no impact)" if res.case.one_vehicle else ""
-    lines = [f"{res.case.name}, {res.tire} tyres{which}: chi2_min {res.chi2_min:.2f} for {res.n_residuals} residuals, "
+    compared = (f" (the best fit of the tyre models {', '.join(res.tires)}, compared as alternatives)"
+                if len(res.tires) > 1 else "")
+    lines = [f"{res.case.name}, {res.tire} tyres{compared}{which}: chi2_min {res.chi2_min:.2f} for {res.n_residuals} residuals, "
              f"{res.n_parameters} parameters" + (f" (chi2/dof {res.chi2_min / dof:.2f})" if dof > 0 else "")]
     warnings = fit_warnings(res)
     if res.alternatives:
         lines.append(f"  discrete alternatives (best: {res.chosen}; delta = chi2_min + sigma term - 2 ln prior above "
                      "the best; profiled where delta <= 6):")
         for a in res.alternatives:
-            lines.append(f"    {a['name']:<32} prior {a['prior']:.3f}  chi2_min {a['chi2_min']:9.2f}  sigma term "
+            lines.append(f"    {a['name']:<40} prior {a['prior']:.3f}  chi2_min {a['chi2_min']:9.2f}  sigma term "
                          f"{a['sigma_term']:+8.2f}  delta {a['delta']:8.2f}" + ("" if a["profiled"] else "  (not profiled)"))
         lines.append("  speeds: the envelope over the alternatives (their chi2 for the fit line above is the best one's)")
     for name, p in res.profiles.items():
