@@ -205,7 +205,7 @@ def test_ricsac_alternatives_are_what_the_script_makes(tmp_path):
         case = load_case(here / f"{test}-alternatives.toml")
         mem = members(case)
         assert len(mem) == n and all(p == pytest.approx(1 / n) for _, _, p, _ in mem)
-        check_same_problem(case, [CaseProblem(c, "gim", "wls") for _, c, _ in mem])
+        check_same_problem(case, [CaseProblem(c, "gim", "wls") for _, c, _, _ in mem])
 
 
 def test_validate_runs_a_case_with_alternatives(tmp_path, capsys):
