@@ -238,3 +238,54 @@ def test_impact_model_override_with_alternatives_is_refused(tmp_path, capsys):
     assert main(["speed", str(path), "--impact-model", "ishikawa", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert str(path) in err and "alternatives" in err and "Traceback" not in err
+
+
+def test_tyre_models_compared_as_alternatives_widen_by_a_near_one(tmp_path):
+    """`speed --tire sakai,gim` on rest positions the Gim model made: both tyre models fit them
+    (Sakai to a chi-square of about 0.1), so both are profiled, the data's model is the best member,
+    each has prior 1/2, and the envelope's 95 % interval holds each model's own 95 % interval
+    holds every grid point of either model's profile within 3.84 of the best penalised minimum D (the
+    union of the members' bands, workbench.fit.alternatives), and Gim's own interval alone."""
+    path = _write_cases(tmp_path, [])
+    res = reconstruct_speeds(load_case(tmp_path / "plain.toml"), ["sakai", "gim"], **FAST)
+    alone = reconstruct_speeds(load_case(path.parent / "plain.toml"), "gim", **FAST)
+    assert res.tire == "gim" and res.chosen == "gim" and res.tires == ["sakai", "gim"]
+    assert [a["tire_model"] for a in res.alternatives] == ["sakai", "gim"]
+    assert all(a["prior"] == pytest.approx(0.5) and a["profiled"] for a in res.alternatives)
+    p, q = res.profiles["A.speed_kmh"], alone.profiles["A.speed_kmh"]
+    d_best = min(a["chi2_min"] for a in res.alternatives)   # equal priors: the penalty is common
+    for a in p.alternatives:
+        inside = [v for v, c in a["grid"] if c - d_best <= LEVELS["95"]]
+        assert inside and p.low["95"] <= min(inside) + 1e-9 and max(inside) <= p.high["95"] + 1e-9
+    assert p.low["95"] <= q.low["95"] + 1e-9 and q.high["95"] <= p.high["95"] + 1e-9
+    assert p.estimate == pytest.approx(q.estimate, abs=1e-9)
+    assert p.low["95"] < 50.0 < p.high["95"]
+
+
+def test_tyre_models_compared_on_data_from_a_second_simulator_choose_by_the_data():
+    """The tracked side impact made by experiments/cases/foreign/foreign_sim.py (four wheels, Dugoff
+    tyres, RK4 at 1 ms: data our model did not make; true speeds under [measured]): with Gim alone B's
+    95 % interval misses the true 28 km/h (the README's table); compared with Sakai, Sakai fits
+    better by more than the profile band (about 20 in chi-square for 201 residuals), so Gim is not
+    profiled and both true speeds fall inside the chosen model's 95 % intervals."""
+    case = load_case(ROOT / "experiments" / "cases" / "foreign" / "side-impact.toml")
+    res = reconstruct_speeds(case, ["gim", "sakai"], **FAST)
+    by = {a["tire_model"]: a for a in res.alternatives}
+    assert res.tire == "sakai" and by["gim"]["delta"] > 6.0 and not by["gim"]["profiled"]
+    for name, p in res.profiles.items():
+        assert p.low["95"] < case.measured[name] < p.high["95"], (name, p.low["95"], p.high["95"])
+    gim = reconstruct_speeds(case, "gim", **FAST).profiles["B.speed_kmh"]
+    assert not gim.low["95"] < case.measured["B.speed_kmh"] < gim.high["95"]
+
+
+@pytest.mark.parametrize("tire,message", [("gim,gim", "'gim' listed twice"), ("gim,", "an empty name"),
+                                          ("gim,gimm", "unknown tire model 'gimm'")])
+def test_bad_tyre_lists_exit_2(tire, message, tmp_path, capsys):
+    """`speed --tire` lists: a repeat (it would count one model twice in the envelope), an empty name and
+    an unknown model are exit 2 naming --tire, before any fit, nothing written."""
+    out = tmp_path / "out"
+    assert main(["speed", str(ROOT / "experiments" / "cases" / "front-to-rear-dv-prior.toml"), "--tire", tire,
+                 "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--tire" in err and message in err and "Traceback" not in err
+    assert not out.exists()
