@@ -306,6 +306,10 @@ def test_cli_diagnose_writes_the_contract_files(tmp_path, monkeypatch, capsys):
     (["--estimator", "no_such"], ["unknown estimator 'no_such'"]),
     (["--tire", "no_such"], ["unknown tire model 'no_such'"]),
     (["--candidates", "road_grad"], ["--candidates", "unknown effect 'road_grad'"]),
+    # an empty list tried nothing and still gave a verdict; a repeat tried one effect twice
+    (["--candidates", ","], ["--candidates", "an empty effect name"]),
+    (["--candidates", "road_grade,"], ["--candidates", "an empty effect name"]),
+    (["--candidates", "road_grade,road_grade"], ["--candidates", "'road_grade' listed twice"]),
     (["--max-evals", "0"], ["--max-evals"]),
     (["--evidence", "laplace"], ["--evidence", "laplace"]),
 ])

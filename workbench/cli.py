@@ -98,7 +98,7 @@ def _cmd_tire_curves(args) -> int:
 def _cmd_diagnose(args) -> int:
     from workbench.loop.diagnosis import diagnose
 
-    cands = [c.strip() for c in args.candidates.split(",") if c.strip()] if args.candidates else None
+    cands = [c.strip() for c in args.candidates.split(",")] if args.candidates is not None else None
     out = diagnose(args.case, tire=args.tire, estimator=args.estimator, seed=args.seed, max_evals=args.max_evals,
                    out=args.out, quiet=args.quiet, candidates=cands, force=args.force, data_root=args.data_root,
                    evidence=args.evidence)

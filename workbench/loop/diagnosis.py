@@ -116,6 +116,15 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
     case = time_ordered(case)
     known = registry.names("effects")
     if candidates is not None:
+        from workbench.cases.schema import listed_once
+
+        if not candidates or not all(candidates):
+            # an empty list would try nothing and still report a verdict
+            raise InputError(f"{','.join(candidates)!r}: an empty effect name (effects separated by commas; "
+                             "leave the option out to try every registered one)", key="--candidates")
+        repeat = listed_once(candidates)
+        if repeat:
+            raise InputError(repeat, key="--candidates")
         unknown = [n for n in candidates if n not in known]
         if unknown:
             raise InputError(f"unknown effect {unknown[0]!r}" + registry.suggest(unknown[0], known),
