@@ -138,7 +138,7 @@ def test_split_rhat_on_known_chains():
 
 
 @pytest.mark.parametrize("walkers,steps,burn,message", [
-    (7, 100, 10, "--walkers: must be even"), (4, 100, 10, "at least twice"),
+    (7, 100, 10, "--walkers: must be even"), (4, 100, 10, "at least 8 (twice the 4 parameters)"),
     (None, 1, 0, "--steps"), (None, 100, 99, "--burn"), (None, 100, -1, "--burn"),
     (None, 100, 10, "--moves: must be one of"), (None, 100, 10, "--coords: must be one of"),
     (None, 100, 10, "separation replaces e_n")])

@@ -465,7 +465,7 @@ def summary_lines(res: SpeedResult) -> list[str]:
         lines.append(f"  discrete alternatives (best: {res.chosen}; delta = chi2_min + sigma term - 2 ln prior above "
                      "the best; profiled where delta <= 6):")
         for a in res.alternatives:
-            lines.append(f"    {a['name']:<40} prior {a['prior']:.3f}  chi2_min {a['chi2_min']:9.2f}  sigma term "
+            lines.append(f"    {a['name']:<46} prior {a['prior']:.3f}  chi2_min {a['chi2_min']:9.2f}  sigma term "
                          f"{a['sigma_term']:+8.2f}  delta {a['delta']:8.2f}" + ("" if a["profiled"] else "  (not profiled)"))
         lines.append("  speeds: the envelope over the alternatives (their chi2 for the fit line above is the best one's)")
     for name, p in res.profiles.items():
