@@ -459,7 +459,10 @@ def _alive(pid: int) -> bool:
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_workers_die_with_a_killed_runner(tmp_path):
     """Probe: kill -9 of `run --workers N` left N orphan workers computing for 90 s. The pool's
-    initializer arms PR_SET_PDEATHSIG: within a few seconds of the kill no worker is left."""
+    initializer arms PR_SET_PDEATHSIG: within a few seconds of the kill no worker is left.
+    Needs two CPUs: on one, `--workers 2` runs one worker (local_workers) and the run may end first."""
+    if len(os.sched_getaffinity(0)) < 2:
+        pytest.skip("one CPU available: --workers 2 starts one worker")
     exp = _experiment(tmp_path, seeds="[0, 1, 2, 3, 4, 5]", budgets="[3000]")
     p = subprocess.Popen([sys.executable, "-m", "workbench.cli", "run", str(exp), "--out", str(tmp_path / "o"),
                           "--workers", "2", "--no-progress"], stderr=subprocess.DEVNULL)
