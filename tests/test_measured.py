@@ -342,6 +342,8 @@ def test_speed_summary_prints_intervals_and_warnings():
     assert "warning: B.speed_kmh: the profile is jagged" in text
     clean = summary_lines(result(10.0, {"B.speed_kmh": prof("B.speed_kmh", 37.5, 42.5, False)}))
     assert not any(line.startswith("warning") for line in clean)
+    # one tyre model: the summary says the intervals are conditional on it
+    assert "(the intervals hold for the gim tyre model; `--tire all` profiles the choice of tyre model too)" in clean[-1]
 
 
 def test_speed_warns_of_no_degrees_of_freedom_and_of_parameters_held_by_a_bound():

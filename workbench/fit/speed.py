@@ -481,6 +481,11 @@ def summary_lines(res: SpeedResult) -> list[str]:
                 lines.append(f"    given {a['alternative']}: {a['estimate']:.1f}, 95 % [{'bound' if lo is None else f'{lo:.1f}'}, "
                              f"{'bound' if hi is None else f'{hi:.1f}'}] (delta {a['delta']:.2f})")
         warnings += profile_warnings(p)
+    if len(res.tires) <= 1:
+        # measured: on ten noise seeds of a second simulator's data Gim's 95 % intervals covered 0 of 20
+        # true speeds, the best of the three models' 14 of 20 (benchmarks/foreign_seeds.py)
+        lines.append(f"  (the intervals hold for the {res.tire} tyre model; `--tire all` profiles the choice of "
+                     "tyre model too)")
     lines += [f"warning: {w}" for w in warnings]
     return lines
 
