@@ -230,3 +230,28 @@ def test_rest_is_told_from_noisy_tracking():
         parked += at_rest(np.column_stack([t, 5.0 + noise[0], 2.0 + noise[1], np.zeros_like(t)]))
         creeping += at_rest(np.column_stack([t, 5.0 + 0.3 * t + noise[0], 2.0 + noise[1], np.zeros_like(t)]))
     assert parked >= 198 and creeping == 0
+
+
+@pytest.mark.parametrize("what,args,needle", [
+    ("a quantity mapped twice (the later one won)", ["--columns", "t=time,t=time,vehicle=car,x=X,y=Y,yaw=heading",
+                                                      "--units", "t=ms,x=ft,y=ft,yaw=rad"],
+     "--columns: 't' is given twice"),
+    ("one column read as x and y (the path became a diagonal)", ["--columns", "t=time,vehicle=car,x=X,y=X,yaw=heading",
+                                                                 "--units", "t=ms,x=ft,y=ft,yaw=rad"],
+     "--columns: column 'X' would be read as both x and y"),
+    ("a unit given twice", ["--columns", "t=time,vehicle=car,x=X,y=Y,yaw=heading", "--units",
+                            "t=ms,x=ft,x=m,y=ft,yaw=rad"], "--units: 'x' is given twice ('ft' and 'm')"),
+    ("a NaN impact time (it read as 'no samples after the impact')", ARGS[:4] + ["--impact-time", "nan"],
+     "--impact-time: must be a finite time"),
+])
+def test_contradictory_mappings_exit_2(what, args, needle, tmp_path, capsys):
+    """Option values that contradict themselves: each ran (exit 0, or a misleading message) before;
+    now exit 2 naming the option, and no file written."""
+    sims, _, _ = _simulated(1.0)
+    data = tmp_path / "export.csv"
+    _export(data, sims)
+    out = tmp_path / "new.toml"
+    assert main(["import-trajectory", str(data), "--case", str(CASE), "--out", str(out), *args]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err, err
+    assert not out.exists() and not (tmp_path / "new.trajectory.csv").exists()

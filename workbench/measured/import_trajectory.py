@@ -113,6 +113,8 @@ def parse_mapping(text: str | None, option: str, allowed) -> dict[str, str]:
             raise InputError(f"{part.strip()!r} is not NAME=VALUE", key=option)
         if key not in allowed:
             raise InputError(f"unknown quantity {key!r} (known: {', '.join(allowed)})", key=option)
+        if key in out:  # the later one would silently win
+            raise InputError(f"{key!r} is given twice ({out[key]!r} and {value!r})", key=option)
         out[key] = value
     return out
 
@@ -146,6 +148,12 @@ def read_time_history(path: Path, columns: dict[str, str], units: dict[str, str]
     names = {q: columns.get(q, q) for q in QUANTITIES}
     if vehicle is not None:
         names.pop("vehicle")
+    seen: dict[str, str] = {}
+    for q, c in names.items():  # one column read as two quantities (x=X,y=X, or x=y) is a typo, never a path
+        if c in seen:
+            raise InputError(f"column {c!r} would be read as both {seen[c]} and {q} (a quantity not mapped "
+                             "reads the column of its own name)", key="--columns")
+        seen[c] = q
     missing = [f"{q} (column {c!r})" for q, c in names.items() if c not in header]
     if missing:
         hint = "" if vehicle is not None or "vehicle" not in [m.split()[0] for m in missing] else \
@@ -265,6 +273,8 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
                    ("--rest-window", rest_window)):
         if not (math.isfinite(v) and v > 0):
             raise InputError(f"must be a positive number, not {v!r}", key=key)
+    if not math.isfinite(impact_time):
+        raise InputError(f"must be a finite time in the data's clock (s), not {impact_time!r}", key="--impact-time")
     stem = out_path.name[: -len(".toml")]
     traj_name = f"{stem}.trajectory.csv"
     # checked before any work: an existing case file is never replaced without --force
