@@ -367,3 +367,50 @@ def test_speed_warns_of_no_degrees_of_freedom_and_of_parameters_held_by_a_bound(
     assert not any(m.startswith("e_t") for m in w)
     res.n_residuals = 10
     assert not any("degrees of freedom" in m for m in fit_warnings(res))
+
+
+def _fake_result(case: str, tire: str, centre: float, chi2_min: float, s: float = 2.0, measured: float = 50.7):
+    """A validate task's result for one speed whose profile is chi2(v) = chi2_min + ((v - centre) / s)^2
+    on a 0.05 km/h grid (the closed form the envelope is checked against)."""
+    from workbench.measured.validate import COLUMNS
+
+    v = np.arange(20.0, 80.0 + 1e-9, 0.05)
+    c = chi2_min + ((v - centre) / s) ** 2
+    speed = {"chi2_min": chi2_min, "n_residuals": 19, "model_adequate": True,
+             "speeds": {"A.speed_kmh": {"profile": [{"value": a, "chi2": b} for a, b in zip(v, c)], "jagged": False}}}
+    row = {k: None for k in COLUMNS}
+    row.update(case=case, tire_model=tire, vehicle="A", speed_parameter="A.speed_kmh", speed_measured_kmh=measured,
+               speed_estimated_kmh=centre, chi2_min=chi2_min, n_residuals=19, n_parameters=12, speed_jagged=False)
+    return {"rows": [row], "record": {"case": case, "tire_model": tire, "speed": speed}}
+
+
+def test_validate_profiles_the_tyre_model_out_of_its_rows(tmp_path, monkeypatch, capsys):
+    """Two tyre models with parabolic profiles chi2_T(v) = c_T + ((v - m_T) / 2)^2 (c = 1.0 and 2.5, m = 40
+    and 46): the envelope's band at level t is the union of |v - m_T| <= 2 sqrt(t - (c_T - 1.0)) (closed
+    form: 95 % [36.08, 49.06], 68 % [38, 42], the worse model contributing at 95 % only); the row names the
+    best model, takes its estimate and recomputes whether the measured speed is inside. Checked on the
+    function and through `workbench validate` (run_task replaced by the two results: no fits).
+    Tolerance 0.02: linear interpolation on the 0.05 grid."""
+    from workbench.measured import validate
+
+    results = [_fake_result("c", "gim", 40.0, 1.0, measured=48.0), _fake_result("c", "sakai", 46.0, 2.5, measured=48.0)]
+    (env,) = validate.tyre_envelope_rows(results)
+    hi95 = 46.0 + 2.0 * math.sqrt(LEVELS["95"] - 1.5)
+    assert env["speed_low_kmh"] == pytest.approx(40.0 - 2.0 * math.sqrt(LEVELS["95"]), abs=0.02)
+    assert env["speed_high_kmh"] == pytest.approx(hi95, abs=0.02)
+    assert env["speed_low68_kmh"] == pytest.approx(38.0, abs=0.02)
+    assert env["speed_high68_kmh"] == pytest.approx(42.0, abs=0.02)
+    assert env["tire_model"] == "profiled: gim" and env["speed_estimated_kmh"] == 40.0
+    assert env["measured_in_95"] is True and "sakai +1.5" in env["note"]
+    assert validate.tyre_envelope_rows(results[:1]) == []      # one tyre model: nothing to profile out
+
+    by_tire = {r["record"]["tire_model"]: r for r in results}
+    monkeypatch.setattr(validate, "run_task", lambda task: by_tire[task["tire"]])
+    cfg = tmp_path / "v.toml"
+    cfg.write_text(f'name = "v-env"\ncases = ["{CASES["RICSAC-7"].as_posix()}"]\ntire_models = ["gim", "sakai"]\n'
+                   "diagnose = false\n")
+    out, lines = validate.run_validation(cfg, tmp_path / "out")
+    table = pd.read_csv(out / "tables" / "validation.csv")
+    assert list(table.tire_model) == ["gim", "sakai", "profiled: gim"]
+    assert table.iloc[2].speed_high_kmh == pytest.approx(hi95, abs=0.02)
+    assert any(line.startswith("c ") and "profiled: gim" in line for line in lines)

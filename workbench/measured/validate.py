@@ -267,6 +267,71 @@ def run_task(task: dict) -> dict:
     return {"rows": rows, "record": record}
 
 
+def _offset(speed: dict) -> float:
+    """What puts a record's profile on the common -2 ln L scale of every tyre model's records: 0 for
+    a plain case; for a case with [[alternatives]] its best member's penalty (its grid is on that
+    member's scale, workbench.fit.alternatives.combine)."""
+    return next((a["penalty"] for a in speed.get("alternatives", []) if a.get("best")), 0.0)
+
+
+def tyre_envelope_rows(results: list[dict]) -> list[dict]:
+    """Per case fitted with two or more tyre models, one row per estimated speed with the tyre
+    model profiled out: the envelope D(v) = min over the models of their profile chi2 (workbench.fit.
+    alternatives, equal priors, the same residuals), read from the tyre rows' own profiles, no refit.
+    The interval at each level is the hull of the models' bands {v : chi2_T(v) <= min D + t}; the
+    estimate and the other columns are the best model's. Why: the measured speeds fall outside one
+    tyre model's interval more often than outside this one (docs/measured-data.md)."""
+    from workbench.fit.speed import LEVELS, hull
+
+    by_case: dict[str, list[tuple[dict, list[dict]]]] = {}
+    for r in results:
+        by_case.setdefault(r["record"]["case"], []).append((r["record"], r["rows"]))
+    out = []
+    for case, recs in by_case.items():
+        if len(recs) < 2:
+            continue
+        tyres = [rec["tire_model"] for rec, _ in recs]
+        d_min = [rec["speed"]["chi2_min"] + _offset(rec["speed"]) for rec, _ in recs]
+        k_best = int(np.argmin(d_min))
+        best_rec, best_rows = recs[k_best]
+        for row in best_rows:
+            name = row["speed_parameter"]
+            if not name:
+                continue
+            pf = 1.609344 if name.endswith("_mph") else 1.0
+            bands, jagged = {}, False
+            for level in ("68", "95"):
+                pieces = []
+                for rec, _ in recs:
+                    sp = rec["speed"]["speeds"][name]
+                    jagged = jagged or bool(sp.get("jagged"))
+                    values = np.array([q["value"] for q in sp["profile"]])
+                    delta = np.array([q["chi2"] for q in sp["profile"]]) + _offset(rec["speed"]) - min(d_min)
+                    if len(values) and delta.min() <= LEVELS[level]:
+                        pieces.append(hull(values, delta, LEVELS[level]))
+                lo = None if any(h[2] for h in pieces) else min(h[0] for h in pieces) * pf
+                hi = None if any(h[3] for h in pieces) else max(h[1] for h in pieces) * pf
+                bands[level] = (lo, hi)
+            env = dict(row)
+            others = ", ".join(f"{t} +{d - min(d_min):.1f}" for t, d in zip(tyres, d_min) if t != tyres[k_best])
+            env.update(tire_model=f"profiled: {tyres[k_best]}", speed_low_kmh=bands["95"][0],
+                       speed_high_kmh=bands["95"][1], speed_low68_kmh=bands["68"][0], speed_high68_kmh=bands["68"][1],
+                       speed_status="determined" if None not in bands["95"] else "not determined: runs to a bound",
+                       speed_jagged=jagged, speed_scale=None, speed_low_scaled_kmh=None, speed_high_scaled_kmh=None,
+                       speed_status_scaled="n/a: tyre models profiled (no common scale)", measured_in_95_scaled=None,
+                       rest_error_before_m=None, rest_error_after_m=None, diagnosis_verdict=None,
+                       diagnosis_effects=None, diagnosis_detectable=None, speed_after_diagnosis_kmh=None,
+                       speed_error_after_diagnosis_kmh=None,
+                       note=f"tyre model profiled out over {', '.join(tyres)} (the others' chi2 above the best: "
+                            f"{others}): the envelope of their profiles, no refit")
+            m = row["speed_measured_kmh"]
+            if m is not None:
+                lo, hi = bands["95"]
+                env["measured_in_95"] = bool((lo is None or lo <= m) and (hi is None or m <= hi))
+            out.append(env)
+    return out
+
+
 def profile_figure(records: list[dict]):
     import matplotlib
 
@@ -390,7 +455,7 @@ def run_validation(config: str | Path, out: str | Path | None = None, workers: i
             futs = {pool.submit(run_task, tasks[k]): k for k in todo}
             for n, fut in enumerate(as_completed(futs), 1):
                 done(futs[fut], fut.result(), n)
-    rows = [row for r in results for row in r["rows"]]
+    rows = [row for r in results for row in r["rows"]] + tyre_envelope_rows(results)
     frame = pd.DataFrame(rows, columns=COLUMNS)
     diag_available = diagnosis_function() is not None
     data = {"name": cfg["name"], "title": cfg["title"] or cfg["name"], "config": str(cfg["path"]),
