@@ -219,7 +219,7 @@ def test_a_dask_cluster_without_workers_is_a_clear_error_not_a_hang():
     client = Client(cluster)
     try:
         with pytest.raises(InputError, match="started none of its 2 worker process"):
-            _first_worker(client, cluster, 2, timeout=2.0)
+            _first_worker(client, 2, timeout=2.0)
     finally:
         client.close()
         cluster.close()

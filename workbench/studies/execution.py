@@ -143,7 +143,7 @@ def dask_security(scheduler: str | None, security: str | None):
 DASK_START_TIMEOUT = 120.0
 
 
-def _first_worker(client, cluster, workers: int, timeout: float | None = None) -> None:
+def _first_worker(client, workers: int, timeout: float | None = None) -> None:
     """Wait until the local cluster has a worker: a clear error (exit 2) if none starts within ``timeout``."""
     timeout = DASK_START_TIMEOUT if timeout is None else timeout
     try:
@@ -182,7 +182,7 @@ def _run_dask(todo: list[dict], run, finished, workers: int, scheduler: str | No
         cluster.scale(workers)
     try:
         if cluster is not None:
-            _first_worker(client, cluster, workers)
+            _first_worker(client, workers)
         futures = client.map(run, todo, pure=False)
         for f in dask_completed(futures):
             finished(f.result())
