@@ -380,7 +380,8 @@ def _fake_result(case: str, tire: str, centre: float, chi2_min: float, s: float 
              "speeds": {"A.speed_kmh": {"profile": [{"value": a, "chi2": b} for a, b in zip(v, c)], "jagged": False}}}
     row = {k: None for k in COLUMNS}
     row.update(case=case, tire_model=tire, vehicle="A", speed_parameter="A.speed_kmh", speed_measured_kmh=measured,
-               speed_estimated_kmh=centre, chi2_min=chi2_min, n_residuals=19, n_parameters=12, speed_jagged=False)
+               speed_estimated_kmh=centre, chi2_min=chi2_min, n_residuals=19, n_parameters=12, speed_jagged=False,
+               model_adequate=True)
     return {"rows": [row], "record": {"case": case, "tire_model": tire, "speed": speed}}
 
 
@@ -401,7 +402,7 @@ def test_validate_profiles_the_tyre_model_out_of_its_rows(tmp_path, monkeypatch,
     assert env["speed_low68_kmh"] == pytest.approx(38.0, abs=0.02)
     assert env["speed_high68_kmh"] == pytest.approx(42.0, abs=0.02)
     assert env["tire_model"] == "profiled: gim" and env["speed_estimated_kmh"] == 40.0
-    assert env["measured_in_95"] is True and "sakai +1.5" in env["note"]
+    assert env["measured_in_95"] is True and "sakai +1.5" in env["note"] and env["speed_status"] == "determined"
     assert validate.tyre_envelope_rows(results[:1]) == []      # one tyre model: nothing to profile out
 
     by_tire = {r["record"]["tire_model"]: r for r in results}

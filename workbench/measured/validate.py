@@ -324,6 +324,10 @@ def tyre_envelope_rows(results: list[dict]) -> list[dict]:
                        speed_error_after_diagnosis_kmh=None,
                        note=f"tyre model profiled out over {', '.join(tyres)} (the others' chi2 above the best: "
                             f"{others}): the envelope of their profiles, no refit")
+            if not row["model_adequate"]:
+                env["speed_status"] += (f"; the best model does not fit (chi2 {row['chi2_min']:.0f} for "
+                                        f"{row['n_residuals']} residuals): the interval is too narrow, and the "
+                                        "models' chi2 differences say little")
             m = row["speed_measured_kmh"]
             if m is not None:
                 lo, hi = bands["95"]
@@ -385,7 +389,7 @@ def summary_lines(rows: list[dict], records: list[dict]) -> list[str]:
     """The terminal table of ``workbench validate``: one line per estimated speed, then warnings
     (model inadequate, no degrees of freedom, a best-fit parameter on a bound, an interval that
     runs to a bound, a jagged profile)."""
-    head = f"{'case':<12} {'tyre':<15} {'car':<3} {'measured':>8} {'estimate':>8} {'95 % interval':>16} " \
+    head = f"{'case':<12} {'tyre':<24} {'car':<3} {'measured':>8} {'estimate':>8} {'95 % interval':>16} " \
            f"{'error':>7} {'in 95':>5} {'chi2/n':>10}"
     lines = [head, "-" * len(head)]
     warnings = []
@@ -397,7 +401,7 @@ def summary_lines(rows: list[dict], records: list[dict]) -> list[str]:
         meas = "" if r["speed_measured_kmh"] is None else f"{r['speed_measured_kmh']:.1f}"
         err = "" if r["speed_error_kmh"] is None else f"{r['speed_error_kmh']:+.1f}"
         inside = {True: "yes", False: "no", None: ""}[r["measured_in_95"]]
-        lines.append(f"{r['case']:<12} {r['tire_model']:<15} {r['vehicle']:<3} {meas:>8} "
+        lines.append(f"{r['case']:<12} {r['tire_model']:<24} {r['vehicle']:<3} {meas:>8} "
                      f"{r['speed_estimated_kmh']:>8.1f} {interval:>16} {err:>7} {inside:>5} "
                      f"{r['chi2_min']:>6.0f}/{r['n_residuals']:<3}")
         what = f"{r['case']} {r['tire_model']} {r['vehicle']}"
