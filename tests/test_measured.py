@@ -401,9 +401,16 @@ def test_validate_profiles_the_tyre_model_out_of_its_rows(tmp_path, monkeypatch,
     assert env["speed_high_kmh"] == pytest.approx(hi95, abs=0.02)
     assert env["speed_low68_kmh"] == pytest.approx(38.0, abs=0.02)
     assert env["speed_high68_kmh"] == pytest.approx(42.0, abs=0.02)
-    assert env["tire_model"] == "profiled: gim" and env["speed_estimated_kmh"] == 40.0
-    assert env["measured_in_95"] is True and "sakai +1.5" in env["note"] and env["speed_status"] == "determined"
+    assert env["tire_model"] == "profiled: gim" and env["speed_estimated_kmh"] == pytest.approx(40.0, abs=1e-9)
+    assert env["measured_in_95"] is True and "sakai +1.5" in env["note"] and env["speed_error_kmh"] == pytest.approx(-8.0) and env["speed_status"] == "determined"
     assert validate.tyre_envelope_rows(results[:1]) == []      # one tyre model: nothing to profile out
+    # a fit's chi2_min below this speed's profile (another speed's profile found a lower point; the
+    # nuisance validation of RICSAC failed with "min() arg is an empty sequence"): the bands are read
+    # relative to this speed's own lowest profile point, as a single profile's are
+    results[0]["record"]["speed"]["chi2_min"] = -5.0
+    (again,) = validate.tyre_envelope_rows(results)
+    assert (again["speed_low_kmh"], again["speed_high_kmh"]) == (env["speed_low_kmh"], env["speed_high_kmh"])
+    results[0]["record"]["speed"]["chi2_min"] = 1.0
 
     by_tire = {r["record"]["tire_model"]: r for r in results}
     monkeypatch.setattr(validate, "run_task", lambda task: by_tire[task["tire"]])

@@ -278,9 +278,12 @@ def tyre_envelope_rows(results: list[dict]) -> list[dict]:
     """Per case fitted with two or more tyre models, one row per estimated speed with the tyre
     model profiled out: the envelope D(v) = min over the models of their profile chi2 (workbench.fit.
     alternatives, equal priors, the same residuals), read from the tyre rows' own profiles, no refit.
-    The interval at each level is the hull of the models' bands {v : chi2_T(v) <= min D + t}; the
-    estimate and the other columns are the best model's. Why: the measured speeds fall outside one
-    tyre model's interval more often than outside this one (docs/measured-data.md)."""
+    The interval at each level is the hull of the models' bands {v : chi2_T(v) <= min D + t}, min D
+    this speed's lowest profile point over the models (as a single profile's interval is read from
+    its own lowest point, workbench.fit.speed.profile: another speed's profile may have found a
+    lower one); the estimate is that point, the other columns are the row of its model. Why: the
+    measured speeds fall outside one tyre model's interval more often than outside this one
+    (docs/measured-data.md)."""
     from workbench.fit.speed import LEVELS, hull
 
     by_case: dict[str, list[tuple[dict, list[dict]]]] = {}
@@ -291,39 +294,41 @@ def tyre_envelope_rows(results: list[dict]) -> list[dict]:
         if len(recs) < 2:
             continue
         tyres = [rec["tire_model"] for rec, _ in recs]
-        d_min = [rec["speed"]["chi2_min"] + _offset(rec["speed"]) for rec, _ in recs]
-        k_best = int(np.argmin(d_min))
-        best_rec, best_rows = recs[k_best]
-        for row in best_rows:
-            name = row["speed_parameter"]
+        for vehicle_row in recs[0][1]:
+            name = vehicle_row["speed_parameter"]
             if not name:
                 continue
             pf = 1.609344 if name.endswith("_mph") else 1.0
-            bands, jagged = {}, False
+            grids = []   # per tyre model: the speed's profile values and -2 ln L on the common scale
+            for rec, _ in recs:
+                sp = rec["speed"]["speeds"][name]
+                grids.append((np.array([q["value"] for q in sp["profile"]]),
+                              np.array([q["chi2"] for q in sp["profile"]]) + _offset(rec["speed"]), bool(sp.get("jagged"))))
+            lows = [float(c.min()) for _, c, _ in grids]
+            k = int(np.argmin(lows))
+            ref = lows[k]
+            bands = {}
             for level in ("68", "95"):
-                pieces = []
-                for rec, _ in recs:
-                    sp = rec["speed"]["speeds"][name]
-                    jagged = jagged or bool(sp.get("jagged"))
-                    values = np.array([q["value"] for q in sp["profile"]])
-                    delta = np.array([q["chi2"] for q in sp["profile"]]) + _offset(rec["speed"]) - min(d_min)
-                    if len(values) and delta.min() <= LEVELS[level]:
-                        pieces.append(hull(values, delta, LEVELS[level]))
+                pieces = [hull(values, c - ref, LEVELS[level]) for values, c, _ in grids
+                          if float(c.min()) - ref <= LEVELS[level]]
                 lo = None if any(h[2] for h in pieces) else min(h[0] for h in pieces) * pf
                 hi = None if any(h[3] for h in pieces) else max(h[1] for h in pieces) * pf
                 bands[level] = (lo, hi)
+            row = next(r for r in recs[k][1] if r["vehicle"] == vehicle_row["vehicle"])
             env = dict(row)
-            others = ", ".join(f"{t} +{d - min(d_min):.1f}" for t, d in zip(tyres, d_min) if t != tyres[k_best])
-            env.update(tire_model=f"profiled: {tyres[k_best]}", speed_low_kmh=bands["95"][0],
-                       speed_high_kmh=bands["95"][1], speed_low68_kmh=bands["68"][0], speed_high68_kmh=bands["68"][1],
+            others = ", ".join(f"{t} +{d - ref:.1f}" for t, d in zip(tyres, lows) if t != tyres[k])
+            env.update(tire_model=f"profiled: {tyres[k]}",
+                       speed_estimated_kmh=float(grids[k][0][int(np.argmin(grids[k][1]))]) * pf,
+                       speed_low_kmh=bands["95"][0], speed_high_kmh=bands["95"][1], speed_low68_kmh=bands["68"][0],
+                       speed_high68_kmh=bands["68"][1],
                        speed_status="determined" if None not in bands["95"] else "not determined: runs to a bound",
-                       speed_jagged=jagged, speed_scale=None, speed_low_scaled_kmh=None, speed_high_scaled_kmh=None,
-                       speed_status_scaled="n/a: tyre models profiled (no common scale)", measured_in_95_scaled=None,
-                       rest_error_before_m=None, rest_error_after_m=None, diagnosis_verdict=None,
-                       diagnosis_effects=None, diagnosis_detectable=None, speed_after_diagnosis_kmh=None,
-                       speed_error_after_diagnosis_kmh=None,
-                       note=f"tyre model profiled out over {', '.join(tyres)} (the others' chi2 above the best: "
-                            f"{others}): the envelope of their profiles, no refit")
+                       speed_jagged=any(j for *_, j in grids), speed_scale=None, speed_low_scaled_kmh=None,
+                       speed_high_scaled_kmh=None, speed_status_scaled="n/a: tyre models profiled (no common scale)",
+                       measured_in_95_scaled=None, rest_error_before_m=None, rest_error_after_m=None,
+                       diagnosis_verdict=None, diagnosis_effects=None, diagnosis_detectable=None,
+                       speed_after_diagnosis_kmh=None, speed_error_after_diagnosis_kmh=None,
+                       note=f"tyre model profiled out over {', '.join(tyres)} (the others' lowest profile point "
+                            f"above this one: {others}): the envelope of their profiles, no refit")
             if not row["model_adequate"]:
                 env["speed_status"] += (f"; the best model does not fit (chi2 {row['chi2_min']:.0f} for "
                                         f"{row['n_residuals']} residuals): the interval is too narrow, and the "
@@ -331,6 +336,8 @@ def tyre_envelope_rows(results: list[dict]) -> list[dict]:
             m = row["speed_measured_kmh"]
             if m is not None:
                 lo, hi = bands["95"]
+                env["speed_error_kmh"] = env["speed_estimated_kmh"] - m
+                env["speed_error_pct"] = 100.0 * env["speed_error_kmh"] / m if m > 0 else None
                 env["measured_in_95"] = bool((lo is None or lo <= m) and (hi is None or m <= hi))
             out.append(env)
     return out
