@@ -55,6 +55,13 @@ def test_envelope_of_parabolic_profiles_matches_the_closed_form():
         # 95 %: [36.1, 43.9] with [42.8, 49.2] joins; with [46.8, 53.2] it does not
         assert out.gaps["95"] is split and out.gaps["68"] is False
     assert out.estimate == 40.0 and [a["alternative"] for a in out.alternatives] == ["own", "other"]
+    # a best point below both profiles (found on another speed's profile only): the bands are read from
+    # this speed's lowest profile point, so they equal those with D at that point (this raised
+    # "min() arg is an empty sequence" when D lay more than 1 below every profile)
+    profs = [{n: _parabola(n, 40.0, 2.0, 2.0)}, {n: _parabola(n, 46.0, 2.5, 2.0)}]
+    at_point = combine(n, mem, profs, pen, min(2.0 + pen[0], 2.5 + pen[1]), 0)
+    below = combine(n, mem, profs, pen, min(2.0 + pen[0], 2.5 + pen[1]) - 5.0, 0)
+    assert (below.low, below.high) == (at_point.low, at_point.high)
     # far: the other member is 20 worse and contributes nothing; the envelope is the best member's
     profs = [{n: _parabola(n, 40.0, 2.0, 2.0)}, {n: _parabola(n, 60.0, 22.0, 2.0)}]
     out = combine(n, mem, profs, pen, 2.0 + pen[0], 0)

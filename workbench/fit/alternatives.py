@@ -165,6 +165,11 @@ def combine(name: str, mem, profiles, penalty, d_best: float, k_best: int):
 
     low, high, low_b, high_b, gaps = {}, {}, {}, {}, {}
     per = []
+    # the bands are read from this speed's lowest penalised profile point, which is d_best unless the
+    # best point of all lies on another speed's profile only (a jagged fit): then d_best would leave
+    # this speed's bands narrower, or empty (min() of no pieces), where a single profile reads its own
+    ref = max(d_best, min(min(c for _, c in pr[name].grid) + penalty[k] for k, pr in enumerate(profiles)
+                          if pr is not None))
     for level, thr in LEVELS.items():
         pieces = []
         for k, pr in enumerate(profiles):
@@ -172,7 +177,7 @@ def combine(name: str, mem, profiles, penalty, d_best: float, k_best: int):
                 continue
             p = pr[name]
             values = np.array([v for v, _ in p.grid])
-            delta = np.array([c for _, c in p.grid]) + penalty[k] - d_best
+            delta = np.array([c for _, c in p.grid]) + penalty[k] - ref
             if delta.min() > thr:
                 continue
             pieces.append(hull(values, delta, thr))
