@@ -250,9 +250,9 @@ def test_impact_model_override_with_alternatives_is_refused(tmp_path, capsys):
 def test_tyre_models_compared_as_alternatives_widen_by_a_near_one(tmp_path):
     """`speed --tire sakai,gim` on rest positions the Gim model made: both tyre models fit them
     (Sakai to a chi-square of about 0.1), so both are profiled, the data's model is the best member,
-    each has prior 1/2, and the envelope's 95 % interval holds each model's own 95 % interval
-    holds every grid point of either model's profile within 3.84 of the best penalised minimum D (the
-    union of the members' bands, workbench.fit.alternatives), and Gim's own interval alone."""
+    each has prior 1/2, and the envelope's 95 % interval holds every grid point of either model's
+    profile within 3.84 of the best penalised minimum D (the union of the members' bands,
+    workbench.fit.alternatives) and Gim's own interval alone."""
     path = _write_cases(tmp_path, [])
     res = reconstruct_speeds(load_case(tmp_path / "plain.toml"), ["sakai", "gim"], **FAST)
     alone = reconstruct_speeds(load_case(path.parent / "plain.toml"), "gim", **FAST)

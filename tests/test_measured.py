@@ -343,7 +343,8 @@ def test_speed_summary_prints_intervals_and_warnings():
     clean = summary_lines(result(10.0, {"B.speed_kmh": prof("B.speed_kmh", 37.5, 42.5, False)}))
     assert not any(line.startswith("warning") for line in clean)
     # one tyre model: the summary says the intervals are conditional on it
-    assert "(the intervals hold for the gim tyre model; `--tire all` profiles the choice of tyre model too)" in clean[-1]
+    assert ("(the intervals hold for the gim tyre model; `--tire all` profiles the choice of tyre model too)"
+            in clean[-1])
 
 
 def test_speed_warns_of_no_degrees_of_freedom_and_of_parameters_held_by_a_bound():
@@ -389,7 +390,8 @@ def test_validate_profiles_the_tyre_model_out_of_its_rows(tmp_path, monkeypatch,
     """Two tyre models with parabolic profiles chi2_T(v) = c_T + ((v - m_T) / 2)^2 (c = 1.0 and 2.5, m = 40
     and 46): the envelope's band at level t is the union of |v - m_T| <= 2 sqrt(t - (c_T - 1.0)) (closed
     form: 95 % [36.08, 49.06], 68 % [38, 42], the worse model contributing at 95 % only); the row names the
-    best model, takes its estimate and recomputes whether the measured speed is inside. Checked on the
+    model of the lowest profile point, takes that point as its estimate and recomputes the error and
+    whether the measured speed is inside. Checked on the
     function and through `workbench validate` (run_task replaced by the two results: no fits).
     Tolerance 0.02: linear interpolation on the 0.05 grid."""
     from workbench.measured import validate
@@ -402,7 +404,8 @@ def test_validate_profiles_the_tyre_model_out_of_its_rows(tmp_path, monkeypatch,
     assert env["speed_low68_kmh"] == pytest.approx(38.0, abs=0.02)
     assert env["speed_high68_kmh"] == pytest.approx(42.0, abs=0.02)
     assert env["tire_model"] == "profiled: gim" and env["speed_estimated_kmh"] == pytest.approx(40.0, abs=1e-9)
-    assert env["measured_in_95"] is True and "sakai +1.5" in env["note"] and env["speed_error_kmh"] == pytest.approx(-8.0) and env["speed_status"] == "determined"
+    assert env["measured_in_95"] is True and "sakai +1.5" in env["note"] and env["speed_status"] == "determined"
+    assert env["speed_error_kmh"] == pytest.approx(-8.0)
     assert validate.tyre_envelope_rows(results[:1]) == []      # one tyre model: nothing to profile out
     # a fit's chi2_min below this speed's profile (another speed's profile found a lower point; the
     # nuisance validation of RICSAC failed with "min() arg is an empty sequence"): the bands are read

@@ -303,7 +303,8 @@ def tyre_envelope_rows(results: list[dict]) -> list[dict]:
             for rec, _ in recs:
                 sp = rec["speed"]["speeds"][name]
                 grids.append((np.array([q["value"] for q in sp["profile"]]),
-                              np.array([q["chi2"] for q in sp["profile"]]) + _offset(rec["speed"]), bool(sp.get("jagged"))))
+                              np.array([q["chi2"] for q in sp["profile"]]) + _offset(rec["speed"]),
+                              bool(sp.get("jagged"))))
             lows = [float(c.min()) for _, c, _ in grids]
             k = int(np.argmin(lows))
             ref = lows[k]
