@@ -159,6 +159,27 @@ def reconstruct_with_alternatives(case: Case, tires: list[str], estimator: str, 
                        chosen=mem[k_best][0], tires=list(tires))
 
 
+def union_of_bands(grids: list[tuple[np.ndarray, np.ndarray]], thr: float):
+    """The hull of the union of the bands {v : delta_k(v) <= thr} of profiles k, each ``(values,
+    delta)`` on a common scale (delta 0 at the reference point): (low, high, low runs to a bound,
+    high runs to a bound, the union is not one interval). low / high are None where a band runs
+    to the bound. Used by :func:`combine` and by ``workbench validate``'s profiled rows."""
+    from workbench.fit.speed import hull
+
+    pieces = sorted((hull(values, delta, thr) for values, delta in grids if delta.min() <= thr),
+                    key=lambda h: -math.inf if h[0] is None else h[0])
+    low_b, high_b = any(h[2] for h in pieces), any(h[3] for h in pieces)
+    low = None if low_b else min(h[0] for h in pieces)
+    high = None if high_b else max(h[1] for h in pieces)
+    # the union is one interval when each piece starts before the previous ones end
+    reach, split = None, False
+    for lo, hi, lb, hb in pieces:
+        if reach is not None and not lb and lo > reach:
+            split = True
+        reach = math.inf if hb else max(reach if reach is not None else -math.inf, hi)
+    return low, high, low_b, high_b, split
+
+
 def combine(name: str, mem, profiles, penalty, d_best: float, k_best: int):
     """The envelope profile of one speed: per level the hull of the union of the members' bands."""
     from workbench.fit.speed import LEVELS, SpeedProfile, hull
@@ -170,28 +191,10 @@ def combine(name: str, mem, profiles, penalty, d_best: float, k_best: int):
     # this speed's bands narrower, or empty (min() of no pieces), where a single profile reads its own
     ref = max(d_best, min(min(c for _, c in pr[name].grid) + penalty[k] for k, pr in enumerate(profiles)
                           if pr is not None))
+    grids = [(np.array([v for v, _ in pr[name].grid]), np.array([c for _, c in pr[name].grid]) + penalty[k] - ref)
+             for k, pr in enumerate(profiles) if pr is not None]
     for level, thr in LEVELS.items():
-        pieces = []
-        for k, pr in enumerate(profiles):
-            if pr is None:
-                continue
-            p = pr[name]
-            values = np.array([v for v, _ in p.grid])
-            delta = np.array([c for _, c in p.grid]) + penalty[k] - ref
-            if delta.min() > thr:
-                continue
-            pieces.append(hull(values, delta, thr))
-        pieces.sort(key=lambda h: -math.inf if h[0] is None else h[0])
-        low[level] = None if any(h[2] for h in pieces) else min(h[0] for h in pieces)
-        high[level] = None if any(h[3] for h in pieces) else max(h[1] for h in pieces)
-        low_b[level], high_b[level] = any(h[2] for h in pieces), any(h[3] for h in pieces)
-        # the union is one interval when each piece starts before the previous ones end
-        reach, split = None, False
-        for lo, hi, lb, hb in pieces:
-            if reach is not None and not lb and lo > reach:
-                split = True
-            reach = math.inf if hb else max(reach if reach is not None else -math.inf, hi)
-        gaps[level] = split
+        low[level], high[level], low_b[level], high_b[level], gaps[level] = union_of_bands(grids, thr)
     low["95s"] = high["95s"] = low_b["95s"] = high_b["95s"] = None     # no common Birge scale
     for k, ((mname, _, prior, *_), pr) in enumerate(zip(mem, profiles)):
         entry = {"alternative": mname, "prior": prior, "profiled": pr is not None}

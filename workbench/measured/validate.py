@@ -284,7 +284,8 @@ def tyre_envelope_rows(results: list[dict]) -> list[dict]:
     lower one); the estimate is that point, the other columns are the row of its model. Why: the
     measured speeds fall outside one tyre model's interval more often than outside this one
     (docs/measured-data.md)."""
-    from workbench.fit.speed import LEVELS, hull
+    from workbench.fit.alternatives import union_of_bands
+    from workbench.fit.speed import LEVELS
 
     by_case: dict[str, list[tuple[dict, list[dict]]]] = {}
     for r in results:
@@ -310,11 +311,8 @@ def tyre_envelope_rows(results: list[dict]) -> list[dict]:
             ref = lows[k]
             bands = {}
             for level in ("68", "95"):
-                pieces = [hull(values, c - ref, LEVELS[level]) for values, c, _ in grids
-                          if float(c.min()) - ref <= LEVELS[level]]
-                lo = None if any(h[2] for h in pieces) else min(h[0] for h in pieces) * pf
-                hi = None if any(h[3] for h in pieces) else max(h[1] for h in pieces) * pf
-                bands[level] = (lo, hi)
+                lo, hi, *_ = union_of_bands([(values, c - ref) for values, c, _ in grids], LEVELS[level])
+                bands[level] = (None if lo is None else lo * pf, None if hi is None else hi * pf)
             row = next(r for r in recs[k][1] if r["vehicle"] == vehicle_row["vehicle"])
             env = dict(row)
             others = ", ".join(f"{t} +{d - ref:.1f}" for t, d in zip(tyres, lows) if t != tyres[k])
