@@ -10,8 +10,12 @@ sets up its own data and fixtures. The list is by measured wall time (``--durati
 a file not in it keeps its place after these.
 """
 
-LONGEST_FIRST = ["test_diagnosis.py", "test_diagnosis_mismatch.py", "test_kernel_cache.py", "test_cli.py",
-                 "test_experiment.py", "test_twin.py", "test_report.py", "test_measured.py", "test_posterior.py"]
+# measured on a fresh clone after ``workbench precompile`` (session 25, junit times summed per file):
+# 117, 106, 67, 54, 35, 30, 25, 24, 17, 13, 12 s; test_effects and test_impact_case compile kernels of
+# their own there (an effect list's own kernel, the other impact models)
+LONGEST_FIRST = ["test_diagnosis.py", "test_diagnosis_mismatch.py", "test_kernel_cache.py", "test_effects.py",
+                 "test_experiment.py", "test_cli.py", "test_twin.py", "test_impact_case.py", "test_measured.py",
+                 "test_report.py", "test_alternatives.py", "test_posterior.py"]
 
 
 def pytest_collection_modifyitems(session, config, items):

@@ -80,15 +80,25 @@ def test_delta_v_priors_and_penalties_equal_numpy_path(physical_only):
 
 def test_effects_fixed_varied_and_per_vehicle_equal_numpy_path():
     """Effects: a road grade whose parameters are estimated (packed per call), rolling
-    resistance at fixed values (packed once) and a locked wheel on one vehicle only."""
+    resistance at fixed values (packed once) and a locked wheel on one vehicle only.
+
+    In registry order, so the evaluation is that of the kernel shared by every registered
+    effect (what a diagnosis uses, and compiled by ``workbench precompile``); the same list
+    in another order compiled a kernel of its own here (33 s of CPU in every CI run).
+    test_effects.py checks that a kernel of its own gives the shared kernel's numbers."""
+    from workbench.physics.simulation import kernel_plan
+
     case = load_case(CASES + "front-to-rear.toml")
+    case = dataclasses.replace(case, effects=tuple(case.effects) + (
+        EffectDecl("locked_wheel", "lw", {"wheel": 3.0, "friction_ratio": 0.9}, vehicle=case.vehicle_ids[1]),))
     case, _ = with_effect(case, registry.load("effects", "road_grade"))
     case = dataclasses.replace(case, effects=tuple(case.effects) + (
         EffectDecl("rolling_resistance", "rr", {p.name: p.default for p in
-                                                registry.load("effects", "rolling_resistance").params}),
-        EffectDecl("locked_wheel", "lw", {"wheel": 3.0, "friction_ratio": 0.9}, vehicle=case.vehicle_ids[1])))
+                                                registry.load("effects", "rolling_resistance").params}),))
     problem = CaseProblem(case, "gim", "paper")
-    assert len(problem.model.effects) == 3
+    effects = [e for e, _ in problem.model.effects]
+    assert [e.name for e in effects] == ["locked_wheel", "road_grade", "rolling_resistance"]
+    assert kernel_plan(effects)[1] is not None   # the shared kernel serves it
     assert_same(problem, candidates(problem))
 
 
