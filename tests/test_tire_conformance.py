@@ -441,3 +441,27 @@ def test_tire_curves_refuses_loads_and_frictions_no_tyre_has(args, needle, tmp_p
     err = capsys.readouterr().err
     assert code == 2 and needle in err, err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("name,needle", [(".", "is a folder; give a file name"),
+                                         ("sub/", "is a folder; give a file name"),
+                                         ("curves.txt", "the extension must be one of"),
+                                         ("note.toml/curves.png", "is a file, not a folder")])
+def test_tire_curves_out_that_cannot_be_a_figure_file_is_exit_2_before_drawing(name, needle, tmp_path, capsys,
+                                                                              monkeypatch):
+    """`--out .` drew the figure and then failed at the final rename (OSError, exit 1); `--out x.txt`
+    drew it and then matplotlib refused the format (exit 1). Now exit 2 naming --out, before any
+    drawing, and nothing is written; an extension in capitals is a format too (x.PDF is a PDF)."""
+    from workbench.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "note.toml").write_text("x = 1\n")
+    before = sorted(p.name for p in tmp_path.rglob("*"))
+    code = main(["tire-curves", "--tire", "gim", "--out", name])
+    err = capsys.readouterr().err
+    assert code == 2 and "--out" in err and needle in err, err
+    assert "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.rglob("*")) == before
+    assert main(["tire-curves", "--tire", "gim", "--out", "curves.PDF"]) == 0
+    assert (tmp_path / "curves.PDF").read_bytes()[:5] == b"%PDF-"

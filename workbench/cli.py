@@ -78,6 +78,7 @@ def _cmd_tire_curves(args) -> int:
     from workbench.physics.tire_curves import plot_tire_curves
 
     from workbench.cases.plausibility import QUANTITIES
+    from workbench.io import check_out_file, figure_formats
 
     names = list(dict.fromkeys(args.tire or registry.names("tire_models")))   # a repeat is drawn once
     for n in names:
@@ -87,7 +88,8 @@ def _cmd_tire_curves(args) -> int:
     if not (0 < args.fz <= fz_max and 0 < args.friction <= 2):
         raise InputError(f"--fz must be in (0, {fz_max:.3g}] N (the weight of the heaviest vehicle the limits "
                          "allow) and --friction in (0, 2]", key="--fz/--friction")
-    path = plot_tire_curves(names, args.out, fz=args.fz, mu=args.friction)
+    out = check_out_file(args.out, formats=figure_formats())
+    path = plot_tire_curves(names, out, fz=args.fz, mu=args.friction)
     print(f"wrote {path}")
     return 0
 

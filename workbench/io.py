@@ -206,6 +206,33 @@ def check_out_dir(out_dir: Path, key: str = "--out") -> Path:
     return path
 
 
+def check_out_file(out_file, key: str = "--out", formats: tuple[str, ...] | None = None) -> Path:
+    """``out_file`` as a usable path for one output file, resolved; InputError before any work if not.
+
+    Refused: an existing folder (``--out .`` failed at the final rename with an OSError, exit 1),
+    a name whose extension is not one of ``formats`` (a figure named ``x.txt`` was drawn first and
+    then refused by matplotlib), and whatever :func:`check_out_dir` refuses for its folder.
+    """
+    from workbench.errors import InputError
+
+    path = Path(os.path.abspath(Path(out_file).expanduser()))
+    if path.is_dir() or str(out_file).endswith(("/", os.sep)):
+        raise InputError(f"{out_file} is a folder; give a file name (e.g. {Path(out_file) / 'tire-curves.png'})",
+                         key=key)
+    if formats is not None and path.suffix.lower().lstrip(".") not in formats:
+        raise InputError(f"{out_file}: the extension must be one of {', '.join('.' + f for f in formats)} "
+                         "(it sets the file's format)", key=key)
+    check_out_dir(path.parent, key=key)
+    return path
+
+
+def figure_formats() -> tuple[str, ...]:
+    """The file extensions matplotlib can write a figure as (png, pdf, svg, ...)."""
+    from matplotlib.figure import Figure
+
+    return tuple(sorted(Figure().canvas.get_supported_filetypes()))
+
+
 def _sha256(path: Path) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as fh:
