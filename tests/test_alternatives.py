@@ -296,3 +296,28 @@ def test_bad_tyre_lists_exit_2(tire, message, tmp_path, capsys):
     err = capsys.readouterr().err
     assert "--tire" in err and message in err and "Traceback" not in err
     assert not out.exists()
+
+
+def test_speed_reports_progress_per_fit_and_profile_and_quiet_silences_it(tmp_path, capsys):
+    """`speed` said nothing for the 12.5 minutes RICSAC-7's 24 members take. Now a line on stderr
+    as each best fit and each profile ends: one tyre model, a fit line and one profile line per
+    speed; two tyre models, a line per member ("member k/2") and per profiled member (both are:
+    Sakai fits the Gim-made rest positions too, the test above). `--quiet`: nothing on stderr,
+    the same summary on stdout."""
+    _write_cases(tmp_path, [])
+    case = load_case(tmp_path / "plain.toml")
+    lines = []
+    res = reconstruct_speeds(case, "gim", **FAST, progress=lines.append)
+    assert lines[0].startswith("gim: best fit (") and "best fit chi2" in lines[1]
+    assert [ln.split(" (")[0] for ln in lines[2:]] == [f"gim: profile of {n}" for n in res.profiles]
+    lines.clear()
+    reconstruct_speeds(case, ["sakai", "gim"], **FAST, progress=lines.append)
+    assert sum(ln.startswith("member ") for ln in lines) == 2 and "member 2/2 gim" in "\n".join(lines)
+    assert sum(ln.startswith("profiled ") for ln in lines) == 2
+    out = tmp_path / "o"
+    for quiet in (False, True):
+        assert main(["speed", str(tmp_path / "plain.toml"), "--max-evals", "400", "--out", str(out / str(quiet)),
+                     *(["--quiet"] if quiet else [])]) == 0
+        cap = capsys.readouterr()
+        assert ("best fit chi2" in cap.err) is not quiet and (cap.err == "") is quiet, cap.err
+        assert "A.speed_kmh" in cap.out

@@ -221,9 +221,10 @@ def _cmd_import_table(args) -> int:
 def _cmd_speed(args) -> int:
     from workbench.fit.speed import speed_command, summary_lines
 
+    log = None if args.quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
     out, res = speed_command(args.case, tire=args.tire, estimator=args.estimator, seed=args.seed,
                              max_evals=args.max_evals, out=args.out, force=args.force,
-                             data_root=args.data_root, impact_model=args.impact_model)
+                             data_root=args.data_root, impact_model=args.impact_model, progress=log)
     print("\n".join(summary_lines(res)))
     print(f"wrote {out}/speed.json")
     return 0
@@ -333,6 +334,7 @@ def _add_measured_commands(sub) -> None:
                           "tyre model; several separated by commas, or 'all': compared as discrete alternatives, "
                           "the intervals profiled over the choice")
     sp.add_argument("--out", default=None, help="output folder (default results/<case name>/speed)")
+    sp.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
     _add_safety_options(sp)
     sp.set_defaults(func=_cmd_speed)
 

@@ -119,18 +119,21 @@ def reconstruct_with_alternatives(case: Case, tires: list[str], estimator: str, 
     problems = [CaseProblem(c, t, "wls") for _, c, _, t in mem]
     check_same_problem(case, problems, tires)
     names = speed_names(case)
+    say = progress or (lambda msg: None)
+    say(f"{len(mem)} members (the case and its alternatives x {len(tires)} tyre model(s)): best fit of each "
+        f"({estimator}, {starts} starts), then the profiles of those within {PROFILE_BAND:g} of the best ...")
     fits = []
-    for (name, *_), problem in zip(mem, problems):
+    for k, ((name, *_), problem) in enumerate(zip(mem, problems)):
         fits.append(best_fit(problem, estimator, seed, max_evals, options, n_starts=starts,
                              scan_values=scan_values, staged=True))
-        if progress:
-            progress(f"alternative {name}: best fit chi2 {fits[-1].chi2:.2f}")
+        say(f"member {k + 1}/{len(mem)} {name}: best fit chi2 {fits[-1].chi2:.2f} ({time.perf_counter() - t0:.0f} s)")
     # -2 ln p_k, plus the members' Gaussian normalisation relative to the case's own
     sigma_term = [2.0 * (pr.log_sigma_sum() - problems[0].log_sigma_sum()) for pr in problems]
     penalty = [-2.0 * math.log(p) + st for (_, _, p, _), st in zip(mem, sigma_term)]
     d_best = min(f.chi2 + pen for f, pen in zip(fits, penalty))
     profiles: list[dict | None] = []
-    for problem, fit, pen in zip(problems, fits, penalty):
+    near = sum(f.chi2 + pen - d_best <= PROFILE_BAND for f, pen in zip(fits, penalty))
+    for (name, *_), problem, fit, pen in zip(mem, problems, fits, penalty):
         gap = fit.chi2 + pen - d_best
         if gap > PROFILE_BAND:
             profiles.append(None)
@@ -138,6 +141,8 @@ def reconstruct_with_alternatives(case: Case, tires: list[str], estimator: str, 
         extra = {f"{lv}@": LEVELS[lv] - gap for lv in ("68", "95")}
         profiles.append({n: profile(problem, n, fit, max_steps=profile_steps, refit_evals=refit_evals,
                                     extra_levels=extra) for n in names})
+        say(f"profiled {len(profiles) - profiles.count(None)}/{near} {name} (delta {gap:.2f}) "
+            f"({time.perf_counter() - t0:.0f} s)")
     # the penalised minima again: a profile can find a lower point than its member's best fit
     d_min = [min([f.chi2] + [p.chi2_min for p in (pr or {}).values()]) + pen
              for f, pr, pen in zip(fits, profiles, penalty)]

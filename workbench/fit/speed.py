@@ -326,10 +326,12 @@ class SpeedResult:
 def reconstruct_speeds(case: Case, tire: str | list[str] = "gim", estimator: str = "box_complex", seed: int = 0,
                        max_evals: int = 3000, options: dict | None = None, *, profile_steps: int = 24,
                        refit_evals: int = 1500, starts: int = 8, names: list[str] | None = None,
-                       scan_values: int = 8) -> SpeedResult:
+                       scan_values: int = 8, progress=None) -> SpeedResult:
     """Best fit (wls) and the profile interval of every speed parameter of ``case``.
 
     ``tire``: a tyre model, or a list of them compared as discrete alternatives (workbench.fit.alternatives).
+    ``progress``: called with a line of text as each fit and each profile ends (a case with
+    alternatives and every tyre model takes 12-23 minutes: RICSAC, docs/measured-data.md).
     """
     t0 = time.perf_counter()
     names = speed_names(case) if names is None else list(names)
@@ -339,21 +341,26 @@ def reconstruct_speeds(case: Case, tire: str | list[str] = "gim", estimator: str
 
         return reconstruct_with_alternatives(case, tires, estimator, seed, max_evals, options,
                                              profile_steps=profile_steps, refit_evals=refit_evals, starts=starts,
-                                             scan_values=scan_values)
+                                             scan_values=scan_values, progress=progress)
     if not names:
         what = "initial speed (a one-vehicle case has no impact)" if case.one_vehicle else "impact speed"
         raise InputError(f"the case estimates no {what}: list '<id>.speed_kmh' under [parameters]",
                          file=str(case.path), key="parameters")
     tire = tires[0]
     problem = CaseProblem(case, tire, "wls")
+    say = progress or (lambda msg: None)
+    say(f"{tire}: best fit ({estimator}, {starts} starts, polished by least squares) ...")
     fit = best_fit(problem, estimator, seed, max_evals, options, n_starts=starts, scan_values=scan_values,
                    staged=True)
+    say(f"{tire}: best fit chi2 {fit.chi2:.2f} for {problem.n_residuals} residuals ({time.perf_counter() - t0:.0f} s)")
     dof = problem.n_residuals - len(problem.names)
     scale = max(1.0, fit.chi2 / dof) if dof > 0 else None
     profiles = {}
     for name in names:
         p = profile(problem, name, fit, max_steps=profile_steps, refit_evals=refit_evals, scale=scale)
         profiles[name] = p
+        say(f"{tire}: profile of {name} ({len(p.grid)} points), 95 % {format_interval(p)} "
+            f"({time.perf_counter() - t0:.0f} s)")
         if p.chi2_min < fit.chi2 - 1e-6:   # the profile found a better point: it is the best fit now
             fit = BestFit(x=p.x_min, chi2=p.chi2_min, nfev=fit.nfev + p.nfev, estimator=fit.estimator,
                           message=fit.message + f"; improved by the profile of {name}")
@@ -367,8 +374,8 @@ def reconstruct_speeds(case: Case, tire: str | list[str] = "gim", estimator: str
 
 def speed_command(case_path: str, tire: str = "gim", estimator: str = "box_complex", seed: int = 0,
                   max_evals: int = 3000, out: str | None = None, force: bool = False,
-                  data_root: str | None = None, impact_model: str | None = None):
-    """``workbench speed``: writes DIR/speed.json."""
+                  data_root: str | None = None, impact_model: str | None = None, progress=None):
+    """``workbench speed``: writes DIR/speed.json; ``progress`` as in :func:`reconstruct_speeds`."""
     from pathlib import Path
 
     import impact_models
@@ -388,7 +395,8 @@ def speed_command(case_path: str, tire: str = "gim", estimator: str = "box_compl
     tires = tire_list(tire)
     registry.load("estimators", estimator)
     check_estimate_options(seed, max_evals)
-    res = reconstruct_speeds(case, tires if len(tires) > 1 else tires[0], estimator, seed, max_evals)
+    res = reconstruct_speeds(case, tires if len(tires) > 1 else tires[0], estimator, seed, max_evals,
+                             progress=progress)
     with outs:
         outs.write_json("speed.json", res.as_dict())
     return outs.out_dir, res
