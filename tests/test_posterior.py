@@ -269,3 +269,18 @@ def test_posterior_of_a_case_with_alternatives_says_it_samples_one(tiny, tmp_pat
     assert any("1 discrete alternatives" in w and "own configuration only" in w for w in res.warnings)
     res = sample(problem, walkers=16, steps=30, burn=10, seed=0, fit=fit)
     assert not any("alternatives" in w for w in res.warnings)
+
+
+def test_progress_by_default_and_quiet_silences_it(tmp_path, capsys):
+    """A posterior runs for minutes (3000 steps by default) and said nothing unless `--progress` was
+    given. Now the best fit's start and end lines and the steps' bar go to stderr by default;
+    `--quiet` leaves stderr with the warnings alone (this chain is too short: its convergence
+    warning stays, it is not progress)."""
+    args = ["--walkers", "20", "--steps", "30", "--burn", "10", "--estimator", "scipy.least_squares",
+            "--max-evals", "200"]
+    assert main(["posterior", str(TRACKED), "--out", str(tmp_path / "a"), *args]) == 0
+    err = capsys.readouterr().err
+    assert "best fit (scipy.least_squares" in err and "best fit chi2" in err and "30/30" in err, err
+    assert main(["posterior", str(TRACKED), "--out", str(tmp_path / "b"), "--quiet", *args]) == 0
+    err = capsys.readouterr().err
+    assert "best fit" not in err and "30/30" not in err and "autocorrelation times" in err, err

@@ -268,7 +268,7 @@ def _cmd_posterior(args) -> int:
 
     out, _ = posterior_command(args.case, tire=args.tire, estimator=args.estimator, seed=args.seed,
                                max_evals=args.max_evals, walkers=args.walkers, steps=args.steps, burn=args.burn,
-                               progress=args.progress, out=args.out, force=args.force, data_root=args.data_root,
+                               progress=not args.quiet, out=args.out, force=args.force, data_root=args.data_root,
                                impact_model=args.impact_model, moves=args.moves, coords=args.coords)
     _print_summary(summary.posterior_lines(out))
     return 0
@@ -354,7 +354,9 @@ def _add_measured_commands(sub) -> None:
                     f"(default {post.DEFAULT_MOVES}; de: differential evolution with snooker, mix: all three)")
     sp.add_argument("--coords", default=post.DEFAULT_COORDS, help=f"sampling coordinates: {', '.join(post.COORDS)} "
                     f"(default {post.DEFAULT_COORDS}; separation: e_n sampled as the normal separation speed)")
-    sp.add_argument("--progress", action="store_true", help="a progress bar of the steps on stderr")
+    sp.add_argument("--quiet", action="store_true", help="no progress (the best fit's lines and the steps' bar) "
+                    "on stderr")
+    sp.add_argument("--progress", action="store_true", help="(the default now; kept for scripts that pass it)")
     sp.add_argument("--out", default=None, help="output folder (default results/<case name>/posterior)")
     _add_safety_options(sp)
     sp.set_defaults(func=_cmd_posterior)

@@ -47,6 +47,7 @@ batch, :meth:`~workbench.physics.model.CaseModel.impact`), reported as medians w
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass, field
 
@@ -381,7 +382,13 @@ def sample(problem: CaseProblem, *, walkers: int | None = None, steps: int = STE
     t0 = time.perf_counter()
     walkers = check_options(len(problem.names), walkers, steps, burn, moves, coords, problem.names)
     if fit is None:
+        if progress:
+            print(f"best fit ({estimator}, {n_starts} starts, polished by least squares) ...", file=sys.stderr,
+                  flush=True)
         fit = best_fit(problem, estimator, seed, max_evals, n_starts=n_starts, scan_values=scan_values)
+        if progress:
+            print(f"best fit chi2 {fit.chi2:.2f} ({time.perf_counter() - t0:.0f} s); {steps} steps of {walkers} "
+                  "walkers:", file=sys.stderr, flush=True)
     log_post = LogPosterior(problem)
     if not np.isfinite(log_post(fit.x[None, :])[0]):
         raise RuntimeError("the best fit is outside the posterior's support (a penalised candidate)")
