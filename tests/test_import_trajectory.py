@@ -255,3 +255,26 @@ def test_contradictory_mappings_exit_2(what, args, needle, tmp_path, capsys):
     err = capsys.readouterr().err
     assert needle in err and "Traceback" not in err, err
     assert not out.exists() and not (tmp_path / "new.trajectory.csv").exists()
+
+
+@pytest.mark.parametrize("units,late_s,needle", [
+    ("t=s,x=ft,y=ft,yaw=rad", 0.0, "if the time column is in milliseconds, give --units t=ms"),
+    ("t=ms,x=ft,y=ft,yaw=rad", 40.0, "raise simulation.t_max in the case"),
+])
+def test_samples_past_t_max_exit_2_before_anything_is_written(units, late_s, needle, tmp_path, capsys):
+    """A time column in ms read as s (`--units t=ms` forgotten: the samples 100 "s" apart, the last
+    3,000 s after the impact), or a record that runs past the case's simulation.t_max (a parked
+    car's samples 40 s on): the case would not load (its tracked times outside the simulated
+    span), and the importer failed with exit 1 when it loaded what it had written. Now exit 2
+    naming the file and the time column, with the likely fix, and nothing written."""
+    sims, _, _ = _simulated(1.0)
+    sims = {v: np.vstack([s, s[-1:] + [late_s, 0.0, 0.0, 0.0]]) if late_s else s for v, s in sims.items()}
+    data = tmp_path / "late.csv"
+    _export(data, sims)
+    out = tmp_path / "late.toml"
+    code = main(["import-trajectory", str(data), "--case", str(CASE), "--out", str(out), *ARGS[:2],
+                 "--units", units, *ARGS[4:]])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err, err
+    assert "late.csv: column 'time'" in err and "past the case's simulation.t_max" in err and needle in err, err
+    assert not out.exists() and not out.with_name("late.trajectory.csv").exists()

@@ -255,6 +255,26 @@ def import_samples(samples: dict[str, np.ndarray], sigma_xy: float, sigma_yaw_de
     return Imported(rows=rows, at_rest=rest, dropped_before_impact=dropped, short=short)
 
 
+def check_within_t_max(samples: dict[str, np.ndarray], case, data, cols: dict, unit: dict) -> None:
+    """InputError (exit 2) when a vehicle's samples run past the case's ``simulation.t_max`` after the
+    impact: the case would not load (a tracked time outside the simulated span), and a time column
+    in milliseconds read as seconds (``--units t=ms`` forgotten) is the usual cause: it failed, exit 1,
+    only when the written case was loaded."""
+    late = {vid: float(s[-1, 0]) for vid, s in samples.items() if len(s) and s[-1, 0] > case.t_max}
+    if not late:
+        return
+    vid, t_end = max(late.items(), key=lambda kv: kv[1])
+    # a time history in ms read as s: samples 10-100 "s" apart (tracking runs at 10-1000 Hz)
+    steps = np.concatenate([np.diff(s[:, 0]) for s in samples.values()])
+    if unit.get("t", "s") == "s" and steps.size and float(np.median(steps)) >= 1.0:
+        hint = "; if the time column is in milliseconds, give --units t=ms"
+    else:
+        hint = "; raise simulation.t_max in the case (at most 3600 s) or leave out the later samples"
+    raise InputError(f"vehicle {vid}'s samples run to {t_end:g} s after the impact, past the case's "
+                     f"simulation.t_max = {case.t_max:g} s, where the simulation ends{hint}",
+                     file=str(data), key=f"column {cols.get('t', 't')!r}")
+
+
 def import_trajectory(data: str, case_path: str, out: str, *, columns: str | None = None,
                       units: str | None = None, vehicle: str | None = None, impact_time: float = 0.0,
                       sigma_xy: float = SIGMA_XY, sigma_yaw_deg: float = SIGMA_YAW_DEG, rest_speed: float = REST_SPEED,
@@ -287,6 +307,7 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
                          key="--vehicle")
     samples = read_time_history(Path(data), cols, unit, vehicle, case.vehicle_ids, impact_time, sigma_xy,
                                 sigma_yaw_deg)
+    check_within_t_max(samples, case, data, cols, unit)
     imp = import_samples(samples, sigma_xy, sigma_yaw_deg, rest_speed, rest_window)
     if not imp.rows:
         raise InputError("no samples at or after the impact (t >= 0; see --impact-time)", file=str(data))
