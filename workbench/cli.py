@@ -88,7 +88,7 @@ def _cmd_tire_curves(args) -> int:
     if not (0 < args.fz <= fz_max and 0 < args.friction <= 2):
         raise InputError(f"--fz must be in (0, {fz_max:.3g}] N (the weight of the heaviest vehicle the limits "
                          "allow) and --friction in (0, 2]", key="--fz/--friction")
-    out = check_out_file(args.out, formats=figure_formats())
+    out = check_out_file(args.out, formats=figure_formats(), example="tire-curves.png")
     path = plot_tire_curves(names, out, fz=args.fz, mu=args.friction)
     print(f"wrote {path}")
     return 0

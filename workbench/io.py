@@ -206,18 +206,20 @@ def check_out_dir(out_dir: Path, key: str = "--out") -> Path:
     return path
 
 
-def check_out_file(out_file, key: str = "--out", formats: tuple[str, ...] | None = None) -> Path:
+def check_out_file(out_file, key: str = "--out", formats: tuple[str, ...] | None = None,
+                   example: str = "out.png") -> Path:
     """``out_file`` as a usable path for one output file, resolved; InputError before any work if not.
 
     Refused: an existing folder (``--out .`` failed at the final rename with an OSError, exit 1),
     a name whose extension is not one of ``formats`` (a figure named ``x.txt`` was drawn first and
     then refused by matplotlib), and whatever :func:`check_out_dir` refuses for its folder.
+    ``example``: a file name the message suggests inside a folder given instead of a file.
     """
     from workbench.errors import InputError
 
     path = Path(os.path.abspath(Path(out_file).expanduser()))
     if path.is_dir() or str(out_file).endswith(("/", os.sep)):
-        raise InputError(f"{out_file} is a folder; give a file name (e.g. {Path(out_file) / 'tire-curves.png'})",
+        raise InputError(f"{out_file} is a folder; give a file name (e.g. {Path(out_file) / example})",
                          key=key)
     if formats is not None and path.suffix.lower().lstrip(".") not in formats:
         raise InputError(f"{out_file}: the extension must be one of {', '.join('.' + f for f in formats)} "

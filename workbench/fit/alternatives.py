@@ -121,7 +121,8 @@ def reconstruct_with_alternatives(case: Case, tires: list[str], estimator: str, 
     names = speed_names(case)
     say = progress or (lambda msg: None)
     say(f"{len(mem)} members (the case and its alternatives x {len(tires)} tyre model(s)): best fit of each "
-        f"({estimator}, {starts} starts), then the profiles of those within {PROFILE_BAND:g} of the best ...")
+        f"({estimator} and least squares from {starts} starts), then the profiles of those within "
+        f"{PROFILE_BAND:g} of the best ...")
     fits = []
     for k, ((name, *_), problem) in enumerate(zip(mem, problems)):
         fits.append(best_fit(problem, estimator, seed, max_evals, options, n_starts=starts,

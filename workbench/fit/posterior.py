@@ -383,8 +383,8 @@ def sample(problem: CaseProblem, *, walkers: int | None = None, steps: int = STE
     walkers = check_options(len(problem.names), walkers, steps, burn, moves, coords, problem.names)
     if fit is None:
         if progress:
-            print(f"best fit ({estimator}, {n_starts} starts, polished by least squares) ...", file=sys.stderr,
-                  flush=True)
+            print(f"best fit ({estimator} polished by least squares, and least squares from {n_starts} starts) ...",
+                  file=sys.stderr, flush=True)
         fit = best_fit(problem, estimator, seed, max_evals, n_starts=n_starts, scan_values=scan_values)
         if progress:
             print(f"best fit chi2 {fit.chi2:.2f} ({time.perf_counter() - t0:.0f} s); {steps} steps of {walkers} "

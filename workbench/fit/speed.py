@@ -349,7 +349,7 @@ def reconstruct_speeds(case: Case, tire: str | list[str] = "gim", estimator: str
     tire = tires[0]
     problem = CaseProblem(case, tire, "wls")
     say = progress or (lambda msg: None)
-    say(f"{tire}: best fit ({estimator}, {starts} starts, polished by least squares) ...")
+    say(f"{tire}: best fit ({estimator} polished by least squares, and least squares from {starts} starts) ...")
     fit = best_fit(problem, estimator, seed, max_evals, options, n_starts=starts, scan_values=scan_values,
                    staged=True)
     say(f"{tire}: best fit chi2 {fit.chi2:.2f} for {problem.n_residuals} residuals ({time.perf_counter() - t0:.0f} s)")
