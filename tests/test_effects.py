@@ -190,6 +190,45 @@ def test_all_effects_at_once_agree_with_plain_reference(tire):
     np.testing.assert_allclose(final[:3], states[-1, :3], atol=1e-8, rtol=0)
 
 
+def test_the_residual_evaluation_of_a_lists_own_kernel_equals_the_shared_kernels(monkeypatch):
+    """The compiled residual evaluation (workbench.fit.residual_kernel) of an effect list's own
+    kernel, as a list the shared kernel cannot serve gets (a repeated effect, a hook outside the
+    registry): forced here for a list the shared kernel does serve (a friction zone, then a
+    steering change on B), the residuals of tracked data at 6 candidates must equal the shared
+    kernel's bit for bit (tolerance 0: the same hooks run in the same order on the same numbers,
+    the switched-off ones skipped). Placed before the next test, which runs the same list's own
+    simulation kernel: in one process the two share the compiled run (one compilation, not two)."""
+    from workbench.fit import residual_kernel
+    from workbench.fit.objective import PENALTY_RESIDUAL, CaseProblem
+    from workbench.loop.refit import with_effect
+
+    case = load_case(ROOT / "experiments" / "cases" / "front-to-rear-tracked.toml")
+    case, _ = with_effect(case, registry.load("effects", "friction_zone"))
+    case, _ = with_effect(case, registry.load("effects", "steering_change"), vehicle=case.vehicle_ids[1])
+    problem = CaseProblem(case, "gim", "wls")
+    effects = [e for e, _ in problem.model.effects]
+    assert residual_kernel.kernel_plan(effects)[1] is not None          # the shared kernel's list
+    rng = np.random.default_rng(12)
+    b = problem.model.bounds()
+    x0 = problem.model.x0
+    X = np.clip(x0 + 0.05 * (b[:, 1] - b[:, 0]) * rng.uniform(-1, 1, (6, len(x0))), b[:, 0], b[:, 1])
+    i = problem.names.index
+    X[:, i("friction_zone.x")], X[:, i("friction_zone.normal_deg")] = 2.0, 0.0   # a line the cars cross
+    X[:, i("friction_zone.friction")] = 0.4
+    X[:, i("steering_change_B.time_s")], X[:, i("steering_change_B.steer_deg")] = 0.5, 10.0
+    shared_residuals = residual_kernel.CompiledResiduals(problem, PENALTY_RESIDUAL)
+    shared = shared_residuals(X)
+    monkeypatch.setattr(residual_kernel, "kernel_plan", lambda es: (tuple(es), None))   # every list its own
+    own = residual_kernel.CompiledResiduals(problem, PENALTY_RESIDUAL)
+    assert own.kernel is not shared_residuals.kernel                     # another compiled evaluation
+    np.testing.assert_array_equal(own(X), shared)
+    assert not np.array_equal(shared[0], shared[1])                      # the candidates differ
+    assert (shared != PENALTY_RESIDUAL).any(axis=1).all()                # none penalised: the runs ran
+    away = X.copy()
+    away[:, i("friction_zone.x")] = 1000.0                               # the zone out of reach
+    assert (np.abs(own(away) - shared).max(axis=1) > 1e-3).all()         # so the zone acted in every run
+
+
 def test_shared_kernel_gives_the_numbers_of_the_lists_own_kernel():
     """Registered effects in registry order run in the one kernel per tyre model that holds
     every registered effect's hook (simulation.kernel_plan, which saves a compilation per

@@ -85,7 +85,8 @@ def test_effects_fixed_varied_and_per_vehicle_equal_numpy_path():
     In registry order, so the evaluation is that of the kernel shared by every registered
     effect (what a diagnosis uses, and compiled by ``workbench precompile``); the same list
     in another order compiled a kernel of its own here (33 s of CPU in every CI run).
-    test_effects.py checks that a kernel of its own gives the shared kernel's numbers."""
+    test_effects.py checks that a kernel of its own gives the shared kernel's numbers, in the
+    simulation and in this residual evaluation."""
     from workbench.physics.simulation import kernel_plan
 
     case = load_case(CASES + "front-to-rear.toml")
