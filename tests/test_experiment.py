@@ -236,3 +236,38 @@ def test_a_dask_cluster_without_workers_is_a_clear_error_not_a_hang():
     finally:
         client.close()
         cluster.close()
+
+
+def test_a_remote_scheduler_without_workers_is_reported_while_the_run_waits():
+    """With --scheduler the run cannot set a deadline (an adaptive cluster starts its workers only once
+    tasks arrive), and a scheduler whose workers were gone held the tasks in silence. The watcher
+    (execution.warn_while_no_workers) says so on stderr at every check while there is no worker,
+    and says nothing where there is one. Checked on in-process clusters with 0.2-s checks: at least
+    two warnings in 0.9 s without a worker, none with one."""
+    pytest.importorskip("distributed")
+    import threading
+    import time
+
+    from distributed import Client, LocalCluster
+
+    from workbench.studies.execution import warn_while_no_workers
+
+    for n_workers in (0, 1):
+        cluster = LocalCluster(n_workers=n_workers, processes=False, threads_per_worker=1, dashboard_address=None)
+        client = Client(cluster)
+        said, stop = [], threading.Event()
+        watch = threading.Thread(target=warn_while_no_workers, args=(client, stop, "tls://example:8786"),
+                                 kwargs={"every": 0.2, "say": said.append})
+        try:
+            watch.start()
+            time.sleep(0.9)
+        finally:
+            stop.set()
+            watch.join(5.0)
+            client.close()
+            cluster.close()
+        assert not watch.is_alive()
+        if n_workers == 0:
+            assert len(said) >= 2 and all("tls://example:8786 has no worker" in m for m in said), said
+        else:
+            assert said == []

@@ -153,6 +153,30 @@ def _first_worker(client, workers: int, timeout: float | None = None) -> None:
                          f"{timeout:g} s; run with --executor local", key="--executor") from None
 
 
+#: how often a run on a remote scheduler checks that it has workers, and says so on stderr while it has none (s)
+DASK_NO_WORKER_EVERY = 60.0
+
+
+def warn_while_no_workers(client, stop, where: str, every: float = DASK_NO_WORKER_EVERY, say=None) -> None:
+    """Until ``stop`` (a threading.Event) is set: every ``every`` seconds, a line on stderr (``say``) if
+    the scheduler has no worker. Why: a remote scheduler whose workers are gone (or not yet started,
+    as an adaptive cluster starts them only once tasks arrive) holds the tasks without a word, and the
+    run waited in silence; a deadline would end an adaptive cluster's legitimate wait, so it warns."""
+    say = say or (lambda msg: print(msg, file=sys.stderr, flush=True))
+    waited = 0.0
+    while not stop.wait(every):
+        waited += every
+        try:
+            n = len(client.scheduler_info().get("workers", {}))
+        except Exception:  # the client is closing: nothing left to watch
+            return
+        if n == 0:
+            say(f"warning: waiting {waited:.0f} s: the Dask scheduler at {where} has no worker, so no run "
+                "can start; start workers for it, or stop this run (Ctrl-C) and use --executor local")
+        else:
+            waited = 0.0
+
+
 def _run_dask(todo: list[dict], run, finished, workers: int, scheduler: str | None, security=None) -> None:
     """Run the tasks on a Dask ``distributed`` cluster: at ``scheduler``, or a local one (TLS, loopback only)."""
     try:
@@ -180,13 +204,22 @@ def _run_dask(todo: list[dict], run, finished, workers: int, scheduler: str | No
                                    security=security)
         client = Client(cluster, security=security)
         cluster.scale(workers)
+    stop = None
     try:
         if cluster is not None:
             _first_worker(client, workers)
+        else:
+            import threading
+
+            stop = threading.Event()
+            threading.Thread(target=warn_while_no_workers, args=(client, stop, scheduler), daemon=True,
+                             name="dask-no-worker-warning").start()
         futures = client.map(run, todo, pure=False)
         for f in dask_completed(futures):
             finished(f.result())
     finally:
+        if stop is not None:
+            stop.set()
         client.close()
         if cluster is not None:
             cluster.close()
