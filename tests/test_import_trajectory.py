@@ -258,15 +258,17 @@ def test_contradictory_mappings_exit_2(what, args, needle, tmp_path, capsys):
 
 
 @pytest.mark.parametrize("units,late_s,needle", [
-    ("t=s,x=ft,y=ft,yaw=rad", 0.0, "if the time column is in milliseconds, give --units t=ms"),
-    ("t=ms,x=ft,y=ft,yaw=rad", 40.0, "raise simulation.t_max in the case"),
+    ("t=s,x=ft,y=ft,yaw=rad", 0.0, "; if the time column is in milliseconds, give --units t=ms; else raise "
+                                   "simulation.t_max in the case"),
+    ("t=ms,x=ft,y=ft,yaw=rad", 40.0, "where the simulation ends; raise simulation.t_max in the case"),
 ])
 def test_samples_past_t_max_exit_2_before_anything_is_written(units, late_s, needle, tmp_path, capsys):
     """A time column in ms read as s (`--units t=ms` forgotten: the samples 100 "s" apart, the last
     3,000 s after the impact), or a record that runs past the case's simulation.t_max (a parked
     car's samples 40 s on): the case would not load (its tracked times outside the simulated
     span), and the importer failed with exit 1 when it loaded what it had written. Now exit 2
-    naming the file and the time column, with the likely fix, and nothing written."""
+    naming the file and the time column, with the likelier fix first (milliseconds where the
+    samples are a second or more apart read as seconds), and nothing written."""
     sims, _, _ = _simulated(1.0)
     sims = {v: np.vstack([s, s[-1:] + [late_s, 0.0, 0.0, 0.0]]) if late_s else s for v, s in sims.items()}
     data = tmp_path / "late.csv"

@@ -264,12 +264,18 @@ def check_within_t_max(samples: dict[str, np.ndarray], case, data, cols: dict, u
     if not late:
         return
     vid, t_end = max(late.items(), key=lambda kv: kv[1])
-    # a time history in ms read as s: samples 10-100 "s" apart (tracking runs at 10-1000 Hz)
+    # a time history in ms read as s: samples 10-100 "s" apart (tracking runs at 10-1000 Hz); real
+    # seconds a second or more apart (a 1-Hz logger) are possible too, so both fixes are named, the
+    # likelier first
     steps = np.concatenate([np.diff(s[:, 0]) for s in samples.values()])
-    if unit.get("t", "s") == "s" and steps.size and float(np.median(steps)) >= 1.0:
-        hint = "; if the time column is in milliseconds, give --units t=ms"
+    ms = "if the time column is in milliseconds, give --units t=ms"
+    longer = "raise simulation.t_max in the case (at most 3600 s) or leave out the later samples"
+    if unit.get("t", "s") != "s":
+        hint = f"; {longer}"
+    elif steps.size and float(np.median(steps)) >= 1.0:
+        hint = f"; {ms}; else {longer}"
     else:
-        hint = "; raise simulation.t_max in the case (at most 3600 s) or leave out the later samples"
+        hint = f"; {longer}; or, {ms}"
     raise InputError(f"vehicle {vid}'s samples run to {t_end:g} s after the impact, past the case's "
                      f"simulation.t_max = {case.t_max:g} s, where the simulation ends{hint}",
                      file=str(data), key=f"column {cols.get('t', 't')!r}")
