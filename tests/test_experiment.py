@@ -110,9 +110,11 @@ def test_dask_local_cluster_gives_the_serial_rows(tmp_path):
     pytest.importorskip("distributed")
     exp = write_experiment(tmp_path, seeds="[0, 1]")
     a = pd.read_csv(run_experiment(exp, tmp_path / "a", progress=False, plots=False) / "runs.csv")
-    # in a process of its own with a deadline: in 2 of about 14 CI runs distributed's local cluster
-    # never started a working worker process here and the run waited without end (cause not found;
-    # docs/interface.md). A start that hangs is reported as a skip naming it, not as a hung suite.
+    # in a process of its own with a deadline: in 2 of about 14 CI runs the run waited without end
+    # here. A cause found in session 25 (py-spy on a hung CI worker, in test_safety's Dask probe): a
+    # client never closed, collected during another client's start, waits for the lock that start
+    # holds (workbench.studies.execution._run_dask). Kept apart anyway: a fresh process has no such
+    # garbage, and a start that still hangs is a skip naming it, not a hung suite.
     proc = subprocess.Popen([sys.executable, "-m", "workbench.cli", "run", str(exp), "--out", str(tmp_path / "b"),
                              "--workers", "2", "--executor", "dask", "--no-progress", "--no-plots"],
                             stderr=subprocess.PIPE, text=True, start_new_session=True)

@@ -491,6 +491,7 @@ def test_local_dask_cluster_refuses_a_client_without_its_credentials(tmp_path):
     dashboard: a client without the credentials cannot connect (bounded by a 5 s timeout),
     neither over tls:// nor over tcp://. While the run is going, from inside it."""
     pytest.importorskip("distributed")
+    import gc
     import urllib.error
     import urllib.request
 
@@ -513,6 +514,9 @@ def test_local_dask_cluster_refuses_a_client_without_its_credentials(tmp_path):
                     seen[attempt] = "connected"
             except Exception as e:  # noqa: BLE001 - any refusal will do; a connection is the failure
                 seen[attempt] = type(e).__name__
+            # the refused client was never closed: collected now, not during the next client's start,
+            # where its __del__ waits for the lock that start holds (a CI run hung here; execution._run_dask)
+            gc.collect()
         # distributed always opens an HTTP server: it must be off 8787 and answer nothing
         port = seen["services"].get("dashboard")
         seen["http"] = {}

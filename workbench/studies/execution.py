@@ -8,6 +8,7 @@ validation use them.
 
 from __future__ import annotations
 
+import gc
 import os
 import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -186,8 +187,20 @@ def _run_dask(todo: list[dict], run, finished, workers: int, scheduler: str | No
                          key="--executor")
     security = security if security is not None else dask_security(scheduler, None)
     cluster = None
+    # A Client that was never closed (one whose connection failed in its constructor, say) closes
+    # itself in __del__, and distributed's LoopRunner takes one lock shared by every client to start
+    # or stop: if the garbage collector runs that __del__ while a new client is starting (holding
+    # the lock), the thread waits for itself for ever. Seen in CI: a test's refused probe client,
+    # collected during the next client's start (py-spy: Client.__init__ -> LoopRunner.start ->
+    # Event() -> gc -> Client.__del__ -> LoopRunner.stop). So garbage goes first, and a client that
+    # fails to connect is collected at once.
+    gc.collect()
     if scheduler:
-        client = Client(scheduler, security=security, timeout="30s")
+        try:
+            client = Client(scheduler, security=security, timeout="30s")
+        except BaseException:
+            gc.collect()
+            raise
     else:
         import dask
 
