@@ -321,3 +321,23 @@ def test_speed_reports_progress_per_fit_and_profile_and_quiet_silences_it(tmp_pa
         cap = capsys.readouterr()
         assert ("best fit chi2" in cap.err) is not quiet and (cap.err == "") is quiet, cap.err
         assert "A.speed_kmh" in cap.out
+
+
+@pytest.mark.parametrize("tire", ["gim", "gim,sakai"])
+def test_bounds_that_exclude_every_impact_exit_2_before_profiling(tire, tmp_path, capsys):
+    """The front-to-rear case with A (behind) held to 10-20 km/h and B (ahead) to 50-60: A never
+    closes on B, so every candidate is penalised (not approaching at the impact centre). `speed`
+    walked every profile on the penalty and then failed with a RuntimeError (exit 1); now exit 2
+    right after the best fit, naming the file and [parameters], nothing written; with two tyre
+    models too (every member penalised)."""
+    text = (ROOT / "experiments" / "cases" / "front-to-rear.toml").read_text(encoding="utf-8")
+    d = tomllib.loads(text)
+    d.pop("truth")
+    d["parameters"] = {"A.speed_kmh": [10.0, 20.0], "B.speed_kmh": [50.0, 60.0], **d["parameters"]}
+    path = tmp_path / "apart.toml"
+    path.write_text(tomli_w.dumps(d), encoding="utf-8")
+    out = tmp_path / "out"
+    assert main(["speed", str(path), "--tire", tire, "--quiet", "--max-evals", "300", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "apart.toml: parameters: no candidate within the bounds" in err and "Traceback" not in err, err
+    assert not out.exists()

@@ -352,6 +352,7 @@ def reconstruct_speeds(case: Case, tire: str | list[str] = "gim", estimator: str
     say(f"{tire}: best fit ({estimator} polished by least squares, and least squares from {starts} starts) ...")
     fit = best_fit(problem, estimator, seed, max_evals, options, n_starts=starts, scan_values=scan_values,
                    staged=True)
+    check_usable(problem, fit)
     say(f"{tire}: best fit chi2 {fit.chi2:.2f} for {problem.n_residuals} residuals ({time.perf_counter() - t0:.0f} s)")
     dof = problem.n_residuals - len(problem.names)
     scale = max(1.0, fit.chi2 / dof) if dof > 0 else None
@@ -365,11 +366,25 @@ def reconstruct_speeds(case: Case, tire: str | list[str] = "gim", estimator: str
             fit = BestFit(x=p.x_min, chi2=p.chi2_min, nfev=fit.nfev + p.nfev, estimator=fit.estimator,
                           message=fit.message + f"; improved by the profile of {name}")
     n_res = problem.n_residuals
-    bad = float(PENALTY_RESIDUAL) ** 2 * n_res
-    if fit.chi2 >= bad * 0.5:
-        raise RuntimeError("no candidate with a valid simulation was found (every residual at the penalty)")
     return SpeedResult(case=case, tire=tire, estimator=estimator, fit=fit, profiles=profiles, n_residuals=n_res,
                        n_parameters=len(problem.names), wall_time_s=time.perf_counter() - t0, problem=problem)
+
+
+def penalised(problem: CaseProblem, fit: BestFit) -> bool:
+    """Whether ``fit`` is a penalised candidate: chi2 at least half of every residual at the penalty."""
+    return fit.chi2 >= 0.5 * float(PENALTY_RESIDUAL) ** 2 * problem.n_residuals
+
+
+def check_usable(problem: CaseProblem, fit: BestFit) -> None:
+    """InputError (exit 2) when the best fit is a penalised candidate: no point of the search gave a
+    usable simulation, so nothing can be profiled. Why: the case's bounds can exclude every impact
+    (speeds between which the cars never close on each other at the impact centre); this ended in
+    a RuntimeError (exit 1) after every profile had been walked on the penalty."""
+    if penalised(problem, fit):
+        raise InputError("no candidate within the bounds under [parameters] gives a usable simulation (every "
+                         "residual at the penalty: the vehicles do not approach at the impact centre, or the "
+                         "impact is unphysical, wherever the search looked); check the speed bounds and the "
+                         "impact geometry", file=str(problem.case.path), key="parameters")
 
 
 def speed_command(case_path: str, tire: str = "gim", estimator: str = "box_complex", seed: int = 0,
