@@ -112,7 +112,8 @@ def reconstruct_with_alternatives(case: Case, tires: list[str], estimator: str, 
     profiles of those near the best, the envelope intervals."""
     import time
 
-    from workbench.fit.speed import LEVELS, SpeedResult, check_usable, penalised, profile
+    from workbench.fit.objective import penalised
+    from workbench.fit.speed import LEVELS, SpeedResult, check_usable, profile
 
     t0 = time.perf_counter()
     mem = members(case, tires)
@@ -128,7 +129,7 @@ def reconstruct_with_alternatives(case: Case, tires: list[str], estimator: str, 
         fits.append(best_fit(problem, estimator, seed, max_evals, options, n_starts=starts,
                              scan_values=scan_values, staged=True))
         say(f"member {k + 1}/{len(mem)} {name}: best fit chi2 {fits[-1].chi2:.2f} ({time.perf_counter() - t0:.0f} s)")
-    if all(penalised(p, f) for f, p in zip(fits, problems)):
+    if all(penalised(p.residuals(f.x[None, :])[0]) for f, p in zip(fits, problems)):
         check_usable(problems[0], fits[0])      # every member penalised: exit 2, naming the case
     # -2 ln p_k, plus the members' Gaussian normalisation relative to the case's own
     sigma_term = [2.0 * (pr.log_sigma_sum() - problems[0].log_sigma_sum()) for pr in problems]

@@ -12,7 +12,7 @@ import pandas as pd
 from workbench import io, registry
 from workbench.cases.case import Case, load_case
 from workbench.errors import InputError
-from workbench.fit.objective import PENALTY_RESIDUAL, CaseProblem, wrap_angle
+from workbench.fit.objective import PENALTY_RESIDUAL, CaseProblem, penalised, wrap_angle
 
 
 @dataclass
@@ -56,7 +56,7 @@ class Fit:
         if not math.isfinite(r.fun):
             return False, f"the best objective is not finite ({r.fun!r}): no candidate could be evaluated"
         res = self.problem.residuals(np.asarray(r.x, dtype=float)[None, :])[0]
-        if res.size and np.all(res == PENALTY_RESIDUAL):
+        if penalised(res):
             return False, ("the best candidate is penalised (objective = "
                            f"{res.size} x {PENALTY_RESIDUAL:g}^2): no candidate within the bounds gave a usable "
                            "simulation (vehicles not approaching at the impact centre, non-finite numbers, or an "

@@ -35,6 +35,13 @@ PENALTY_RESIDUAL = 1.0e3
 OBJECTIVES = ("paper", "wls")
 
 
+def penalised(residuals: np.ndarray) -> bool:
+    """Whether a candidate's residual vector is the penalty's: every entry ``PENALTY_RESIDUAL``, so it
+    was not simulated meaningfully (the reasons above). The one test of it (estimate, speed)."""
+    r = np.asarray(residuals)
+    return bool(r.size) and bool(np.all(r == PENALTY_RESIDUAL))
+
+
 def default_objective(case: Case) -> str:
     """docs/interface.md: ``wls`` where the case has sigmas, delta-v, a trajectory or priors, else ``paper``."""
     obs = case.observations

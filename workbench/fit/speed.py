@@ -55,7 +55,7 @@ import numpy as np
 from workbench import registry
 from workbench.cases.case import Case
 from workbench.errors import InputError
-from workbench.fit.objective import PENALTY_RESIDUAL, CaseProblem
+from workbench.fit.objective import CaseProblem, penalised
 # the best-fit search lives in search.py; its names are re-exported here for the callers of speed.py
 from workbench.fit.search import (LOCAL, BestFit, Fixed as _Fixed, best_fit, lhs_starts,  # noqa: F401
                                   local as _local, speed_names)
@@ -370,17 +370,12 @@ def reconstruct_speeds(case: Case, tire: str | list[str] = "gim", estimator: str
                        n_parameters=len(problem.names), wall_time_s=time.perf_counter() - t0, problem=problem)
 
 
-def penalised(problem: CaseProblem, fit: BestFit) -> bool:
-    """Whether ``fit`` is a penalised candidate: chi2 at least half of every residual at the penalty."""
-    return fit.chi2 >= 0.5 * float(PENALTY_RESIDUAL) ** 2 * problem.n_residuals
-
-
 def check_usable(problem: CaseProblem, fit: BestFit) -> None:
     """InputError (exit 2) when the best fit is a penalised candidate: no point of the search gave a
     usable simulation, so nothing can be profiled. Why: the case's bounds can exclude every impact
     (speeds between which the cars never close on each other at the impact centre); this ended in
     a RuntimeError (exit 1) after every profile had been walked on the penalty."""
-    if penalised(problem, fit):
+    if penalised(problem.residuals(fit.x[None, :])[0]):
         raise InputError("no candidate within the bounds under [parameters] gives a usable simulation (every "
                          "residual at the penalty: the vehicles do not approach at the impact centre, or the "
                          "impact is unphysical, wherever the search looked); check the speed bounds and the "
