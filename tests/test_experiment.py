@@ -243,9 +243,10 @@ def test_a_dask_cluster_without_workers_is_a_clear_error_not_a_hang():
 def test_a_remote_scheduler_without_workers_is_reported_while_the_run_waits():
     """With --scheduler the run cannot set a deadline (an adaptive cluster starts its workers only once
     tasks arrive), and a scheduler whose workers were gone held the tasks in silence. The watcher
-    (execution.warn_while_no_workers) says so on stderr at every check while there is no worker,
-    and says nothing where there is one. Checked on in-process clusters with 0.2-s checks: at least
-    two warnings in 0.9 s without a worker, none with one."""
+    (execution.warn_while_no_workers) says so at every check while there is no worker, and says
+    nothing where there is one. Checked on in-process clusters with 0.2-s checks, counted (the
+    client's scheduler_info calls), not timed: three checks without a worker give three warnings
+    naming the address, three with a worker give none."""
     pytest.importorskip("distributed")
     import threading
     import time
@@ -254,22 +255,38 @@ def test_a_remote_scheduler_without_workers_is_reported_while_the_run_waits():
 
     from workbench.studies.execution import warn_while_no_workers
 
+    class Counted:
+        """The client, counting the watcher's checks."""
+
+        def __init__(self, client):
+            self.client, self.checks = client, 0
+
+        def scheduler_info(self):
+            info = self.client.scheduler_info()
+            self.checks += 1
+            return info
+
     for n_workers in (0, 1):
         cluster = LocalCluster(n_workers=n_workers, processes=False, threads_per_worker=1, dashboard_address=None)
         client = Client(cluster)
-        said, stop = [], threading.Event()
-        watch = threading.Thread(target=warn_while_no_workers, args=(client, stop, "tls://example:8786"),
+        if n_workers:
+            client.wait_for_workers(1, timeout=30)
+        counted, said, stop = Counted(client), [], threading.Event()
+        watch = threading.Thread(target=warn_while_no_workers, args=(counted, stop, "tls://example:8786"),
                                  kwargs={"every": 0.2, "say": said.append})
         try:
             watch.start()
-            time.sleep(0.9)
-        finally:
+            deadline = time.monotonic() + 30.0     # a bound on a loaded machine, not a measured time
+            while counted.checks < 3 and time.monotonic() < deadline:
+                time.sleep(0.05)
             stop.set()
             watch.join(5.0)
+        finally:
+            stop.set()
             client.close()
             cluster.close()
-        assert not watch.is_alive()
+        assert not watch.is_alive() and counted.checks >= 3
         if n_workers == 0:
-            assert len(said) >= 2 and all("tls://example:8786 has no worker" in m for m in said), said
+            assert len(said) == counted.checks and all("tls://example:8786 has no worker" in m for m in said), said
         else:
             assert said == []
