@@ -19,6 +19,7 @@ and always inside its bounds (estimators clip or work in the unit cube).
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -92,7 +93,7 @@ class Budget:
     def evaluate_batch(self, X: np.ndarray) -> np.ndarray:
         """Objective of each row of X (N, P); counts N evaluations. Raises BudgetExhausted
         (evaluating nothing) when fewer than N evaluations are left."""
-        X = np.clip(np.atleast_2d(np.asarray(X, dtype=float)), self.problem.lower, self.problem.upper)
+        X = np.atleast_2d(np.asarray(X, dtype=float)).clip(self.problem.lower, self.problem.upper)
         self._take(len(X))
         f = np.asarray(self.problem.objective(X), dtype=float).reshape(len(X))
         f = np.where(np.isfinite(f), f, np.inf)
@@ -101,7 +102,21 @@ class Budget:
         return f
 
     def evaluate(self, x: np.ndarray) -> float:
-        return float(self.evaluate_batch(np.asarray(x, dtype=float)[None, :])[0])
+        """Objective of one point (P,): :meth:`evaluate_batch` of one row, step for step the same
+        numbers, without its array work (about 20 us a call, a fifth of an evaluation inside Box's
+        complex on a rest-position case, which evaluates one point at a time)."""
+        if self.remaining < 1:
+            raise BudgetExhausted(f"evaluation budget of {self.max_evals} used up")
+        X = np.asarray(x, dtype=float)[None, :].clip(self.problem.lower, self.problem.upper)
+        f = float(np.asarray(self.problem.objective(X), dtype=float).reshape(1)[0])
+        if not math.isfinite(f):
+            f = math.inf
+        self.nfev += 1
+        if f < self.best_f:
+            self.best_f = f
+            self.best_x = X[0].copy()
+            self.history.append((self.nfev, f))
+        return f
 
     def residuals_batch(self, X: np.ndarray) -> np.ndarray:
         """Residual vectors (N, R) of each row; counts N evaluations and records sum of squares."""

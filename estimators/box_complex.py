@@ -192,7 +192,8 @@ class _Run:
     def into_bounds(self, u: np.ndarray) -> np.ndarray:
         """Box's rule: a coordinate beyond its bound goes back delta inside (others untouched)."""
         delta = self.opts["bound_offset"]
-        if u.min() < 0.0 or u.max() > 1.0:
+        ul = u.tolist()  # Python's min and max of ten numbers: a fifth of numpy's call cost
+        if min(ul) < 0.0 or max(ul) > 1.0:
             u = np.where(u < 0.0, delta, np.where(u > 1.0, 1.0 - delta, u))
         return u
 
@@ -246,9 +247,12 @@ class _Run:
                 finite = R[np.isfinite(R)]  # a failed evaluation (inf) must not age the others to inf
                 if finite.size > 1:
                     R += (finite.max() - finite.min()) * aging
-            w = int(np.argmax(R))
-            tied = np.flatnonzero(R == R[w])
-            if tied.size > 1:  # e.g. several failed simulations at one penalty: reflect the oldest
+            # ranks from a list: the complex holds k ~ 20 numbers, where every numpy call costs more
+            # than the work (the same first index of the largest as np.argmax, exact comparisons)
+            Rl = R.tolist()
+            w = Rl.index(max(Rl))
+            if Rl.count(Rl[w]) > 1:  # e.g. several failed simulations at one penalty: reflect the oldest
+                tied = np.flatnonzero(R == R[w])
                 w = int(tied[np.argmin(born[tied])])
             c = (S - U[w]) / (k - 1)
             if guin and self.feasible is not None and not self.feasible(c):
@@ -267,11 +271,8 @@ class _Run:
                                "centroid it moves: the centroid is infeasible (a non-convex region; "
                                "box_complex_guin contracts towards the best point instead)")
             f = self.evaluate(u)
-            b = int(np.argmin(R))  # the best point (w itself only when all values are equal)
-            saved = R[w]
-            R[w] = -np.inf
-            worst_other = R.max()
-            R[w] = saved
+            b = Rl.index(min(Rl))  # the best point (w itself only when all values are equal)
+            worst_other = max(Rl[:w] + Rl[w + 1:])
             moves = 0
             while f > worst_other:  # still the worst of the new complex (Box's reading); a tie is not:
                 # the oldest of tied points is reflected next
@@ -300,8 +301,9 @@ class _Run:
             self.nit += 1
             if self.nit % 256 == 0:  # the running sum's rounding never builds up
                 S = U.sum(axis=0)
-            fmin = F.min()
-            if F.max() - fmin <= o["f_tol"] + o["f_rtol"] * abs(fmin):
+            Fl = F.tolist()
+            fmin = min(Fl)
+            if max(Fl) - fmin <= o["f_tol"] + o["f_rtol"] * abs(fmin):
                 quiet += 1
                 if quiet >= o["n_consecutive"]:
                     return True, (f"converged: max(f) - min(f) over the complex within tolerance for "

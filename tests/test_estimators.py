@@ -24,7 +24,7 @@ from importlib.metadata import entry_points
 import numpy as np
 import pytest
 
-from estimators import BoundedProblem, Budget, EstimateResult
+from estimators import BoundedProblem, Budget, BudgetExhausted, EstimateResult
 from estimators._common import PENALTY, Evaluator
 from workbench import registry
 from workbench.errors import InputError
@@ -112,7 +112,7 @@ class Recorder:
 def requests(monkeypatch):
     """Points estimators ask the Budget for, before the Budget clips them to the bounds."""
     asked: list[np.ndarray] = []
-    for method in ("evaluate_batch", "residuals_batch"):
+    for method in ("evaluate", "evaluate_batch", "residuals_batch"):
         original = getattr(Budget, method)
 
         def spy(self, X, _original=original):
@@ -486,3 +486,33 @@ def test_docs_list_every_option_as_declared():
         est = estimator(name)
         assert f"### `{name}`" in doc, name
         assert param_table(est.options) in doc, f"option table of {name} in docs/estimators.md is out of date"
+
+
+def test_one_point_evaluation_keeps_the_batch_record():
+    """Budget.evaluate (one point, its own short path since Box's complex calls it 3000 times a
+    fit) returns and records what evaluate_batch of that one row does: the clipped point, the
+    value with NaN and inf as inf, the best point and the history of improvements, and the same
+    refusal once the budget is spent. Reference: evaluate_batch on a second Budget of the same
+    problem; the points go out of bounds, through NaN and inf, and improve and worsen in turn."""
+    def f(X):
+        out = ((X - 0.3) ** 2).sum(axis=1)
+        out[X[:, 0] > 0.9] = np.nan   # a failed simulation
+        out[X[:, 1] < -0.9] = np.inf
+        return out
+
+    problem = BoundedProblem(["a", "b"], np.array([-1.0, -1.0]), np.array([1.0, 1.0]), f)
+    rng = np.random.default_rng(4)
+    points = rng.uniform(-1.5, 1.5, size=(40, 2))
+    one, batch = problem.budget(len(points)), problem.budget(len(points))
+    values = [one.evaluate(x) for x in points]
+    reference = [float(batch.evaluate_batch(x[None, :])[0]) for x in points]
+    assert values == reference
+    assert all(type(v) is float for v in values)
+    assert np.isinf(values).any() and (np.asarray(values) < 1.0).any()   # both kinds of point were met
+    assert (one.nfev, one.best_f, one.history) == (batch.nfev, batch.best_f, batch.history)
+    np.testing.assert_array_equal(one.best_x, batch.best_x)
+    assert np.all(np.abs(one.best_x) <= 1.0)
+    with pytest.raises(BudgetExhausted):
+        one.evaluate(points[0])
+    assert one.nfev == len(points)
+
