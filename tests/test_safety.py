@@ -283,6 +283,49 @@ def test_import_table_and_synth_never_overwrite_a_case_silently(tmp_path, capsys
     assert cli(capsys, *synth, "--force")[0] == 0 and new.exists()
 
 
+def test_force_never_replaces_a_folder_or_an_input(tmp_path, capsys):
+    """Probe (session 26): `simulate --force` with a folder named summary.json in --out moved it
+    into the staging folder and deleted it with its files; `import-table --vehicles S --out S
+    --force` replaced the specification it read, and `import-trajectory` the CSV it read when
+    the new case's trajectory name was that CSV's. Now exit 2 naming the path, --force or not,
+    and everything byte for byte as it was."""
+    out = tmp_path / "o"
+    (out / "summary.json" / "sub").mkdir(parents=True)
+    (out / "summary.json" / "notes.txt").write_text("mine")
+    code, err = cli(capsys, "simulate", CASE, "--out", out, "--force")
+    assert code == 2 and "summary.json is a folder where an output file goes" in err, err
+    assert snapshot(out) == {"summary.json/notes.txt": b"mine"} and (out / "summary.json" / "sub").is_dir()
+    measured = CASES / "measured"
+    spec = tmp_path / "spec.toml"
+    spec.write_bytes((measured / "vehicles.toml").read_bytes())
+    code, err = cli(capsys, "import-table", measured / "ricsac-subset.csv", "--test", "RICSAC-3", "--vehicles", spec,
+                    "--out", spec, "--force")
+    assert code == 2 and "spec.toml is an input of this command" in err, err
+    assert spec.read_bytes() == (measured / "vehicles.toml").read_bytes()
+    data = tmp_path / "new.trajectory.csv"
+    data.write_bytes((CASES / "front-to-rear-tracked.trajectory.csv").read_bytes())
+    code, err = cli(capsys, "import-trajectory", data, "--case", CASE, "--out", tmp_path / "new.toml",
+                    "--columns", "yaw=yaw_deg", "--force")
+    assert code == 2 and "new.trajectory.csv is an input of this command" in err, err
+    assert data.read_bytes() == (CASES / "front-to-rear-tracked.trajectory.csv").read_bytes()
+    assert not (tmp_path / "new.toml").exists()
+
+
+def test_tire_curves_keeps_a_file_it_did_not_draw(tmp_path, capsys):
+    """Probe (session 26): `tire-curves --out foreign.png` replaced any file of that name without a
+    word. Now its figure goes through the same output set as every command's files: a file it
+    did not draw is refused (exit 2, untouched), its own figure is redrawn, --force replaces."""
+    theirs = tmp_path / "theirs.png"
+    theirs.write_text("precious")
+    code, err = cli(capsys, "tire-curves", "--tire", "gim", "--out", theirs)
+    assert code == 2 and "theirs.png exists and was not written by workbench" in err and theirs.read_text() == "precious"
+    mine = tmp_path / "mine.png"
+    assert cli(capsys, "tire-curves", "--tire", "gim", "--out", mine)[0] == 0
+    assert cli(capsys, "tire-curves", "--tire", "gim", "--out", mine)[0] == 0   # its own figure: redrawn
+    assert cli(capsys, "tire-curves", "--tire", "gim", "--out", theirs, "--force")[0] == 0
+    assert theirs.read_bytes().startswith(b"\x89PNG")
+
+
 # --------------------------------------------------------------------------- paths
 
 def test_trajectory_file_outside_the_case_folder_is_refused_and_not_echoed(tmp_path, capsys):
@@ -347,13 +390,18 @@ def test_large_files_are_refused_without_reading_them_whole(tmp_path, capsys):
     ("A,25,1,0,0\n", "line 2: column 't': time 25 s is outside the simulated span, 0 to simulation.t_max = 20 s"),
     ("A,0.1,1,0,0\nA,0.2,40,0,0\n", "line 3: the car moves 39 m in 0.1 s since its previous sample (390 m/s"),
     ("A,0.1,1,0,0\nA,0.1,3,0,0\n", "line 3: the car moves 2 m in 0 s since its previous sample (at one time"),
+    ("A,0.1,1,0,0\nA,0.2,1.5,0,0\nA,0.1,1,0,0\n", "line 4: column 't': time 0.1 s of vehicle A goes back"),
+    ("A,0.1,1,0,0\nA,0.1,1,0,0\n", "line 3: repeats the vehicle, time and tracked point of line 2 (A at 0.1 s)"),
+    ("A,0.1,1,0,0\nA,0.1,1.01,0,0\n", "line 3: repeats the vehicle, time and tracked point of line 2"),
 ])
 def test_tracked_times_are_checked(rows, where, tmp_path, capsys):
     """Probe (issue 8): tracked times going backwards, negative or past t_max gave exit 0. Now
     exit 2 naming the file, the line and the column. So does a car that would move 39 m in 0.1 s
     (over the 500 km/h limit plus 6 sigma of noise, 1.4 m at the default 0.10 m) or be 2 m apart
     from itself at one instant (one tracked point, the CG). (Equal times stay allowed: several
-    points of one car are tracked at one instant; see the next test.)"""
+    points of one car are tracked at one instant; see the next test.) A row given twice, the same
+    vehicle, time and tracked point (a copy-paste, a merged export), would count at double
+    weight: exit 2 naming both lines, whether or not the position differs by a little."""
     case = tracked_copy(tmp_path, "vehicle,t,x,y,yaw_deg\n" + rows)
     code, err = cli(capsys, "simulate", case, "--out", tmp_path / "o")
     assert code == 2 and "front-to-rear-tracked.trajectory.csv " + where in err, err

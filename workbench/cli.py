@@ -78,7 +78,7 @@ def _cmd_tire_curves(args) -> int:
     from workbench.physics.tire_curves import plot_tire_curves
 
     from workbench.cases.plausibility import QUANTITIES
-    from workbench.io import check_out_file, figure_formats
+    from workbench.io import check_out_file, figure_formats, output_set
 
     names = list(dict.fromkeys(args.tire or registry.names("tire_models")))   # a repeat is drawn once
     for n in names:
@@ -89,8 +89,11 @@ def _cmd_tire_curves(args) -> int:
         raise InputError(f"--fz must be in (0, {fz_max:.3g}] N (the weight of the heaviest vehicle the limits "
                          "allow) and --friction in (0, 2]", key="--fz/--friction")
     out = check_out_file(args.out, formats=figure_formats(), example="tire-curves.png")
-    path = plot_tire_curves(names, out, fz=args.fz, mu=args.friction)
-    print(f"wrote {path}")
+    # through an output set like every command's files: a file of the user's (or one changed since
+    # workbench drew it) is not replaced without --force, and a drawing that fails leaves the old one
+    with output_set(out.parent, [out.name], force=args.force, command="tire-curves") as outs:
+        plot_tire_curves(names, outs.path(out.name), fz=args.fz, mu=args.friction)
+    print(f"wrote {out}")
     return 0
 
 
@@ -474,7 +477,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--tire", action="append", help="tyre model to include (repeatable; default all)")
     sp.add_argument("--fz", type=float, default=4000.0, help="normal load per axle, N (default 4000)")
     sp.add_argument("--friction", type=float, default=0.8, help="peak friction coefficient (default 0.8)")
-    sp.add_argument("--out", default="tire-curves.png", help="output PNG (default tire-curves.png)")
+    sp.add_argument("--out", default="tire-curves.png", help="output figure: .png, .pdf, .svg, ... "
+                    "(default tire-curves.png)")
+    _add_safety_options(sp, cases=False, what="figure files")
     sp.set_defaults(func=_cmd_tire_curves)
     _add_diagnosis_commands(sub)  # diagnose, synth, effects-study
     _add_measured_commands(sub)  # import-table, speed, validate

@@ -292,13 +292,16 @@ class OutputSet:
     where a command learns its file names during the work. With ``manifest``
     False (case files: the user's own) no existing file is replaced without
     ``force``; otherwise only files this workbench wrote there and nobody changed since.
+    Never replaced, ``force`` or not: a folder where an output file goes (replacing it would
+    delete its contents) and any of ``inputs``, the files the command reads.
     """
 
     def __init__(self, out_dir, names, *, force: bool = False, manifest: bool = True, key: str = "--out",
-                 command: str = ""):
+                 command: str = "", inputs=()):
         self.out_dir = check_out_dir(out_dir, key)
         self.names = list(names)
         self.force, self.manifest, self.key, self.command = force, manifest, key, command
+        self.inputs = [Path(p) for p in inputs]
         self._staging: Path | None = None
         self._written: list[str] = []
         self._check_existing(self.names)
@@ -310,17 +313,26 @@ class OutputSet:
     def _check_existing(self, names) -> None:
         from workbench.errors import InputError, Problem
 
-        if self.force or not self.out_dir.is_dir():
+        if not self.out_dir.is_dir():
             return
-        own = _read_manifest(self.out_dir) if self.manifest else {}
+        own = _read_manifest(self.out_dir) if self.manifest and not self.force else {}
         problems = []
         for pattern in names:
             for dest in sorted(self.out_dir.glob(pattern)) if glob.has_magic(pattern) else [self.out_dir / pattern]:
                 if not (dest.exists() or dest.is_symlink()):
                     continue
                 rel = dest.relative_to(self.out_dir).as_posix()
+                # never, --force or not: a folder (replacing it would delete what is in it) or a file
+                # this command reads (import-table --vehicles SPEC --out SPEC would lose its input)
                 if dest.is_dir() and not dest.is_symlink():
-                    problems.append(Problem(self.key, "", f"{dest} is a folder where an output file goes"))
+                    problems.append(Problem(self.key, "", f"{dest} is a folder where an output file goes; "
+                                                          "--force replaces files, never folders"))
+                    continue
+                if any(_same_file(dest, p) for p in self.inputs):
+                    problems.append(Problem(self.key, "", f"{dest} is an input of this command; choose another "
+                                                          "output name (--force never replaces an input)"))
+                    continue
+                if self.force:
                     continue
                 entry = own.get(rel)
                 readonly = dest.is_file() and not dest.stat().st_mode & 0o200  # (root ignores access bits)
@@ -438,18 +450,26 @@ class OutputSet:
             raise
 
 
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
 def output_set(out_dir, names, *, force: bool = False, manifest: bool = True, key: str = "--out",
-               command: str = "") -> OutputSet:
+               command: str = "", inputs=()) -> OutputSet:
     """See :class:`OutputSet`."""
-    return OutputSet(out_dir, names, force=force, manifest=manifest, key=key, command=command)
+    return OutputSet(out_dir, names, force=force, manifest=manifest, key=key, command=command, inputs=inputs)
 
 
-def case_outputs(paths, *, force: bool = False, key: str = "--out", command: str = "") -> OutputSet:
-    """An output set of case files (``synth``, ``import-table``): beside each other, none replaced without --force."""
+def case_outputs(paths, *, force: bool = False, key: str = "--out", command: str = "", inputs=()) -> OutputSet:
+    """An output set of case files (``synth``, ``import-table``): beside each other, none replaced without
+    --force, and none of ``inputs`` (the files the command reads) replaced at all."""
     paths = [Path(p) for p in paths]
     folder = paths[0].parent
     return OutputSet(folder if str(folder) else Path("."), [p.name for p in paths], force=force, manifest=False,
-                     key=key, command=command)
+                     key=key, command=command, inputs=inputs)
 
 
 # --------------------------------------------------------------------------- names and locks

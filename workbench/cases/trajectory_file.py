@@ -136,6 +136,7 @@ def read_trajectory(w: Walker, case_path: Path, d: dict, vehicle_ids: list[str],
     cols: dict[str, list] = {c: [] for c in TRAJECTORY_COLUMNS}
     last_t: dict[str, tuple[float, int]] = {}  # per vehicle: the latest time and its line
     last_row: dict[str, tuple] = {}  # per vehicle: its last good row's (t, x, y, yaw_deg), point and sigmas
+    seen: dict[tuple, int] = {}  # (vehicle, t, point) -> its line
     n_bad = 0
 
     def bad(line: int, msg: str) -> None:
@@ -202,6 +203,14 @@ def read_trajectory(w: Walker, case_path: Path, d: dict, vehicle_ids: list[str],
                 if jump:
                     bad(line, f"{jump} (vehicle {vid})")
                     ok = False
+            key = (vid, here[0][0], here[1])
+            if ok and key in seen:
+                # a row given twice (a copy-paste, a merged export) would count at double weight
+                bad(line, f"repeats the vehicle, time and tracked point of line {seen[key]} ({vid} at "
+                          f"{here[0][0]:g} s): each is one observation; average the two rows or drop one")
+                ok = False
+            elif ok:
+                seen[key] = line
         if not ok:
             continue
         last_row[vid] = here

@@ -391,8 +391,10 @@ def synth(case_path: str, effects: list[str], noise: str, rate: float, seed: int
         raise InputError(f"{out!r} is the input case; write the new case to another file", key="--out")
     stem = out_path.name[: -len(".toml")]
     traj_name, truth_name = f"{stem}.trajectory.csv", f"{stem}.truth.json"
+    inputs = [case_path] + ([case.observations.trajectory.file] if case.observations is not None
+                            and case.observations.trajectory is not None else [])
     outs = io.case_outputs([out_path, out_path.with_name(traj_name), out_path.with_name(truth_name)],
-                           force=force, command="synth")
+                           force=force, command="synth", inputs=inputs)
     registry.load("tire_models", tire)
     if dt is not None:
         from workbench.cases import plausibility

@@ -366,7 +366,7 @@ def import_test(table: str | Path, test: str, specs: str | Path, out: str | Path
     if out is not None:  # (made from the inputs in a moment: the inputs' problems are reported first)
         from workbench.cases.case import load_case
 
-        outs = io.case_outputs([out], force=force, command="import-table")
+        outs = io.case_outputs([out], force=force, command="import-table", inputs=[table, specs])
         name = Path(out).name
         with outs:
             outs.write_text(name, text)

@@ -304,7 +304,8 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
     stem = out_path.name[: -len(".toml")]
     traj_name = f"{stem}.trajectory.csv"
     # checked before any work: an existing case file is never replaced without --force
-    outs = io.case_outputs([out_path, out_path.with_name(traj_name)], force=force, command="import-trajectory")
+    outs = io.case_outputs([out_path, out_path.with_name(traj_name)], force=force, command="import-trajectory",
+                           inputs=[data, case_path])
     case = load_case(case_path)
     cols = parse_mapping(columns, "--columns", QUANTITIES)
     unit = parse_mapping(units, "--units", tuple(UNITS))
