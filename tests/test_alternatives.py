@@ -341,3 +341,20 @@ def test_bounds_that_exclude_every_impact_exit_2_before_profiling(tire, tmp_path
     err = capsys.readouterr().err
     assert "apart.toml: parameters: no candidate within the bounds" in err and "Traceback" not in err, err
     assert not out.exists()
+
+
+def test_posterior_on_bounds_that_exclude_every_impact_exits_2(tmp_path, capsys):
+    """Probe (session 26): the same case as above through `workbench posterior` failed with
+    "RuntimeError: the best fit is outside the posterior's support" (exit 1). Now the same check
+    as `speed` (speed.check_usable): exit 2 naming the file and [parameters], nothing written."""
+    text = (ROOT / "experiments" / "cases" / "front-to-rear.toml").read_text(encoding="utf-8")
+    d = tomllib.loads(text)
+    d.pop("truth")
+    d["parameters"] = {"A.speed_kmh": [10.0, 20.0], "B.speed_kmh": [50.0, 60.0], **d["parameters"]}
+    path = tmp_path / "apart.toml"
+    path.write_text(tomli_w.dumps(d), encoding="utf-8")
+    out = tmp_path / "out"
+    assert main(["posterior", str(path), "--quiet", "--max-evals", "300", "--steps", "1200", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "apart.toml: parameters: no candidate within the bounds" in err and "Traceback" not in err, err
+    assert not out.exists()

@@ -326,6 +326,28 @@ def test_tire_curves_keeps_a_file_it_did_not_draw(tmp_path, capsys):
     assert theirs.read_bytes().startswith(b"\x89PNG")
 
 
+@pytest.mark.parametrize("command", [["simulate", CASE], ["tire-curves", "--tire", "gim"]])
+def test_a_name_too_long_for_the_file_system_exits_2_before_any_work(command, tmp_path, capsys):
+    """Probe (session 26): an --out whose name is over the file system's 255 bytes ended, after the
+    work, in "OSError: File name too long" (exit 1). Now exit 2 naming --out and the limit (the
+    folder's last name less the 40 bytes of the staging prefix workbench writes under first), and
+    nothing is made."""
+    name = "x" * 300 + (".png" if command[0] == "tire-curves" else "")
+    code, err = cli(capsys, *command, "--out", tmp_path / name)
+    assert code == 2 and "--out:" in err and "bytes long; at most" in err and "Traceback" not in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("file,why", [("a\\u0000b.csv", "contains a NUL character"),
+                                      ("q" * 300 + ".csv", "cannot be looked up: File name too long")])
+def test_trajectory_file_names_no_file_system_can_hold_exit_2(file, why, tmp_path, capsys):
+    """Probe (session 26): a trajectory file name with a NUL byte ("embedded null byte") or over
+    255 bytes raised an exception in the loader (exit 1). Now exit 2 naming the key."""
+    case = tracked_copy(tmp_path, file=file)
+    code, err = cli(capsys, "simulate", case, "--out", tmp_path / "o")
+    assert code == 2 and "observations.trajectory.file: " in err and why in err, err
+
+
 # --------------------------------------------------------------------------- paths
 
 def test_trajectory_file_outside_the_case_folder_is_refused_and_not_echoed(tmp_path, capsys):

@@ -182,6 +182,35 @@ def _system_folder(path: Path) -> bool:
     return any(path == Path(t) or Path(t) in path.parents for t in SYSTEM_TREES)
 
 
+def _too_long(path: Path, extra: int = 0) -> str | None:
+    """What is too long in ``path`` for its file system, else None: a name over NAME_MAX bytes (the
+    last one over NAME_MAX - ``extra``: what workbench adds to it while writing, the staging folder's
+    prefix) or the whole over PATH_MAX less room for the files under it. Why: an OSError "File name
+    too long" at the final rename was exit 1 after all the work."""
+    probe = path.parent   # the nearest existing folder sets the limits (a too-long name raises in stat)
+    while probe != probe.parent:
+        try:
+            if probe.exists():
+                break
+        except OSError:
+            pass
+        probe = probe.parent
+    try:
+        name_max, path_max = os.pathconf(probe, "PC_NAME_MAX"), os.pathconf(probe, "PC_PATH_MAX")
+    except (OSError, ValueError, AttributeError):
+        name_max, path_max = 255, 4096
+    for part in path.parts:
+        limit = name_max - extra if part == path.name else name_max
+        n = len(os.fsencode(part))
+        if n > limit:
+            return (f"the name {part[:24]}... is {n} bytes long; at most {limit} can be written here (the file "
+                    f"system's limit {name_max}" + (f", less the {extra} workbench adds while writing)" if extra
+                                                     and part == path.name else ")"))
+    if len(os.fsencode(str(path))) > path_max - 300:
+        return f"the path is {len(os.fsencode(str(path)))} bytes long; at most {path_max - 300} can be written here"
+    return None
+
+
 def check_out_dir(out_dir: Path, key: str = "--out") -> Path:
     """``out_dir`` as a usable output folder, resolved; InputError before any work if it is not.
 
@@ -190,7 +219,12 @@ def check_out_dir(out_dir: Path, key: str = "--out") -> Path:
     """
     from workbench.errors import InputError
 
+    if "\0" in str(out_dir):
+        raise InputError(f"{out_dir!r} contains a NUL character, which no file name can hold", key=key)
     path = Path(os.path.abspath(Path(out_dir).expanduser()))
+    long = _too_long(path, extra=40)  # the staging folder ".NAME.workbench-staging-PID-XXXXXXXX" beside it
+    if long:
+        raise InputError(f"{out_dir}: {long}", key=key)
     real = path.resolve()
     if _system_folder(real):
         raise InputError(f"{out_dir} is a system folder; choose a folder of your own for the outputs", key=key)
@@ -217,7 +251,12 @@ def check_out_file(out_file, key: str = "--out", formats: tuple[str, ...] | None
     """
     from workbench.errors import InputError
 
+    if "\0" in str(out_file):
+        raise InputError(f"{out_file!r} contains a NUL character, which no file name can hold", key=key)
     path = Path(os.path.abspath(Path(out_file).expanduser()))
+    long = _too_long(path)
+    if long:
+        raise InputError(f"{out_file}: {long}", key=key)
     if path.is_dir() or str(out_file).endswith(("/", os.sep)):
         raise InputError(f"{out_file} is a folder; give a file name (e.g. {Path(out_file) / example})",
                          key=key)
@@ -302,6 +341,12 @@ class OutputSet:
         self.names = list(names)
         self.force, self.manifest, self.key, self.command = force, manifest, key, command
         self.inputs = [Path(p) for p in inputs]
+        for name in self.names:
+            long = None if glob.has_magic(name) else _too_long(self.out_dir / name)
+            if long:
+                from workbench.errors import InputError
+
+                raise InputError(f"{self.out_dir / name}: {long}", key=key)
         self._staging: Path | None = None
         self._written: list[str] = []
         self._check_existing(self.names)

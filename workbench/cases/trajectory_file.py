@@ -89,6 +89,9 @@ def read_trajectory(w: Walker, case_path: Path, d: dict, vehicle_ids: list[str],
     where = "observations.trajectory.file"
     if d["file"] is None:
         return None
+    if "\0" in d["file"]:  # (open() raised "embedded null byte": exit 1)
+        w.add(where, "the file name contains a NUL character, which no file name can hold")
+        return None
     folders = [case_path.parent] + ([Path(data_root)] if data_root is not None else [])
     path = (case_path.parent / d["file"]) if not Path(d["file"]).is_absolute() else Path(d["file"])
     if not _inside(path, folders):
@@ -96,7 +99,12 @@ def read_trajectory(w: Walker, case_path: Path, d: dict, vehicle_ids: list[str],
               + (f" and --data-root {data_root}" if data_root is not None else "")
               + "; a case reads data only from beside it (or give --data-root)")
         return None
-    if not path.is_file():
+    try:
+        found = path.is_file()
+    except OSError as e:  # a name too long for the file system (is_file raises rather than say False)
+        w.add(where, f"trajectory file name cannot be looked up: {e.strerror or type(e).__name__}")
+        return None
+    if not found:
         w.add(where, f"trajectory file {d['file']!r} not found (looked for {path})")
         return None
     try:

@@ -389,6 +389,9 @@ def sample(problem: CaseProblem, *, walkers: int | None = None, steps: int = STE
         if progress:
             print(f"best fit chi2 {fit.chi2:.2f} ({time.perf_counter() - t0:.0f} s); {steps} steps of {walkers} "
                   "walkers:", file=sys.stderr, flush=True)
+    from workbench.fit.speed import check_usable
+
+    check_usable(problem, fit)  # bounds that exclude every impact: exit 2 naming [parameters], as for speed
     log_post = LogPosterior(problem)
     if not np.isfinite(log_post(fit.x[None, :])[0]):
         raise RuntimeError("the best fit is outside the posterior's support (a penalised candidate)")
