@@ -202,6 +202,17 @@ def test_unbounded_work_exits_2_before_allocating(change, key, why, tmp_path, ca
     assert code == 2 and "--dt" in err
 
 
+def test_t_max_shorter_than_one_step_exits_2(tmp_path, capsys):
+    """Probe (session 26): t_max = 0.05 s at dt = 0.1 s was a warning and exit 0, with a summary
+    holding the state after one 0.1 s step and a trajectory holding only t = 0. A run cannot make
+    a single step inside such a t_max: exit 2 naming simulation.t_max."""
+    case = tmp_path / "short.toml"
+    case.write_text(CASE.read_text().replace("\nt_max = 20.0", "\nt_max = 0.005", 1))
+    code, err = cli(capsys, "simulate", case, "--out", tmp_path / "o")
+    assert code == 2 and "simulation.t_max: t_max = 0.005 s is shorter than one step, dt = 0.01 s" in err, err
+    assert not (tmp_path / "o").exists()
+
+
 # --------------------------------------------------------------------------- --out and overwriting
 
 def test_out_that_is_a_file_is_refused_before_any_work(tmp_path, capsys, monkeypatch):

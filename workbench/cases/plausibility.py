@@ -331,6 +331,10 @@ def budget_problems(case, dt: float) -> list[tuple[str, str]]:
     if math.isfinite(case.t_max) and math.isfinite(dt) and not steps <= MAX_STEPS:
         out.append(("simulation.t_max", f"t_max / dt = {case.t_max:g} s / {dt:g} s = {steps:.3g} steps exceeds "
                     f"the work budget of {MAX_STEPS:,} steps per run; shorten t_max or lengthen dt"))
+    if math.isfinite(case.t_max) and math.isfinite(dt) and case.t_max < dt:
+        # the run's one step would go past t_max: the summary held a state after dt, the trajectory none
+        out.append(("simulation.t_max", f"t_max = {case.t_max:g} s is shorter than one step, dt = {dt:g} s: "
+                    "the simulation cannot make a single step; lengthen t_max or shorten dt"))
     for i, v in enumerate(case.vehicles):
         pre, st = v.pre_impact, v.impact_state
         if pre is not None and pre.speed + st.speed > 0:
