@@ -65,6 +65,38 @@ def test_set_outside_the_physical_limit_exits_2(item, key, tmp_path, capsys):
                             "physical limit")
 
 
+SET_GEOMETRY_PROBES = [  # session 26's probes: exit 0 with one "unphysical" warning before
+    (["A.speed_kmh=0"], "A.speed_kmh: with these values the vehicles are not approaching"),
+    (["impact.normal_deg=180"], "impact.normal_deg: with these values the vehicles are not approaching"),
+    (["impact.x=50"], "impact.x: the impact centre (50, 0.2) lies 48 m outside vehicle A's outline"),
+    (["A.speed_kmh=50", "A.speed_mph=30"], "A.speed_mph: A.speed_kmh is set too: one speed in two units"),
+]
+
+
+@pytest.mark.parametrize("items,needle", SET_GEOMETRY_PROBES, ids=["+".join(p[0]) for p in SET_GEOMETRY_PROBES])
+def test_set_that_breaks_the_impact_configuration_exits_2(items, needle, tmp_path, capsys):
+    """--set values are checked as the same values written in the case are (loader.closing_speed,
+    plausibility.geometry_problems): A at 0 km/h behind B (the closing speed along the normal
+    -5.5 m/s), the normal turned round, the centre 48 m from A's outline; and one speed given in
+    km/h and in mph, of which the last one won. Exit 2 naming --set and the names."""
+    argv = ["simulate", CASE]
+    for item in items:
+        argv += ["--set", item]
+    _exit_2_nothing_written(tmp_path, capsys, argv, "--set: " + needle)
+    main(["simulate", str(CASE), "--set", "A.speed_kmh=60", "--out", str(tmp_path / "fine")])  # a faster A: fine
+    assert (tmp_path / "fine" / "summary.json").exists()
+
+
+def test_one_speed_under_two_names_exits_2(tmp_path, capsys):
+    """Probe (session 26): A.speed_kmh = [30, 70] and A.speed_mph = [20, 40] both under [parameters]:
+    `estimate` gave 65.8 km/h and 27.0 mph for the one speed. Exit 2 naming the second name."""
+    p = _case(tmp_path, ("\ne_n = [-1.0, 1.0]", '\n"A.speed_kmh" = [30.0, 70.0]\n"A.speed_mph" = [20.0, 40.0]\ne_n = [-1.0, 1.0]'),
+              ("see the header\ne_n = 0.2", 'see the header\n"A.speed_kmh" = 50.0\n"A.speed_mph" = 31.07\ne_n = 0.2'))
+    err = _exit_2_nothing_written(tmp_path, capsys, ["estimate", p, "--max-evals", "20"],
+                                  'parameters."A.speed_mph": A.speed_kmh is listed too: one speed in two units')
+    assert err.count("error:") == 1, err   # that problem alone
+
+
 FILE_PROBES = {  # probe -> (replacement, key the message must name)
     "gravity 1e308": (("gravity = 9.81", "gravity = 1e308"), "road.gravity"),
     "gravity of the Moon": (("gravity = 9.81", "gravity = 1.62"), "road.gravity"),

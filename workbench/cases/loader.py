@@ -433,6 +433,10 @@ def _check_parameter_names(w: Walker, d: dict, offered: dict | None, uncertain: 
         if not unverifiable(name) and name not in offered:
             w.add(join("parameters", name), f"the case offers no parameter named {name!r}"
                   + near(name, offered, "parameter names"))
+    for table_name in ("parameters", "measured"):
+        # one quantity under two names: an estimate gave both, each its own value (65.8 km/h, 27 mph)
+        for name in [n for n in d[table_name] if n.endswith(".speed_mph") and n[:-4] + "_kmh" in d[table_name]]:
+            w.add(join(table_name, name), f"{name[:-4]}_kmh is listed too: one speed in two units; keep one")
     for table_name, what in (("priors", "a prior"), ("truth", "a truth value")):
         for name in d[table_name]:
             if name not in params:

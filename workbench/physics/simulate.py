@@ -43,16 +43,49 @@ def parse_sets(case: Case, sets: list[str]) -> dict[str, float]:
             problems.append(Problem("--set", name, msg))
             continue
         out[name] = v
-    if not problems and ("impact.x" in out or "impact.y" in out) and case.impact is not None:
-        # the impact configuration with the --set centre must still be a collision (as when written)
-        import dataclasses
-
-        moved = dataclasses.replace(case, impact=dataclasses.replace(
-            case.impact, x=out.get("impact.x", case.impact.x), y=out.get("impact.y", case.impact.y)))
-        problems += [Problem("--set", "impact.x" if "impact.x" in out else "impact.y", msg)
-                     for key, msg in plausibility.geometry_problems(moved) if key == "impact.x"]
+    for name in [n for n in out if n.endswith(".speed_mph") and n[:-4] + "_kmh" in out]:
+        problems.append(Problem("--set", name, f"{name[:-4]}_kmh is set too: one speed in two units; set one"))
+    if not problems and case.impact is not None and len(case.vehicles) == 2:
+        problems += impact_set_problems(case, out)
     if problems:
         raise InputError(problems)
+    return out
+
+
+def impact_set_problems(case: Case, values: dict[str, float]) -> list[Problem]:
+    """The checks the loader makes of a written impact configuration, on the case with ``values``
+    (--set) in place of what it writes: the vehicles approach each other at the impact centre, and
+    the centre lies at the cars. Why: ``--set A.speed_kmh=0`` or ``--set impact.normal_deg=180``
+    gave exit 0 with one "unphysical" warning, where the same values written in the case are exit 2."""
+    import dataclasses
+
+    from workbench.cases.loader import closing_speed
+
+    impact = case.impact
+    moved = {attr: getattr(impact, attr) for attr, _ in addressing.IMPACT_NAMES.values()}
+    for name, (attr, f) in addressing.IMPACT_NAMES.items():
+        if name in values:
+            moved[attr] = values[name] * f
+    vehicles = []
+    for v in case.vehicles:
+        state = {}
+        for suffix, (table, attr, f) in addressing.VEHICLE_NAMES.items():
+            if table == "impact_state" and f"{v.id}.{suffix}" in values:
+                state[attr] = values[f"{v.id}.{suffix}"] * f
+        vehicles.append(dataclasses.replace(v, impact_state=dataclasses.replace(v.impact_state, **state)))
+    moved_case = dataclasses.replace(case, impact=dataclasses.replace(impact, **moved), vehicles=vehicles)
+    names = [n for n in values if n in addressing.IMPACT_NAMES or n.split(".", 1)[-1] in addressing.VEHICLE_NAMES
+             and addressing.VEHICLE_NAMES[n.split(".", 1)[-1]][0] == "impact_state"]
+    if not names:
+        return []
+    key = ", ".join(names)
+    out = []
+    closing = closing_speed(*moved_case.vehicles, moved_case.impact)
+    if not closing > 0:
+        out.append(Problem("--set", key, f"with these values the vehicles are not approaching each other at the "
+                                         f"impact centre: closing speed along the normal {closing:+.3f} m/s (must "
+                                         "be positive, as for a written case)"))
+    out += [Problem("--set", key, msg) for _, msg in plausibility.geometry_problems(moved_case)]
     return out
 
 
