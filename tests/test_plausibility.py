@@ -117,6 +117,12 @@ FILE_PROBES = {  # probe -> (replacement, key the message must name)
     "steer 1e308 deg": (("steer_deg = 0.0", "steer_deg = 1e308"), "post_impact.steer_deg"),
     "approach 1e308 m long": (("x = -30.0", "x = -1e308"), "pre_impact.x"),
     "approach of 90 km (work budget)": (("x = -30.0", "x = -90000.0"), "vehicles[0].pre_impact"),
+    # session 26: approaches no car can drive (each was exit 0 with a trajectory and a diagram)
+    "approach from ahead of the impact": (("x = -30.0", "x = 30.0"), "it would drive backwards into the impact"),
+    "approach from beside the impact": (("x = -30.0\ny = 0.0", "x = 0.0\ny = -30.0"),
+                                        "it would drive sideways into the impact"),
+    "approach braked from 400 to 50 km/h in 30 m": (("speed_kmh = 60.0", "speed_kmh = 400.0"),
+                                                    "vehicles[0].pre_impact.speed_kmh: 400 km/h at the start"),
     "slip bounds [-5, 5]": (('"A.slip_front" = [0.0, 1.0]', '"A.slip_front" = [-5.0, 5.0]'),
                             'parameters."A.slip_front"'),
     "friction bounds below 0": (('"B.friction" = [0.0, 1.0]', '"B.friction" = [-1.0, 1.0]'),
@@ -237,6 +243,22 @@ def test_estimate_is_not_a_success_when_every_candidate_is_penalised(tmp_path, c
     assert r["success"] is False and "penalised" in r["message"]
     assert r["fun"] == pytest.approx(6 * PENALTY_RESIDUAL ** 2)  # 2 rest positions x (x, y, yaw)
     assert "success: NO" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("replacement,needle", [
+    (("x = -30.0\ny = 0.0", "x = -30.0\ny = 12.0"), "A.pre_impact: the approach line runs 22 deg off the car's course"),
+    (("speed_kmh = 60.0", "speed_kmh = 150.0"), "A.pre_impact: the approach needs a uniform braking of 2.62 g"),
+])
+def test_an_implausible_approach_is_warned_of(replacement, needle, tmp_path):
+    """An approach line 22 deg off A's course at the impact (atan(12/30); the approach keeps the
+    impact yaw, so A slides sideways all the way in), and 150 km/h braked to 50 in 30 m
+    ((41.67^2 - 13.89^2) / (2 * 30) = 25.7 m/s^2 = 2.62 g, under the 3 g physical limit but over
+    the plausible friction 1.2): exit 0 with the warning in summary.json; the case itself has none."""
+    out = tmp_path / "sim"
+    assert main(["simulate", str(_case(tmp_path, replacement)), "--out", str(out)]) == 0
+    assert any(needle in w for w in json.loads((out / "summary.json").read_text())["warnings"])
+    assert main(["simulate", str(CASE), "--out", str(tmp_path / "plain")]) == 0
+    assert not any("pre_impact" in w for w in json.loads((tmp_path / "plain" / "summary.json").read_text())["warnings"])
 
 
 def test_non_finite_best_objective_is_not_a_success():

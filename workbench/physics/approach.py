@@ -1,10 +1,12 @@
-"""The pre-impact approach: a straight, uniformly braked line into the impact state.
+"""The pre-impact approach: a straight, uniformly braked (or accelerated) line into the impact state.
 
 The seed simulates the approach from site data (section 3, "pre-impact
 phase"); here it serves the diagram and the trajectory file. A vehicle with a
 ``pre_impact`` table moves from its start point at its start speed along the
 straight line to its impact-state position, with the constant acceleration
 that brings it to the impact speed there, keeping its impact yaw and no yaw rate.
+Approaches no car can drive (backwards or sideways along the line, beyond a tyre's friction) are
+refused when the case loads (``plausibility.approach_problems``).
 """
 
 from __future__ import annotations
