@@ -91,7 +91,12 @@ def test_a_moving_last_sample_is_not_a_rest_position(tmp_path, capsys):
     out = tmp_path / "short.toml"
     assert main(["import-trajectory", str(data), "--case", str(CASE), "--out", str(out), *ARGS,
                  "--rest-window", "0.5"]) == 0
-    assert capsys.readouterr().out.count("still moving at the end of its data: no rest position") == 2
+    cap = capsys.readouterr()
+    assert cap.out.count("still moving at the end of its data: no rest position") == 2
+    # the surveyed rest positions the template had are dropped, and the user is told which (session 26:
+    # they vanished without a word)
+    for vid in sims:
+        assert f"the case's rest position of {vid} " in cap.err and "is not carried over" in cap.err, cap.err
     case = load_case(out)
     assert case.observations.rest == ()
     tr = case.observations.trajectory
@@ -280,3 +285,19 @@ def test_samples_past_t_max_exit_2_before_anything_is_written(units, late_s, nee
     assert code == 2 and "Traceback" not in err, err
     assert "late.csv: column 'time'" in err and "past the case's simulation.t_max" in err and needle in err, err
     assert not out.exists() and not out.with_name("late.trajectory.csv").exists()
+
+
+def test_sigma_and_point_columns_the_importer_does_not_read_are_named(tmp_path, capsys):
+    """Probe (session 26): a time history in the case format itself (vehicle,t,x,y,yaw_deg,sigma_xy,
+    sigma_yaw_deg) imported without a word about its own sigmas: every sample got the default
+    0.1 m and 2 deg. Now a warning names the columns not read and the sigmas given instead."""
+    data = tmp_path / "own.csv"
+    data.write_bytes((CASE.parent / "front-to-rear-tracked.trajectory.csv").read_bytes())
+    assert data.read_text().startswith("vehicle,t,x,y,yaw_deg,sigma_xy,sigma_yaw_deg")
+    assert main(["import-trajectory", str(data), "--case", str(CASE), "--out", str(tmp_path / "new.toml"),
+                 "--columns", "yaw=yaw_deg", "--sigma-xy", "0.05"]) == 0
+    err = capsys.readouterr().err
+    assert ("the data's column(s) sigma_xy, sigma_yaw_deg are not read: every sample gets --sigma-xy 0.05 m and "
+            "--sigma-yaw-deg 2") in err, err
+    assert "point_x" not in err
+

@@ -129,6 +129,12 @@ def unit_factors(units: dict[str, str]) -> dict[str, float]:
     return out
 
 
+def data_header(path: Path) -> list[str]:
+    """The column names of a time history (its first line; already read and checked in full)."""
+    with open(path, encoding="utf-8-sig", newline="") as fh:
+        return [c.strip() for c in next(csv.reader([fh.readline()]), [])]
+
+
 def read_time_history(path: Path, columns: dict[str, str], units: dict[str, str], vehicle: str | None,
                       vehicle_ids: list[str], impact_time: float = 0.0, sigma_xy: float = SIGMA_XY,
                       sigma_yaw_deg: float = SIGMA_YAW_DEG) -> dict[str, np.ndarray]:
@@ -323,6 +329,20 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
     d = tomllib.loads(text)
     obs = dict(d.get("observations", {}))
     rest = [r for r in obs.get("rest", []) if r.get("vehicle") not in samples]
+    for r in obs.get("rest", []):
+        if r.get("vehicle") in samples and not imp.at_rest[r["vehicle"]]:
+            # dropped, and none in its place: said, since it may be a surveyed position of these data
+            imp.warnings.append(
+                f"the case's rest position of {r['vehicle']} (x {r.get('x')}, y {r.get('y')}) is not carried "
+                "over: the car still moves at the end of its data, so the new case has no rest position for "
+                "it (add the surveyed one back by hand if it belongs to these data)")
+    header = data_header(Path(data))
+    for names, what in ((("sigma_xy", "sigma_yaw_deg"), f"every sample gets --sigma-xy {sigma_xy:g} m and "
+                                                        f"--sigma-yaw-deg {sigma_yaw_deg:g}"),
+                        (("point_x", "point_y"), "every sample is taken as the CG's")):
+        unread = [c for c in names if c in header and c not in cols.values()]
+        if unread:
+            imp.warnings.append(f"the data's column(s) {', '.join(unread)} are not read: {what}")
     for vid, s in samples.items():
         if imp.at_rest[vid]:
             last = [r for r in imp.rows if r["vehicle"] == vid][-1]
