@@ -301,3 +301,18 @@ def test_sigma_and_point_columns_the_importer_does_not_read_are_named(tmp_path, 
             "--sigma-yaw-deg 2") in err, err
     assert "point_x" not in err
 
+
+
+@pytest.mark.parametrize("option,value,needle", [("--sigma-xy", "1e300", "1e+300 m is over 1000 m"),
+                                                 ("--sigma-yaw-deg", "1e-9", "1e-09 deg is finer than any")])
+def test_sigmas_no_tracking_has_exit_2(option, value, needle, tmp_path, capsys):
+    """Probe (session 26): `--sigma-xy 1e300` was accepted, so the imported positions carried no
+    weight at all. The sigmas are held to schema.SIGMA_LIMITS, as the case file's are: exit 2."""
+    data = tmp_path / "own.csv"
+    data.write_bytes((CASE.parent / "front-to-rear-tracked.trajectory.csv").read_bytes())
+    out = tmp_path / "new.toml"
+    assert main(["import-trajectory", str(data), "--case", str(CASE), "--out", str(out), "--columns", "yaw=yaw_deg",
+                 option, value]) == 2
+    err = capsys.readouterr().err
+    assert f"{option}: " + needle in err, err
+    assert not out.exists()

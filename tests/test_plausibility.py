@@ -130,6 +130,33 @@ FILE_PROBES = {  # probe -> (replacement, key the message must name)
 }
 
 
+DV_PRIOR = ROOT / "experiments" / "cases" / "front-to-rear-dv-prior.toml"
+SIGMA_PROBES = {  # session 26's probes: each was exit 0 (1e-300 overflowed every residual to inf)
+    "rest sigma 1e-300 m": (("sigma_xy = 0.03 ", "sigma_xy = 1e-300 "), "observations.rest[0].sigma_xy: 1e-300 m "
+                                                                      "is finer than any measurement"),
+    "rest sigma 1e5 m": (("sigma_xy = 0.03 ", "sigma_xy = 1e5 "), "observations.rest[0].sigma_xy: 100000 m is over"),
+    "delta-v sigma 1e-9": (("sigma_kmh = 1.0", "sigma_kmh = 1e-9"), "observations.delta_v[0].sigma_kmh: 1e-09 km/h"),
+    "friction prior mean 7.5": (('"A.friction" = [0.75, 0.03]', '"A.friction" = [7.5, 0.03]'),
+                                'priors."A.friction": the prior\'s mean'),
+    "prior sd 1e-300": (('"A.friction" = [0.75, 0.03]', '"A.friction" = [0.75, 1e-300]'),
+                        'priors."A.friction": the prior\'s sd 1e-300 is under 1e-06 of the parameter\'s range'),
+}
+
+
+@pytest.mark.parametrize("probe", list(SIGMA_PROBES))
+def test_sigmas_and_priors_no_measurement_has_exit_2(probe, tmp_path, capsys):
+    """A standard deviation finer than any survey, tracker or test measures (0.1 mm, 0.001 deg,
+    0.01 km/h: schema.SIGMA_LIMITS) or so coarse the observation says nothing, a prior mean outside
+    the parameter's physical limit, a prior a millionth of its parameter's range (it fixes the
+    value): exit 2 naming the key, nothing written."""
+    (old, new), needle = SIGMA_PROBES[probe]
+    text = DV_PRIOR.read_text()
+    assert old in text, old
+    case = tmp_path / "probe.toml"
+    case.write_text(text.replace(old, new, 1))
+    _exit_2_nothing_written(tmp_path, capsys, ["estimate", case, "--max-evals", "20"], "probe.toml: " + needle)
+
+
 @pytest.mark.parametrize("probe", list(FILE_PROBES))
 def test_case_file_outside_the_physical_limit_exits_2(probe, tmp_path, capsys):
     """The case file's values and [parameters] bounds against the physical limits (plausibility.py):

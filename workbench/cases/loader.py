@@ -50,7 +50,7 @@ from .case import (
 )
 from .schema import (Key, Walker, fields, join, mapping, matches, near, nonnegative,
                      number, number_problem, ordered, positive, positive_sd,
-                     read_toml, string, table, tables, unit_interval)
+                     read_toml, sigma, string, table, tables, unit_interval)
 from .trajectory_file import read_trajectory
 from .vehicle_table import expand_specs
 
@@ -116,13 +116,13 @@ REST = {
     "y": _POS,
     # compared modulo 360 deg (objective.wrap_angle): beyond the angle's limit (+-720) a typo, not a heading
     "yaw_deg": _ANGLE,
-    "sigma_xy": number(default=0.05, check=positive),
-    "sigma_yaw_deg": number(default=1.0, check=positive),
+    "sigma_xy": number(default=0.05, check=sigma("m")),
+    "sigma_yaw_deg": number(default=1.0, check=sigma("deg")),
 }
 DELTA_V = {
     "vehicle": string(required=True),
     "kmh|mph": number(required=True, check=nonnegative, to="delta_v"),
-    "sigma_kmh|sigma_mph": number(required=True, check=positive, to="sigma"),
+    "sigma_kmh|sigma_mph": number(required=True, check=sigma("km/h or mph"), to="sigma"),
 }
 TRAJECTORY = {
     "file": string(required=True),
@@ -419,6 +419,10 @@ def _check_observation_vehicles(w: Walker, obs: dict | None, vehicle_ids: list[s
 
 
 
+#: a prior narrower than this fraction of its parameter's range fixes the parameter (see load)
+PRIOR_SD_MIN = 1e-6
+
+
 def _check_parameter_names(w: Walker, d: dict, offered: dict | None, uncertain: set[str]) -> None:
     """Names under [parameters], [priors], [truth], [measured] against what the case offers.
 
@@ -569,6 +573,19 @@ def load(path: Path, data_root: str | Path | None = None) -> Case:
                 msg = plausibility.check_value(case, name, value)
                 if msg:
                     w.add(join(table_name, name), msg)
+    for name, pair in d["priors"].items():
+        if not (w.clean(join("priors", name)) and name in d["parameters"]):
+            continue
+        if offered is not None and name in offered and name.split(".", 1)[0] not in uncertain:
+            msg = plausibility.check_value(case, name, pair[0])   # a friction prior of 7.5 describes no car
+            if msg:
+                w.add(join("priors", name), f"the prior's mean {msg}")
+        lo, hi = d["parameters"][name]
+        if hi > lo and pair[1] < PRIOR_SD_MIN * (hi - lo):
+            # (a prior sd of 1e-300 overflowed every residual: "no candidate could be evaluated")
+            w.add(join("priors", name), f"the prior's sd {pair[1]:g} is under {PRIOR_SD_MIN:g} of the parameter's "
+                  f"range [{lo:g}, {hi:g}]: that fixes the value; write it in the case and leave it out of "
+                  "[parameters] instead")
 
     if len(vehicles) == 2 and w.clean("vehicles[0].impact_state", "vehicles[1].impact_state", "impact"):
         closing = closing_speed(vehicles[0], vehicles[1], impact)

@@ -124,6 +124,29 @@ def ordered(pair):
     return None if lo < hi else f"bounds must be [low, high] with low < high, not [{lo!r}, {hi!r}]"
 
 
+#: a measurement's standard deviation, per unit: finer than the lower limit no survey, tracker or test
+#: measures (and a residual over 1e-300 m overflowed to inf: "no candidate could be evaluated"); an
+#: observation more uncertain than the upper one says nothing and should be left out
+SIGMA_LIMITS = {"m": (1e-4, 1e3), "deg": (1e-3, 180.0), "km/h or mph": (1e-2, 300.0)}
+
+
+def sigma_problem(v: float, unit: str) -> str | None:
+    """What is wrong with ``v`` as a standard deviation in ``unit`` (SIGMA_LIMITS), or None."""
+    lo, hi = SIGMA_LIMITS[unit]
+    if not v > 0:
+        return f"must be positive, not {v!r}"
+    if v < lo:
+        return f"{v:g} {unit} is finer than any measurement (at least {lo:g} {unit})"
+    if v > hi:
+        return f"{v:g} {unit} is over {hi:g} {unit}: an observation that uncertain says nothing; leave it out"
+    return None
+
+
+def sigma(unit: str) -> Check:
+    """A check of a standard deviation in ``unit``."""
+    return lambda v: sigma_problem(v, unit)
+
+
 def positive_sd(pair):
     return None if pair[1] > 0 else f"prior sd must be positive, not {pair[1]!r} (give [mean, sd])"
 

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from .case import Trajectory
-from .schema import MAX_FILE_BYTES, Walker, near, read_limited
+from .schema import MAX_FILE_BYTES, Walker, near, read_limited, sigma_problem
 
 #: at most this many bad rows of a trajectory file are reported one by one
 MAX_ROW_PROBLEMS = 20
@@ -184,8 +184,9 @@ def read_trajectory(w: Walker, case_path: Path, d: dict, vehicle_ids: list[str],
             if not math.isfinite(x):
                 bad(line, f"column {c!r}: {_shown(cell)} is not a finite number")
                 ok = False
-            elif c in TRAJECTORY_SIGMAS and x <= 0:
-                bad(line, f"column {c!r}: a standard deviation must be positive, not {x:g}")
+            elif c in TRAJECTORY_SIGMAS and sigma_problem(x, "m" if c == "sigma_xy" else "deg"):
+                bad(line, f"column {c!r}: a standard deviation "
+                          + sigma_problem(x, "m" if c == "sigma_xy" else "deg"))
                 ok = False
             elif c == "t" and not (0 <= x <= (t_max if t_max is not None else math.inf)):
                 bad(line, f"column 't': time {x:g} s is outside the simulated span, 0 to "

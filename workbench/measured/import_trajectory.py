@@ -30,7 +30,7 @@ import numpy as np
 
 from workbench import io
 from workbench.cases.case import load_case
-from workbench.cases.schema import read_limited
+from workbench.cases.schema import read_limited, sigma_problem
 from workbench.cases.trajectory_file import jump_problem
 from workbench.errors import InputError, Problem
 
@@ -305,6 +305,9 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
                    ("--rest-window", rest_window)):
         if not (math.isfinite(v) and v > 0):
             raise InputError(f"must be a positive number, not {v!r}", key=key)
+    for key, v, unit in (("--sigma-xy", sigma_xy, "m"), ("--sigma-yaw-deg", sigma_yaw_deg, "deg")):
+        if sigma_problem(v, unit):  # 1e300 m gave the positions no weight, without a word
+            raise InputError(sigma_problem(v, unit), key=key)
     if not math.isfinite(impact_time):
         raise InputError(f"must be a finite time in the data's clock (s), not {impact_time!r}", key="--impact-time")
     stem = out_path.name[: -len(".toml")]
