@@ -359,6 +359,29 @@ def test_trajectory_file_names_no_file_system_can_hold_exit_2(file, why, tmp_pat
     assert code == 2 and "observations.trajectory.file: " in err and why in err, err
 
 
+def test_a_case_file_with_a_bom_loads_and_an_empty_out_is_refused(tmp_path, capsys):
+    """Probes (session 26): a case saved with a UTF-8 byte-order mark (as Windows editors do) failed
+    with "TOML syntax error: Invalid statement (line 1, col 1)" while CSVs with one were read; now it
+    loads as without. `--out ""` (an unset shell variable) wrote to the default folder without a
+    word; now exit 2 naming --out."""
+    case = tmp_path / "bom.toml"
+    case.write_bytes(b"\xef\xbb\xbf" + CASE.read_bytes())
+    assert cli(capsys, "simulate", case, "--out", tmp_path / "o")[0] == 0
+    assert json.loads((tmp_path / "o" / "summary.json").read_text())["case"] == "front-to-rear"
+    code, err = cli(capsys, "simulate", CASE, "--out", "")
+    assert code == 2 and "--out: is empty" in err, err
+
+
+@pytest.mark.parametrize("bounds", ["[5.0, 1.0]", "[1.0]", '["a", 1.0]'])
+def test_a_bad_bound_is_one_problem(bounds, tmp_path, capsys):
+    """Probe (session 26): every malformed [parameters] entry was reported twice, the second time
+    as "the lower bound must be a finite number, not nan" (the loader's placeholder). One problem."""
+    case = tmp_path / "b.toml"
+    case.write_text(CASE.read_text().replace('"A.friction" = [0.0, 1.0]', f'"A.friction" = {bounds}', 1))
+    code, err = cli(capsys, "estimate", case, "--max-evals", "5", "--out", tmp_path / "o")
+    assert code == 2 and err.count("error:") == 1 and 'parameters."A.friction"' in err and "nan" not in err, err
+
+
 # --------------------------------------------------------------------------- paths
 
 def test_trajectory_file_outside_the_case_folder_is_refused_and_not_echoed(tmp_path, capsys):

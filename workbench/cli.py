@@ -489,6 +489,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        for option in ("out", "data_root", "scheduler", "security"):
+            # an empty value fell back to the default without a word (`--out ""` from an unset shell variable)
+            if getattr(args, option, None) == "":
+                raise InputError("is empty; give a value or leave the option out", key="--" + option.replace("_", "-"))
         return args.func(args)
     except InputError as exc:
         for problem in exc.problems:

@@ -563,6 +563,8 @@ def load(path: Path, data_root: str | Path | None = None) -> Case:
     for key, msg in plausibility.check_case(case):
         w.add(key, msg)
     for name, bounds in d["parameters"].items():
+        if not w.clean(join("parameters", name)):
+            continue  # already reported (its placeholder, nan, would be reported again as a bound)
         if offered is not None and name in offered and name.split(".", 1)[0] not in uncertain:
             msg = plausibility.check_bounds(case, name, bounds)
             if msg:

@@ -410,7 +410,7 @@ def read_toml(path: Path, what: str) -> tuple[bytes, dict]:
     except OSError as e:
         raise InputError(Problem(file, "", f"cannot read {what} file: {e.strerror or e}")) from None
     try:
-        data = tomllib.loads(raw.decode("utf-8"))
+        data = tomllib.loads(raw.decode("utf-8-sig"))  # a BOM (Windows editors) is not TOML: dropped, as in CSVs
     except UnicodeDecodeError as e:
         raise InputError(Problem(file, "", f"not UTF-8 text (byte {e.start})")) from None
     except tomllib.TOMLDecodeError as e:

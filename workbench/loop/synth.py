@@ -410,7 +410,7 @@ def synth(case_path: str, effects: list[str], noise: str, rate: float, seed: int
                          file=str(case.path), key="parameters")
     syn = make_synthetic(case, specs, sigma_xy, sigma_yaw, float(rate), seed, tire, dt)
     name = SLUG_RE.sub("-", stem).strip("-") or "synthetic"
-    text = case_toml(Path(case_path).read_text(encoding="utf-8"), syn, name, traj_name, truth_name, Path(case_path))
+    text = case_toml(Path(case_path).read_text(encoding="utf-8-sig"), syn, name, traj_name, truth_name, Path(case_path))
     truth = {"case": name, **syn.truth, "provenance": io.provenance(case.sha256)}
     with outs:
         outs.write_text(traj_name, trajectory_csv(syn.rows))

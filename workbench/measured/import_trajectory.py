@@ -328,7 +328,7 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
     if not imp.rows:
         raise InputError("no samples at or after the impact (t >= 0; see --impact-time)", file=str(data))
     imp.warnings = first_sample_warnings(case, imp.rows)
-    text = Path(case_path).read_text(encoding="utf-8")
+    text = Path(case_path).read_text(encoding="utf-8-sig")
     d = tomllib.loads(text)
     obs = dict(d.get("observations", {}))
     rest = [r for r in obs.get("rest", []) if r.get("vehicle") not in samples]
