@@ -313,6 +313,20 @@ def test_estimate_result_has_warnings_and_the_step_size_check(tmp_path):
     assert set(r["step_size_check"]["vehicles"]) == {"A", "B"}
 
 
+def test_a_start_outside_its_range_is_warned_of(tmp_path):
+    """Probe (session 26): A's written friction 1.3 (the estimators' start) outside its [parameters]
+    range [0, 1] was clipped to 1 without a word. Now a warning in result.json says so; the case
+    as shipped (start 0.6, inside) has none."""
+    case = _case(tmp_path, ("friction = 0.6\nsteer_deg = 0.0", "friction = 1.3\nsteer_deg = 0.0"))
+    for path, expected in ((case, True), (CASE, False)):
+        out = tmp_path / f"est-{expected}"
+        assert main(["estimate", str(path), "--estimator", "nlopt.ln_bobyqa", "--max-evals", "30",
+                     "--out", str(out)]) == 0
+        warns = json.loads((out / "result.json").read_text())["warnings"]
+        assert any("A.friction: the case's value 1.3, the estimators' start, is outside its range [0, 1]" in w
+                   for w in warns) is expected, warns
+
+
 def test_every_limit_contains_its_plausible_range():
     """Declarations are consistent: the plausible range lies inside the physical limit, so a value
     never warns as implausible after passing as physical while it is outside the limit."""

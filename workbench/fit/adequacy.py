@@ -63,6 +63,18 @@ def bound_warnings(names, x, bounds, case=None) -> list[str]:
     return out
 
 
+def start_warnings(names, x0, bounds) -> list[str]:
+    """One warning per parameter whose value written in the case (the estimators' start) lies outside
+    its [parameters] range: the start is put on the nearest bound without a word otherwise, and a value
+    typed into the wrong table or unit is often what it shows."""
+    out = []
+    for name, v, (lo, hi) in zip(names, np.asarray(x0, dtype=float), np.asarray(bounds, dtype=float)):
+        if not lo <= v <= hi:
+            out.append(f"{name}: the case's value {v:g}, the estimators' start, is outside its range [{lo:g}, {hi:g}] "
+                       f"under [parameters]; the start was {min(max(v, lo), hi):g}, the nearest bound")
+    return out
+
+
 def rest_miss_warnings(case, rest_error: dict[str, dict[str, float]]) -> list[str]:
     """A warning per observed rest position the fit misses by more than :data:`MISS_SIGMAS` of its
     sigma in position or in yaw. ``rest_error``: vehicle -> distance_m, yaw_deg (Fit.rest_error)."""

@@ -79,6 +79,7 @@ class Fit:
         if self.problem.objective_name == "wls" and math.isfinite(self.result.fun):
             bad = adequacy.inadequacy_warning(float(self.result.fun), self.problem.n_residuals, len(x))
             fit += [bad] if bad else []
+        fit += adequacy.start_warnings(self.problem.names, self.problem.model.x0, self.problem.model.bounds())
         fit += adequacy.bound_warnings(self.problem.names, x, self.problem.model.bounds(), case)
         if case.observations is not None and case.observations.rest:
             fit += adequacy.rest_miss_warnings(case, self.rest_error())
