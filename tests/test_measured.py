@@ -133,6 +133,13 @@ def test_import_table_bad_specification_exit_2_names_file_and_key(tmp_path, caps
     s5.write_text(text.replace("heading_2_deg = -120.0", "heading_2_deg = -100.0", 1))
     code, err = _bad(tmp_path, capsys, [TABLE, "--test", "RICSAC-7", "--vehicles", s5, "--out", out])
     assert code == 2 and 'tests."RICSAC-7".heading_2_deg' in err and "relative_heading_deg" in err
+    # session 26: a start outside its bounds and a negative delta-V sigma were written into the case
+    s6 = tmp_path / "defaults.toml"
+    s6.write_text(text.replace("speed_start_kmh = 50.0", "speed_start_kmh = 500.0", 1)
+                  .replace("delta_v_sigma_percent = 10.0", "delta_v_sigma_percent = -10.0", 1))
+    code, err = _bad(tmp_path, capsys, [TABLE, "--test", "RICSAC-3", "--vehicles", s6, "--out", out])
+    assert code == 2 and "defaults.speed_start_kmh: 500 is outside speed_bounds_kmh [5, 100]" in err, err
+    assert "defaults.delta_v_sigma_percent: must be positive, not -10.0" in err, err
     assert out.read_text() == "keep me"
 
 

@@ -19,7 +19,7 @@ from typing import Any
 
 from workbench.cases.addressing import MPH
 from workbench.cases.plausibility import QUANTITIES
-from workbench.cases.schema import read_toml
+from workbench.cases.schema import read_toml, sigma_problem
 from workbench.cases.vehicle_table import DEFAULT_TABLE, parse_vehicles, read_vehicle_table
 from workbench.errors import InputError, Problem
 
@@ -188,6 +188,26 @@ def read_specs(path: Path) -> dict:
         bad("defaults.displacement_frame", "must be 'vehicle' or 'global'")
     if len(defaults["ids"]) != 2 or len(set(defaults["ids"])) != 2:
         bad("defaults.ids", "must be two distinct vehicle ids")
+    # the observation model and the search ranges as the case loader will judge them (a start of
+    # 500 km/h in bounds of 5-100 and a delta-V sigma of -10 % were written into the case)
+    for k in ("delta_v_sigma_percent", "delta_v_sigma_min_kmh", "dt", "t_max"):
+        if k in given and _num(defaults[k]) and not defaults[k] > 0:
+            bad(f"defaults.{k}", f"must be positive, not {defaults[k]!r}")
+    for k, unit in (("rest_sigma_xy_m", "m"), ("rest_sigma_yaw_deg", "deg")):
+        if k in given and _num(defaults[k]) and sigma_problem(defaults[k], unit):
+            bad(f"defaults.{k}", sigma_problem(defaults[k], unit))
+    for start, bounds in (("speed_start_kmh", "speed_bounds_kmh"), ("e_n_start", "e_n_bounds"),
+                          ("e_t_start", "e_t_bounds"), ("friction_start", "friction_bounds"),
+                          ("steer_start_deg", "steer_bounds_deg"), ("slip_start", "slip_bounds")):
+        if not ({start, bounds} & set(given)) or not (_num(defaults[start]) and len(defaults[bounds]) == 2
+                                                       and all(map(_num, defaults[bounds]))):
+            continue
+        lo, hi = defaults[bounds]
+        if not lo < hi:
+            bad(f"defaults.{bounds}", f"must be [low, high] with low < high, not {defaults[bounds]!r}")
+        elif not lo <= defaults[start] <= hi:
+            bad(f"defaults.{start}", f"{defaults[start]:g} is outside {bounds} [{lo:g}, {hi:g}]: the estimators "
+                                     "start inside the bounds")
     # the shipped vehicle table first; the specification file's own entries add to it or replace
     vehicles = read_vehicle_table(DEFAULT_TABLE, lambda k, m: bad(f"{DEFAULT_TABLE}: {k}", m)) \
         if DEFAULT_TABLE.is_file() else {}
