@@ -141,10 +141,12 @@ def test_split_rhat_on_known_chains():
     (7, 100, 10, "--walkers: must be even"), (4, 100, 10, "at least 8 (twice the 4 parameters)"),
     (None, 1, 0, "--steps"), (None, 100, 99, "--burn"), (None, 100, -1, "--burn"),
     (None, 100, 10, "--moves: must be one of"), (None, 100, 10, "--coords: must be one of"),
-    (None, 100, 10, "separation replaces e_n")])
+    (None, 100, 10, "separation replaces e_n"),
+    (None, 500, 1000, "(the default burn-in; with --steps 500 give a smaller --burn, or at least 1002 --steps)")])
 def test_bad_options_are_named(walkers, steps, burn, message):
     """Bad sampler options raise InputError naming the option (exit 2 through the CLI); a
-    separation coordinate on a case without e_n as a parameter is refused."""
+    separation coordinate on a case without e_n as a parameter is refused; too few --steps for the
+    default burn-in (which the user did not give) says so and how to mend it."""
     from workbench.errors import InputError
 
     moves = "walk" if "--moves" in message else "stretch"

@@ -362,7 +362,9 @@ def check_options(n_params: int, walkers: int | None, steps: int, burn: int, mov
     if steps < 2:
         problems.append(Problem("", "--steps", f"must be at least 2, not {steps}"))
     if burn < 0 or burn > steps - 2:
-        problems.append(Problem("", "--burn", f"must be in [0, steps - 2] = [0, {max(steps - 2, 0)}], not {burn}"))
+        problems.append(Problem("", "--burn", f"must be in [0, steps - 2] = [0, {max(steps - 2, 0)}], not {burn}"
+                                + (f" (the default burn-in; with --steps {steps} give a smaller --burn, or at least "
+                                   f"{BURN + 2} --steps)" if burn == BURN else "")))
     if not problems and w * steps * n_params > MAX_CHAIN_NUMBERS:
         problems.append(Problem("", "--walkers", f"{w:,} walkers x {steps:,} steps x {n_params} parameters is a chain "
                                 f"of {w * steps * n_params:,} numbers, over the limit of {MAX_CHAIN_NUMBERS:,} "
