@@ -700,3 +700,27 @@ def test_local_workers_are_held_to_the_cpus_this_process_may_use(monkeypatch, ca
     out = ROOT / "results" / "never-written-by-this-test"
     code = main(["run", str(ROOT / "experiments" / "paper-artificial.toml"), "--workers", "0", "--out", str(out)])
     assert code == 2 and "--workers" in capsys.readouterr().err and not out.exists()
+
+
+def test_a_librarys_warning_is_one_line_in_the_commands_format(monkeypatch, capsys):
+    """Probe (session 26): warnings of numpy, matplotlib and corner reached stderr raw (a file path, a
+    line number and the source line, outside the `workbench CMD: warning:` format). Inside a command
+    they are one line in that format; after it Python's own display is back."""
+    import warnings
+
+    import workbench.cli as cli_module
+
+    plain = cli_module._cmd_plugins
+
+    def noisy(args):
+        warnings.warn("a library says something", UserWarning)
+        return plain(args)
+
+    monkeypatch.setattr(cli_module, "_cmd_plugins", noisy)
+    before = warnings.showwarning
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        assert main(["plugins"]) == 0
+    err = capsys.readouterr().err
+    assert "workbench plugins: warning: UserWarning from tests/test_safety.py: a library says something" in err, err
+    assert err.count("\n") == 1 and warnings.showwarning is before

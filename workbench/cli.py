@@ -7,6 +7,8 @@ import json
 import os
 import sys
 import traceback
+import warnings
+from pathlib import Path
 
 from workbench import __version__, registry, summary
 from workbench.errors import InputError
@@ -488,6 +490,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        # a library's warning (numpy, matplotlib, corner) in the command's own format, one line, on stderr
+        print(f"workbench {args.command}: warning: {category.__name__} from "
+              f"{Path(filename).parent.name}/{Path(filename).name}: {message}", file=sys.stderr)
+
+    shown, warnings.showwarning = warnings.showwarning, show
     try:
         for option in ("out", "data_root", "scheduler", "security"):
             # an empty value fell back to the default without a word (`--out ""` from an unset shell variable)
@@ -506,6 +515,8 @@ def main(argv: list[str] | None = None) -> int:
         if os.environ.get("WORKBENCH_DEBUG"):
             traceback.print_exc()
         return 1
+    finally:
+        warnings.showwarning = shown
 
 
 if __name__ == "__main__":
