@@ -419,10 +419,6 @@ def _check_observation_vehicles(w: Walker, obs: dict | None, vehicle_ids: list[s
 
 
 
-#: a prior narrower than this fraction of its parameter's range fixes the parameter (see load)
-PRIOR_SD_MIN = 1e-6
-
-
 def _check_parameter_names(w: Walker, d: dict, offered: dict | None, uncertain: set[str]) -> None:
     """Names under [parameters], [priors], [truth], [measured] against what the case offers.
 
@@ -575,19 +571,11 @@ def load(path: Path, data_root: str | Path | None = None) -> Case:
                 msg = plausibility.check_value(case, name, value)
                 if msg:
                     w.add(join(table_name, name), msg)
-    for name, pair in d["priors"].items():
-        if not (w.clean(join("priors", name)) and name in d["parameters"]):
-            continue
-        if offered is not None and name in offered and name.split(".", 1)[0] not in uncertain:
-            msg = plausibility.check_value(case, name, pair[0])   # a friction prior of 7.5 describes no car
-            if msg:
-                w.add(join("priors", name), f"the prior's mean {msg}")
-        lo, hi = d["parameters"][name]
-        if hi > lo and pair[1] < PRIOR_SD_MIN * (hi - lo):
-            # (a prior sd of 1e-300 overflowed every residual: "no candidate could be evaluated")
-            w.add(join("priors", name), f"the prior's sd {pair[1]:g} is under {PRIOR_SD_MIN:g} of the parameter's "
-                  f"range [{lo:g}, {hi:g}]: that fixes the value; write it in the case and leave it out of "
-                  "[parameters] instead")
+    priors = {n: p for n, p in d["priors"].items() if w.clean(join("priors", n)) and w.clean(join("parameters", n))
+              and n in d["parameters"]}
+    for name, msg in plausibility.prior_problems(case, priors, d["parameters"], lambda n: offered is not None
+                                                 and n in offered and n.split(".", 1)[0] not in uncertain):
+        w.add(join("priors", name), msg)
 
     if len(vehicles) == 2 and w.clean("vehicles[0].impact_state", "vehicles[1].impact_state", "impact"):
         closing = closing_speed(vehicles[0], vehicles[1], impact)

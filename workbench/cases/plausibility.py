@@ -231,6 +231,28 @@ def check_case(case) -> list[tuple[str, str]]:
     return out + observation_problems(case) + budget_problems(case, case.dt) + approach_problems(case)[0]
 
 
+#: a prior narrower than this fraction of its parameter's range fixes the parameter (prior_problems)
+PRIOR_SD_MIN = 1e-6
+
+
+def prior_problems(case, priors: dict, parameters: dict, checkable) -> list[tuple[str, str]]:
+    """(name, message) for priors no measurement gives: a mean outside the parameter's physical
+    limit (a friction prior of 7.5 describes no car; ``checkable(name)``: the name's limits are
+    known), an sd under PRIOR_SD_MIN of the parameter's range (that fixes the value; an sd of 1e-300
+    overflowed every residual: "no candidate could be evaluated")."""
+    out = []
+    for name, (mean, sd) in priors.items():
+        msg = check_value(case, name, mean) if checkable(name) else None
+        if msg:
+            out.append((name, f"the prior's mean {msg}"))
+        lo, hi = parameters[name]
+        if hi > lo and sd < PRIOR_SD_MIN * (hi - lo):
+            out.append((name, f"the prior's sd {sd:g} is under {PRIOR_SD_MIN:g} of the parameter's range "
+                              f"[{lo:g}, {hi:g}]: that fixes the value; write it in the case and leave it out of "
+                              "[parameters] instead"))
+    return out
+
+
 #: an approach line further than this from the car's course at the impact is warned of (deg): the
 #: approach keeps the impact yaw, so the car would slide this far sideways all the way in
 APPROACH_ANGLE_PLAUSIBLE_DEG = 20.0
