@@ -290,3 +290,30 @@ def test_a_remote_scheduler_without_workers_is_reported_while_the_run_waits():
             assert len(said) == counted.checks and all("tls://example:8786 has no worker" in m for m in said), said
         else:
             assert said == []
+
+
+def test_resume_with_other_settings_is_refused_and_growth_is_not(tmp_path):
+    """Probe (session 26): `run --resume` after changing [noise], the objective or physical_only kept
+    the old rows and pooled them with the new in one table (exit 0, nothing telling them apart). The
+    first run records its settings and the case file's sha256 in settings.json (studies/settings.py);
+    a resume under another objective or with the case edited is exit 2 naming what differs, nothing
+    run, runs.csv untouched; a resume that only adds seeds (new rows) runs them."""
+    from workbench.errors import InputError
+
+    out = tmp_path / "o"
+    run_experiment(write_experiment(tmp_path, seeds="[0]"), out, progress=False, plots=False)
+    before = (out / "runs.csv").read_bytes()
+    with pytest.raises(InputError, match=r"holds rows made with other settings \(objective differ"):
+        run_experiment(write_experiment(tmp_path, seeds="[0]", objective='"wls"'), out, resume=True, progress=False,
+                       plots=False)
+    case = tmp_path / "case.toml"
+    case.write_text(CASE.read_text())
+    moved = tmp_path / "m"
+    run_experiment(write_experiment(tmp_path, seeds="[0]", cases=f'["{case}"]'), moved, progress=False, plots=False)
+    case.write_text(CASE.read_text().replace("friction = 0.6", "friction = 0.7", 1))
+    with pytest.raises(InputError, match=r"files\..*case\.toml differ"):
+        run_experiment(write_experiment(tmp_path, seeds="[0]", cases=f'["{case}"]'), moved, resume=True,
+                       progress=False, plots=False)
+    assert (out / "runs.csv").read_bytes() == before
+    run_experiment(write_experiment(tmp_path, seeds="[0, 1]"), out, resume=True, progress=False, plots=False)
+    assert len(pd.read_csv(out / "runs.csv")) == 2

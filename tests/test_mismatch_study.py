@@ -280,3 +280,27 @@ def test_the_shared_kernel_never_holds_a_foreign_effect():
         assert [e.name for e in shared] == installed
     finally:
         simulation._registered_effects.cache_clear()
+
+
+def test_mismatch_study_resume_with_another_noise_or_mismatch_value_is_refused(tmp_path, monkeypatch, capsys):
+    """Probe (session 26): changing the noise, or a mismatch's value under the same label, and
+    resuming kept the old rows as the new study's (summary.json built from rows of the old noise),
+    exit 0. Now exit 2 naming what differs (studies/settings.py), runs.csv untouched; the same file
+    resumes as before. run_one is replaced by fake_row (no diagnosis)."""
+    monkeypatch.setattr(ms, "run_one", fake_row)
+    text = Path(CONFIG).read_text(encoding="utf-8")
+    cfg = tmp_path / "study.toml"
+    cfg.write_text(text.replace('"cases/', f'"{ROOT / "experiments"}/cases/'), encoding="utf-8")
+    out = tmp_path / "o"
+    assert cli.main(["mismatch-study", str(cfg), "--smoke", "--out", str(out), "--quiet"]) == 0
+    rows = (out / "runs.csv").read_bytes()
+    assert "noise = [0.03, 0.5]" in cfg.read_text() and "stiffness_scale = 0.7" in cfg.read_text()
+    for old, new, named in (("noise = [0.03, 0.5]", "noise = [0.05, 0.5]", "fit.noise"),
+                            ("stiffness_scale = 0.7", "stiffness_scale = 0.6", "mismatch.stiffness x0.7")):
+        (tmp_path / "changed.toml").write_text(cfg.read_text().replace(old, new, 1), encoding="utf-8")
+        assert cli.main(["mismatch-study", str(tmp_path / "changed.toml"), "--smoke", "--out", str(out), "--resume",
+                         "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert "holds rows made with other settings" in err and named in err, err
+        assert (out / "runs.csv").read_bytes() == rows
+    assert cli.main(["mismatch-study", str(cfg), "--smoke", "--out", str(out), "--resume", "--quiet"]) == 0

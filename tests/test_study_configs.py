@@ -148,3 +148,37 @@ def test_an_experiment_budget_past_an_hour_of_one_core_exits_2(tmp_path, capsys)
     exp.write_text(f'format = 1\nname = "long"\ncases = ["{EXPERIMENTS}/cases/front-to-rear.toml"]\n'
                    "budgets = [100000000]\n")
     _refused(tmp_path, capsys, ["run", str(exp), "--no-progress"], "budgets: a budget is over 10,000,000 evaluations")
+
+
+def test_an_effects_study_rerun_with_other_settings_is_refused(tmp_path, capsys, monkeypatch):
+    """Probe (session 26): a second `effects-study` into the same folder with another tyre model,
+    budget or threshold ran nothing in 3 s and tabulated the old rows as the new study's (exit 0;
+    runs.csv has no column for them). The folder's settings.json (studies/settings.py, written
+    before the first row) now makes that exit 2 naming what differs, and a size's parameters
+    changed under its label too; the same study file goes on as before. The rows come from a
+    replaced run_one (no diagnosis): one clean run is enough to have rows."""
+    from workbench.loop import effects_study as es
+
+    def fake(task):
+        return {"role": task["role"], "scenario": Path(task["scenario"]).stem, "effect": task["effect"] or "",
+                "size": task["size"], "noise_xy": task["noise_xy"], "noise_yaw_deg": task["noise_yaw_deg"],
+                "seed": task["seed"]}
+
+    monkeypatch.setattr(es, "run_one", fake)
+    monkeypatch.setattr(es, "write_tables", lambda *a, **k: None)   # the tables need a diagnosis's columns
+    study = _study(tmp_path, "undeclared-effects.toml", "max_evals = 3000", "max_evals = 3000")
+    out = tmp_path / "o"
+    assert main(["effects-study", str(study), "--smoke", "--only", "clean", "--no-progress", "--out", str(out)]) == 0
+    rows = (out / "runs.csv").read_bytes()
+    for old, new, named in (("max_evals = 3000", "max_evals = 2000", "fit.max_evals"),
+                            ('tire_model = "gim"', 'tire_model = "sakai"', "fit.tire_model"),
+                            ("grade_percent = 3.0", "grade_percent = 5.0", "sizes.road_grade")):
+        where = tmp_path / new.split()[0]
+        where.mkdir()
+        changed = _study(where, "undeclared-effects.toml", old, new)
+        assert main(["effects-study", str(changed), "--smoke", "--only", "clean", "--no-progress", "--out",
+                     str(out)]) == 2
+        err = capsys.readouterr().err
+        assert "holds rows made with other settings" in err and named in err, err
+        assert (out / "runs.csv").read_bytes() == rows
+    assert main(["effects-study", str(study), "--smoke", "--only", "clean", "--no-progress", "--out", str(out)]) == 0

@@ -355,9 +355,20 @@ def run_study(config: str, out: str | None = None, workers: int = 1, only: list[
         return _run_study(study, out_dir, workers, only, progress, smoke, force)
 
 
+def row_settings(study: dict) -> dict:
+    """What changes a row without being part of its identity (workbench/studies/settings.py): the fit's
+    settings and each effect size's parameters, by effect, scenario and label."""
+    return {"fit": {k: study.get(k) for k in ("tire_model", "estimator", "max_evals", "rate_hz", "threshold")},
+            "sizes": {f"{e['name']} @ {e['scenario']}": dict(e["sizes"]) for e in study["effects"]}}
+
+
 def _run_study(study: dict, out_dir: Path, workers: int, only, progress: bool, smoke: bool, force: bool) -> Path:
+    from workbench.studies.settings import check_and_record
+
     runs_csv = out_dir / "runs.csv"
     done = {task_key(r) for r in _read_rows(runs_csv)}
+    check_and_record(out_dir, "effects-study" + (" --smoke" if smoke else ""), row_settings(study),
+                     list(study["cases"]), rows=bool(done))
     todo = [t for t in (smoke_tasks if smoke else tasks)(study, only) if task_key(t) not in done]
     header = None
     if runs_csv.exists() and runs_csv.stat().st_size:

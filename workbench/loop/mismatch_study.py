@@ -373,6 +373,15 @@ def task_row_key(task: dict) -> tuple:
                      "max_evals": task["max_evals"]})
 
 
+def row_settings(cfg: dict) -> dict:
+    """What changes a row without being part of its identity (workbench/studies/settings.py): the fit's
+    settings, the noise, and each labelled mismatch's, effect's and foreign effect's definition."""
+    return {"fit": {k: cfg.get(k) for k in ("fit_tire_model", "estimator", "max_evals", "rate_hz", "noise", "smoke")},
+            "mismatch": {m["label"]: m for m in cfg["mismatch"]},
+            "effects": {e["name"]: e for e in cfg.get("effects", [])},
+            "foreign": {e["name"]: e for e in cfg.get("foreign", [])}}
+
+
 def run_study(config: str, out: str | None = None, workers: int = 1, smoke: bool = False, resume: bool = False,
               force: bool = False, progress: bool = True, seeds: int | None = None) -> tuple[Path, dict]:
     """``workbench mismatch-study``: run (or, with ``resume``, continue) the study into ``out``
@@ -388,6 +397,7 @@ def run_study(config: str, out: str | None = None, workers: int = 1, smoke: bool
     from workbench import io
     from workbench.studies.execution import execute, local_workers
     from workbench.studies.experiment import read_done
+    from workbench.studies.settings import check_and_record
 
     workers = local_workers(workers)
     cfg = load_config(config, smoke, seeds)
@@ -405,6 +415,8 @@ def run_study(config: str, out: str | None = None, workers: int = 1, smoke: bool
             runs_csv.unlink()       # --force: start over
         done = (read_done(runs_csv, COLUMNS, {task_row_key(t) for t in todo}, key=task_key)
                 if runs_csv.exists() else set())
+        check_and_record(out_dir, "mismatch-study", row_settings(cfg),
+                         [cfg["_root"] / sc for sc in cfg["scenarios"]], rows=bool(done))
         todo = [t for t in todo if task_row_key(t) not in done]
         t0, n_done = time.perf_counter(), 0
         with open(runs_csv, "a", encoding="utf-8", newline="") as fh:

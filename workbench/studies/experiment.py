@@ -107,6 +107,11 @@ class Experiment:
     impact_fit: dict = field(default_factory=dict)
     loaded: dict[str, Case] = field(default_factory=dict, repr=False)
 
+    def row_settings(self) -> dict:
+        """What changes a run's row without being part of its identity (workbench/studies/settings.py)."""
+        return {k: getattr(self, k) for k in ("objective", "physical_only", "identifiability", "noise",
+                                              "estimator_options", "impact_truth", "impact_fit", "cross")}
+
     @property
     def crosses_impact(self) -> bool:
         return bool(self.truth_impact_models or self.impact_models)
@@ -461,6 +466,9 @@ def _run_locked(exp: Experiment, out_dir: Path, resume: bool, workers: int, exec
         raise InputError(f"{runs_csv} exists: add --resume to continue it, or choose another --out",
                          key="--out")
     done = read_done(runs_csv, columns, {task_key(t) for t in tasks}) if runs_csv.exists() else set()
+    from workbench.studies.settings import check_and_record
+
+    check_and_record(out_dir, "run", exp.row_settings(), exp.cases, rows=bool(done), key="--resume")
     todo = [t for t in tasks if task_key(t) not in done]
     new_file = not runs_csv.exists() or runs_csv.stat().st_size == 0
     with open(runs_csv, "a", encoding="utf-8", newline="") as fh:

@@ -1,0 +1,100 @@
+"""The settings a study's rows were made with, kept beside them, so that rows made under other settings are never mixed.
+
+A study (``run``, ``effects-study``, ``mismatch-study``) appends one row per finished run to
+``DIR/runs.csv`` and, on resuming, runs only what is not there yet. A row is known by its
+task's identity (case, tyre model, seed, ...), not by every setting that made it: changing the
+noise, the objective, the budget, a mismatch's value under the same label or a case file's
+contents and resuming into the same folder kept the old rows as the new study's and pooled them
+in its tables, with exit 0 (session 26's probes). Now the first run writes ``DIR/settings.json``
+(the command, the study's settings as loaded, and the sha256 of every file they name), and a
+run that would add rows to a runs.csv made under other settings is exit 2, naming what differs.
+
+What counts as a setting is each study's choice (:func:`check_and_record`'s ``settings``): every
+value that changes a row without being part of its identity, labelled entries (mismatches, effect
+sizes) as dicts by label. What only enumerates tasks may grow (more seeds, another case, another
+labelled entry): those rows are new; a value that changes, or an entry or file that goes, is refused.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+from workbench import io
+from workbench.errors import InputError
+
+SETTINGS = "settings.json"
+
+
+def file_hashes(paths) -> dict[str, str]:
+    """The sha256 of each file, and of the trajectory file a case among them names (part of the case)."""
+    import tomllib
+
+    out = {}
+    for p in map(Path, paths):
+        if not p.is_file():
+            continue
+        out[str(p)] = hashlib.sha256(p.read_bytes()).hexdigest()
+        if p.suffix == ".toml":
+            try:
+                traj = tomllib.loads(p.read_text(encoding="utf-8-sig")).get("observations", {}).get("trajectory")
+            except (ValueError, OSError):
+                traj = None
+            if isinstance(traj, dict) and isinstance(traj.get("file"), str):
+                out.update(file_hashes([p.parent / traj["file"]]))
+    return out
+
+
+def differences(old: dict, new: dict, prefix: str = "") -> list[str]:
+    """The dotted keys whose values differ between two records, or that ``new`` lacks; a key only
+    ``new`` has is growth (another labelled mismatch, size or case: its rows are new), not a change."""
+    out = []
+    for k in sorted(old):
+        a, b = old[k], new.get(k)
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += differences(a, b, f"{prefix}{k}.")
+        elif k not in new or a != b:
+            out.append(f"{prefix}{k}")
+    return out
+
+
+def check_and_record(out_dir: Path, command: str, settings: dict, files=(), *, rows: bool, restart: bool = False,
+                     key: str = "--out") -> None:
+    """Before a study adds rows to ``out_dir/runs.csv``: InputError if the rows there (``rows``: it
+    holds any) were made with other ``settings`` (each study's own: every value that changes a row
+    without being part of its identity, labelled entries as dicts by label) or other contents of
+    ``files`` (case files, by path); then ``settings.json`` records these. ``restart``: runs.csv is
+    being replaced (``--force``), so nothing is compared. Rows with no settings.json (made before it
+    was written) are compared with nothing, and recorded from now on."""
+    new = json.loads(json.dumps({"command": command, "settings": settings, "files": file_hashes(files)},
+                                sort_keys=True, default=str))
+    path = out_dir / SETTINGS
+    old = None
+    if path.exists():
+        try:
+            old = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            old = None
+        if not (isinstance(old, dict) and {"command", "settings", "files"} <= set(old)):
+            raise InputError(f"{path} exists and was not written by workbench; not replacing it (move it away)",
+                             key=key)
+    if rows and not restart and old is not None:
+        changed = differences(old, new)
+        if changed:
+            shown = ", ".join(c.removeprefix("settings.") for c in changed[:8]) + (" ..." if len(changed) > 8 else "")
+            raise InputError(f"{out_dir / 'runs.csv'} holds rows made with other settings ({shown} differ from "
+                             f"{path.name}); adding to them would mix the two in one table: choose another "
+                             "--out, or start over (--force where the command has it, else move runs.csv away)",
+                             key=key)
+    if old is not None and rows and not restart:
+        # growth is kept: the record holds every labelled entry and file the rows were made with
+        new = _merged(old, new)
+    io.write_json(path, new)
+
+
+def _merged(old: dict, new: dict) -> dict:
+    out = dict(old)
+    for k, v in new.items():
+        out[k] = _merged(old[k], v) if isinstance(v, dict) and isinstance(old.get(k), dict) else v
+    return out
