@@ -47,3 +47,22 @@ def test_plugin_name_must_match_entry_point(fake_group):
     fake_group([EntryPoint("other", "tire_models.gim:MODEL", g)])
     with pytest.raises(registry.RegistryError, match="must agree"):
         registry.load("tire_models", "other")
+
+
+def test_a_plugin_that_cannot_be_imported_is_named_and_hides_no_other(fake_group, capsys):
+    """Probe (session 26): one installed plugin whose module fails to import made `workbench plugins`
+    (and every command) exit 1 with a bare ModuleNotFoundError, listing nothing. Now loading it is
+    exit 2 naming the plugin, its entry point and the import error; `workbench plugins` lists every
+    other plugin and names the broken one on stderr, exit 2."""
+    from workbench.cli import main
+
+    g = "workbench.tire_models"
+    fake_group([EntryPoint("gim", "tire_models.gim:MODEL", g), EntryPoint("broken", "no_such_module_xyz:MODEL", g)])
+    with pytest.raises(InputError, match=r"tire model plugin 'broken' \(no_such_module_xyz:MODEL\) cannot be loaded: "
+                                         r"ModuleNotFoundError: No module named 'no_such_module_xyz'"):
+        registry.load("tire_models", "broken")
+    assert registry.load("tire_models", "gim").name == "gim"
+    assert main(["plugins"]) == 2
+    cap = capsys.readouterr()
+    assert "tire_model gim " in cap.out and "tire_model broken  (cannot be loaded)" in cap.out
+    assert "workbench plugins: error: tire model plugin 'broken'" in cap.err

@@ -35,7 +35,10 @@ def _cmd_plugins(args) -> int:
         label = registry.SINGULAR[kind].replace(" ", "_")
         for item in items:
             print(f"{label} {item['name']}  {item['description']}")
-    return 0
+    broken = [item["error"] for items in listing.values() for item in items if "error" in item]
+    for message in broken:
+        print(f"workbench plugins: error: {message}", file=sys.stderr)
+    return 2 if broken else 0
 
 
 def _cmd_precompile(args) -> int:

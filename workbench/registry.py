@@ -63,7 +63,15 @@ def load(kind: str, name: str):
     eps = _entry_points(kind)
     if name not in eps:
         raise InputError(f"unknown {SINGULAR[kind]} {name!r}" + suggest(name, list(eps)))
-    obj = eps[name].load()
+    ep = eps[name]
+    try:
+        obj = ep.load()
+    except Exception as e:  # noqa: BLE001 - a broken distribution: said as such, not as a fault of ours
+        dist = getattr(getattr(ep, "dist", None), "name", None)
+        raise InputError(f"{SINGULAR[kind]} plugin {name!r} ({ep.value}"
+                         + (f", from the installed distribution {dist!r}" if dist else "")
+                         + f") cannot be loaded: {type(e).__name__}: {e}; repair or uninstall that distribution",
+                         key=KINDS[kind]) from None
     if getattr(obj, "name", None) != name:
         raise RegistryError(
             f"{SINGULAR[kind]} entry point {name!r} ({eps[name].value}) loads an object named "
@@ -73,9 +81,14 @@ def load(kind: str, name: str):
 
 
 def describe(kind: str) -> list[dict[str, str]]:
-    """``[{"name", "description"}]`` for every registered plugin of a kind."""
+    """``[{"name", "description"}]`` for every registered plugin of a kind; a plugin that cannot be
+    loaded is listed with ``"error"`` instead (one broken distribution must not hide the others)."""
     out = []
     for name in names(kind):
-        obj = load(kind, name)
+        try:
+            obj = load(kind, name)
+        except InputError as e:
+            out.append({"name": name, "description": "(cannot be loaded)", "error": str(e.problems[0].message)})
+            continue
         out.append({"name": name, "description": str(obj.description).strip().splitlines()[0]})
     return out
