@@ -46,6 +46,12 @@ EFFECTS_PROBES = [
     ("noise_levels = [[0.03, 0.5], [0.10, 1.0]]", "noise_levels = [[0.03, 0.5], [0.03, 0.5]]",
      "noise_levels: a noise level is listed twice"),
     ("first_seed = 1000", "first_sed = 1000", "clean.first_sed: unknown key; did you mean 'first_seed'?"),
+    # session 26: reported as the options --max-evals and --rate (which the command has not), or taken
+    ("max_evals = 3000", "max_evals = 0", "study.toml: max_evals: must be a whole number from 1 to"),
+    ("rate_hz = 10.0", "rate_hz = -5.0", "study.toml: rate_hz: must be a positive number of samples per second"),
+    ("max_evals = 3000", 'max_evals = 3000\nthreshold = "high"', "study.toml: threshold: must be a delta-BIC"),
+    ("max_evals = 3000", "max_evals = 3000\nthreshold = nan", "study.toml: threshold: must be a delta-BIC"),
+    ("max_evals = 3000", "max_evals = 3000\nthreshold = -1e9", "study.toml: threshold: must be a delta-BIC"),
 ]
 
 
@@ -182,3 +188,18 @@ def test_an_effects_study_rerun_with_other_settings_is_refused(tmp_path, capsys,
         assert "holds rows made with other settings" in err and named in err, err
         assert (out / "runs.csv").read_bytes() == rows
     assert main(["effects-study", str(study), "--smoke", "--only", "clean", "--no-progress", "--out", str(out)]) == 0
+
+
+def test_an_effects_study_into_a_run_folder_exits_2(tmp_path, capsys):
+    """Probe (session 26): `effects-study --out` a folder of `workbench run` read its runs.csv and
+    ended in KeyError: 'role' (exit 1). Now exit 2 naming --out, the file left as it was."""
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "runs.csv").write_text("case,truth_tire_model,tire_model,estimator,seed\nfront-to-rear,gim,gim,box_complex,0\n")
+    before = (out / "runs.csv").read_bytes()
+    study = _study(tmp_path, "undeclared-effects.toml", "max_evals = 3000", "max_evals = 3000")
+    assert main(["effects-study", str(study), "--smoke", "--no-progress", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--out: " in err and "was not written by effects-study" in err and "Traceback" not in err, err
+    assert (out / "runs.csv").read_bytes() == before
+

@@ -80,6 +80,19 @@ def load_study(path: str | Path) -> dict:
     }
     if study["name"] and (msg := io.slug_problem(study["name"])):
         problems.append(Problem(file, "name", msg))
+    # the file's own keys named (they were reported as --max-evals and --rate, options the command has
+    # not; a threshold "high" was a ValueError, nan and -1e9 were taken)
+    from workbench.fit.estimate import MAX_EVALS
+
+    if not 1 <= study["max_evals"] <= MAX_EVALS:
+        problems.append(Problem(file, "max_evals", f"must be a whole number from 1 to {MAX_EVALS:,}, "
+                                                   f"not {study['max_evals']!r}"))
+    if not (math.isfinite(study["rate_hz"]) and study["rate_hz"] > 0):
+        problems.append(Problem(file, "rate_hz", f"must be a positive number of samples per second, "
+                                                 f"not {study['rate_hz']!r}"))
+    t = study["threshold"]
+    if t is not None and (isinstance(t, bool) or not isinstance(t, (int, float)) or not (math.isfinite(t) and t >= 0)):
+        problems.append(Problem(file, "threshold", f"must be a delta-BIC, a number >= 0, not {t!r}"))
     levels = data.get("noise_levels", [[0.03, 0.5]])
     if not (isinstance(levels, list) and levels and all(isinstance(x, list) and len(x) == 2 and
                                                        all(isinstance(y, (int, float)) and y > 0 for y in x)
@@ -335,7 +348,12 @@ def _read_rows(path: Path) -> list[dict]:
     if text and not text.endswith("\n"):  # a torn last line: drop it
         text = text[: text.rfind("\n") + 1]
         path.write_text(text, encoding="utf-8")
-    return list(csv.DictReader(_io.StringIO(text)))
+    reader = csv.DictReader(_io.StringIO(text))
+    if text and not set(KEY_COLUMNS) <= set(reader.fieldnames or ()):
+        # (a `workbench run` folder's runs.csv ended in KeyError: 'role', exit 1)
+        raise InputError(f"{path} was not written by effects-study (its columns differ); left as it is: move "
+                         "it away or choose another --out", key="--out")
+    return list(reader)
 
 
 def run_study(config: str, out: str | None = None, workers: int = 1, only: list[str] | None = None,
