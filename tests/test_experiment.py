@@ -137,6 +137,8 @@ BAD = {
     "unknown estimator": ({"estimators": '["box_compelx"]'}, "unknown estimator 'box_compelx'"),
     "unknown tyre": ({"tire_models": '["gimm"]'}, "unknown tire model 'gimm'"),
     "negative seed": ({"seeds": "[-1]"}, "seeds: seeds must be non-negative"),
+    # session 26: every run was made, then the tables failed (exit 1; every --resume likewise)
+    "seed of 2**63": ({"seeds": "[9223372036854775808]"}, "seeds: seeds must be non-negative and below 2**63"),
     "zero budget": ({"budgets": "[0]"}, "budgets must be positive"),
     "missing case": ({"cases": '["nope.toml"]'}, "nope.toml"),
     "no name": ({"name": None}, "missing required key 'name'"),

@@ -48,6 +48,7 @@ EFFECTS_PROBES = [
     ("first_seed = 1000", "first_sed = 1000", "clean.first_sed: unknown key; did you mean 'first_seed'?"),
     # session 26: reported as the options --max-evals and --rate (which the command has not), or taken
     ("max_evals = 3000", "max_evals = 0", "study.toml: max_evals: must be a whole number from 1 to"),
+    ("first_seed = 1000", "first_seed = 9223372036854775808", "clean.first_seed: must be below 2**63"),
     ("rate_hz = 10.0", "rate_hz = -5.0", "study.toml: rate_hz: must be a positive number of samples per second"),
     ("max_evals = 3000", 'max_evals = 3000\nthreshold = "high"', "study.toml: threshold: must be a delta-BIC"),
     ("max_evals = 3000", "max_evals = 3000\nthreshold = nan", "study.toml: threshold: must be a delta-BIC"),

@@ -124,6 +124,11 @@ def ordered(pair):
     return None if lo < hi else f"bounds must be [low, high] with low < high, not [{lo!r}, {hi!r}]"
 
 
+#: seeds are whole numbers below this (a signed 64-bit integer): a seed of 2**63 ran every run and then
+#: failed in the tables (pandas reads such a column as text)
+SEED_LIMIT = 2 ** 63
+
+
 #: a measurement's standard deviation, per unit: finer than the lower limit no survey, tracker or test
 #: measures (and a residual over 1e-300 m overflowed to inf: "no candidate could be evaluated"); an
 #: observation more uncertain than the upper one says nothing and should be left out

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from workbench import io
-from workbench.cases.schema import near, read_toml
+from workbench.cases.schema import SEED_LIMIT, near, read_toml
 from workbench.errors import InputError, Problem
 from workbench.studies.execution import MAX_DIAGNOSES, execute, local_workers
 
@@ -118,8 +118,9 @@ def load_study(path: str | Path) -> dict:
     def whole(d, key, where, default):
         """A non-negative whole number (a seed, a count)."""
         v = need(d, key, int, where, default)
-        if v < 0:
-            problems.append(Problem(file, f"{where}{key}", f"must not be negative, not {v}"))
+        if not 0 <= v < SEED_LIMIT:
+            problems.append(Problem(file, f"{where}{key}", f"must not be negative, not {v}" if v < 0 else
+                                    f"must be below 2**63, not {v}"))
             return default
         return v
 
@@ -154,7 +155,7 @@ def load_study(path: str | Path) -> dict:
         name = need(e, "name", str, where, "")
         scen = need(e, "scenario", str, where, "")
         seeds = need(e, "seeds", list, where, [0])
-        if not all(isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in seeds):
+        if not all(isinstance(x, int) and not isinstance(x, bool) and 0 <= x < SEED_LIMIT for x in seeds):
             problems.append(Problem(file, f"{where}seeds", f"must be a list of non-negative whole numbers, not {seeds!r}"))
             seeds = []
         elif len(set(seeds)) != len(seeds):

@@ -64,7 +64,9 @@ def _problems(cfg: dict, file: str) -> list:
         return isinstance(v, (int, float)) and not isinstance(v, bool) and v == v and (v > 0 or not positive)
 
     def whole(v, least):
-        return isinstance(v, int) and not isinstance(v, bool) and v >= least
+        from workbench.cases.schema import SEED_LIMIT
+
+        return isinstance(v, int) and not isinstance(v, bool) and least <= v < SEED_LIMIT
 
     for k in cfg:
         if k not in KEYS and k != "_root":   # _root: the file's folder, added by load_config

@@ -46,7 +46,9 @@ def _nonempty(v):
 
 
 def _nonneg_ints(v):
-    return None if all(x >= 0 for x in v) else "seeds must be non-negative"
+    from workbench.cases.schema import SEED_LIMIT
+
+    return None if all(0 <= x < SEED_LIMIT for x in v) else "seeds must be non-negative and below 2**63"
 
 
 def _pos_ints(v):
