@@ -75,6 +75,13 @@ MISMATCH_PROBES = [
     ("count = 3", "count = 100000", "16,800,000 tasks exceed 50,000"),
     ("stiffness_scale = 0.7", "stiffness_scale = -0.7", "mismatch[2].stiffness_scale: must be a positive number"),
     ('dt = 0.001', 'dt = "fine"', "mismatch[4].dt: must be a positive number, not 'fine'"),
+    # session 26: each ran (1e-9 far past the work budget, ignoring Ctrl-C for minutes)
+    ('dt = 0.001', 'dt = 1e-9', "mismatch[4].dt: t_max / dt = "),
+    ('dt = 0.001', 'dt = 1.0', "mismatch[4].dt: "),
+    ("mass_scale = { A = 1.05, B = 0.95 }", "mass_scale = { A = 1e9, B = 0.95 }", "mismatch[5].mass_scale: must be within"),
+    ("stiffness_scale = 0.7", "stiffness_scale = 1e9", "mismatch[2].stiffness_scale: must be within 0.1-10"),
+    ("noise = [0.03, 0.5]", "noise = [inf, 0.5]", "noise: must be [sigma_xy_m, sigma_yaw_deg], both positive"),
+    ("noise = [0.03, 0.5]", "noise = [1e300, 0.5]", "noise: 1e+300 m is over 1000 m"),
     ("mass_scale = { A = 1.05, B = 0.95 }", "mass_scale = { A = 1.05, C = 0.95 }", "mismatch[5].mass_scale"),
     ('label = "stiffness x1.3"', 'label = "stiffness x0.7"', "mismatch[3].label: needs a label of its own"),
     ("params = { grade_percent = 6.0, direction_deg = 30.0 }", "params = { grade_percent = 600.0, direction_deg = 30.0 }",

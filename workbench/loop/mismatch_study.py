@@ -24,6 +24,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import io as _io
+import math
 import os
 import sys
 import time
@@ -31,6 +32,8 @@ import tomllib
 from pathlib import Path
 
 from workbench.cases.case import load_case
+from workbench.cases.plausibility import QUANTITIES, budget_problems
+from workbench.cases.schema import sigma_problem
 from workbench.errors import InputError
 from workbench.loop.foreign_effects import EFFECTS as FOREIGN
 from workbench.loop.foreign_effects import available
@@ -44,6 +47,8 @@ COLUMNS = ["scenario", "mismatch", "kind", "effect", "seed", "max_evals", "verdi
 KEYS = ("format", "name", "title", "fit_tire_model", "estimator", "max_evals", "rate_hz", "noise", "scenarios",
         "seeds", "mismatch", "effects", "foreign", "smoke_settings", "clean")
 MISMATCH_KEYS = ("label", "tire_model", "stiffness_scale", "dt", "mass_scale")
+#: a stiffness or mass scale beyond this range is another vehicle, not a mismatch of this one
+SCALE_RANGE = (0.1, 10.0)
 EFFECT_KEYS = ("name", "vehicle", "params", "scenario")
 
 
@@ -61,7 +66,8 @@ def _problems(cfg: dict, file: str) -> list:
         out.append(Problem(file, key, msg))
 
     def number(v, positive=True):
-        return isinstance(v, (int, float)) and not isinstance(v, bool) and v == v and (v > 0 or not positive)
+        return (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                and (v > 0 or not positive))
 
     def whole(v, least):
         from workbench.cases.schema import SEED_LIMIT
@@ -83,6 +89,8 @@ def _problems(cfg: dict, file: str) -> list:
     noise = cfg.get("noise", [0.03, 0.5])
     if not (isinstance(noise, list) and len(noise) == 2 and all(number(x) for x in noise)):
         bad("noise", f"must be [sigma_xy_m, sigma_yaw_deg], both positive, not {noise!r}")
+    elif any(sigma_problem(x, u) for x, u in zip(noise, ("m", "deg"))):   # 1e300 m gave exit 0, absurd rows
+        bad("noise", "; ".join(m for x, u in zip(noise, ("m", "deg")) if (m := sigma_problem(x, u))))
     if not isinstance(cfg.get("clean", True), bool):
         bad("clean", f"must be true or false, not {cfg.get('clean')!r}")
     scen = cfg.get("scenarios")
@@ -120,10 +128,23 @@ def _problems(cfg: dict, file: str) -> list:
         for k in ("stiffness_scale", "dt"):
             if k in m and not number(m[k]):
                 bad(f"{where}.{k}", f"must be a positive number, not {m[k]!r}")
+        if number(m.get("stiffness_scale", 1.0)) and not SCALE_RANGE[0] <= m.get("stiffness_scale", 1.0) <= SCALE_RANGE[1]:
+            bad(f"{where}.stiffness_scale", f"must be within {SCALE_RANGE[0]:g}-{SCALE_RANGE[1]:g} (a mismatch of the "
+                                            f"tyres, not another vehicle), not {m['stiffness_scale']!r}")
+        if number(m.get("dt", 0.01)):   # 1e-9 ran far past the work budget, 1.0 stepped over the motion
+            for rel, case in cases.items():
+                msg = QUANTITIES["dt"].hard_problem(m.get("dt", 0.01)) or "; ".join(
+                    t for _, t in budget_problems(case, m.get("dt", 0.01)))
+                if msg:
+                    bad(f"{where}.dt", f"{msg} (scenario {rel})")
+                    break
         sc = m.get("mass_scale", 1.0)
         if not (number(sc) or (isinstance(sc, dict) and all(number(x) for x in sc.values()) and set(sc) <= ids)):
             bad(f"{where}.mass_scale", f"must be a positive number or {{ vehicle id = positive number }} (ids "
                 f"{', '.join(sorted(ids))}), not {sc!r}")
+        elif any(not SCALE_RANGE[0] <= x <= SCALE_RANGE[1] for x in (sc.values() if isinstance(sc, dict) else [sc])):
+            bad(f"{where}.mass_scale", f"must be within {SCALE_RANGE[0]:g}-{SCALE_RANGE[1]:g} (a mismatch of the "
+                                       f"masses, not another vehicle), not {sc!r}")
     for group, known in (("effects", registry.names("effects")), ("foreign", list(FOREIGN))):
         entries = cfg.get(group, [])
         if not (isinstance(entries, list) and all(isinstance(e, dict) for e in entries)):
