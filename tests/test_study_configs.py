@@ -133,6 +133,13 @@ SETTINGS_PROBES = [  # validate ran them (a repeat twice over, 10^8 starts or pr
     ("measured-validation.toml", "validate", "max_evals = 3000", "max_evals = 0", "max_evals: must be at least 1"),
     ("coverage.toml", "coverage", "cases = 30", "cases = 100000000", "cases: 100,000,000 is over 100,000"),
     ("coverage.toml", "coverage", "seed = 0", "seed = -4", "seed: must not be negative"),
+    # session 26: each was taken
+    ("coverage.toml", "coverage", "data_dt = 0.0025", "data_dt = 0.5", "data_dt: "),
+    ("coverage.toml", "coverage", "data_dt = 0.0025", "data_dt = 1e-7", "data_dt: t_max / dt"),
+    ("coverage.toml", "coverage", "data_dt = 0.0025", "data_dt = 0.02", "data_dt: 0.02 s is coarser than the fit's"),
+    ("coverage.toml", "coverage", "starts = 4", "starts = 1000000", "starts: 1,000,000 least-squares starts"),
+    ("coverage-held.toml", "coverage", 'held = ["impact.x",', 'held = ["impact.x", "impact.x",',
+     "held: a parameter is listed twice"),
 ]
 
 

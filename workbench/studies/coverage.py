@@ -53,6 +53,8 @@ from workbench.fit.posterior import DEFAULT_COORDS, DEFAULT_MOVES
 
 #: at most this many synthetic cases in one study (each samples a posterior: 3-7 s of one core)
 MAX_CASES = 100_000
+#: Latin-hypercube starts of each case's best fit, at most (a million were taken)
+MAX_STARTS = 1000
 
 SCHEMA = {
     "name": Key("string", required=True, check=io.slug_problem),
@@ -69,7 +71,7 @@ SCHEMA = {
     "walkers": Key("integer"),
     "steps": Key("integer", default=1500),
     "burn": Key("integer", default=500),
-    "starts": Key("integer", default=4, check=lambda v: None if v >= 0 else "must not be negative"),
+    "starts": Key("integer", default=4, check=lambda v: None if v >= 0 else "must not be negative"),  # <= MAX_STARTS
     "held": Key("strings", default=[]),
     "moves": Key("string", default=DEFAULT_MOVES),
     "coords": Key("string", default=DEFAULT_COORDS),
@@ -131,6 +133,20 @@ def load_study(path: str | Path) -> tuple[Study, object]:
         if case.observations is None or case.observations.delta_v:
             problems.append(Problem(file, "case", "the case needs observations (rest positions or a trajectory), "
                                     "without delta-v (not remade from a drawn speed)"))
+        # the data's step: finer than the fit's (data the fit did not make), within the step limit and
+        # the work budget (0.5 s, 1e-7 s and a step coarser than the fit's were taken)
+        from workbench.cases.plausibility import QUANTITIES, budget_problems
+
+        dd = d["data_dt"]
+        msg = QUANTITIES["dt"].hard_problem(dd) or "; ".join(m for _, m in budget_problems(case, dd))
+        if msg or dd > case.dt:
+            problems.append(Problem(file, "data_dt", msg or f"{dd:g} s is coarser than the fit's own step, the case's "
+                                    f"dt = {case.dt:g} s: the data must be made finer than the fit"))
+        if len(set(d["held"] or [])) != len(d["held"] or []):
+            problems.append(Problem(file, "held", "a parameter is listed twice"))
+        if d["starts"] > MAX_STARTS:
+            problems.append(Problem(file, "starts", f"{d['starts']:,} least-squares starts per case is over "
+                                                    f"{MAX_STARTS} (each a fit; the sampler starts from the best)"))
         for name in d["held"] or []:
             if name not in case.parameters:
                 problems.append(Problem(file, "held", f"{name!r} is not under the case's [parameters]"))
