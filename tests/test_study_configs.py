@@ -218,3 +218,14 @@ def test_an_effects_study_into_a_run_folder_exits_2(tmp_path, capsys):
     assert "--out: " in err and "was not written by effects-study" in err and "Traceback" not in err, err
     assert (out / "runs.csv").read_bytes() == before
 
+
+@pytest.mark.parametrize("name,command", [("paper-artificial.toml", "run"), ("undeclared-effects.toml", "effects-study"),
+                                          ("undeclared-effects-mismatch.toml", "mismatch-study"),
+                                          ("measured-validation.toml", "validate"), ("coverage.toml", "coverage")])
+def test_a_study_file_of_another_format_exits_2(name, command, tmp_path, capsys):
+    """Probe (session 26): `format = 2` was read as if it were format 1 by every study command (a
+    case file refused it). Every file is format 1 (schema.read_toml): exit 2 naming the key."""
+    old = "format = 1" if "format = 1" in (EXPERIMENTS / name).read_text() else 'name = "'   # coverage: none written
+    _refused(tmp_path, capsys, [command, str(_study(tmp_path, name, old, "format = 2\n" + old.replace("format = 1", "")))],
+             "format: unsupported format 2; this workbench reads")
+

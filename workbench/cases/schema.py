@@ -422,4 +422,9 @@ def read_toml(path: Path, what: str) -> tuple[bytes, dict]:
         raise InputError(Problem(file, "", f"TOML syntax error: {e}")) from None
     except RecursionError:
         raise InputError(Problem(file, "", "arrays or tables nested too deeply")) from None
+    fmt = data.get("format")
+    if fmt is not None and (isinstance(fmt, bool) or fmt != 1):
+        # every file this workbench reads is format 1; a later format would be read as if it were
+        raise InputError(Problem(file, "format", f"unsupported format {fmt!r}; this workbench reads {what} files "
+                                                 "of format = 1"))
     return raw, data
