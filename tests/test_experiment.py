@@ -319,3 +319,19 @@ def test_resume_with_other_settings_is_refused_and_growth_is_not(tmp_path):
     assert (out / "runs.csv").read_bytes() == before
     run_experiment(write_experiment(tmp_path, seeds="[0, 1]"), out, resume=True, progress=False, plots=False)
     assert len(pd.read_csv(out / "runs.csv")) == 2
+
+
+def test_a_runs_csv_with_its_header_alone_is_no_earlier_run(tmp_path):
+    """Probe (session 26): a run that failed before its first row left runs.csv with the header
+    alone, and the next run into that folder was refused without --resume ("exists"). A header
+    with no row holds nothing to keep: the run goes ahead; a file with a row still needs --resume."""
+    from workbench.errors import InputError
+
+    exp = write_experiment(tmp_path, seeds="[0]")
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "runs.csv").write_text(",".join(load_experiment(exp).columns()) + "\n")
+    run_experiment(exp, out, progress=False, plots=False)
+    assert len(pd.read_csv(out / "runs.csv")) == 1
+    with pytest.raises(InputError, match="add --resume"):
+        run_experiment(exp, out, progress=False, plots=False)

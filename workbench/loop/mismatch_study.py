@@ -429,7 +429,8 @@ def run_study(config: str, out: str | None = None, workers: int = 1, smoke: bool
     out_dir = outs.out_dir
     todo = tasks(cfg)
     runs_csv = out_dir / "runs.csv"
-    if runs_csv.exists() and not (resume or force):
+    header_only = runs_csv.exists() and runs_csv.read_bytes() in (b"", (",".join(COLUMNS) + "\n").encode())
+    if runs_csv.exists() and not (resume or force or header_only):   # (a header alone: a run that made no row)
         raise InputError(f"{out_dir} already holds runs.csv of an earlier run: add --resume to continue it, "
                          "--force to start over, or choose another --out", key="--out")
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -464,7 +464,8 @@ def _run_locked(exp: Experiment, out_dir: Path, resume: bool, workers: int, exec
     runs_csv = out_dir / "runs.csv"
     columns = exp.columns()
     tasks = exp.tasks()
-    if runs_csv.exists() and not resume:
+    # a runs.csv holding our header alone (a run that failed before its first row) holds nothing to keep
+    if runs_csv.exists() and not resume and runs_csv.read_bytes() not in (b"", (",".join(columns) + "\n").encode()):
         raise InputError(f"{runs_csv} exists: add --resume to continue it, or choose another --out",
                          key="--out")
     done = read_done(runs_csv, columns, {task_key(t) for t in tasks}) if runs_csv.exists() else set()
