@@ -335,3 +335,21 @@ def test_a_runs_csv_with_its_header_alone_is_no_earlier_run(tmp_path):
     assert len(pd.read_csv(out / "runs.csv")) == 1
     with pytest.raises(InputError, match="add --resume"):
         run_experiment(exp, out, progress=False, plots=False)
+
+
+def test_a_short_row_inside_runs_csv_is_refused(tmp_path):
+    """Probe (session 26): a row cut short in the middle of runs.csv (an edit, a bad copy) was
+    skipped on --resume, its run made again and appended, and the tables counted 21 rows for 20
+    runs. Only a torn last line is a kill's (cut off); a short row inside is exit 2 naming the
+    line, the file left as it was."""
+    from workbench.errors import InputError
+
+    exp = write_experiment(tmp_path, seeds="[0, 1]")
+    out = run_experiment(exp, tmp_path / "o", progress=False, plots=False)
+    lines = (out / "runs.csv").read_text().splitlines(keepends=True)
+    lines[1] = ",".join(lines[1].split(",")[:5]) + "\n"
+    (out / "runs.csv").write_text("".join(lines))
+    before = (out / "runs.csv").read_bytes()
+    with pytest.raises(InputError, match="line 2 has 5 values"):
+        run_experiment(exp, out, resume=True, progress=False, plots=False)
+    assert (out / "runs.csv").read_bytes() == before

@@ -425,7 +425,11 @@ def read_done(runs_csv: Path, columns: list[str], keys: set[tuple] | None = None
     done = set()
     for n, values in enumerate(rows[1:], 2):
         if len(values) != len(columns):
-            continue
+            # only the last line can be torn by a kill (cut off above); a short row inside the file was
+            # skipped, its run made again and appended, and the tables then counted both
+            raise InputError(f"{runs_csv} line {n} has {len(values)} values for {len(columns)} columns: the file was "
+                             "edited or damaged; left as it is: mend or remove that line, or choose another --out",
+                             key="--resume")
         try:
             row_key = key_of(dict(zip(columns, values)))
         except ValueError:
