@@ -48,6 +48,9 @@ EFFECTS_PROBES = [
     ("first_seed = 1000", "first_sed = 1000", "clean.first_sed: unknown key; did you mean 'first_seed'?"),
     # session 26: reported as the options --max-evals and --rate (which the command has not), or taken
     ("max_evals = 3000", "max_evals = 0", "study.toml: max_evals: must be a whole number from 1 to"),
+    ('scenario = "cases/diagnosis/rear-end-straight.toml"\nseeds = [1, 2, 3]\nsizes = [{ label = "4% along the street"',
+     'scenario = "cases/diagnosis/intersection-spin.toml"\nseeds = [1, 2, 3]\nsizes = [{ label = "3% across"',
+     "effects[1].sizes[0].label: '3% across' is used twice for this effect and scenario"),
     ("first_seed = 1000", "first_seed = 9223372036854775808", "clean.first_seed: must be below 2**63"),
     ("rate_hz = 10.0", "rate_hz = -5.0", "study.toml: rate_hz: must be a positive number of samples per second"),
     ("max_evals = 3000", 'max_evals = 3000\nthreshold = "high"', "study.toml: threshold: must be a delta-BIC"),
@@ -228,4 +231,19 @@ def test_a_study_file_of_another_format_exits_2(name, command, tmp_path, capsys)
     old = "format = 1" if "format = 1" in (EXPERIMENTS / name).read_text() else 'name = "'   # coverage: none written
     _refused(tmp_path, capsys, [command, str(_study(tmp_path, name, old, "format = 2\n" + old.replace("format = 1", "")))],
              "format: unsupported format 2; this workbench reads")
+
+
+def test_an_effects_study_runs_csv_with_a_short_row_inside_exits_2(tmp_path, capsys):
+    """Probe (session 26): a row cut short inside runs.csv was read with empty fields (and its run
+    made again). Only a torn last line is a kill's; a short row inside is exit 2 naming the line."""
+    from workbench.loop.effects_study import KEY_COLUMNS
+
+    out = tmp_path / "o"
+    out.mkdir()
+    header = ",".join(KEY_COLUMNS)
+    (out / "runs.csv").write_text(f"{header}\nclean,intersection-spin\nclean,intersection-spin,,,0.03,0.5,1000\n")
+    study = _study(tmp_path, "undeclared-effects.toml", "max_evals = 3000", "max_evals = 3000")
+    assert main(["effects-study", str(study), "--smoke", "--no-progress", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "runs.csv line 2 does not have the header's 7 values" in err, err
 

@@ -169,8 +169,10 @@ def load_study(path: str | Path) -> dict:
                 continue
             size = dict(size)
             label = str(size.pop("label", j))
-            if label in [c[0] for c in checked]:
-                problems.append(Problem(file, f"{where}sizes[{j}].label", f"{label!r} is used twice in this effect"))
+            if label in [c[0] for c in checked] + [c[0] for e in effects if (e["name"], e["scenario"]) == (name, p)
+                                                   for c in e["sizes"]]:
+                problems.append(Problem(file, f"{where}sizes[{j}].label", f"{label!r} is used twice for this effect "
+                                        "and scenario (runs.csv keys runs by it)"))
             try:
                 spec = check_effect_params(name, size, key=f"{where}sizes[{j}]")
                 checked.append((label, spec.params))
@@ -354,7 +356,12 @@ def _read_rows(path: Path) -> list[dict]:
         # (a `workbench run` folder's runs.csv ended in KeyError: 'role', exit 1)
         raise InputError(f"{path} was not written by effects-study (its columns differ); left as it is: move "
                          "it away or choose another --out", key="--out")
-    return list(reader)
+    rows = list(reader)
+    for n, row in enumerate(rows, 2):   # only a torn last line is a kill's; a short row inside, an edit
+        if None in row or None in row.values():
+            raise InputError(f"{path} line {n} does not have the header's {len(reader.fieldnames)} values: "
+                             "the file was edited or damaged; mend or remove that line", key="--out")
+    return rows
 
 
 def run_study(config: str, out: str | None = None, workers: int = 1, only: list[str] | None = None,
@@ -374,19 +381,12 @@ def run_study(config: str, out: str | None = None, workers: int = 1, only: list[
         return _run_study(study, out_dir, workers, only, progress, smoke, force)
 
 
-def row_settings(study: dict) -> dict:
-    """What changes a row without being part of its identity (workbench/studies/settings.py): the fit's
-    settings and each effect size's parameters, by effect, scenario and label."""
-    return {"fit": {k: study.get(k) for k in ("tire_model", "estimator", "max_evals", "rate_hz", "threshold")},
-            "sizes": {f"{e['name']} @ {e['scenario']}": dict(e["sizes"]) for e in study["effects"]}}
-
-
 def _run_study(study: dict, out_dir: Path, workers: int, only, progress: bool, smoke: bool, force: bool) -> Path:
-    from workbench.studies.settings import check_and_record
+    from workbench.studies.settings import check_and_record, effects_study_settings
 
     runs_csv = out_dir / "runs.csv"
     done = {task_key(r) for r in _read_rows(runs_csv)}
-    check_and_record(out_dir, "effects-study" + (" --smoke" if smoke else ""), row_settings(study),
+    check_and_record(out_dir, "effects-study" + (" --smoke" if smoke else ""), effects_study_settings(study),
                      list(study["cases"]), rows=bool(done))
     todo = [t for t in (smoke_tasks if smoke else tasks)(study, only) if task_key(t) not in done]
     header = None

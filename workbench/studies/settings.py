@@ -98,3 +98,11 @@ def _merged(old: dict, new: dict) -> dict:
     for k, v in new.items():
         out[k] = _merged(old[k], v) if isinstance(v, dict) and isinstance(old.get(k), dict) else v
     return out
+
+
+def effects_study_settings(study: dict) -> dict:
+    """``effects-study``'s row settings (workbench/loop/effects_study.py): the fit's settings and each
+    effect size's parameters, by effect, scenario and label."""
+    return {"fit": {k: study.get(k) for k in ("tire_model", "estimator", "max_evals", "rate_hz", "threshold")},
+            "sizes": {f"{e['name']} @ {e['scenario']}": dict(e["sizes"]) for e in study["effects"]}}
+
