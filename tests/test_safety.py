@@ -692,6 +692,11 @@ def test_local_workers_are_held_to_the_cpus_this_process_may_use(monkeypatch, ca
     assert local_workers(2) == 2 and capsys.readouterr().err == ""
     assert local_workers(400) == 2
     assert "--workers 400" in capsys.readouterr().err
+    from workbench import errors    # inside a command the warning carries its name, as errors do (session 26)
+
+    monkeypatch.setattr(errors, "COMMAND", "run")
+    assert local_workers(400) == 2
+    assert capsys.readouterr().err.startswith("workbench run: warning: --workers 400: this process may use 2 CPU(s)")
     assert local_workers(400, local=False) == 400
     for bad in (0, -1, 1.5, True, "2"):
         with pytest.raises(InputError, match="--workers"):

@@ -500,6 +500,9 @@ def main(argv: list[str] | None = None) -> int:
               f"{Path(filename).parent.name}/{Path(filename).name}: {message}", file=sys.stderr)
 
     shown, warnings.showwarning = warnings.showwarning, show
+    from workbench import errors
+
+    errors.COMMAND = args.command
     try:
         for option in ("out", "data_root", "scheduler", "security"):
             # an empty value fell back to the default without a word (`--out ""` from an unset shell variable)

@@ -32,3 +32,16 @@ class InputError(Exception):
             problems = [problems]
         self.problems = list(problems)
         super().__init__("\n".join(str(p) for p in self.problems))
+
+
+#: the running command's name, set by the command line (workbench.cli.main): warnings printed from
+#: inside the work carry it, as errors do ("workbench run: warning: ...")
+COMMAND = ""
+
+
+def warn(message: str) -> None:
+    """One warning line on stderr in the commands' format."""
+    import sys
+
+    print(f"workbench {COMMAND}: warning: {message}" if COMMAND else f"warning: {message}", file=sys.stderr)
+

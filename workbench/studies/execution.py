@@ -15,7 +15,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from workbench.cases.schema import Key, Walker, read_toml
-from workbench.errors import InputError
+from workbench.errors import InputError, warn
 
 #: at most this many diagnoses in one study (effects study runs, mismatch study tasks): a month of
 #: one core at about a minute each; a count of 10^9 used to hang while its runs were listed
@@ -33,8 +33,7 @@ def local_workers(workers, local: bool = True) -> int:
         raise InputError(f"must be a positive integer, not {workers!r}", key="--workers")
     cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     if local and workers > cpus:
-        print(f"warning: --workers {workers}: this process may use {cpus} CPU(s); running {cpus} worker "
-              f"process(es)", file=sys.stderr)
+        warn(f"--workers {workers}: this process may use {cpus} CPU(s); running {cpus} worker process(es)")
         return cpus
     return workers
 

@@ -13,6 +13,7 @@ from pathlib import Path
 import pandas as pd
 
 from workbench import io
+from workbench.errors import warn
 from workbench.studies.figures import PLOT_NAMES, make_plot, make_plots
 from workbench.studies.tables import make_tables
 
@@ -70,13 +71,11 @@ def write_report(runs_csv: Path, out_dir: Path, title: str, force: bool = False,
 
 
 def _warn_stale_plots(out_dir: Path) -> None:
-    import sys
-
     old = sorted(p.name for p in (Path(out_dir) / "plots").glob("*.png"))
     if old:
-        print(f"warning: --no-plots: {Path(out_dir) / 'plots'} holds figures of an earlier report "
-              f"({', '.join(old)}); they do not show the rows written since. Draw them again with "
-              "`workbench run EXPERIMENT --out DIR --resume`.", file=sys.stderr)
+        warn(f"--no-plots: {Path(out_dir) / 'plots'} holds figures of an earlier report "
+             f"({', '.join(old)}); they do not show the rows written since. Draw them again with "
+             "`workbench run EXPERIMENT --out DIR --resume`.")
 
 
 def draw_figure(runs_csv: str, title: str, name: str, dest: str) -> tuple[bool, Exception | None]:
