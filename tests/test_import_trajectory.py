@@ -247,7 +247,11 @@ def test_rest_is_told_from_noisy_tracking():
     ("a unit given twice", ["--columns", "t=time,vehicle=car,x=X,y=Y,yaw=heading", "--units",
                             "t=ms,x=ft,x=m,y=ft,yaw=rad"], "--units: 'x' is given twice ('ft' and 'm')"),
     ("a NaN impact time (it read as 'no samples after the impact')", ARGS[:4] + ["--impact-time", "nan"],
-     "--impact-time: must be a finite time"),
+     "--impact-time: must be a time in the data's clock"),
+    ("an impact time of 1e300 (every sample at one time: 'times must increase', session 26)",
+     ARGS[:4] + ["--impact-time", "1e300"], "--impact-time: must be a time in the data's clock within +-1e+10 s"),
+    ("--vehicle on a file with a vehicle column (B's rows read as A's, session 26)",
+     ARGS + ["--vehicle", "A"], "--vehicle: the file has a 'car' column: --vehicle is for a file of one vehicle"),
 ])
 def test_contradictory_mappings_exit_2(what, args, needle, tmp_path, capsys):
     """Option values that contradict themselves: each ran (exit 0, or a misleading message) before;
@@ -316,3 +320,18 @@ def test_sigmas_no_tracking_has_exit_2(option, value, needle, tmp_path, capsys):
     err = capsys.readouterr().err
     assert f"{option}: " + needle in err, err
     assert not out.exists()
+
+
+def test_a_file_of_one_vehicle_takes_vehicle(tmp_path, capsys):
+    """`--vehicle A` names the car of a file without a vehicle column: its samples become A's tracked
+    observations (equal to the simulation to the trajectory file's rounding, 1e-6 m), none B's."""
+    sims, _, _ = _simulated(1.0)
+    data = tmp_path / "a.csv"
+    data.write_text("t,x,y,yaw\n" + "".join(f"{float(t)!r},{float(x)!r},{float(y)!r},{float(yaw)!r}\n" for t, x, y, yaw in sims["A"]))
+    out = tmp_path / "a.toml"
+    assert main(["import-trajectory", str(data), "--case", str(CASE), "--out", str(out), "--vehicle", "A",
+                 "--units", "yaw=rad"]) == 0
+    tr = load_case(out).observations.trajectory
+    assert set(tr.vehicle) == {"A"} and len(tr.t) == len(sims["A"])
+    np.testing.assert_allclose(tr.x, sims["A"][:, 1], rtol=0, atol=1e-6)
+

@@ -47,6 +47,10 @@ QUANTITIES = ("vehicle", "t", "x", "y", "yaw")
 #: a parked car's slope, and far under a rolling car's speed
 REST_SPEED = 0.1
 REST_WINDOW_S = 1.0
+#: the largest clock reading --impact-time may be (s): Unix time stays under it until 2286, and a
+#: larger one leaves no precision for the samples' differences
+MAX_CLOCK_S = 1e10
+
 #: default sigmas of imported samples: position (m) and heading (deg), video-tracking order
 SIGMA_XY = 0.10
 SIGMA_YAW_DEG = 2.0
@@ -154,6 +158,10 @@ def read_time_history(path: Path, columns: dict[str, str], units: dict[str, str]
     names = {q: columns.get(q, q) for q in QUANTITIES}
     if vehicle is not None:
         names.pop("vehicle")
+        if columns.get("vehicle", "vehicle") in header:   # its other cars' rows were all read as this one's
+            raise InputError(f"the file has a {columns.get('vehicle', 'vehicle')!r} column: --vehicle is for a file "
+                             "of one vehicle; leave it out (or map the column with --columns vehicle=NAME)",
+                             key="--vehicle", file=file)
     seen: dict[str, str] = {}
     for q, c in names.items():  # one column read as two quantities (x=X,y=X, or x=y) is a typo, never a path
         if c in seen:
@@ -308,8 +316,10 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
     for key, v, unit in (("--sigma-xy", sigma_xy, "m"), ("--sigma-yaw-deg", sigma_yaw_deg, "deg")):
         if sigma_problem(v, unit):  # 1e300 m gave the positions no weight, without a word
             raise InputError(sigma_problem(v, unit), key=key)
-    if not math.isfinite(impact_time):
-        raise InputError(f"must be a finite time in the data's clock (s), not {impact_time!r}", key="--impact-time")
+    if not (math.isfinite(impact_time) and abs(impact_time) <= MAX_CLOCK_S):
+        # (1e300 left every sample at the same time, reported as times that do not increase)
+        raise InputError(f"must be a time in the data's clock within +-{MAX_CLOCK_S:g} s (Unix time of 2286), "
+                         f"not {impact_time!r}", key="--impact-time")
     stem = out_path.name[: -len(".toml")]
     traj_name = f"{stem}.trajectory.csv"
     # checked before any work: an existing case file is never replaced without --force
