@@ -323,38 +323,28 @@ def test_speed_reports_progress_per_fit_and_profile_and_quiet_silences_it(tmp_pa
         assert "A.speed_kmh" in cap.out
 
 
-@pytest.mark.parametrize("tire", ["gim", "gim,sakai"])
-def test_bounds_that_exclude_every_impact_exit_2_before_profiling(tire, tmp_path, capsys):
+def _apart_case(tmp_path):
     """The front-to-rear case with A (behind) held to 10-20 km/h and B (ahead) to 50-60: A never
-    closes on B, so every candidate is penalised (not approaching at the impact centre). `speed`
-    walked every profile on the penalty and then failed with a RuntimeError (exit 1); now exit 2
-    right after the best fit, naming the file and [parameters], nothing written; with two tyre
-    models too (every member penalised)."""
-    text = (ROOT / "experiments" / "cases" / "front-to-rear.toml").read_text(encoding="utf-8")
-    d = tomllib.loads(text)
+    closes on B, so every candidate is penalised (not approaching at the impact centre)."""
+    d = tomllib.loads((ROOT / "experiments" / "cases" / "front-to-rear.toml").read_text(encoding="utf-8"))
     d.pop("truth")
     d["parameters"] = {"A.speed_kmh": [10.0, 20.0], "B.speed_kmh": [50.0, 60.0], **d["parameters"]}
     path = tmp_path / "apart.toml"
     path.write_text(tomli_w.dumps(d), encoding="utf-8")
-    out = tmp_path / "out"
-    assert main(["speed", str(path), "--tire", tire, "--quiet", "--max-evals", "300", "--out", str(out)]) == 2
-    err = capsys.readouterr().err
-    assert "apart.toml: parameters: no candidate within the bounds" in err and "Traceback" not in err, err
-    assert not out.exists()
+    return path
 
 
-def test_posterior_on_bounds_that_exclude_every_impact_exits_2(tmp_path, capsys):
-    """Probe (session 26): the same case as above through `workbench posterior` failed with
-    "RuntimeError: the best fit is outside the posterior's support" (exit 1). Now the same check
-    as `speed` (speed.check_usable): exit 2 naming the file and [parameters], nothing written."""
-    text = (ROOT / "experiments" / "cases" / "front-to-rear.toml").read_text(encoding="utf-8")
-    d = tomllib.loads(text)
-    d.pop("truth")
-    d["parameters"] = {"A.speed_kmh": [10.0, 20.0], "B.speed_kmh": [50.0, 60.0], **d["parameters"]}
-    path = tmp_path / "apart.toml"
-    path.write_text(tomli_w.dumps(d), encoding="utf-8")
+@pytest.mark.parametrize("argv", [["speed", "--tire", "gim"], ["speed", "--tire", "gim,sakai"],
+                                  ["posterior", "--steps", "1200"]], ids=["speed", "speed two tyres", "posterior"])
+def test_bounds_that_exclude_every_impact_exit_2_before_profiling(argv, tmp_path, capsys):
+    """On _apart_case, `speed` walked every profile on the penalty and then failed with a
+    RuntimeError (exit 1), and `posterior` failed with "RuntimeError: the best fit is outside the
+    posterior's support" (session 26). Now both exit 2 right after the best fit (speed.check_usable),
+    naming the file and [parameters], nothing written; with two tyre models too (every member
+    penalised)."""
     out = tmp_path / "out"
-    assert main(["posterior", str(path), "--quiet", "--max-evals", "300", "--steps", "1200", "--out", str(out)]) == 2
+    assert main([argv[0], str(_apart_case(tmp_path)), *argv[1:], "--quiet", "--max-evals", "300",
+                 "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert "apart.toml: parameters: no candidate within the bounds" in err and "Traceback" not in err, err
     assert not out.exists()
