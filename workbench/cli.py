@@ -522,7 +522,7 @@ def main(argv: list[str] | None = None) -> int:
             traceback.print_exc()
         return 1
     finally:
-        warnings.showwarning = shown
+        warnings.showwarning, errors.COMMAND = shown, ""
 
 
 if __name__ == "__main__":
