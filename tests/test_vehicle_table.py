@@ -78,6 +78,12 @@ def test_unknown_spec_or_table_exits_2_naming_the_key(tmp_path, capsys):
     assert main(["simulate", str(missing), "--out", str(tmp_path / "o2")]) == 2
     err = capsys.readouterr().err
     assert "vehicle_table" in err and "not found" in err
+    assert "unknown key 'spec'" not in err, err   # said once, not again as an unknown key (session 26)
+    # a table named but used by no vehicle was not looked for: a typo that said nothing
+    unused = tmp_path / "unused.toml"
+    unused.write_text('vehicle_table = "no-such-table.toml"\n' + RICSAC_7.read_text())
+    assert main(["simulate", str(unused), "--out", str(tmp_path / "o3")]) == 2
+    assert "vehicle_table: vehicle table" in capsys.readouterr().err
 
 
 def test_a_case_may_name_its_own_table(tmp_path):

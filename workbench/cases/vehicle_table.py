@@ -202,12 +202,16 @@ def expand_specs(data: dict, case_path: Path, add: Callable[[str, str], None]) -
         add("vehicle_table", f"must be a path (a string), not {given!r}")
         return
     vehicles = data.get("vehicles")
-    if not isinstance(vehicles, list) or not any(isinstance(v, dict) and "spec" in v for v in vehicles):
-        return
     table_path = (case_path.parent / given) if given else DEFAULT_TABLE
-    if not table_path.is_file():
+    uses = isinstance(vehicles, list) and any(isinstance(v, dict) and "spec" in v for v in vehicles)
+    if not table_path.is_file() and (given or uses):  # a table named but absent is a typo, used or not
         add("vehicle_table" if given else "vehicles", f"vehicle table {str(table_path)!r} not found"
             + ("" if given else "; give vehicle_table = \"path\" in the case"))
+        for v in vehicles if uses else ():   # said once: not again as an unknown key 'spec'
+            if isinstance(v, dict):
+                v.pop("spec", None)
+        return
+    if not uses:
         return
     problems: list[str] = []
     table = read_vehicle_table(table_path, lambda k, m: problems.append(f"{k}: {m}"))
