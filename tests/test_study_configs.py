@@ -52,6 +52,12 @@ EFFECTS_PROBES = [
      'scenario = "cases/diagnosis/intersection-spin.toml"\nseeds = [1, 2, 3]\nsizes = [{ label = "3% across"',
      "effects[1].sizes[0].label: '3% across' is used twice for this effect and scenario"),
     ("first_seed = 1000", "first_seed = 9223372036854775808", "clean.first_seed: must be below 2**63"),
+    ('scenarios = ["cases/diagnosis/intersection-spin.toml",',       # one file under two paths: counted twice
+     'scenarios = ["cases/diagnosis/intersection-spin.toml", "cases/diagnosis/../diagnosis/intersection-spin.toml",',
+     "calibration.scenarios: a scenario is listed twice"),
+    ('scenarios = ["cases/diagnosis/intersection-spin.toml",',       # two files of one stem: rows not told apart
+     'scenarios = ["cases/diagnosis/intersection-spin.toml", "cases/impact-study/front-to-rear.toml", '
+     '"cases/front-to-rear.toml",', "another scenario's file is also named front-to-rear.toml"),
     ("rate_hz = 10.0", "rate_hz = -5.0", "study.toml: rate_hz: must be a positive number of samples per second"),
     ("max_evals = 3000", 'max_evals = 3000\nthreshold = "high"', "study.toml: threshold: must be a delta-BIC"),
     ("max_evals = 3000", "max_evals = 3000\nthreshold = nan", "study.toml: threshold: must be a delta-BIC"),

@@ -108,6 +108,8 @@ def load_study(path: str | Path) -> dict:
     def case_at(rel, where):
         p = (path.parent / rel).resolve()
         if str(p) not in cases:
+            if any(Path(c).stem == p.stem for c in cases):   # runs.csv knows a scenario by its file's stem
+                problems.append(Problem(file, where, f"another scenario's file is also named {p.name}: rename one"))
             try:
                 cases[str(p)] = load_case(p)
             except InputError as exc:
@@ -133,15 +135,14 @@ def load_study(path: str | Path) -> dict:
             problems.append(Problem(file, role, "must be a table"))
             d = {}
         unknown_keys(d, ("scenarios", "first_seed", "count"), f"{role}.")
-        scen = need(d, "scenarios", list, f"{role}.", [])
-        if len(set(map(str, scen))) != len(scen):
-            problems.append(Problem(file, f"{role}.scenarios", "a scenario is listed twice"))
-        paths = []
+        scen, paths = need(d, "scenarios", list, f"{role}.", []), []
         for i, sc in enumerate(scen):
             if isinstance(sc, str):
                 paths.append(case_at(sc, f"{role}.scenarios[{i}]"))
             else:
                 problems.append(Problem(file, f"{role}.scenarios[{i}]", f"must be a case path, not {sc!r}"))
+        if len(set(filter(None, paths))) != len(list(filter(None, paths))):   # resolved: "./a/x.toml" is "a/x.toml"
+            problems.append(Problem(file, f"{role}.scenarios", "a scenario is listed twice"))
         study[role] = {"scenarios": [p for p in paths if p], "first_seed": whole(d, "first_seed", f"{role}.", 0),
                        "count": whole(d, "count", f"{role}.", 0)}
     effects = []
