@@ -327,6 +327,20 @@ def test_a_start_outside_its_range_is_warned_of(tmp_path):
                    for w in warns) is expected, warns
 
 
+def test_a_sigma_of_metres_is_warned_of(tmp_path):
+    """Probe (session 26): a rest sigma of 30 m (centimetres typed as metres) is within the
+    measurement limits (schema.SIGMA_LIMITS) and gave no word. Now a warning in summary.json
+    (plausibility.sigma_warnings, above 2 m); the shipped case (3 cm) has none."""
+    text = DV_PRIOR.read_text()
+    case = tmp_path / "m.toml"
+    case.write_text(text.replace("sigma_xy = 0.03 ", "sigma_xy = 30.0 ", 1))
+    for path, expected in ((case, True), (DV_PRIOR, False)):
+        out = tmp_path / f"sim-{expected}"
+        assert main(["simulate", str(path), "--out", str(out)]) == 0
+        warns = json.loads((out / "summary.json").read_text())["warnings"]
+        assert any("observations.rest (A): sigma_xy 30 m is above 2 m" in w for w in warns) is expected, warns
+
+
 def test_every_limit_contains_its_plausible_range():
     """Declarations are consistent: the plausible range lies inside the physical limit, so a value
     never warns as implausible after passing as physical while it is outside the limit."""

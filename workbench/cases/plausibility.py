@@ -28,6 +28,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from .addressing import DEG, IMPACT_NAMES, KMH, TIME_OFFSET, VEHICLE_NAMES, si_factor, unit_of
 
 #: at most this many integration steps per run (t_max/dt): 20 s at dt = 0.01 s is 2,000;
@@ -229,6 +231,28 @@ def check_case(case) -> list[tuple[str, str]]:
         if speed and math.isfinite(v.impact_state.speed):
             out.append((f"{where}.{case.state_table}.speed_kmh", speed))
     return out + observation_problems(case) + budget_problems(case, case.dt) + approach_problems(case)[0]
+
+
+#: an observation's sigma above these is allowed but warned of: position (m), angle (deg); a survey,
+#: a tracker or a video gives centimetres and degrees, and 30 m is most often centimetres typed as metres
+SIGMA_PLAUSIBLE = {"xy": 2.0, "yaw_deg": 20.0}
+
+
+def sigma_warnings(case) -> list[str]:
+    """Rest and tracked sigmas above SIGMA_PLAUSIBLE (within schema.SIGMA_LIMITS, so not refused)."""
+    obs, out = case.observations, []
+    if obs is None:
+        return out
+    rows = [(f"observations.rest ({r.vehicle})", r.sigma_xy, math.degrees(r.sigma_yaw)) for r in obs.rest]
+    if obs.trajectory is not None and len(obs.trajectory.t):
+        tr = obs.trajectory
+        rows.append(("observations.trajectory", float(np.max(tr.sigma_xy)), float(np.degrees(np.max(tr.sigma_yaw)))))
+    for where, xy, yaw in rows:
+        if xy > SIGMA_PLAUSIBLE["xy"]:
+            out.append(f"{where}: sigma_xy {xy:g} m is above {SIGMA_PLAUSIBLE['xy']:g} m (centimetres typed as metres?)")
+        if yaw > SIGMA_PLAUSIBLE["yaw_deg"]:
+            out.append(f"{where}: sigma_yaw_deg {yaw:g} is above {SIGMA_PLAUSIBLE['yaw_deg']:g} deg")
+    return out
 
 
 #: a prior narrower than this fraction of its parameter's range fixes the parameter (prior_problems)
@@ -452,6 +476,7 @@ def warnings(case, values: dict[str, float], *, dt: float | None = None) -> list
                        f"(plausible {INERTIA_RATIO[0]:g}-{INERTIA_RATIO[1]:g} x)")
     out += geometry_warnings(case, values)
     out += approach_problems(case)[1]
+    out += sigma_warnings(case)
     for key, value in (("road.gravity", case.gravity), ("simulation.dt", case.dt if dt is None else dt),
                        ("simulation.t_max", case.t_max)):
         msg = QUANTITIES[key.split(".")[1]].implausible(value)
