@@ -388,7 +388,7 @@ def _run_study(study: dict, out_dir: Path, workers: int, only, progress: bool, s
     runs_csv = out_dir / "runs.csv"
     done = {task_key(r) for r in _read_rows(runs_csv)}
     check_and_record(out_dir, "effects-study" + (" --smoke" if smoke else ""), effects_study_settings(study),
-                     list(study["cases"]), rows=bool(done))
+                     list(study["cases"]), Path(study["path"]).parent, rows=bool(done))
     todo = [t for t in (smoke_tasks if smoke else tasks)(study, only) if task_key(t) not in done]
     header = None
     if runs_csv.exists() and runs_csv.stat().st_size:

@@ -475,7 +475,7 @@ def _run_locked(exp: Experiment, out_dir: Path, resume: bool, workers: int, exec
     done = read_done(runs_csv, columns, {task_key(t) for t in tasks}) if runs_csv.exists() else set()
     from workbench.studies.settings import check_and_record
 
-    check_and_record(out_dir, "run", exp.row_settings(), exp.cases, rows=bool(done), key="--resume")
+    check_and_record(out_dir, "run", exp.row_settings(), exp.cases, exp.path.parent, rows=bool(done), key="--resume")
     todo = [t for t in tasks if task_key(t) not in done]
     new_file = not runs_csv.exists() or runs_csv.stat().st_size == 0
     with open(runs_csv, "a", encoding="utf-8", newline="") as fh:

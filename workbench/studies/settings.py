@@ -27,22 +27,25 @@ from workbench.errors import InputError
 SETTINGS = "settings.json"
 
 
-def file_hashes(paths) -> dict[str, str]:
-    """The sha256 of each file, and of the trajectory file a case among them names (part of the case)."""
+def file_hashes(paths, base: Path) -> dict[str, str]:
+    """The sha256 of each file, and of the trajectory file a case among them names (part of the case),
+    by its path relative to ``base`` (the study file's folder: a repository moved with its results
+    keeps its keys)."""
+    import os
     import tomllib
 
     out = {}
     for p in map(Path, paths):
         if not p.is_file():
             continue
-        out[str(p)] = hashlib.sha256(p.read_bytes()).hexdigest()
+        out[os.path.relpath(p, base)] = hashlib.sha256(p.read_bytes()).hexdigest()
         if p.suffix == ".toml":
             try:
                 traj = tomllib.loads(p.read_text(encoding="utf-8-sig")).get("observations", {}).get("trajectory")
             except (ValueError, OSError):
                 traj = None
             if isinstance(traj, dict) and isinstance(traj.get("file"), str):
-                out.update(file_hashes([p.parent / traj["file"]]))
+                out.update(file_hashes([p.parent / traj["file"]], base))
     return out
 
 
@@ -59,15 +62,16 @@ def differences(old: dict, new: dict, prefix: str = "") -> list[str]:
     return out
 
 
-def check_and_record(out_dir: Path, command: str, settings: dict, files=(), *, rows: bool, restart: bool = False,
-                     key: str = "--out") -> None:
+def check_and_record(out_dir: Path, command: str, settings: dict, files=(), base: Path = Path("."), *, rows: bool,
+                     restart: bool = False, key: str = "--out") -> None:
     """Before a study adds rows to ``out_dir/runs.csv``: InputError if the rows there (``rows``: it
     holds any) were made with other ``settings`` (each study's own: every value that changes a row
     without being part of its identity, labelled entries as dicts by label) or other contents of
-    ``files`` (case files, by path); then ``settings.json`` records these. ``restart``: runs.csv is
-    being replaced (``--force``), so nothing is compared. Rows with no settings.json (made before it
+    ``files`` (case files, by their path from ``base``, the study file's folder); then
+    ``settings.json`` records these. ``restart``: runs.csv is being replaced (``--force``), so nothing
+    is compared. Rows with no settings.json (made before it
     was written) are compared with nothing, and recorded from now on."""
-    new = json.loads(json.dumps({"command": command, "settings": settings, "files": file_hashes(files)},
+    new = json.loads(json.dumps({"command": command, "settings": settings, "files": file_hashes(files, base)},
                                 sort_keys=True, default=str))
     path = out_dir / SETTINGS
     old = None
