@@ -1,0 +1,178 @@
+"""The effects study's tables and figures, made from its ``runs.csv`` alone (``workbench effects-study``).
+
+Split from :mod:`workbench.loop.effects_study` (the study file, its runs and the running): a
+finished study's tables can be made again from its rows without running anything.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from workbench import io
+
+def _bool(s):
+    return s.astype(str).str.lower().isin(["true", "1"])
+
+
+#: the files write_tables makes (patterns of an io.output_set)
+TABLE_FILES = ["tables/*.csv", "plots/*.png"]
+
+
+def write_tables(runs_csv: Path, out_dir: Path, force: bool = False) -> None:
+    """The study's tables and figures from runs.csv alone, moved into place together (io.output_set)."""
+    outs = io.output_set(out_dir, TABLE_FILES, force=force, command="effects-study")
+    with outs:
+        _write_tables(runs_csv, outs)
+
+
+def _write_tables(runs_csv: Path, outs) -> None:
+    import pandas as pd
+
+    df = pd.read_csv(runs_csv)
+    if df.empty:
+        return
+    df["selected"] = df["selected"].fillna("")
+    df["n_selected"] = df["n_selected"].fillna(0).astype(int)
+    clean = df[df.role.isin(["clean", "calibration"])]
+    eff = df[df.role == "effect"].copy()
+
+    # false positives (clean data)
+    if not clean.empty:
+        g = clean.groupby(["role", "scenario", "noise_xy"], dropna=False)
+        fp = g.apply(lambda x: pd.Series({
+            "runs": len(x),
+            "false_positive_rate": float((x.n_selected > 0).mean()),
+            "verdict_not_none_rate": float((x.verdict != "none").mean()),
+            "verdict_unexplained_rate": float((x.verdict == "unexplained").mean()),
+            "max_delta_bic_q50": float(x.max_delta_bic.quantile(0.5)),
+            "max_delta_bic_q95": float(x.max_delta_bic.quantile(0.95)),
+            "max_delta_bic_max": float(x.max_delta_bic.max()),
+            "chi2dof_before_mean": float(x.chi2dof_before.mean()),
+            "base_fit_missed_rate": float((x.chi2_before > x.chi2_true_model + 1.0).mean()),
+            "wall_time_s_mean": float(x.wall_time_s.mean()),
+        }), include_groups=False).reset_index()
+        outs.write_csv("tables/false_positives.csv", fp)
+        grid = np.arange(0.0, 40.5, 1.0)
+        cal = []
+        for role, x in clean.groupby("role"):
+            m = x.max_delta_bic.to_numpy(dtype=float)
+            for t in grid:
+                cal.append({"role": role, "threshold": t, "runs": len(m), "rate_above": float(np.mean(m > t))})
+        outs.write_csv("tables/threshold_calibration.csv", pd.DataFrame(cal))
+
+    if not eff.empty:
+        eff["detected_b"] = _bool(eff["detected"])
+        eff["correct_b"] = _bool(eff["correct"])
+        eff["wrong_b"] = _bool(eff["wrong_effect"])
+        rows = []
+        for (e, size, nxy), x in eff.groupby(["effect", "size", "noise_xy"], dropna=False):
+            r = {"effect": e, "size": size, "params": x.params.iloc[0], "noise_xy": nxy, "runs": len(x),
+                 "detection_rate": float(x.detected_b.mean()), "correct_only_rate": float(x.correct_b.mean()),
+                 "wrong_effect_rate": float(x.wrong_b.mean()),
+                 "explained_rate": float((x.verdict == "explained").mean()),
+                 "unexplained_rate": float((x.verdict == "unexplained").mean()),
+                 "none_rate": float((x.verdict == "none").mean()),
+                 "true_delta_bic_median": float(pd.to_numeric(x[f"delta_bic.{e}"], errors="coerce").median()),
+                 "rms_before_m": float(x.rms_before_m.mean()), "rms_after_m": float(x.rms_after_m.mean()),
+                 "noise_rms_m": float(x.noise_rms_m.mean()),
+                 "rest_truth_error_before_m": float(pd.to_numeric(x.rest_truth_error_before_m,
+                                                                  errors="coerce").mean()),
+                 "rest_truth_error_after_m": float(pd.to_numeric(x.rest_truth_error_after_m,
+                                                                 errors="coerce").mean())}
+            for col in x.columns:
+                if col.startswith("err.") and x[col].notna().any():
+                    r[f"abs_{col}_median"] = float(x[col].abs().median())
+            rows.append(r)
+        outs.write_csv("tables/detection.csv", pd.DataFrame(rows))
+
+    # confusion: true effect (or clean) against what was selected
+    conf_rows = []
+    for _, r in df.iterrows():
+        truth = r.effect if isinstance(r.effect, str) and r.effect else "(clean)"
+        sel = r.selected if r.selected else ("(ambiguous)" if isinstance(r.get("ambiguous"), str)
+                                             and r.get("ambiguous") else "(none)")
+        conf_rows.append({"true": truth, "selected": sel})
+    conf = pd.crosstab(pd.DataFrame(conf_rows)["true"], pd.DataFrame(conf_rows)["selected"])
+    outs.write_csv("tables/confusion.csv", conf.reset_index())
+    _plots(df, eff, clean, conf, outs)
+
+
+def _plots(df, eff, clean, conf, outs) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not eff.empty:
+        labels, rates, colours = [], [], []
+        for (e, size, nxy), x in eff.groupby(["effect", "size", "noise_xy"]):
+            labels.append(f"{e} {size} @{nxy:g} m")
+            rates.append(x.correct_b.mean())
+            colours.append("tab:blue" if nxy == eff.noise_xy.min() else "tab:orange")
+        fig, ax = plt.subplots(figsize=(8, 0.3 * len(labels) + 1.5))
+        ax.barh(range(len(labels)), rates, color=colours)
+        ax.set_yticks(range(len(labels)), labels, fontsize=7)
+        ax.set_xlim(0, 1)
+        ax.set_xlabel("rate: the true effect, and only it, selected")
+        ax.set_title("Detection of an undeclared effect (per effect, size, noise)")
+        ax.grid(True, axis="x", alpha=0.4)
+        outs.save_figure("plots/detection_rate.png", fig)
+
+        fig, ax = plt.subplots(figsize=(6, 5))
+        for e, x in eff.groupby("effect"):
+            ax.loglog(x.rms_before_m, x.rms_after_m, "o", ms=4, label=e)
+        lim = [min(eff.rms_after_m.min(), eff.noise_rms_m.min()) * 0.8, eff.rms_before_m.max() * 1.2]
+        ax.plot(lim, lim, "k:", lw=0.8, label="no change")
+        ax.axhline(eff.noise_rms_m.min(), color="0.5", lw=0.8, ls="--", label="noise level (smallest)")
+        ax.set_xlabel("RMS position error before (m)")
+        ax.set_ylabel("after (m)")
+        ax.set_title("Error before and after the diagnosis")
+        ax.legend(fontsize=7)
+        outs.save_figure("plots/rms_before_after.png", fig)
+
+        errs = [c for c in eff.columns if c.startswith("err.")]
+        if errs:
+            fig, axes = plt.subplots(1, len(errs), figsize=(2.6 * len(errs), 3.2), squeeze=False)
+            for ax, col in zip(axes[0], errs):
+                x = eff[["effect", col]].dropna()
+                groups = [g[col].to_numpy() for _, g in x.groupby("effect")]
+                if groups:
+                    ax.boxplot(groups, tick_labels=[e for e, _ in x.groupby("effect")])
+                ax.set_title(col[4:], fontsize=8)
+                ax.tick_params(labelsize=6, rotation=45)
+                ax.axhline(0, color="0.5", lw=0.6)
+            fig.suptitle("Parameter recovery error (estimate - truth), where the effect was selected", fontsize=9)
+            fig.tight_layout()
+            outs.save_figure("plots/parameter_error.png", fig)
+
+    if not clean.empty:
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for role, x in clean.groupby("role"):
+            m = np.sort(x.max_delta_bic.to_numpy(dtype=float))
+            ax.step(m, 1.0 - np.arange(1, len(m) + 1) / len(m), where="post", label=f"{role} ({len(m)} runs)")
+        # the threshold the clean (validation) runs were judged with; calibration runs may predate it
+        thr = df[df.role != "calibration"].threshold.dropna()
+        thr = thr if len(thr) else df.threshold.dropna()
+        if len(thr):
+            ax.axvline(float(thr.iloc[0]), color="crimson", lw=1, label=f"threshold {float(thr.iloc[0]):g}")
+        ax.axhline(0.05, color="0.5", ls=":", lw=0.8, label="5 %")
+        ax.set_xlabel("largest delta-BIC over all candidates, clean data")
+        ax.set_ylabel("fraction of runs above")
+        ax.set_title("Clean data: how large delta-BIC gets without an effect")
+        ax.legend(fontsize=7)
+        ax.grid(True, alpha=0.4)
+        outs.save_figure("plots/clean_max_delta_bic.png", fig)
+
+    fig, ax = plt.subplots(figsize=(1.0 + 0.7 * conf.shape[1], 1.0 + 0.45 * conf.shape[0]))
+    ax.imshow(conf.to_numpy(), cmap="Blues")
+    ax.set_xticks(range(conf.shape[1]), conf.columns, rotation=60, ha="right", fontsize=7)
+    ax.set_yticks(range(conf.shape[0]), conf.index, fontsize=7)
+    for i in range(conf.shape[0]):
+        for j in range(conf.shape[1]):
+            ax.text(j, i, int(conf.iat[i, j]), ha="center", va="center", fontsize=7)
+    ax.set_xlabel("selected")
+    ax.set_ylabel("in the data")
+    ax.set_title("Confusion between effects", fontsize=9)
+    outs.save_figure("plots/confusion.png", fig)
