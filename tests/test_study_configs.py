@@ -48,6 +48,8 @@ EFFECTS_PROBES = [
     ("first_seed = 1000", "first_sed = 1000", "clean.first_sed: unknown key; did you mean 'first_seed'?"),
     # session 26: reported as the options --max-evals and --rate (which the command has not), or taken
     ("max_evals = 3000", "max_evals = 0", "study.toml: max_evals: must be a whole number from 1 to"),
+    ("noise_levels = [[0.03, 0.5], [0.10, 1.0]]", "noise_levels = [[0.00001, 0.5]]",   # the cases' sigmas
+     "noise_levels[0]: 1e-05 m is finer than any measurement"),
     ('scenario = "cases/diagnosis/rear-end-straight.toml"\nseeds = [1, 2, 3]\nsizes = [{ label = "4% along the street"',
      'scenario = "cases/diagnosis/intersection-spin.toml"\nseeds = [1, 2, 3]\nsizes = [{ label = "3% across"',
      "effects[1].sizes[0].label: '3% across' is used twice for this effect and scenario"),
@@ -147,6 +149,7 @@ SETTINGS_PROBES = [  # validate ran them (a repeat twice over, 10^8 starts or pr
     ("coverage.toml", "coverage", "data_dt = 0.0025", "data_dt = 1e-7", "data_dt: t_max / dt"),
     ("coverage.toml", "coverage", "data_dt = 0.0025", "data_dt = 0.02", "data_dt: 0.02 s is coarser than the fit's"),
     ("coverage.toml", "coverage", "starts = 4", "starts = 1000000", "starts: 1,000,000 least-squares starts"),
+    ("coverage.toml", "coverage", "noise = { xy = 0.03,", "noise = { xy = 0.00001,", "noise.xy: 1e-05 m is finer"),
     ("coverage-held.toml", "coverage", 'held = ["impact.x",', 'held = ["impact.x", "impact.x",',
      "held: a parameter is listed twice"),
 ]

@@ -124,6 +124,8 @@ def test_parse_effect_option():
     (["--effect", ":x=1"], ["expected NAME:PARAM=VALUE"]),
     (["--noise", "0"], ["--noise", "positive"]),
     (["--noise", "a,b"], ["--noise"]),
+    # session 26: the new case's sigmas below the loader's limits, then exit 1 ("does not load")
+    (["--noise", "0.00001,0.0001"], ["--noise", "1e-05 m is finer than any measurement"]),
     (["--rate", "0"], ["--rate"]),
 ])
 def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, args, words):

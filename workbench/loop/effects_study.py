@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from workbench import io
-from workbench.cases.schema import SEED_LIMIT, near, read_toml
+from workbench.cases.schema import SEED_LIMIT, near, read_toml, sigma_problem
 from workbench.errors import InputError, Problem
 # the tables and figures, made from runs.csv alone, live in effects_tables.py
 from workbench.loop.effects_tables import TABLE_FILES, write_tables
@@ -103,6 +103,9 @@ def load_study(path: str | Path) -> dict:
                                 "both positive"))
         levels = []
     study["noise_levels"] = [(float(a), float(b)) for a, b in levels]
+    for j, (a, b) in enumerate(study["noise_levels"]):   # they become the data's sigmas: the loader's limits
+        if msg := sigma_problem(a, "m") or sigma_problem(b, "deg"):
+            problems.append(Problem(file, f"noise_levels[{j}]", msg))
     if len(set(study["noise_levels"])) != len(study["noise_levels"]):
         problems.append(Problem(file, "noise_levels", "a noise level is listed twice (its runs would count twice)"))
     cases: dict[str, object] = {}

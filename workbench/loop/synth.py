@@ -138,6 +138,12 @@ def parse_noise_option(text: str) -> tuple[float, float]:
     if not all(math.isfinite(v) and v > 0 for v in values):
         raise InputError(f"{text!r}: noise levels must be positive and finite (they become the observations' "
                          "sigmas)", key="--noise")
+    from workbench.cases.schema import sigma_problem
+
+    bad = [m for v, u in zip(values, ("m", "deg")) if (m := sigma_problem(v, u))]
+    if bad:   # they become the new case's sigmas, which its loader holds to these limits (was exit 1 on 1e-5)
+        raise InputError(f"{text!r}: " + "; ".join(bad) + " (the noise becomes the observations' sigmas)",
+                         key="--noise")
     return values[0], values[1]
 
 

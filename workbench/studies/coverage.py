@@ -47,7 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from workbench import io, registry
-from workbench.cases.schema import Key, Walker, number, positive, read_toml, within
+from workbench.cases.schema import Key, Walker, number, positive, read_toml, sigma, within
 from workbench.errors import InputError, Problem
 from workbench.fit.posterior import DEFAULT_COORDS, DEFAULT_MOVES
 
@@ -66,8 +66,8 @@ SCHEMA = {
     "seed": Key("integer", default=0, check=lambda v: None if v >= 0 else "must not be negative"),
     "data_dt": Key("number", required=True, check=positive),
     "noise": Key("table", required=True, schema={
-        "xy": Key("number", required=True, check=positive),
-        "yaw_deg": number(required=True, check=positive, to="yaw_deg", convert=False)}),   # kept in degrees
+        "xy": Key("number", required=True, check=sigma("m")),   # the synthetic cases' sigmas: the loader's limits
+        "yaw_deg": number(required=True, check=sigma("deg"), to="yaw_deg", convert=False)}),   # kept in degrees
     "walkers": Key("integer"),
     "steps": Key("integer", default=1500),
     "burn": Key("integer", default=500),
