@@ -277,11 +277,14 @@ def test_validate_writes_the_table(tmp_path, capsys):
     writes tables/validation.csv with the contract's columns, one row per vehicle, and
     validation.json, and prints the summary table (a line per speed) with its warnings (this fit is
     far above its noise: "model inadequate"); `--resume` reuses the finished task (the table comes
-    out byte for byte the same, nothing is run), and a task file from other settings is run
-    again; a bad configuration exits 2 naming the file and key."""
+    out byte for byte the same, nothing is run), and a task file from other settings, or from the
+    case before an edit (session 26: it printed the old speeds), is run again; a bad configuration
+    exits 2 naming the file and key."""
+    case = tmp_path / "ricsac-7.toml"
+    case.write_bytes(CASES["RICSAC-7"].read_bytes())
     cfg = tmp_path / "v.toml"
     cfg.write_text(f"""name = "v-small"
-cases = ["{CASES['RICSAC-7'].as_posix()}"]
+cases = ["{case.as_posix()}"]
 tire_models = ["gim"]
 starts = 0
 speed_scan = 0
@@ -310,6 +313,9 @@ diagnose = false
     assert "resuming: 1 of 1 tasks already done" in capsys.readouterr().err
     assert (out / "tables" / "validation.csv").read_bytes() == csv_before
     cfg.write_text(cfg.read_text().replace("refit_evals = 200", "refit_evals = 201"))
+    assert main(["validate", str(cfg), "--out", str(out), "--resume"]) == 0
+    assert "resuming: 0 of 1 tasks already done" in capsys.readouterr().err
+    case.write_text(case.read_text() + "\n# an edit of the case\n")
     assert main(["validate", str(cfg), "--out", str(out), "--resume"]) == 0
     assert "resuming: 0 of 1 tasks already done" in capsys.readouterr().err
     bad = tmp_path / "bad.toml"

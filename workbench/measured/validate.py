@@ -44,6 +44,7 @@ from workbench.cases.case import load_case
 from workbench.cases.schema import Key, Walker, every, listed_once, nonnegative, read_toml, within
 from workbench.errors import InputError, Problem
 from workbench.studies.execution import die_with_parent, local_workers
+from workbench.studies.settings import file_hashes
 
 COLUMNS = [
     "case", "tire_model", "vehicle", "speed_parameter", "speed_measured_kmh", "speed_estimated_kmh",
@@ -442,7 +443,10 @@ def run_validation(config: str | Path, out: str | Path | None = None, workers: i
               "max_evals": cfg["max_evals"], "starts": cfg["starts"], "speed_scan": cfg["speed_scan"],
               "profile_steps": cfg["profile_steps"],
               "refit_evals": cfg["refit_evals"], "diagnose": cfg["diagnose"],
-              "diagnosis_max_evals": cfg["diagnosis_max_evals"]}
+              "diagnosis_max_evals": cfg["diagnosis_max_evals"],
+              # the case's contents (and its trajectory's, its alternatives'): a --resume after an edit of
+              # the data reran nothing and printed the old speeds (session 26)
+              "files": file_hashes([p], Path(p).parent)}
              for p in cfg["case_paths"] for t in cfg["tire_models"]]
     say = progress or (lambda msg: None)
     results: list[dict | None] = [_finished(out_dir, t) if resume else None for t in tasks]

@@ -39,13 +39,16 @@ def file_hashes(paths, base: Path) -> dict[str, str]:
         if not p.is_file():
             continue
         out[os.path.relpath(p, base)] = hashlib.sha256(p.read_bytes()).hexdigest()
-        if p.suffix == ".toml":
+        if p.suffix == ".toml":   # the files a case reads are part of it: its trajectory and alternatives
             try:
-                traj = tomllib.loads(p.read_text(encoding="utf-8-sig")).get("observations", {}).get("trajectory")
+                d = tomllib.loads(p.read_text(encoding="utf-8-sig"))
             except (ValueError, OSError):
-                traj = None
-            if isinstance(traj, dict) and isinstance(traj.get("file"), str):
-                out.update(file_hashes([p.parent / traj["file"]], base))
+                d = {}
+            traj = d.get("observations", {}).get("trajectory") if isinstance(d.get("observations"), dict) else None
+            named = [traj.get("file")] if isinstance(traj, dict) else []
+            alts = d.get("alternatives")
+            named += [a.get("case") for a in alts if isinstance(a, dict)] if isinstance(alts, list) else []
+            out.update(file_hashes([p.parent / f for f in named if isinstance(f, str) and p.parent / f != p], base))
     return out
 
 
