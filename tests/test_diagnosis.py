@@ -324,6 +324,17 @@ def test_cli_diagnose_bad_input_exits_2(tmp_path, capsys, args, words):
     assert sorted(p.name for p in out.iterdir()) == ["keep.txt"]
 
 
+def test_candidates_the_case_declares_already_exit_2(tmp_path, capsys):
+    """Probe (session 26): `--candidates road_grade` on a case that declares a road grade tried
+    nothing ("candidates": []) and still gave a verdict, exit 0. Now exit 2 before the base fit."""
+    case = tmp_path / "declared.toml"
+    case.write_text(SPIN.read_text() + '\n[[effects]]\nname = "road_grade"\ngrade_percent = 0.0\ndirection_deg = 0.0\n')
+    assert main(["diagnose", str(case), "--out", str(tmp_path / "d"), "--quiet", "--candidates", "road_grade"]) == 2
+    err = capsys.readouterr().err
+    assert "--candidates: road_grade: the case declares it already" in err, err
+    assert not (tmp_path / "d").exists()
+
+
 def test_cli_diagnose_bad_case_file_exits_2(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text(SPIN.read_text().replace("mass = 1350.0", "mass = -1.0"))

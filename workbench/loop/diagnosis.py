@@ -129,6 +129,11 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
         if unknown:
             raise InputError(f"unknown effect {unknown[0]!r}" + registry.suggest(unknown[0], known),
                              key="--candidates")
+        declared = {e.name for e in case.effects}
+        if all(n in declared for n in candidates):   # nothing left to try: a verdict from no candidate at all
+            raise InputError(f"{', '.join(candidates)}: the case declares {'it' if len(candidates) == 1 else 'them'} "
+                             "already (fitted with the base model), so there is nothing to try; name effects the "
+                             "case lacks, or leave the option out", key="--candidates")
     base, info = fit_base(case, tire, estimator, seed, max_evals)
     original = base
     say(f"base fit: chi2 {base.chi2:.1f} for {base.n} residuals, {base.k} parameters")
@@ -136,6 +141,9 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
     exclude = set() if candidates is None else set(known) - set(candidates)
     effects, skip_notes = candidate_effects(case, exclude)
     notes += skip_notes
+    if candidates is not None and not effects:
+        raise InputError("none of the effects named can be tried on this case: " + "; ".join(skip_notes),
+                         key="--candidates")
     if candidates is not None:
         notes.append("candidates restricted to " + ", ".join(f"`{n}`" for n in candidates))
     obs = case.observations
