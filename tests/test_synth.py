@@ -127,6 +127,7 @@ def test_parse_effect_option():
     # session 26: the new case's sigmas below the loader's limits, then exit 1 ("does not load")
     (["--noise", "0.00001,0.0001"], ["--noise", "1e-05 m is finer than any measurement"]),
     (["--rate", "0"], ["--rate"]),
+    (["--rate", "0.01"], ["--rate", "make no sample in the"]),   # session 26: exit 1, a case with no rows
 ])
 def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, args, words):
     """Bad --effect / --noise / --rate: exit 2, the option and the fault named, no file written."""

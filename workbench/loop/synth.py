@@ -246,6 +246,10 @@ def make_synthetic(case: Case, effects: list[EffectSpec], sigma_xy: float, sigma
         raise InputError(f"{rate:g} samples per second over the {float(t_end.max()):.3g} s the vehicles move is "
                          f"{n_samples:,} tracked samples per vehicle, over the work budget of {MAX_STEPS:,}; "
                          f"lower the rate", key="--rate")
+    if n_samples == 0:   # (a case with a header and no rows was written, and then refused: exit 1)
+        span = float(t_end.max())
+        raise InputError(f"{rate:g} samples per second make no sample in the {span:.3g} s the vehicles move"
+                         + (f"; at least {1.0 / span:.3g} are needed" if span > 0 else ""), key="--rate")
     times = np.round(np.arange(1, n_samples + 1) / rate, 9)
     out = model.simulate(x, times, dt=dt)
     rng = np.random.default_rng(seed)
