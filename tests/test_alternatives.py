@@ -161,6 +161,9 @@ def test_members_with_other_sigmas_are_compared_by_likelihood_not_chi2(tmp_path)
     ([{"name": "case", "case": "shifted.toml", "prior": 0.5}], "alternatives[0].name", "is taken"),
     ([{"name": "a", "case": "shifted.toml", "prior": 1.5}], "alternatives[0].prior", "must be in (0, 1)"),
     ([{"name": "a", "case": "case.toml", "prior": 0.5}], "alternatives[0].case", "not this one"),
+    # session 26: one file listed twice was fitted twice, its reading carrying both priors
+    ([{"name": "a", "case": "shifted.toml", "prior": 0.3}, {"name": "b", "case": "shifted.toml", "prior": 0.3}],
+     "alternatives[1].case", "shifted.toml is alternatives[0] already"),
 ])
 def test_bad_alternatives_are_refused_with_file_and_key(tmp_path, capsys, alts, key, message):
     path = _write_cases(tmp_path, alts)

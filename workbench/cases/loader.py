@@ -457,7 +457,7 @@ def _check_alternatives(w: Walker, path: Path, name: str, alternatives: list[dic
     """[[alternatives]]: unique names (not the case's own), existing files other than this one,
     priors that leave the case's own configuration a positive prior. The alternative files are
     read where they are used (workbench.fit.alternatives), each checked as a case of its own."""
-    out, seen = [], {name: "the case's own name"}
+    out, seen, files = [], {name: "the case's own name"}, {}
     for i, a in enumerate(alternatives):
         where = f"alternatives[{i}]"
         if a["name"] is not None:
@@ -467,12 +467,15 @@ def _check_alternatives(w: Walker, path: Path, name: str, alternatives: list[dic
         file = None
         if a["case"] is not None:
             file = (path.parent / a["case"]).resolve()
-            if not file.is_file():
-                w.add(f"{where}.case", f"no such file: {file}")
+            problem = (f"no such file: {file}" if not file.is_file() else
+                       "an alternative must be another case file, not this one" if file == path.resolve() else
+                       f"{file.name} is {files[file]} already: one reading twice would count its prior twice"
+                       if file in files else None)
+            if problem:
+                w.add(f"{where}.case", problem)
                 file = None
-            elif file == path.resolve():
-                w.add(f"{where}.case", "an alternative must be another case file, not this one")
-                file = None
+            else:
+                files[file] = where
         if a["name"] is not None and file is not None and a["prior"] is not None:
             out.append(Alternative(name=a["name"], path=file, prior=float(a["prior"])))
     total = sum(a["prior"] for a in alternatives if a["prior"] is not None)
