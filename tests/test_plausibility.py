@@ -341,6 +341,18 @@ def test_a_sigma_of_metres_is_warned_of(tmp_path):
         assert any("observations.rest (A): sigma_xy 30 m is above 2 m" in w for w in warns) is expected, warns
 
 
+def test_the_paper_objective_on_a_tracked_case_says_what_it_leaves_out(tmp_path):
+    """Probe (session 26): `estimate --objective paper` on the one-vehicle slide fitted its 3 rest
+    numbers (5 unknowns) and left its 15 tracked samples unread, 0 warnings. Now result.json says so;
+    with the default (wls) there is no such warning."""
+    case = ROOT / "experiments" / "cases" / "one-vehicle" / "single-car-slide.toml"
+    for objective, expected in (("paper", True), ("wls", False)):
+        out = tmp_path / objective
+        assert main(["estimate", str(case), "--objective", objective, "--max-evals", "100", "--out", str(out)]) == 0
+        warns = json.loads((out / "result.json").read_text())["warnings"]
+        assert any("the case's tracked trajectory is not used" in w for w in warns) is expected, warns
+
+
 def test_every_limit_contains_its_plausible_range():
     """Declarations are consistent: the plausible range lies inside the physical limit, so a value
     never warns as implausible after passing as physical while it is outside the limit."""

@@ -80,6 +80,14 @@ class Fit:
             bad = adequacy.inadequacy_warning(float(self.result.fun), self.problem.n_residuals, len(x))
             fit += [bad] if bad else []
         fit += adequacy.start_warnings(self.problem.names, self.problem.model.x0, self.problem.model.bounds())
+        obs = case.observations
+        unused = [what for what, there in (("tracked trajectory", obs is not None and obs.trajectory is not None),
+                                           ("delta-v", obs is not None and bool(obs.delta_v)),
+                                           ("priors", bool(case.priors)))
+                  if there and self.problem.objective_name == "paper"]
+        if unused:   # (a one-vehicle slide fitted 3 rest numbers for 5 unknowns, 15 tracked samples unread)
+            fit.append(f"the paper objective uses the rest positions alone: the case's {' and '.join(unused)} "
+                       f"{'is' if len(unused) == 1 else 'are'} not used (the wls objective uses them)")
         fit += adequacy.bound_warnings(self.problem.names, x, self.problem.model.bounds(), case)
         if case.observations is not None and case.observations.rest:
             fit += adequacy.rest_miss_warnings(case, self.rest_error())
