@@ -128,6 +128,8 @@ def test_parse_effect_option():
     (["--noise", "0.00001,0.0001"], ["--noise", "1e-05 m is finer than any measurement"]),
     (["--rate", "0"], ["--rate"]),
     (["--rate", "0.01"], ["--rate", "make no sample in the"]),   # session 26: exit 1, a case with no rows
+    # session 26: clean data listed as holding the effect (a steering change long after both cars stop)
+    (["--effect", "steering_change:time_s=19.9,steer_deg=30"], ["--effect", "changes nothing in these data"]),
 ])
 def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, args, words):
     """Bad --effect / --noise / --rate: exit 2, the option and the fault named, no file written."""
@@ -140,3 +142,13 @@ def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, args, words):
         assert w in err
     assert "Traceback" not in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_summary_names_the_effects_the_case_declares(tmp_path, capsys):
+    """Probe (session 26): synth from a case that declares a road grade said "effects in the data:
+    none (clean data)", though the grade made the data. The summary names it as declared."""
+    case = tmp_path / "graded.toml"
+    case.write_text(SPIN.read_text() + '\n[[effects]]\nname = "road_grade"\ngrade_percent = 4.0\ndirection_deg = 0.0\n')
+    assert main(["synth", str(case), "--noise", "0.03,0.5", "--rate", "10", "--seed", "3",
+                 "--out", str(tmp_path / "new.toml")]) == 0
+    assert "effects in the data: road_grade (declared in the case)" in capsys.readouterr().out

@@ -160,7 +160,16 @@ def synth_lines(case_file: Path) -> tuple[list[str], list[str]]:
     t = _read(truth_file)
     n_rows = max(0, sum(1 for _ in traj_file.open(encoding="utf-8")) - 1)
     effects = t.get("effects") or []
-    names = ", ".join(e.get("name", "?") if isinstance(e, dict) else str(e) for e in effects) or "none (clean data)"
+    names = ", ".join(e.get("name", "?") if isinstance(e, dict) else str(e) for e in effects)
+    import tomllib
+
+    try:   # the case's own [[effects]] are in the data too (they stay declared in the new case)
+        declared = [e.get("name", "?") for e in tomllib.loads(case_file.read_text(encoding="utf-8")).get("effects", [])]
+    except (OSError, ValueError):
+        declared = []
+    if declared:
+        names = ", ".join(filter(None, [names, f"{', '.join(declared)} (declared in the case)"]))
+    names = names or "none (clean data)"
     lines = [f"synth {t.get('case', stem)}: {n_rows} tracked samples, effects in the data: {names}"]
     lines.append(f"wrote {case_file}, {traj_file.name}, {truth_file.name} (beside it)")
     return lines, []

@@ -217,6 +217,18 @@ def zone_across_a(case: Case, friction: float = 0.45) -> tuple[dict[str, float],
     return {"x": float(p[0]), "y": float(p[1]), "normal_deg": float(deg), "friction": friction}, a_reach
 
 
+def changes_nothing(case: Case, effects: list[EffectSpec], tire: str, dt: float | None) -> bool:
+    """Whether ``effects`` added to ``case`` leave every rest position and rest time as without them
+    (within 1e-9: a run with an effect takes the scalar path, one without the lanes, 1e-12 apart)."""
+    with_effects, _ = declare_effects(case, effects)
+    values = base_values(case)
+    names = list(values)
+    x = np.array([[values[n] for n in names]])
+    a, b = (CaseModel(c, tire, names).simulate(x, dt=dt) for c in (with_effects, case))
+    same_time = np.allclose(np.nan_to_num(a.t_rest, nan=-1.0), np.nan_to_num(b.t_rest, nan=-1.0), rtol=0, atol=1e-9)
+    return bool(same_time and np.allclose(a.rest, b.rest, rtol=0, atol=1e-9))
+
+
 def make_synthetic(case: Case, effects: list[EffectSpec], sigma_xy: float, sigma_yaw_deg: float, rate: float,
                    seed: int, tire: str = "gim", dt: float | None = None) -> Synthetic:
     """Simulate ``case`` with ``effects`` added and sample noisy observations (see the module docstring).
@@ -419,6 +431,11 @@ def synth(case_path: str, effects: list[str], noise: str, rate: float, seed: int
         raise InputError("the case has no [parameters] (a synthetic case is made to be estimated)",
                          file=str(case.path), key="parameters")
     syn = make_synthetic(case, specs, sigma_xy, sigma_yaw, float(rate), seed, tire, dt)
+    if specs and changes_nothing(case, specs, tire, dt):
+        # (a steering change at 15 s, after the car had stopped at 3.9 s, was listed as in the data)
+        raise InputError(f"{', '.join(e.name for e in specs)}: the effect changes nothing in these data (every rest "
+                         "position and time as without it, within 1 nm: it acts after the vehicles stop, or where "
+                         "they do not go); the data would be clean data listed as holding it", key="--effect")
     name = SLUG_RE.sub("-", stem).strip("-") or "synthetic"
     text = case_toml(Path(case_path).read_text(encoding="utf-8-sig"), syn, name, traj_name, truth_name, Path(case_path))
     truth = {"case": name, **syn.truth, "provenance": io.provenance(case.sha256)}
