@@ -729,3 +729,15 @@ def test_a_librarys_warning_is_one_line_in_the_commands_format(monkeypatch, caps
     err = capsys.readouterr().err
     assert "workbench plugins: warning: UserWarning from tests/test_safety.py: a library says something" in err, err
     assert err.count("\n") == 1 and warnings.showwarning is before
+
+
+def test_a_wheel_between_wheels_exits_2(tmp_path, capsys):
+    """Probe (session 26): a locked wheel `wheel = 2.5` was rounded to wheel 3 without a word (the
+    wheel is a category written as a number; ParamSpec.whole). Exit 2 naming the key."""
+    case = tmp_path / "lw.toml"
+    case.write_text(CASE.read_text() + '\n[[effects]]\nname = "locked_wheel"\nvehicle = "A"\nwheel = 2.5\n'
+                    'friction_ratio = 1.0\n')
+    code, err = cli(capsys, "simulate", case, "--out", tmp_path / "o")
+    assert code == 2 and "effects[0].wheel: must be a whole number from 1 to 4" in err, err
+    case.write_text(case.read_text().replace("wheel = 2.5", "wheel = 3.0"))
+    assert cli(capsys, "simulate", case, "--out", tmp_path / "o")[0] == 0

@@ -130,6 +130,7 @@ def test_parse_effect_option():
     (["--rate", "0.01"], ["--rate", "make no sample in the"]),   # session 26: exit 1, a case with no rows
     # session 26: clean data listed as holding the effect (a steering change long after both cars stop)
     (["--effect", "steering_change:time_s=19.9,steer_deg=30"], ["--effect", "changes nothing in these data"]),
+    (["--effect", "locked_wheel:wheel=2.5"], ["--effect", "must be a whole number from 1 to 4"]),
 ])
 def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, args, words):
     """Bad --effect / --noise / --rate: exit 2, the option and the fault named, no file written."""

@@ -16,6 +16,7 @@ class ParamSpec:
     ``quantity``: a quantity of ``workbench.cases.plausibility.QUANTITIES`` whose
     physical limit and plausible range apply (their messages and warnings), for
     a parameter that is one (Ishikawa's restitutions); "" for ``bounds`` alone.
+    ``whole``: a category written as a number (which wheel), so only whole numbers are valid.
     """
 
     name: str
@@ -26,6 +27,7 @@ class ParamSpec:
     per_load: bool = False
     quantity: str = ""
     plausible: tuple[float, float] | None = None
+    whole: bool = False
 
     def plausible_range(self) -> tuple[float, float]:
         return self.plausible if self.plausible is not None else self.bounds
@@ -39,6 +41,8 @@ class ParamSpec:
         lo, hi = self.bounds
         if not lo <= value <= hi:
             return f"{value!r} is outside the valid range [{lo}, {hi}] {self.unit}"
+        if self.whole and not float(value).is_integer():   # (2.5 was rounded to a wheel without a word)
+            return f"must be a whole number from {lo:g} to {hi:g} (a category, not a quantity), not {value!r}"
         return None
 
 

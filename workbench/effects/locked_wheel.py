@@ -23,7 +23,7 @@ left), body-fixed, growing with the load on that axle. The locked wheel's
 side force is left to the axle's tyre model.
 
 Which wheel, ``wheel``: 1 front-left, 2 front-right, 3 rear-left, 4 rear-right.
-It is a category written as a number (rounded to the nearest wheel), not a
+It is a category written as a number (a whole number; 2.5 is exit 2), not a
 quantity to estimate: vary it by declaring the effect once per wheel, not
 under ``[parameters]``.
 
@@ -94,7 +94,8 @@ EFFECT = Effect(
                 "with its yaw moment",
     params=(
         ParamSpec("wheel", "1", 1.0, (1.0, 4.0),
-                  "which wheel: 1 front-left, 2 front-right, 3 rear-left, 4 rear-right (a category, rounded)"),
+                  "which wheel: 1 front-left, 2 front-right, 3 rear-left, 4 rear-right (a category: 1, 2, 3 or 4)",
+                  whole=True),
         ParamSpec("friction_ratio", "1", 1.0, (0.0, 1.5),
                   "locked wheel's sliding friction over the axle's peak friction (0 switches it off)",
                   plausible=(0.3, 1.2)),
