@@ -711,6 +711,7 @@ def test_a_librarys_warning_is_one_line_in_the_commands_format(monkeypatch, caps
     """Probe (session 26): warnings of numpy, matplotlib and corner reached stderr raw (a file path, a
     line number and the source line, outside the `workbench CMD: warning:` format). Inside a command
     they are one line in that format; after it Python's own display is back."""
+    import logging
     import warnings
 
     import workbench.cli as cli_module
@@ -719,6 +720,7 @@ def test_a_librarys_warning_is_one_line_in_the_commands_format(monkeypatch, caps
 
     def noisy(args):
         warnings.warn("a library says something", UserWarning)
+        logging.warning("Too few points to create valid contours")   # as corner logs it
         return plain(args)
 
     monkeypatch.setattr(cli_module, "_cmd_plugins", noisy)
@@ -728,7 +730,8 @@ def test_a_librarys_warning_is_one_line_in_the_commands_format(monkeypatch, caps
         assert main(["plugins"]) == 0
     err = capsys.readouterr().err
     assert "workbench plugins: warning: UserWarning from tests/test_safety.py: a library says something" in err, err
-    assert err.count("\n") == 1 and warnings.showwarning is before
+    assert "workbench plugins: warning: root: Too few points to create valid contours" in err, err
+    assert "WARNING:root" not in err and err.count("\n") == 2 and warnings.showwarning is before
 
 
 def test_a_wheel_between_wheels_exits_2(tmp_path, capsys):

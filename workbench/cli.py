@@ -500,6 +500,13 @@ def main(argv: list[str] | None = None) -> int:
               f"{Path(filename).parent.name}/{Path(filename).name}: {message}", file=sys.stderr)
 
     shown, warnings.showwarning = warnings.showwarning, show
+    # a library's logging warning too (corner: "Too few points to create valid contours"), one line each
+    import logging
+
+    logged = logging.StreamHandler(sys.stderr)
+    logged.setFormatter(logging.Formatter(f"workbench {args.command}: warning: %(name)s: %(message)s"))
+    logged.setLevel(logging.WARNING)
+    logging.getLogger().addHandler(logged)
     from workbench import errors
 
     errors.COMMAND = args.command
@@ -523,6 +530,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     finally:
         warnings.showwarning, errors.COMMAND = shown, ""
+        logging.getLogger().removeHandler(logged)
 
 
 if __name__ == "__main__":
