@@ -153,3 +153,32 @@ def test_the_summary_names_the_effects_the_case_declares(tmp_path, capsys):
     assert main(["synth", str(case), "--noise", "0.03,0.5", "--rate", "10", "--seed", "3",
                  "--out", str(tmp_path / "new.toml")]) == 0
     assert "effects in the data: road_grade (declared in the case)" in capsys.readouterr().out
+
+
+def test_an_effect_on_one_vehicle(tmp_path, capsys):
+    """Probe (session 26): `--effect locked_wheel:vehicle=B` was refused ("not a number"), so a
+    synthetic locked wheel always acted on both cars. `vehicle=ID` puts it on one, as an [[effects]]
+    entry's `vehicle`. Reference: after the impact the two cars move independently (no contact), so
+    A's rest position is the clean one (to 1e-9 m: the run with an effect takes the scalar path,
+    the clean one the lanes, 1e-12 apart) while B's moves by centimetres or more; truth.json
+    records the vehicle. An unknown id and `road_grade:` (nothing after the colon, once taken at
+    the defaults) are exit 2."""
+    from workbench.loop.synth import base_values, declare_effects, parse_effect_option
+    from workbench.physics.model import CaseModel
+
+    case = load_case(SPIN)
+    with_effect, decls = declare_effects(case, [parse_effect_option("locked_wheel:vehicle=B,wheel=3")])
+    assert decls[0].vehicle == "B"
+    values = base_values(case)
+    names = list(values)
+    x = np.array([[values[n] for n in names]])
+    locked, clean = (CaseModel(c, "gim", names).simulate(x).rest[0] for c in (with_effect, case))
+    assert np.allclose(locked[0], clean[0], rtol=0, atol=1e-9)
+    assert np.hypot(*(locked[1, :2] - clean[1, :2])) > 0.01
+    code, out = synth_cli(tmp_path, "--effect", "locked_wheel:vehicle=B,wheel=3")
+    assert code == 0
+    assert json.loads((tmp_path / "new.truth.json").read_text())["effects"][0]["vehicle"] == "B"
+    capsys.readouterr()
+    for bad, needle in (("locked_wheel:vehicle=C", "no vehicle has id 'C'"), ("road_grade:", "nothing after ':'")):
+        assert synth_cli(tmp_path, "--effect", bad, name="x.toml")[0] == 2
+        assert needle in capsys.readouterr().err

@@ -86,14 +86,16 @@ def check_effect_params(name: str, params: dict[str, float], key: str = "--effec
 
 
 def parse_effect_option(text: str) -> EffectSpec:
-    """``NAME`` or ``NAME:PARAM=VALUE,PARAM=VALUE`` (declared units) -> EffectSpec, checked.
+    """``NAME`` or ``NAME:PARAM=VALUE,PARAM=VALUE`` (declared units; ``vehicle=ID`` puts it on one
+    vehicle, as an [[effects]] entry's ``vehicle``) -> EffectSpec, checked.
 
     >>> parse_effect_option("road_grade:grade_percent=5,direction_deg=90")  # doctest: +SKIP
     EffectSpec(name='road_grade', params={'grade_percent': 5.0, 'direction_deg': 90.0})
     """
     key = "--effect"
-    name, _, rest = str(text).partition(":")
+    name, colon, rest = str(text).partition(":")
     name = name.strip()
+    vehicle = None
     if not name:
         raise InputError(f"{text!r}: expected NAME:PARAM=VALUE,... (e.g. road_grade:grade_percent=5,"
                          "direction_deg=90)", key=key)
@@ -104,6 +106,9 @@ def parse_effect_option(text: str) -> EffectSpec:
         pname = pname.strip()
         if not sep or not pname:
             problems.append(Problem("", key, f"{text!r}: {item!r} is not PARAM=VALUE"))
+            continue
+        if pname == "vehicle":   # the one vehicle it acts on, as an [[effects]] entry's (was "not a number")
+            vehicle = value.strip() or None
             continue
         try:
             v = float(value)
@@ -117,11 +122,12 @@ def parse_effect_option(text: str) -> EffectSpec:
             problems.append(Problem("", key, f"{text!r}: {pname!r} is given twice"))
             continue
         params[pname] = v
-    if rest and not params and not problems:
+    if colon and not params and vehicle is None and not problems:   # (``road_grade:`` was taken at its defaults)
         problems.append(Problem("", key, f"{text!r}: nothing after ':' (give PARAM=VALUE,... or just the name)"))
     if problems:
         raise InputError(problems)
-    return check_effect_params(name, params, key)
+    spec = check_effect_params(name, params, key)
+    return EffectSpec(spec.name, spec.params, vehicle)
 
 
 def parse_noise_option(text: str) -> tuple[float, float]:
@@ -153,6 +159,9 @@ def declare_effects(case: Case, effects: list[EffectSpec], key: str = "--effect"
     decls = []
     for spec in effects:
         effect = load_effect(spec.name, key)
+        if spec.vehicle is not None and spec.vehicle not in case.vehicle_ids:
+            raise InputError(f"{spec.name}: no vehicle has id {spec.vehicle!r} (vehicles: "
+                             f"{', '.join(case.vehicle_ids)})", key=key)
         for attr in effect.requires:
             missing = [v.id for v in case.vehicles if getattr(v, attr) is None]
             if missing:
