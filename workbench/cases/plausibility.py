@@ -233,13 +233,10 @@ def check_case(case) -> list[tuple[str, str]]:
     return out + observation_problems(case) + budget_problems(case, case.dt) + approach_problems(case)[0]
 
 
-#: an observation's sigma above these is allowed but warned of: position (m), angle (deg); a survey,
-#: a tracker or a video gives centimetres and degrees, and 30 m is most often centimetres typed as metres
-SIGMA_PLAUSIBLE = {"xy": 2.0, "yaw_deg": 20.0}
-
-
 def sigma_warnings(case) -> list[str]:
-    """Rest and tracked sigmas above SIGMA_PLAUSIBLE (within schema.SIGMA_LIMITS, so not refused)."""
+    """Rest and tracked sigmas above schema.SIGMA_PLAUSIBLE (within its SIGMA_LIMITS, so not refused)."""
+    from .schema import SIGMA_PLAUSIBLE
+
     obs, out = case.observations, []
     if obs is None:
         return out
@@ -248,10 +245,10 @@ def sigma_warnings(case) -> list[str]:
         tr = obs.trajectory
         rows.append(("observations.trajectory", float(np.max(tr.sigma_xy)), float(np.degrees(np.max(tr.sigma_yaw)))))
     for where, xy, yaw in rows:
-        if xy > SIGMA_PLAUSIBLE["xy"]:
-            out.append(f"{where}: sigma_xy {xy:g} m is above {SIGMA_PLAUSIBLE['xy']:g} m (centimetres typed as metres?)")
-        if yaw > SIGMA_PLAUSIBLE["yaw_deg"]:
-            out.append(f"{where}: sigma_yaw_deg {yaw:g} is above {SIGMA_PLAUSIBLE['yaw_deg']:g} deg")
+        if xy > SIGMA_PLAUSIBLE["m"]:
+            out.append(f"{where}: sigma_xy {xy:g} m is above {SIGMA_PLAUSIBLE['m']:g} m (centimetres typed as metres?)")
+        if yaw > SIGMA_PLAUSIBLE["deg"]:
+            out.append(f"{where}: sigma_yaw_deg {yaw:g} is above {SIGMA_PLAUSIBLE['deg']:g} deg")
     return out
 
 

@@ -133,6 +133,9 @@ SEED_LIMIT = 2 ** 63
 #: measures (and a residual over 1e-300 m overflowed to inf: "no candidate could be evaluated"); an
 #: observation more uncertain than the upper one says nothing and should be left out
 SIGMA_LIMITS = {"m": (1e-4, 1e3), "deg": (1e-3, 180.0), "km/h or mph": (1e-2, 300.0)}
+#: ... and above these an observation's sigma is allowed but warned of (plausibility.sigma_warnings):
+#: a survey, tracker or video gives centimetres and degrees; 30 m is most often centimetres typed as metres
+SIGMA_PLAUSIBLE = {"m": 2.0, "deg": 20.0}
 
 
 def sigma_problem(v: float, unit: str) -> str | None:

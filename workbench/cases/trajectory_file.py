@@ -184,9 +184,8 @@ def read_trajectory(w: Walker, case_path: Path, d: dict, vehicle_ids: list[str],
             if not math.isfinite(x):
                 bad(line, f"column {c!r}: {_shown(cell)} is not a finite number")
                 ok = False
-            elif c in TRAJECTORY_SIGMAS and sigma_problem(x, "m" if c == "sigma_xy" else "deg"):
-                bad(line, f"column {c!r}: a standard deviation "
-                          + sigma_problem(x, "m" if c == "sigma_xy" else "deg"))
+            elif c in TRAJECTORY_SIGMAS and (msg := sigma_problem(x, "m" if c == "sigma_xy" else "deg")):
+                bad(line, f"column {c!r}: a standard deviation {msg}")
                 ok = False
             elif c == "t" and not (0 <= x <= (t_max if t_max is not None else math.inf)):
                 bad(line, f"column 't': time {x:g} s is outside the simulated span, 0 to "

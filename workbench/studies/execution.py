@@ -162,7 +162,7 @@ def warn_while_no_workers(client, stop, where: str, every: float = DASK_NO_WORKE
     the scheduler has no worker. Why: a remote scheduler whose workers are gone (or not yet started,
     as an adaptive cluster starts them only once tasks arrive) holds the tasks without a word, and the
     run waited in silence; a deadline would end an adaptive cluster's legitimate wait, so it warns."""
-    say = say or (lambda msg: print(msg, file=sys.stderr, flush=True))
+    say = say or warn   # "workbench run: warning: ...", as every warning of the work
     waited = 0.0
     while not stop.wait(every):
         waited += every
@@ -171,7 +171,7 @@ def warn_while_no_workers(client, stop, where: str, every: float = DASK_NO_WORKE
         except Exception:  # the client is closing: nothing left to watch
             return
         if n == 0:
-            say(f"warning: waiting {waited:.0f} s: the Dask scheduler at {where} has no worker, so no run "
+            say(f"waiting {waited:.0f} s: the Dask scheduler at {where} has no worker, so no run "
                 "can start; start workers for it, or stop this run (Ctrl-C) and use --executor local")
         else:
             waited = 0.0
