@@ -217,6 +217,20 @@ def test_rest_positions_only_cannot_detect_anything(diagnoses):
     assert "Nothing can be detected here" in diagnoses["rest-only"]["report"]
 
 
+def test_an_exact_fit_of_too_few_data_locates_no_residual(diagnoses, tmp_path):
+    """With no degrees of freedom the fit is exact (chi2 near 0): the shares of that nothing by
+    vehicle and channel mean nothing, so neither report.md nor the terminal names a place."""
+    from workbench.summary import diagnose_lines
+
+    data = diagnoses["rest-only"]["data"]
+    assert data["residual_location"]["after"]["text"]   # computed (in diagnosis.json) ...
+    assert "Where the base fit's residual is" not in diagnoses["rest-only"]["report"]   # ... not shown
+    (tmp_path / "diagnosis.json").write_text(json.dumps(data), encoding="utf-8")
+    lines, _ = diagnose_lines(tmp_path)
+    assert not any("residual left" in line for line in lines), lines
+    assert any("not detectable" in line for line in lines), lines
+
+
 @pytest.mark.parametrize("key", [k for k, _, _ in CLEAN])
 def test_clean_data_gives_none(key, diagnoses):
     """No effect in the data, every registered effect tried: verdict 'none', nothing selected."""

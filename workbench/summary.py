@@ -121,7 +121,8 @@ def diagnose_lines(out: Path) -> tuple[list[str], list[str]]:
                      f" ({params}): leaves chi2/dof {_num(s['chi2_per_dof'], '.3g')}"
                      + (f"; flagged: {'; '.join(s['flags'])}" if s.get("flags") else ""))
     loc = (d.get("residual_location") or {}).get("after")
-    if loc and loc.get("text") and d["residual_verdict"] != "none":
+    # an exact fit of too few data (no degrees of freedom) has no residual worth locating
+    if loc and loc.get("text") and d["residual_verdict"] != "none" and d.get("detectable", True):
         lines.append(f"  residual left: {loc['text']}")
     for a in d.get("ambiguous", []):
         lines.append(f"  ambiguous: {' or '.join(a['effects'])} (delta BIC gap {a['delta_bic_gap']:.1f})")

@@ -54,7 +54,6 @@ from .schema import (Key, Walker, fields, join, mapping, matches, near, nonnegat
 from .trajectory_file import read_trajectory
 from .vehicle_table import expand_specs
 
-FORMAT = 1
 ID_RE = re.compile(r"[A-Za-z][A-Za-z0-9_-]*")
 SLUG_RE = re.compile(r"[A-Za-z0-9_-]+")
 #: parameter-name prefixes an effect id must not take (they would make names ambiguous)
@@ -508,11 +507,7 @@ def _read_toml(path: Path) -> tuple[bytes, dict]:
     raw, data = read_toml(path, "case")
     if not data:
         raise InputError(Problem(file, "", "the case file is empty"))
-    fmt = data.get("format")
-    if fmt is not None and (isinstance(fmt, bool) or fmt != FORMAT):
-        raise InputError(Problem(file, "format", f"unsupported format {fmt!r}; this workbench reads "
-                                                 f"format = {FORMAT} (docs/case-format.md)"))
-    return raw, data
+    return raw, data  # (read_toml refuses a format other than schema.FORMAT)
 
 
 def load(path: Path, data_root: str | Path | None = None) -> Case:

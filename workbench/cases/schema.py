@@ -21,6 +21,8 @@ from typing import Any, Callable, Mapping
 from ..errors import InputError, Problem
 from .addressing import DEG, KMH, MPH
 
+#: the format of every file this workbench reads (cases, experiments, vehicle tables, ...): ``format = 1``
+FORMAT = 1
 BARE_KEY_RE = re.compile(r"[A-Za-z0-9_-]+")
 #: unit suffixes of file keys -> factor to SI; longest first (``_deg_s`` before ``_deg``)
 UNIT_SUFFIXES = (("_deg_s", DEG), ("_deg", DEG), ("_kmh", KMH), ("_mph", MPH))
@@ -426,8 +428,8 @@ def read_toml(path: Path, what: str) -> tuple[bytes, dict]:
     except RecursionError:
         raise InputError(Problem(file, "", "arrays or tables nested too deeply")) from None
     fmt = data.get("format")
-    if fmt is not None and (isinstance(fmt, bool) or fmt != 1):
-        # every file this workbench reads is format 1; a later format would be read as if it were
+    if fmt is not None and (isinstance(fmt, bool) or fmt != FORMAT):
+        # every file this workbench reads is of FORMAT; a later format would be read as if it were
         raise InputError(Problem(file, "format", f"unsupported format {fmt!r}; this workbench reads {what} files "
-                                                 "of format = 1"))
+                                                 f"of format = {FORMAT}"))
     return raw, data

@@ -183,8 +183,6 @@ def read_vehicle_table(path: Path, bad: Callable[[str, str], None]) -> dict[str,
     for k in data:
         if k not in ("format", "vehicles"):
             bad(k, "unknown key (a vehicle table has: format, vehicles)")
-    if data.get("format", 1) != 1:
-        bad("format", f"unsupported format {data.get('format')!r}; this workbench reads format = 1")
     return parse_vehicles(data.get("vehicles", {}), bad)
 
 

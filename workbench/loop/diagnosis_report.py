@@ -191,7 +191,7 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
                          f"{_fmt(s['lag1_autocorr_y'], '.2f')} |")
         lines.append("")
     loc = data.get("residual_location", {})
-    if loc.get("before", {}).get("text"):
+    if loc.get("before", {}).get("text") and d.detectable:
         lines += [f"Where the base fit's residual is (share of chi2 by vehicle and channel; for tracked "
                   f"channels the window holding the middle 80 % of it): {loc['before']['text']}.", ""]
     nt = b.get("noise_test") or {}

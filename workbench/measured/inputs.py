@@ -163,8 +163,6 @@ def read_specs(path: Path) -> dict:
     for k in data:
         if k not in ("format", "defaults", "vehicles", "tests"):
             bad(k, "unknown key (known: format, defaults, vehicles, tests)")
-    if data.get("format", 1) != 1:
-        bad("format", f"unsupported format {data.get('format')!r}; this workbench reads format = 1")
     defaults = dict(DEFAULTS)
     given = data.get("defaults", {})
     if not isinstance(given, dict):
