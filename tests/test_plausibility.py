@@ -506,3 +506,56 @@ def test_speed_warns_where_the_fitted_impact_centre_leaves_the_cars():
 
     assert any("lies 1 m outside vehicle A's outline" in m for m in fit_warnings(res([3.0, 0.2])))
     assert not any("outline" in m for m in fit_warnings(res([2.0, 0.2])))
+
+
+def test_a_normal_pointing_from_the_second_car_to_the_first_exits_2(tmp_path, capsys):
+    """The normal points from vehicles[0] into vehicles[1] (docs/case-format.md): for two convex
+    bodies in contact each CG lies on its own side of the contact plane, so n . (CG_B - CG_A) > 0.
+    Turned to 180 deg with the speeds swapped (A 20, B 50 km/h: B pulls away), the velocities still
+    "approach" along the written normal, and the run gave exit 0, "physical", a 20 kJ loss for cars
+    moving apart. Now exit 2 naming impact.normal_deg, in the file and through --set alike."""
+    case = _case(tmp_path, ("normal_deg = 0.0", "normal_deg = 180.0"), ("speed_kmh = 50.0", "speed_kmh = 20.0"),
+                 ("speed_kmh = 20.0\n\n[vehicles.pre_impact]\nx = -10.0", "speed_kmh = 50.0\n\n[vehicles.pre_impact]\nx = -10.0"))
+    for cmd in ("simulate", "estimate"):
+        _exit_2_nothing_written(tmp_path, capsys, [cmd, case], "impact.normal_deg: the normal 180 deg points from "
+                                "vehicle B towards vehicle A (B's CG lies 4.35 m behind A's along it)")
+    _exit_2_nothing_written(tmp_path, capsys, ["simulate", CASE, "--set", "A.speed_kmh=20", "--set", "B.speed_kmh=50",
+                                               "--set", "impact.normal_deg=180"], "points from vehicle B towards vehicle A")
+
+
+def test_the_overlap_of_two_outlines_is_the_separating_axis_depth():
+    """plausibility.overlap_depth against closed forms on the example (A at the origin, yaw 0: x from
+    -2.40 to 2.00, y +-0.875; B yaw 4 deg at (4.35, 0.3)): B moved to (2.75, 0.0) at yaw 0 reaches back to
+    2.75 - 2.35 = 0.40, so the rectangles share 2.00 - 0.40 = 1.60 m along x (the smallest overlap of
+    the projections; across it is 0.875 + 0.85 = 1.725 m); 10 m further on, at 12.75, a gap of
+    10.40 - 2.00 = 8.40 m (negative depth); turned 90 deg, B (width 1.70) centred 1.5 m ahead of A's bumper at (3.5, 0) covers
+    x from 2.65 to 4.35: no overlap, -0.65."""
+    import dataclasses
+
+    from workbench.cases.case import load_case
+
+    case = load_case(CASE)
+    a, b = case.vehicles
+
+    def at(x, y, yaw_deg):
+        return dataclasses.replace(b, impact_state=dataclasses.replace(b.impact_state, x=x, y=y,
+                                                                       yaw=math.radians(yaw_deg)))
+
+    assert plausibility.overlap_depth(a, at(2.75, 0.0, 0.0)) == pytest.approx(1.60, abs=1e-12)
+    assert plausibility.overlap_depth(a, at(12.75, 0.0, 0.0)) == pytest.approx(-8.40, abs=1e-12)
+    assert plausibility.overlap_depth(a, at(3.5, 0.0, 90.0)) == pytest.approx(-0.65, abs=1e-12)
+    assert 0.0 < plausibility.overlap_depth(a, b) < 0.1   # the example: bumpers just engaged
+
+
+def test_outlines_overlapping_by_more_than_two_crushes_warn(tmp_path):
+    """B 1.6 m further into A (its CG outside A's outline, so not exit 2): the outlines overlap by
+    1.60 m, beyond OVERLAP_PLAUSIBLE_M (1.5 m; the shipped RICSAC-7 case, positions at maximum
+    engagement, overlaps by 0.79 m): exit 0 with a warning; the example itself none."""
+    out = tmp_path / "sim"
+    case = _case(tmp_path, ("x = 4.35\ny = 0.3\nyaw_deg = 4.0", "x = 2.75\ny = 0.0\nyaw_deg = 0.0"))
+    assert main(["simulate", str(case), "--out", str(out)]) == 0
+    w = json.loads((out / "summary.json").read_text())["warnings"]
+    assert any("outlines overlap by 1.60 m" in m for m in w), w
+    from workbench.cases.case import load_case
+
+    assert not any("overlap" in m for m in plausibility.geometry_warnings(load_case(CASE), {}))

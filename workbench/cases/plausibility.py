@@ -360,6 +360,42 @@ CENTRE_OUTSIDE_HARD_M = 2.0
 #: farther than this (m) outside an outline: a warning (the impact positions, or a fitted centre,
 #: deserve a second look; a reconstruction places them to a few decimetres)
 CENTRE_OUTSIDE_PLAUSIBLE_M = 0.5
+#: the undeformed outlines at the impact overlap by the two cars' crush; deeper than this (m) a
+#: warning: the shipped measured cases overlap by up to 0.79 m (RICSAC-7, positions at maximum
+#: engagement), and 1.5 m is two deep crushes together
+OVERLAP_PLAUSIBLE_M = 1.5
+
+
+def _corners(v) -> list[tuple[float, float]]:
+    """The four corners of vehicle ``v``'s undeformed body rectangle at the impact."""
+    s = v.impact_state
+    c, sn = math.cos(s.yaw), math.sin(s.yaw)
+    front, half = v.front_extent, v.width / 2.0
+    return [(s.x + c * a - sn * b, s.y + sn * a + c * b)
+            for a, b in ((front, half), (front, -half), (front - v.length, -half), (front - v.length, half))]
+
+
+def overlap_depth(v1, v2) -> float:
+    """How deep (m) the two body rectangles at the impact overlap: the smallest overlap of their
+    projections on the four edge normals (the separating-axis theorem); 0 or less where they do not."""
+    a, b = _corners(v1), _corners(v2)
+    depth = math.inf
+    for poly in (a, b):
+        for (x0, y0), (x1, y1) in zip(poly, poly[1:] + poly[:1]):
+            nx, ny = y0 - y1, x1 - x0
+            norm = math.hypot(nx, ny)
+            pa = [(x * nx + y * ny) / norm for x, y in a]
+            pb = [(x * nx + y * ny) / norm for x, y in b]
+            depth = min(depth, min(max(pa), max(pb)) - max(min(pa), min(pb)))
+    return depth
+
+
+def normal_towards_second(case, normal: float) -> float:
+    """n . (CG of vehicles[1] - CG of vehicles[0]) at the impact (m): the normal points from the
+    first car into the second, so the second car's CG lies ahead of the first's along it (for two
+    convex bodies in contact each lies on its own side of the contact plane)."""
+    a, b = (v.impact_state for v in case.vehicles)
+    return math.cos(normal) * (b.x - a.x) + math.sin(normal) * (b.y - a.y)
 
 
 def outside_outline(v, px: float, py: float) -> float:
@@ -381,13 +417,22 @@ def _centre_outside(case, cx: float, cy: float) -> list[tuple[int, float]]:
 
 
 def geometry_problems(case) -> list[tuple[str, str]]:
-    """(key, message) for an impact configuration no collision has: the centre beyond
-    :data:`CENTRE_OUTSIDE_HARD_M` outside a car's outline, or a car's CG inside the other's
-    outline (half a car or more of overlap: far beyond any crush). Two-vehicle cases only."""
+    """(key, message) for an impact configuration no collision has: a normal that points from the
+    second car towards the first (:func:`normal_towards_second`: velocities that "approach" along it
+    are cars moving apart), the centre beyond :data:`CENTRE_OUTSIDE_HARD_M` outside a car's outline,
+    or a car's CG inside the other's outline (half a car or more of overlap: far beyond any crush).
+    Two-vehicle cases only."""
     if case.impact is None or len(case.vehicles) != 2:
         return []
     out = []
     imp = case.impact
+    ahead = normal_towards_second(case, imp.normal)
+    if not ahead > 0.0:
+        a, b = case.vehicles
+        out.append(("impact.normal_deg", f"the normal {math.degrees(imp.normal):g} deg points from vehicle {b.id} "
+                    f"towards vehicle {a.id} ({b.id}'s CG lies {-ahead:.3g} m behind {a.id}'s along it); it "
+                    f"must point from vehicles[0] ({a.id}) into vehicles[1] ({b.id}), else cars moving apart "
+                    "count as approaching; check normal_deg (or the order of the vehicles)"))
     for i, d in _centre_outside(case, imp.x, imp.y):
         if d > CENTRE_OUTSIDE_HARD_M:
             v = case.vehicles[i]
@@ -407,11 +452,24 @@ def geometry_problems(case) -> list[tuple[str, str]]:
 
 def geometry_warnings(case, values: dict[str, float]) -> list[str]:
     """The impact centre used (``values``' impact.x, impact.y over the case's) more than
-    :data:`CENTRE_OUTSIDE_PLAUSIBLE_M` outside a car's outline at the impact."""
+    :data:`CENTRE_OUTSIDE_PLAUSIBLE_M` outside a car's outline at the impact; a fitted normal that
+    points from the second car towards the first; outlines overlapping by more than
+    :data:`OVERLAP_PLAUSIBLE_M`."""
     if case.impact is None or len(case.vehicles) != 2:
         return []
     cx, cy = values.get("impact.x", case.impact.x), values.get("impact.y", case.impact.y)
-    return [f"impact: the centre ({cx:.3g}, {cy:.3g}) lies {d:.2g} m outside vehicle {case.vehicles[i].id}'s "
+    out = []
+    normal = math.radians(values["impact.normal_deg"]) if "impact.normal_deg" in values else case.impact.normal
+    if not normal_towards_second(case, normal) > 0.0:   # a fitted normal (a written one is exit 2)
+        out.append(f"impact: the normal {math.degrees(normal):.3g} deg points from vehicle {case.vehicles[1].id} "
+                   f"towards vehicle {case.vehicles[0].id} (it points from vehicles[0] into vehicles[1]): the "
+                   "cars would be moving apart; narrow the bounds of impact.normal_deg")
+    depth = overlap_depth(*case.vehicles)
+    if depth > OVERLAP_PLAUSIBLE_M:
+        out.append(f"impact: the two cars' outlines overlap by {depth:.2f} m at the impact (more than "
+                   f"{OVERLAP_PLAUSIBLE_M:g} m, two deep crushes together); check both vehicles' impact_state "
+                   "positions and yaws")
+    return out + [f"impact: the centre ({cx:.3g}, {cy:.3g}) lies {d:.2g} m outside vehicle {case.vehicles[i].id}'s "
             f"outline at the impact (more than {CENTRE_OUTSIDE_PLAUSIBLE_M:g} m): an impulse acts where both "
             "cars are; check the centre and the positions at impact"
             for i, d in _centre_outside(case, cx, cy) if d > CENTRE_OUTSIDE_PLAUSIBLE_M]
