@@ -60,12 +60,15 @@ IMPULSE = 'model = "impulse"\nrestitution = 0.2\ncontact_friction = 0.5\n'
     ("e_n = 0.2\n", CRUSH, "impact.e_t"),                           # ishikawa without e_t
     ('model = "crash3"\n', CRUSH, "impact.pdof_offset_deg"),
     (CRASH3, CRUSH.replace("stiffness_a = 50000.0\n", 'class = "compact"\n'), "vehicles[0].crush.class"),
+    (CRASH3, CRUSH.replace("0.20, 0.25", "6.0, 0.25"), "vehicles[0].crush.depths"),   # deeper than the 4.4 m car
+    (CRASH3, CRUSH.replace("width = 1.5", "width = 10.0"), "vehicles[0].crush.width"),  # wider than its length
 ])
 def test_bad_impact_input_exits_2_naming_the_key(tmp_path, capsys, impact_lines, crush0, key):
     """An unknown model, a negative crush depth, a missing stiffness, a missing crush table, a
     parameter out of range, a parameter the chosen model does not have, one it needs and lacks, a
-    stiffness class (none are provided: no published class values were found): exit status 2, one
-    line naming the file and the key, nothing written."""
+    stiffness class (none are provided: no published class values were found), a crush 6 m deep or
+    10 m wide on car A (4.40 m long: each gave exit 0 with a generic "unphysical" warning): exit
+    status 2, one line naming the file and the key, nothing written."""
     path = case_file(tmp_path, impact_lines, first_crush=crush0)
     out = tmp_path / "out"
     assert main(["simulate", str(path), "--out", str(out)]) == 2
@@ -186,3 +189,21 @@ def test_speed_and_posterior_take_the_impact_model_option(monkeypatch, capsys, t
     assert seen["case"].impact.model == "impulse"
     assert cli_main(["speed", case_path, "--impact-model", "nosuch", "--out", str(tmp_path / "x")]) == 2
     assert "--impact-model" in capsys.readouterr().err
+
+
+def test_crash3_reports_its_crush_energy_in_the_summary(tmp_path):
+    """summary.json's impact.extras hold the model's own outputs (docs/impact-crash3.md): crash3's
+    crush energy against the closed form of CRUSH, linear between four equally spaced depths
+    (0.20, 0.25, 0.25, 0.20) over 1.5 m: per interval L/3 [A (Ca + Cb)/2 + B (Ca^2 + Ca Cb + Cb^2)/6 + G],
+    G = A^2 / 2B, both cars alike (round-off, 1e-9 relative); and its energy-only delta-V of each car."""
+    import json
+
+    path = case_file(tmp_path)
+    out = tmp_path / "out"
+    assert main(["simulate", str(path), "--impact-model", "crash3", "--out", str(out)]) == 0
+    extras = json.loads((out / "summary.json").read_text())["impact"]["extras"]
+    a, b, c = 50000.0, 500000.0, [0.20, 0.25, 0.25, 0.20]
+    g = a * a / (2 * b)
+    one = sum(1.5 / 3 * (a * (p + q) / 2 + b * (p * p + p * q + q * q) / 6 + g) for p, q in zip(c, c[1:]))
+    assert extras["crush_energy"] == pytest.approx(2 * one, rel=1e-9)
+    assert extras["delta_v_crash3_0"] > 0 and extras["delta_v_crash3_1"] > 0

@@ -322,6 +322,16 @@ def _check_impact_model(w: Walker, d: dict) -> dict[str, float]:
             elif number_problem(value) or value < 0 or (value == 0 and key in ("width", "stiffness_b")):
                 w.add(join(where, key), f"must be a {'positive' if key in ('width', 'stiffness_b') else 'non-negative'}"
                       f" number, not {value!r}")
+        # a crush is measured on the car: no deeper than the car is long, no wider than its longest side
+        length = v.get("length")
+        if w.clean(f"vehicles[{i}].length") and not number_problem(length) and length > 0:
+            depths, width = crush.get("depths"), crush.get("width")
+            if w.clean(join(where, "depths")) and isinstance(depths, list) and depths and max(depths) >= length:
+                w.add(join(where, "depths"), f"a crush depth of {max(depths):g} m is not less than the car's length "
+                      f"{length:g} m: no car crushes through itself (depths are in metres)")
+            if w.clean(join(where, "width")) and not number_problem(width) and width > length:
+                w.add(join(where, "width"), f"the crush width {width:g} m is more than the car's length {length:g} m, "
+                      "its longest side (the width is in metres)")
     return params
 
 

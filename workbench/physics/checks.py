@@ -10,6 +10,8 @@ import math
 
 import numpy as np
 
+from workbench import registry
+
 #: a rest position that moves more than this when the step is halved is not converged in dt:
 #: 0.1 m is twice the default sigma of an observed rest position (0.05 m, case-format.md), so a
 #: larger integration error would be as large as the measurement error it is compared with
@@ -64,6 +66,9 @@ def outcome_warnings(case, result, k: int = 0) -> list[str]:
         out.append(f"impact: gains {-loss / 1000:.3g} kJ of kinetic energy (a real impact loses energy; "
                    "check e_n, e_t and the impact normal)")
     if not bool(result.impact.physical[k]):
+        crush = case.impact is not None and "crush" in registry.load("impact_models", case.impact.model).requires
         out.append("impact: unphysical (it gains energy, pulls the cars together, or leaves them approaching "
-                   "at the impact centre; see impact.physical)")
+                   "at the impact centre" + ("; with an energy-loss model: or the crush energy is more than the "
+                                             "approach can dissipate (impact.extras.crush_energy in summary.json)" if crush else "")
+                   + "; see impact.physical)")
     return out

@@ -70,6 +70,8 @@ class ImpactResult:
     g_t_after: np.ndarray  #: (N,) relative velocity at C after, along t, m/s
     physical: np.ndarray  #: (N,) bool: energy not gained, P_n compressive, separating at C
     impulse_ratio: np.ndarray  #: (N,) |P_t / P_n|, inf where P_n = 0
+    #: an impact model's own outputs (ImpactModel.extras, e.g. crash3's crush energy), name -> (N,)
+    extras: dict | None = None
 
 
 def perp(r: np.ndarray) -> np.ndarray:

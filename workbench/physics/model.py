@@ -187,7 +187,8 @@ class CaseModel:
         res = ImpactResult(v1=out_state[:, 0, :2], v2=out_state[:, 1, :2], w1=out_state[:, 0, 2],
                            w2=out_state[:, 1, 2], impulse_n=info[:, 0], impulse_t=info[:, 1],
                            energy_loss=info[:, 2], g_n=info[:, 3], g_t=info[:, 4], g_n_after=info[:, 5],
-                           g_t_after=info[:, 6], physical=info[:, 7] > 0.5, impulse_ratio=ratio)
+                           g_t_after=info[:, 6], physical=info[:, 7] > 0.5, impulse_ratio=ratio,
+                           extras={name: info[:, 8 + j] for j, name in enumerate(bound.model.extras)} or None)
         post = np.empty((n, 2, 6))
         post[:, :, 0:2] = self.cg
         post[:, :, 2] = self.yaw0

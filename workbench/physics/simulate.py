@@ -112,10 +112,13 @@ def trajectory_frame(case: Case, result: BatchResult, times: np.ndarray, dt: flo
 
 def impact_summary(result: BatchResult, k: int = 0) -> dict:
     imp = result.impact
+    # the impact model's own outputs (crash3: the crush energy used, its energy-only delta-Vs)
+    extras = {name: (float(col[k]) if np.isfinite(col[k]) else None) for name, col in (imp.extras or {}).items()}
     return {"impulse_n": float(imp.impulse_n[k]), "impulse_t": float(imp.impulse_t[k]),
             "energy_loss_J": float(imp.energy_loss[k]), "physical": bool(imp.physical[k]),
             "impulse_ratio": float(imp.impulse_ratio[k]) if np.isfinite(imp.impulse_ratio[k]) else None,
-            "closing_speed_n": float(-imp.g_n[k]), "separation_speed_n": float(imp.g_n_after[k])}
+            "closing_speed_n": float(-imp.g_n[k]), "separation_speed_n": float(imp.g_n_after[k]),
+            **({"extras": extras} if extras else {})}
 
 
 def delta_v_kmh(model: CaseModel, x: np.ndarray, result: BatchResult, k: int = 0) -> dict[str, float]:
