@@ -140,6 +140,11 @@ SIGMA_PROBES = {  # session 26's probes: each was exit 0 (1e-300 overflowed ever
                                 'priors."A.friction": the prior\'s mean'),
     "prior sd 1e-300": (('"A.friction" = [0.75, 0.03]', '"A.friction" = [0.75, 1e-300]'),
                         'priors."A.friction": the prior\'s sd 1e-300 is under 1e-06 of the parameter\'s range'),
+    # session 27: 1.2 +- 0.02 against bounds [0, 1] (10 sd above): the fit sat at the bound, and its
+    # warnings said "the data push it there" and "the model does not explain the data"
+    "prior 10 sd above the bounds": (('"A.friction" = [0.75, 0.03]', '"A.friction" = [1.2, 0.02]'),
+                                     'priors."A.friction": the prior 1.2 +- 0.02 lies 10 sd outside the parameter\'s '
+                                     'bounds [0, 1]'),
 }
 
 

@@ -256,17 +256,28 @@ def sigma_warnings(case) -> list[str]:
 PRIOR_SD_MIN = 1e-6
 
 
+#: a normal prior whose mean lies more than this many sd outside its parameter's bounds contradicts them
+PRIOR_OUTSIDE_SD = 3.0
+
+
 def prior_problems(case, priors: dict, parameters: dict, checkable) -> list[tuple[str, str]]:
     """(name, message) for priors no measurement gives: a mean outside the parameter's physical
     limit (a friction prior of 7.5 describes no car; ``checkable(name)``: the name's limits are
-    known), an sd under PRIOR_SD_MIN of the parameter's range (that fixes the value; an sd of 1e-300
-    overflowed every residual: "no candidate could be evaluated")."""
+    known), a mean more than PRIOR_OUTSIDE_SD sd outside the bounds (the fit sat at the bound and its
+    warnings blamed the data), an sd under PRIOR_SD_MIN of the parameter's range (that fixes the value;
+    an sd of 1e-300 overflowed every residual: "no candidate could be evaluated")."""
     out = []
     for name, (mean, sd) in priors.items():
         msg = check_value(case, name, mean) if checkable(name) else None
         if msg:
             out.append((name, f"the prior's mean {msg}"))
         lo, hi = parameters[name]
+        outside = max(lo - mean, mean - hi, 0.0) / sd if sd > 0 else 0.0
+        if outside > PRIOR_OUTSIDE_SD:
+            out.append((name, f"the prior {mean:g} +- {sd:g} lies {outside:.3g} sd outside the parameter's bounds "
+                              f"[{lo:g}, {hi:g}]: the bounds exclude all it allows, so every fit would sit at "
+                              "a bound, held there by the prior, not by the data; widen the bounds or correct "
+                              "the prior"))
         if hi > lo and sd < PRIOR_SD_MIN * (hi - lo):
             out.append((name, f"the prior's sd {sd:g} is under {PRIOR_SD_MIN:g} of the parameter's range "
                               f"[{lo:g}, {hi:g}]: that fixes the value; write it in the case and leave it out of "
