@@ -286,3 +286,34 @@ def test_progress_by_default_and_quiet_silences_it(tmp_path, capsys):
     assert main(["posterior", str(TRACKED), "--out", str(tmp_path / "b"), "--quiet", *args]) == 0
     err = capsys.readouterr().err
     assert "best fit" not in err and "30/30" not in err and "autocorrelation times" in err, err
+
+
+def test_a_parameter_the_walkers_never_move_is_named_not_a_nan_tau():
+    """A chain column that never changes has no autocorrelation time (emcee's estimator divides 0 by 0:
+    NaN, with a numpy RuntimeWarning on the terminal, and the message said "tau up to nan steps").
+    Built by hand: walker chains of white noise (tau about 1, an independent draw per step) beside
+    one column held at a value: the held parameter is named, the convergence message quotes the
+    largest finite tau, and no RuntimeWarning escapes."""
+    import types
+    import warnings
+
+    import emcee
+
+    from workbench.fit.posterior import posterior_warnings
+
+    rng = np.random.default_rng(0)
+    chain = rng.normal(size=(400, 16, 2))
+    chain[:, :, 1] = 0.5
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with np.errstate(invalid="ignore", divide="ignore"):
+            tau = emcee.autocorr.integrated_time(chain[100:], tol=0, quiet=True)
+    assert np.isfinite(tau[0]) and tau[0] < 3 and np.isnan(tau[1])
+    res = types.SimpleNamespace(problem=types.SimpleNamespace(case=types.SimpleNamespace(alternatives=[]),
+                                                              n_residuals=20),
+                                chain=chain, burn=100, tau=tau, names=["e_n", "A.friction"],
+                                rhat=np.array([1.0, 1.0]), acceptance=np.full(16, 0.3),
+                                fit=types.SimpleNamespace(chi2=18.0))
+    w = posterior_warnings(res)
+    assert any(m.startswith("the chain of A.friction has no autocorrelation time") for m in w), w
+    assert not any("nan" in m for m in w), w

@@ -47,6 +47,7 @@ batch, :meth:`~workbench.physics.model.CaseModel.impact`), reported as medians w
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -294,7 +295,7 @@ class PosteriorResult:
             "speeds_kmh": {}, "delta_v_kmh": {},
             "convergence": {
                 "tau_steps": {n: _finite(t) for n, t in zip(self.names, self.tau)},
-                "tau_max_steps": _finite(np.max(self.tau)),
+                "tau_max_steps": _finite(np.max(self.tau[np.isfinite(self.tau)], initial=-np.inf)),
                 "chain_over_tau": _finite(n_post / np.max(self.tau)) if np.all(self.tau > 0) else None,
                 "min_tau_multiple": MIN_TAU_MULTIPLE,
                 "acceptance_mean": float(np.mean(self.acceptance)),
@@ -414,7 +415,8 @@ def sample(problem: CaseProblem, *, walkers: int | None = None, steps: int = STE
         flat, log_jac = transform.to_params(chain.reshape(-1, chain.shape[2]))
         chain, log_prob = flat.reshape(chain.shape), log_prob - log_jac.reshape(log_prob.shape)
     post = chain[burn:]
-    tau = emcee.autocorr.integrated_time(post, tol=0, quiet=True)
+    with np.errstate(invalid="ignore", divide="ignore"):   # a parameter that never moves: 0 / 0, NaN (said below)
+        tau = emcee.autocorr.integrated_time(post, tol=0, quiet=True)
     rhat = split_rhat(post)
     derived, fixed = derived_quantities(problem, post.reshape(-1, post.shape[2]))
     res = PosteriorResult(problem=problem, fit=fit, chain=chain, log_prob=log_prob,
@@ -436,13 +438,18 @@ def posterior_warnings(res: PosteriorResult) -> list[str]:
         out.append(f"the case lists {len(alts)} discrete alternatives ([[alternatives]]): this posterior samples the "
                    "case's own configuration only; `workbench speed` profiles the choice among them")
     n_post = res.chain.shape[0] - res.burn
-    tau_max = float(np.max(res.tau))
-    if not np.isfinite(tau_max) or n_post < MIN_TAU_MULTIPLE * tau_max:
-        worst = res.names[int(np.argmax(res.tau))]
+    stuck = [n for n, t in zip(res.names, res.tau) if not np.isfinite(t)]
+    if stuck:
+        out.append(f"the chain of {', '.join(stuck)} has no autocorrelation time: no walker moved it after burn-in "
+                   "(a value pinned at a bound, or a posterior far narrower than the walkers' steps); its "
+                   "interval is no posterior")
+    finite = res.tau[np.isfinite(res.tau)]
+    tau_max = float(np.max(finite)) if finite.size else math.nan
+    if finite.size and n_post < MIN_TAU_MULTIPLE * tau_max:
+        worst = res.names[int(np.argmax(np.where(np.isfinite(res.tau), res.tau, -np.inf)))]
         out.append(f"the chain after burn-in ({n_post} steps) is shorter than {MIN_TAU_MULTIPLE} autocorrelation "
                    f"times (tau up to {tau_max:.1f} steps, {worst}): the intervals are not converged; run more "
-                   + (f"--steps (at least {int(np.ceil(MIN_TAU_MULTIPLE * tau_max)) + res.burn})"
-                      if np.isfinite(tau_max) else "--steps"))
+                   f"--steps (at least {int(np.ceil(MIN_TAU_MULTIPLE * tau_max)) + res.burn})")
     bad = [f"{n} {r:.3f}" for n, r in zip(res.names, res.rhat) if not r < RHAT_LIMIT]
     if bad:
         out.append(f"split R-hat at or above {RHAT_LIMIT}: {', '.join(bad)}: walker halves and chain halves disagree")
