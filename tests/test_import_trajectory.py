@@ -200,6 +200,23 @@ def test_data_that_do_not_start_where_the_case_has_the_cars_warn(tmp_path, capsy
     assert "check --units" in err
 
 
+def test_data_no_car_can_reach_from_the_case_are_exit_2(tmp_path, capsys):
+    """Every sample 100 m further along x (another origin): B's first sample, at t = 0, lies 100 m
+    from where the case has it, beyond the loader's allowance (500 km/h x 0 s + 6 sqrt(2) sigma
+    0.85 m + 10 m for the case's own estimate): the case made would not load, so the import is
+    exit 2 naming the data file and the remedy, nothing written (it was exit 1, "a bug")."""
+    sims, _, _ = _simulated(1.0)
+    for s in sims.values():
+        s[:, 1] += 100.0
+    data = tmp_path / "origin.csv"
+    _export(data, sims)
+    out = tmp_path / "origin.toml"
+    assert main(["import-trajectory", str(data), "--case", str(CASE), "--out", str(out), *ARGS]) == 2
+    err = capsys.readouterr().err
+    assert f"{data}: the case made from it does not load:" in err and "check --units" in err, err
+    assert "Traceback" not in err and not out.exists()
+
+
 def test_an_existing_case_file_is_not_replaced_without_force(tmp_path, capsys):
     """docs/interface.md ("Outputs, paths and locks"): import-trajectory, like synth and import-table,
     never replaces an existing case file without --force. The file's bytes are the reference: a

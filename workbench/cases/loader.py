@@ -322,16 +322,11 @@ def _check_impact_model(w: Walker, d: dict) -> dict[str, float]:
             elif number_problem(value) or value < 0 or (value == 0 and key in ("width", "stiffness_b")):
                 w.add(join(where, key), f"must be a {'positive' if key in ('width', 'stiffness_b') else 'non-negative'}"
                       f" number, not {value!r}")
-        # a crush is measured on the car: no deeper than the car is long, no wider than its longest side
-        length = v.get("length")
+        length = v.get("length")   # a crush is measured on the car
         if w.clean(f"vehicles[{i}].length") and not number_problem(length) and length > 0:
-            depths, width = crush.get("depths"), crush.get("width")
-            if w.clean(join(where, "depths")) and isinstance(depths, list) and depths and max(depths) >= length:
-                w.add(join(where, "depths"), f"a crush depth of {max(depths):g} m is not less than the car's length "
-                      f"{length:g} m: no car crushes through itself (depths are in metres)")
-            if w.clean(join(where, "width")) and not number_problem(width) and width > length:
-                w.add(join(where, "width"), f"the crush width {width:g} m is more than the car's length {length:g} m, "
-                      "its longest side (the width is in metres)")
+            for key, msg in plausibility.crush_problems(crush, length):
+                if w.clean(join(where, key)):
+                    w.add(join(where, key), msg)
     return params
 
 
@@ -564,7 +559,7 @@ def load(path: Path, data_root: str | Path | None = None) -> Case:
     ids_usable = all(v["id"] is not None for v in d["vehicles"])
     offered = addressable(case) if ids_usable else None
     _check_parameter_names(w, d, offered, uncertain)
-    for key, msg in plausibility.check_case(case):
+    for key, msg in plausibility.check_case(case, d["parameters"]):
         w.add(key, msg)
     for name, bounds in d["parameters"].items():
         if not w.clean(join("parameters", name)):

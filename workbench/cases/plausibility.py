@@ -213,8 +213,8 @@ def check_bounds(case, name: str, bounds: tuple[float, float]) -> str | None:
     return None
 
 
-def check_case(case) -> list[tuple[str, str]]:
-    """(key, message) for limits that need more than one key of the file."""
+def check_case(case, parameters: dict | None = None) -> list[tuple[str, str]]:
+    """(key, message) for limits that need more than one key of the file (``parameters``: its bounds)."""
     out = []
     for i, v in enumerate(case.vehicles):
         where = f"vehicles[{i}]"
@@ -230,7 +230,9 @@ def check_case(case) -> list[tuple[str, str]]:
         speed = QUANTITIES["speed"].hard_problem(v.impact_state.speed, KMH, "km/h")
         if speed and math.isfinite(v.impact_state.speed):
             out.append((f"{where}.{case.state_table}.speed_kmh", speed))
-    return out + observation_problems(case) + budget_problems(case, case.dt) + approach_problems(case)[0]
+    from .observation_checks import observation_problems
+
+    return out + observation_problems(case, parameters) + budget_problems(case, case.dt) + approach_problems(case)[0]
 
 
 def sigma_warnings(case) -> list[str]:
@@ -337,30 +339,18 @@ def approach_problems(case) -> tuple[list[tuple[str, str]], list[str]]:
     return problems, warns
 
 
-def observation_problems(case) -> list[tuple[str, str]]:
-    """(key, message) for observations no car can make: a delta-V beyond the physical limit of a
-    speed, a rest position farther from the car's start (its impact or initial position) than the
-    physical limit of a speed covers in t_max."""
-    obs = case.observations
-    if obs is None:
-        return []
+def crush_problems(crush: dict, length: float) -> list[tuple[str, str]]:
+    """(key, message) of a crush profile that cannot be on a car ``length`` m long: a depth not less
+    than the length (no car crushes through itself), a width over it (the car's longest side)."""
     out = []
-    for i, dv in enumerate(obs.delta_v):
-        msg = QUANTITIES["speed"].hard_problem(dv.delta_v, KMH, "km/h")
-        if msg and math.isfinite(dv.delta_v):
-            out.append((f"observations.delta_v[{i}].kmh", msg))
-    v_max = QUANTITIES["speed"].hard[1]
-    start = {v.id: v.impact_state for v in case.vehicles}
-    for i, r in enumerate(obs.rest):
-        s = start.get(r.vehicle)
-        if s is None or not all(map(math.isfinite, (r.x, r.y, s.x, s.y, case.t_max))):
-            continue
-        d = math.hypot(r.x - s.x, r.y - s.y)
-        if d > v_max * case.t_max:
-            out.append((f"observations.rest[{i}]", f"vehicle {r.vehicle} rests {d:.4g} m from where it starts, "
-                        f"more than {v_max * case.t_max:.4g} m, what the physical limit of a speed "
-                        f"({v_max / KMH:g} km/h) covers in t_max = {case.t_max:g} s: no run can reach it "
-                        "(a unit, a frame or a typing error)"))
+    depths, width = crush.get("depths"), crush.get("width")
+    if isinstance(depths, list) and depths and all(isinstance(c, (int, float)) for c in depths) \
+            and max(depths) >= length:
+        out.append(("depths", f"a crush depth of {max(depths):g} m is not less than the car's length {length:g} m: "
+                              "no car crushes through itself (depths are in metres)"))
+    if isinstance(width, (int, float)) and width > length:
+        out.append(("width", f"the crush width {width:g} m is more than the car's length {length:g} m, its "
+                             "longest side (the width is in metres)"))
     return out
 
 
@@ -377,19 +367,23 @@ CENTRE_OUTSIDE_PLAUSIBLE_M = 0.5
 OVERLAP_PLAUSIBLE_M = 1.5
 
 
-def _corners(v) -> list[tuple[float, float]]:
-    """The four corners of vehicle ``v``'s undeformed body rectangle at the impact."""
-    s = v.impact_state
-    c, sn = math.cos(s.yaw), math.sin(s.yaw)
+def _corners_at(v, x: float, y: float, yaw: float) -> list[tuple[float, float]]:
+    """The four corners of vehicle ``v``'s undeformed body rectangle with its CG at (x, y), heading ``yaw``."""
+    c, sn = math.cos(yaw), math.sin(yaw)
     front, half = v.front_extent, v.width / 2.0
-    return [(s.x + c * a - sn * b, s.y + sn * a + c * b)
+    return [(x + c * a - sn * b, y + sn * a + c * b)
             for a, b in ((front, half), (front, -half), (front - v.length, -half), (front - v.length, half))]
 
 
 def overlap_depth(v1, v2) -> float:
-    """How deep (m) the two body rectangles at the impact overlap: the smallest overlap of their
-    projections on the four edge normals (the separating-axis theorem); 0 or less where they do not."""
-    a, b = _corners(v1), _corners(v2)
+    """How deep (m) the two body rectangles at the impact overlap (:func:`overlap_of`)."""
+    s1, s2 = v1.impact_state, v2.impact_state
+    return overlap_of(_corners_at(v1, s1.x, s1.y, s1.yaw), _corners_at(v2, s2.x, s2.y, s2.yaw))
+
+
+def overlap_of(a: list, b: list) -> float:
+    """How deep (m) two rectangles (corner lists) overlap: the smallest overlap of their projections
+    on the four edge normals (the separating-axis theorem); 0 or less where they do not."""
     depth = math.inf
     for poly in (a, b):
         for (x0, y0), (x1, y1) in zip(poly, poly[1:] + poly[:1]):
@@ -416,7 +410,12 @@ def outside_outline(v, px: float, py: float) -> float:
     s = v.impact_state
     c, sn = math.cos(s.yaw), math.sin(s.yaw)
     dx, dy = px - s.x, py - s.y
-    along, across = c * dx + sn * dy, -sn * dx + c * dy
+    return outside_body(v, c * dx + sn * dy, -sn * dx + c * dy)
+
+
+def outside_body(v, along: float, across: float) -> float:
+    """Distance (m) of the point (along, across) in vehicle ``v``'s body frame (from its CG, x
+    forward) from its undeformed body rectangle; 0 inside."""
     front = v.front_extent
     d_along = max(front - v.length - along, 0.0, along - front)
     d_across = max(abs(across) - v.width / 2.0, 0.0)
@@ -531,7 +530,7 @@ def warnings(case, values: dict[str, float], *, dt: float | None = None) -> list
     for v in case.vehicles:
         for key, qname in VEHICLE_KEYS.items():
             value = getattr(v, key)
-            if value is not None:
+            if value is not None and f"{v.id}.{key}" not in values:   # (a parameter's value: warned of above)
                 msg = QUANTITIES[qname].implausible(value)
                 if msg:
                     out.append(f"{v.id}.{key}: {msg}")
@@ -541,6 +540,9 @@ def warnings(case, values: dict[str, float], *, dt: float | None = None) -> list
                        f"{v.mass * v.cg_to_front_axle * v.cg_to_rear_axle:.4g} kg m^2 of road vehicles "
                        f"(plausible {INERTIA_RATIO[0]:g}-{INERTIA_RATIO[1]:g} x)")
     out += geometry_warnings(case, values)
+    from .observation_checks import observation_warnings
+
+    out += observation_warnings(case)
     out += approach_problems(case)[1]
     out += sigma_warnings(case)
     for key, value in (("road.gravity", case.gravity), ("simulation.dt", case.dt if dt is None else dt),

@@ -380,6 +380,12 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
         outs.write_text(out_path.name, "\n".join(head) + "\n\n" + tomli_w.dumps(d))
         try:
             load_case(outs.staged(out_path.name))
-        except InputError as exc:  # what we wrote must load: a failure here is a bug (exit 1)
-            raise RuntimeError(f"the case made for {out_path} does not load: {exc}") from None
+        except InputError as exc:
+            if any(p.key == "observations.trajectory.file" for p in exc.problems):
+                # the data themselves break a check of the case (a first sample no car can reach from
+                # the case's impact position: feet read as metres, another frame): the input's fault
+                raise InputError([Problem(str(data), "", f"the case made from it does not load: {p.message}; "
+                                          "check --units, --impact-time and whether the data and the case "
+                                          "share one frame") for p in exc.problems]) from None
+            raise RuntimeError(f"the case made for {out_path} does not load: {exc}") from None  # a bug: exit 1
     return out_path, imp
