@@ -352,3 +352,32 @@ def test_a_file_of_one_vehicle_takes_vehicle(tmp_path, capsys):
     assert set(tr.vehicle) == {"A"} and len(tr.t) == len(sims["A"])
     np.testing.assert_allclose(tr.x, sims["A"][:, 1], rtol=0, atol=1e-6)
 
+
+
+def test_simulates_own_trajectory_round_trips_with_at_rest(tmp_path, capsys):
+    """`workbench simulate` writes rows until each car rests, so no last second of them shows a car
+    standing, and the import said "still moving" of a car simulate had just put at rest. With
+    --at-rest A,B (and its yaw_deg column read by default, degrees) each car's last sample becomes its
+    rest position, equal to summary.json's rest to the file's printed precision (repr of a float:
+    exact); an id the data lack is exit 2 naming --at-rest."""
+    import json
+    import tomllib
+
+    base = ROOT / "experiments" / "cases" / "front-to-rear.toml"
+    sim = tmp_path / "sim"
+    assert main(["simulate", str(base), "--out", str(sim)]) == 0
+    out = tmp_path / "back.toml"
+    assert main(["import-trajectory", str(sim / "trajectory.csv"), "--case", str(base), "--out", str(out)]) == 0
+    assert "still moving at the end of its data" in capsys.readouterr().out
+    out2 = tmp_path / "rest.toml"
+    assert main(["import-trajectory", str(sim / "trajectory.csv"), "--case", str(base), "--out", str(out2),
+                 "--at-rest", "A,B"]) == 0
+    assert capsys.readouterr().out.count("declared at rest (--at-rest)") == 2
+    rest = {r["vehicle"]: r for r in tomllib.loads(out2.read_text())["observations"]["rest"]}
+    truth = json.loads((sim / "summary.json").read_text())["rest"]
+    for vid in ("A", "B"):
+        for k in ("x", "y", "yaw_deg"):
+            assert rest[vid][k] == pytest.approx(truth[vid][k], abs=1e-9), (vid, k)
+    assert main(["import-trajectory", str(sim / "trajectory.csv"), "--case", str(base), "--out",
+                 str(tmp_path / "c.toml"), "--at-rest", "C"]) == 2
+    assert "--at-rest: no vehicle of the data has id 'C'" in capsys.readouterr().err

@@ -255,10 +255,13 @@ def _cmd_import_trajectory(args) -> int:
     out, imp = import_trajectory(args.data, args.case, args.out, columns=args.columns, units=args.units,
                                  vehicle=args.vehicle, impact_time=args.impact_time, sigma_xy=args.sigma_xy,
                                  sigma_yaw_deg=args.sigma_yaw_deg, rest_speed=args.rest_speed,
-                                 rest_window=args.rest_window, force=args.force)
+                                 rest_window=args.rest_window, at_rest_ids=args.at_rest, force=args.force)
+    declared = {v.strip() for v in (args.at_rest or "").split(",")}
     for vid, rest in imp.at_rest.items():
         n = sum(r["vehicle"] == vid for r in imp.rows)
-        print(f"{vid}: {n} samples; " + ("at rest at the end of its data: its last sample is a rest position" if rest
+        print(f"{vid}: {n} samples; " + ("declared at rest (--at-rest): its last sample is a rest position"
+                                          if vid in declared else
+                                          "at rest at the end of its data: its last sample is a rest position" if rest
                                           else "too short a record to tell whether it stopped: no rest position"
                                           if imp.short.get(vid) else
                                           "still moving at the end of its data: no rest position"))
@@ -322,6 +325,10 @@ def _add_measured_commands(sub) -> None:
                          f"seconds of its data (default {it.REST_SPEED:g} m/s)")
     sp.add_argument("--rest-window", type=float, default=it.REST_WINDOW_S, metavar="S",
                     help=f"default {it.REST_WINDOW_S:g} s")
+    sp.add_argument("--at-rest", default=None, metavar="ID,...",
+                    help="vehicles whose last sample is their rest position whatever their data's last "
+                         "--rest-window shows: seen to stop, or an export whose rows end at the stop "
+                         "(`workbench simulate`'s trajectory.csv)")
     _add_safety_options(sp, cases=False, what="case files")
     sp.set_defaults(func=_cmd_import_trajectory)
 

@@ -156,6 +156,8 @@ def read_time_history(path: Path, columns: dict[str, str], units: dict[str, str]
     reader = csv.reader(text.splitlines())
     header = [c.strip() for c in next(reader, [])]
     names = {q: columns.get(q, q) for q in QUANTITIES}
+    if "yaw" not in columns and "yaw" not in header and "yaw_deg" in header:
+        names["yaw"] = "yaw_deg"   # the column of this workbench's own trajectory.csv (degrees, the default unit)
     if vehicle is not None:
         names.pop("vehicle")
         if columns.get("vehicle", "vehicle") in header:   # its other cars' rows were all read as this one's
@@ -256,13 +258,17 @@ def at_rest(s: np.ndarray, speed: float = REST_SPEED, window: float = REST_WINDO
 
 
 def import_samples(samples: dict[str, np.ndarray], sigma_xy: float, sigma_yaw_deg: float,
-                   rest_speed: float = REST_SPEED, rest_window: float = REST_WINDOW_S) -> Imported:
+                   rest_speed: float = REST_SPEED, rest_window: float = REST_WINDOW_S,
+                   declared_at_rest=()) -> Imported:
+    """The rows of the new trajectory; a car ends at rest where its data show it (:func:`at_rest`)
+    or the user declares it (``declared_at_rest``, --at-rest: seen to stop, or an export whose rows
+    end at the stop, as `workbench simulate`'s trajectory.csv does)."""
     rows, rest, short, dropped = [], {}, {}, 0
     for vid, s in samples.items():
         keep = s[:, 0] >= 0.0
         dropped += int((~keep).sum())
         s = s[keep]
-        rest[vid] = len(s) > 0 and at_rest(s, rest_speed, rest_window)
+        rest[vid] = len(s) > 0 and (vid in declared_at_rest or at_rest(s, rest_speed, rest_window))
         short[vid] = too_short(s, rest_window)
         rows += [{"vehicle": vid, "t": float(t), "x": float(x), "y": float(y), "yaw_deg": float(yaw),
                   "sigma_xy": sigma_xy, "sigma_yaw_deg": sigma_yaw_deg} for t, x, y, yaw in s]
@@ -298,7 +304,8 @@ def check_within_t_max(samples: dict[str, np.ndarray], case, data, cols: dict, u
 def import_trajectory(data: str, case_path: str, out: str, *, columns: str | None = None,
                       units: str | None = None, vehicle: str | None = None, impact_time: float = 0.0,
                       sigma_xy: float = SIGMA_XY, sigma_yaw_deg: float = SIGMA_YAW_DEG, rest_speed: float = REST_SPEED,
-                      rest_window: float = REST_WINDOW_S, force: bool = False) -> tuple[Path, Imported]:
+                      rest_window: float = REST_WINDOW_S, at_rest_ids: str | None = None,
+                      force: bool = False) -> tuple[Path, Imported]:
     """``workbench import-trajectory``: check everything, then write OUT.toml and OUT.trajectory.csv."""
     import tomli_w
 
@@ -334,7 +341,12 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
     samples = read_time_history(Path(data), cols, unit, vehicle, case.vehicle_ids, impact_time, sigma_xy,
                                 sigma_yaw_deg)
     check_within_t_max(samples, case, data, cols, unit)
-    imp = import_samples(samples, sigma_xy, sigma_yaw_deg, rest_speed, rest_window)
+    declared = [v.strip() for v in (at_rest_ids or "").split(",") if v.strip()]
+    unknown = [v for v in declared if v not in samples]
+    if unknown:
+        raise InputError(f"no vehicle of the data has id {', '.join(map(repr, unknown))} (vehicles in the data: "
+                         f"{', '.join(samples) or 'none'})", key="--at-rest")
+    imp = import_samples(samples, sigma_xy, sigma_yaw_deg, rest_speed, rest_window, declared)
     if not imp.rows:
         raise InputError("no samples at or after the impact (t >= 0; see --impact-time)", file=str(data))
     imp.warnings = first_sample_warnings(case, imp.rows)
