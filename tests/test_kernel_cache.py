@@ -8,7 +8,10 @@ hundred entries every command failed. Here separate processes share one
 combinations: an in-repo tyre model without effects, and a tyre model from
 another distribution (a package in a temporary folder, registered through
 its own ``.dist-info`` entry points, as a third-party plugin would be) with
-two effects (in the kernel shared by every registered effect, simulation.kernel_plan).
+two effects, out of registry order, so in a kernel of their own (simulation.kernel_plan): the
+same naming and fingerprint path as the kernel shared by every registered effect, whose first
+compilation took 85 of this test's 100 s (session 27; the shared kernel itself is compiled once by
+`workbench precompile` and loaded from the cache by every test that uses effects).
 Compilations are counted with numba's ``numba:compile`` event,
 fired only for a real compilation (not a load from the cache), and with the
 kernels' own cache hit/miss counters; no timing. benchmarks/bench_cache.py is
@@ -69,14 +72,14 @@ state0 = np.array([[0.0, 0.0, 0.2, 12.0, 4.0, 1.5], [1.0, -2.0, 2.0, -6.0, 8.0, 
 inp = np.array([[0.8, 0.1, 0.3, 1.0], [0.6, -0.2, 1.0, 0.0]])
 times = np.linspace(0.0, 2.0, 5)
 out = {}
-for tire_name, effect_names in (("sakai", ()), ("linear_test", ("locked_wheel", "road_grade"))):
+for tire_name, effect_names in (("sakai", ()), ("linear_test", ("road_grade", "locked_wheel"))):
     tire = registry.load("tire_models", tire_name)
     effects = [registry.load("effects", n) for n in effect_names]
     tp = np.stack([tire.defaults(fz[0, 0]), tire.defaults(fz[0, 1])])[None]
-    # packed SI rows: locked_wheel front-left of a 1.5 m track, friction ratio 1 (front, lateral offset,
-    # ratio); road_grade 4 % rising towards +x (cos, sin of the slope, downhill unit vector)
+    # packed SI rows: road_grade 4 % rising towards +x (cos, sin of the slope, downhill unit vector);
+    # locked_wheel front-left of a 1.5 m track, friction ratio 1 (front, lateral offset, ratio)
     th = np.arctan(0.04)
-    ep = np.array([[1.0, 0.75, 1.0, np.cos(th), np.sin(th), -1.0, 0.0]]) if effects else None
+    ep = np.array([[np.cos(th), np.sin(th), -1.0, 0.0, 1.0, 0.75, 1.0]]) if effects else None
     final, t_rest, samples = run_batch(tire, state0, veh, inp, fz, tp, 0.01, 10.0, times, 9.81, effects, ep)
     k = kernels(tire, kernel_plan(effects)[0]).simulate_runs  # the kernel run_batch used
     out[tire_name] = {"final": final.tolist(), "samples": samples.tolist(), "t_rest": t_rest.tolist(),
