@@ -564,3 +564,22 @@ def test_outlines_overlapping_by_more_than_two_crushes_warn(tmp_path):
     from workbench.cases.case import load_case
 
     assert not any("overlap" in m for m in plausibility.geometry_warnings(load_case(CASE), {}))
+
+
+def test_a_car_reversing_at_road_speed_warns(tmp_path):
+    """The one-vehicle slide with course_deg = 180 against its heading 0 (it moves backwards at 70
+    km/h, a 36 m slide backwards, exit 0 and no word): a warning above REVERSING_PLAUSIBLE_KMH
+    (30 km/h); the shipped slide (course = heading) none."""
+    from workbench.cases.case import load_case
+
+    src = ROOT / "experiments" / "cases" / "one-vehicle" / "single-car-slide.toml"
+    text = src.read_text()
+    assert "speed_kmh = 70.0\n" in text
+    case = tmp_path / "rev.toml"
+    case.write_text(text.replace("speed_kmh = 70.0\n", "speed_kmh = 70.0\ncourse_deg = 180.0\n", 1))
+    import shutil
+
+    shutil.copy(src.parent / "single-car-slide.trajectory.csv", tmp_path)
+    w = plausibility.warnings(load_case(case), {})
+    assert any("A: moves backwards at 70 km/h (course 180 deg, heading 0 deg)" in m for m in w), w
+    assert not any("backwards" in m for m in plausibility.warnings(load_case(src), {}))

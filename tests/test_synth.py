@@ -182,3 +182,18 @@ def test_an_effect_on_one_vehicle(tmp_path, capsys):
     for bad, needle in (("locked_wheel:vehicle=C", "no vehicle has id 'C'"), ("road_grade:", "nothing after ':'")):
         assert synth_cli(tmp_path, "--effect", bad, name="x.toml")[0] == 2
         assert needle in capsys.readouterr().err
+
+
+def test_a_rate_above_the_integration_steps_warns(tmp_path, capsys):
+    """--rate 200 Hz on the spin case's dt = 0.01 s (100 Hz): every other sample is an interpolation
+    between two steps, with noise of its own: a warning naming --rate and dt (exit 0); 100 Hz none."""
+    dt = load_case(SPIN).dt
+    assert dt == pytest.approx(0.01)
+    code = main(["synth", str(SPIN), "--noise", "0.03,0.5", "--rate", "200", "--seed", "3", "--out",
+                 str(tmp_path / "fast.toml")])
+    assert code == 0
+    assert "warning: --rate 200 Hz samples more often than the integration step (dt = 0.01 s, 100 Hz)" in \
+        capsys.readouterr().err
+    code = main(["synth", str(SPIN), "--noise", "0.03,0.5", "--rate", "100", "--seed", "3", "--out",
+                 str(tmp_path / "step.toml")])
+    assert code == 0 and "--rate" not in capsys.readouterr().err

@@ -258,6 +258,10 @@ def sigma_warnings(case) -> list[str]:
 PRIOR_SD_MIN = 1e-6
 
 
+#: km/h: faster than this backwards (course more than 90 deg from the heading) is warned of; a car's
+#: reverse gear tops out near it (a spun car sliding backwards after an impact is what the model's
+#: post-impact phase is for, not its starting state)
+REVERSING_PLAUSIBLE_KMH = 30.0
 #: a normal prior whose mean lies more than this many sd outside its parameter's bounds contradicts them
 PRIOR_OUTSIDE_SD = 3.0
 
@@ -539,6 +543,13 @@ def warnings(case, values: dict[str, float], *, dt: float | None = None) -> list
             out.append(f"{v.id}.yaw_inertia: {v.yaw_inertia:g} kg m^2 is {ratio:.3g} x the regression m a b = "
                        f"{v.mass * v.cg_to_front_axle * v.cg_to_rear_axle:.4g} kg m^2 of road vehicles "
                        f"(plausible {INERTIA_RATIO[0]:g}-{INERTIA_RATIO[1]:g} x)")
+        st = v.impact_state
+        speed = values.get(f"{v.id}.speed_kmh", st.speed / KMH)
+        # the course more than 90 deg from the heading: the car moves backwards
+        if math.cos(st.course - st.yaw) < 0.0 and speed > REVERSING_PLAUSIBLE_KMH:
+            out.append(f"{v.id}: moves backwards at {speed:.3g} km/h (course {math.degrees(st.course):.3g} deg, "
+                       f"heading {math.degrees(st.yaw):.3g} deg) at its {case.state_table}: no car reverses "
+                       f"faster than about {REVERSING_PLAUSIBLE_KMH:g} km/h; check course_deg and yaw_deg")
     out += geometry_warnings(case, values)
     from .observation_checks import observation_warnings
 

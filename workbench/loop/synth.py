@@ -440,6 +440,14 @@ def synth(case_path: str, effects: list[str], noise: str, rate: float, seed: int
         raise InputError("the case has no [parameters] (a synthetic case is made to be estimated)",
                          file=str(case.path), key="parameters")
     syn = make_synthetic(case, specs, sigma_xy, sigma_yaw, float(rate), seed, tire, dt)
+    step = case.dt if dt is None else dt
+    if float(rate) * step > 1.0 + 1e-9:
+        from workbench.errors import warn
+
+        warn(f"--rate {float(rate):g} Hz samples more often than the integration step (dt = {step:g} s, "
+             f"{1.0 / step:g} Hz): the samples between steps are linear interpolations of it, each with "
+             "independent noise, which no tracker gives that fast; intervals from such data come out narrower "
+             "than real data would give")
     if specs and changes_nothing(case, specs, tire, dt):
         # (a steering change at 15 s, after the car had stopped at 3.9 s, was listed as in the data)
         raise InputError(f"{', '.join(e.name for e in specs)}: the effect changes nothing in these data (every rest "
