@@ -583,3 +583,15 @@ def test_a_car_reversing_at_road_speed_warns(tmp_path):
     w = plausibility.warnings(load_case(case), {})
     assert any("A: moves backwards at 70 km/h (course 180 deg, heading 0 deg)" in m for m in w), w
     assert not any("backwards" in m for m in plausibility.warnings(load_case(src), {}))
+
+
+def test_a_truth_outside_its_bounds_warns(tmp_path):
+    """[truth] A.friction = 0.75 with bounds [0, 0.5]: no estimate can reach the truth, and the answer
+    read "A.friction = 0.5 (truth 0.75)" without a word: a warning naming the table and the bounds;
+    the example (truth inside) none."""
+    from workbench.cases.case import load_case
+
+    case = _case(tmp_path, ('"A.friction" = [0.0, 1.0]', '"A.friction" = [0.0, 0.5]'))
+    w = plausibility.warnings(load_case(case), {})
+    assert any("truth.A.friction = 0.75 lies outside its [parameters] bounds [0, 0.5]" in m for m in w), w
+    assert not any("[parameters] bounds" in m for m in plausibility.warnings(load_case(CASE), {}))
