@@ -322,6 +322,33 @@ def test_force_never_replaces_a_folder_or_an_input(tmp_path, capsys):
     assert not (tmp_path / "new.toml").exists()
 
 
+def test_force_never_replaces_a_file_the_command_read(tmp_path, capsys):
+    """Probe (session 27): a case whose trajectory file is named like an output (trajectory.csv,
+    --out its own folder): `simulate --force` replaced the tracked observations by the simulated
+    trajectory, and `run --force` a case's trajectory named tables/estimates.csv by a results
+    table, exit 0 both. Every file a command reads (schema.INPUTS_READ) is now an input: exit 2,
+    --force or not, the bytes as they were."""
+    folder = tmp_path / "clash"
+    folder.mkdir()
+    tracked = CASES / "front-to-rear-tracked.toml"
+    text = tracked.read_text().replace('file = "front-to-rear-tracked.trajectory.csv"', 'file = "trajectory.csv"')
+    (folder / "case.toml").write_text(text)
+    data = (CASES / "front-to-rear-tracked.trajectory.csv").read_bytes()
+    (folder / "trajectory.csv").write_bytes(data)
+    for extra in ([], ["--force"]):
+        code, err = cli(capsys, "simulate", folder / "case.toml", "--out", folder, *extra)
+        assert code == 2 and "trajectory.csv is an input of this command" in err, err
+        assert (folder / "trajectory.csv").read_bytes() == data
+    (folder / "tables").mkdir()
+    (folder / "tables" / "estimates.csv").write_bytes(data)
+    (folder / "case.toml").write_text(text.replace('file = "trajectory.csv"', 'file = "tables/estimates.csv"'))
+    (folder / "exp.toml").write_text('format = 1\nname = "clash"\ncases = ["case.toml"]\ntire_models = ["gim"]\n'
+                                     'estimators = ["scipy.least_squares"]\nseeds = [0]\nbudgets = [20]\n')
+    code, err = cli(capsys, "run", folder / "exp.toml", "--out", folder, "--force", "--no-plots", "--no-progress")
+    assert code == 2 and "estimates.csv is an input of this command" in err, err
+    assert (folder / "tables" / "estimates.csv").read_bytes() == data
+
+
 def test_tire_curves_keeps_a_file_it_did_not_draw(tmp_path, capsys):
     """Probe (session 26): `tire-curves --out foreign.png` replaced any file of that name without a
     word. Now its figure goes through the same output set as every command's files: a file it

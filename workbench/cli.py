@@ -517,6 +517,9 @@ def main(argv: list[str] | None = None) -> int:
     from workbench import errors
 
     errors.COMMAND = args.command
+    from workbench.cases import schema
+
+    schema.INPUTS_READ.clear()   # the files this command reads: never replaced by its outputs
     try:
         for option in ("out", "data_root", "scheduler", "security"):
             # an empty value fell back to the default without a word (`--out ""` from an unset shell variable)

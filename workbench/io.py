@@ -332,7 +332,8 @@ class OutputSet:
     False (case files: the user's own) no existing file is replaced without
     ``force``; otherwise only files this workbench wrote there and nobody changed since.
     Never replaced, ``force`` or not: a folder where an output file goes (replacing it would
-    delete its contents) and any of ``inputs``, the files the command reads.
+    delete its contents), any of ``inputs``, the files the command reads, and any file it has read
+    (``schema.INPUTS_READ``: case, experiment and trajectory files).
     """
 
     def __init__(self, out_dir, names, *, force: bool = False, manifest: bool = True, key: str = "--out",
@@ -360,6 +361,9 @@ class OutputSet:
 
         if not self.out_dir.is_dir():
             return
+        from workbench.cases.schema import INPUTS_READ
+
+        inputs = self.inputs + [Path(p) for p in sorted(INPUTS_READ)]   # what this command has read so far
         own = _read_manifest(self.out_dir) if self.manifest and not self.force else {}
         problems = []
         for pattern in names:
@@ -373,7 +377,7 @@ class OutputSet:
                     problems.append(Problem(self.key, "", f"{dest} is a folder where an output file goes; "
                                                           "--force replaces files, never folders"))
                     continue
-                if any(_same_file(dest, p) for p in self.inputs):
+                if any(_same_file(dest, p) for p in inputs):
                     problems.append(Problem(self.key, "", f"{dest} is an input of this command; choose another "
                                                           "output name (--force never replaces an input)"))
                     continue

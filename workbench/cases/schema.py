@@ -12,6 +12,7 @@ from __future__ import annotations
 import datetime
 import difflib
 import math
+import os
 import re
 import tomllib
 from dataclasses import dataclass
@@ -390,10 +391,17 @@ MAX_FILE_BYTES = 64 * 2 ** 20
 _CHUNK = 2 ** 20
 
 
+#: every file read through :func:`read_limited` since the command began (real paths; cli.main clears
+#: it): no output replaces one, --force or not (io.OutputSet). Why: a case's trajectory file named
+#: like an output (trajectory.csv) was replaced by `simulate --force`, its observations lost
+INPUTS_READ: set[str] = set()
+
+
 def read_limited(path: Path, limit: int = MAX_FILE_BYTES) -> bytes:
     """The bytes of ``path``, read in chunks; ValueError past ``limit`` bytes (before reading it all)."""
     parts, n = [], 0
     with open(path, "rb") as fh:
+        INPUTS_READ.add(os.path.realpath(path))
         while block := fh.read(_CHUNK):
             n += len(block)
             if n > limit:
