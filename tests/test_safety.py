@@ -771,3 +771,54 @@ def test_a_wheel_between_wheels_exits_2(tmp_path, capsys):
     assert code == 2 and "effects[0].wheel: must be a whole number from 1 to 4" in err, err
     case.write_text(case.read_text().replace("wheel = 2.5", "wheel = 3.0"))
     assert cli(capsys, "simulate", case, "--out", tmp_path / "o")[0] == 0
+
+
+def test_links_to_nothing_and_loops_exit_2_before_any_work(tmp_path, capsys):
+    """Probe (session 27): --out a symbolic link to a folder that does not exist ran the whole
+    command, then failed making the folder (FileExistsError, exit 1, the work lost); a link that
+    leads back to itself failed in pathlib's resolve() (RuntimeError "Symlink loop", exit 1). Both
+    exit 2 now, naming the link, and nothing is written."""
+    (tmp_path / "gone").symlink_to(tmp_path / "nothere")
+    for out in (tmp_path / "gone", tmp_path / "gone" / "sub"):
+        code, err = cli(capsys, "simulate", CASE, "--out", out)
+        assert code == 2 and f"{tmp_path / 'gone'} is a symbolic link to {tmp_path / 'nothere'}, which does not exist" \
+            in err, err
+    (tmp_path / "la").symlink_to(tmp_path / "lb")
+    (tmp_path / "lb").symlink_to(tmp_path / "la")
+    code, err = cli(capsys, "simulate", CASE, "--out", tmp_path / "la")
+    assert code == 2 and "a loop of symbolic links at" in err and "Traceback" not in err, err
+    assert not (tmp_path / "nothere").exists()
+
+
+def test_a_pipe_as_a_case_file_exits_2_instead_of_waiting(tmp_path, capsys):
+    """Probe: a FIFO named as a case (in an experiment's list, or on the command line) blocked the
+    command for ever in open(). A file that is not a regular file (a pipe, a device) is exit 2."""
+    fifo = tmp_path / "case.toml"
+    os.mkfifo(fifo)
+    code, err = cli(capsys, "simulate", fifo, "--out", tmp_path / "o")
+    assert code == 2 and "case file is not a regular file (a pipe, a device or a socket)" in err, err
+
+
+def test_an_interrupted_study_says_resume_goes_on(tmp_path, monkeypatch, capsys):
+    """Ctrl-C in a command that keeps its finished tasks (here mismatch-study, its task stubbed to be
+    interrupted at once): exit 130 and the message names --resume (it said "interrupted" alone)."""
+    from workbench.loop import mismatch_study as ms
+
+    def stop(task):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ms, "run_one", stop)
+    config = ROOT / "experiments" / "undeclared-effects-mismatch.toml"
+    assert main(["mismatch-study", str(config), "--smoke", "--out", str(tmp_path / "o"), "--quiet"]) == 130
+    assert "interrupted; run the same command with --resume" in capsys.readouterr().err
+
+
+def test_a_non_ascii_name_on_an_ascii_terminal_is_printed_escaped(tmp_path):
+    """Probe: without UTF-8 mode on a C locale, printing a non-ASCII case file name failed with
+    UnicodeEncodeError (exit 1). The streams escape what they cannot encode: exit 2 with the message."""
+    env = dict(os.environ, LC_ALL="C", PYTHONUTF8="0", PYTHONIOENCODING="ascii")
+    proc = subprocess.run([sys.executable, "-m", "workbench.cli", "simulate", str(tmp_path / "Straße.toml"),
+                           "--out", str(tmp_path / "o")], env=env, capture_output=True, cwd=ROOT)
+    assert proc.returncode == 2, proc.stderr
+    assert b"case file not found" in proc.stderr and b"Stra\\udcc3\\udc9fe.toml" in proc.stderr
+    assert b"Traceback" not in proc.stderr

@@ -499,6 +499,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    for stream in (sys.stdout, sys.stderr):
+        # a non-UTF-8 terminal (LC_ALL=C without UTF-8 mode) cannot print a non-ASCII file name: it
+        # failed with UnicodeEncodeError, exit 1; such characters are printed as escapes instead
+        if (getattr(stream, "encoding", None) or "utf-8").lower().replace("-", "") != "utf8" and hasattr(stream, "reconfigure"):
+            stream.reconfigure(errors="backslashreplace")
     args = build_parser().parse_args(argv)
 
     def show(message, category, filename, lineno, file=None, line=None):
@@ -531,9 +536,16 @@ def main(argv: list[str] | None = None) -> int:
             print(f"workbench {args.command}: error: {problem}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+        # the commands that keep their finished tasks say how to go on
+        print("interrupted" + ("; run the same command with --resume to go on from the finished tasks"
+                               if hasattr(args, "resume") else ""), file=sys.stderr)
         return 130
     except Exception as exc:  # noqa: BLE001 - the contract is exit 1 with a message
+        if isinstance(exc, RuntimeError) and str(exc).startswith("Symlink loop"):
+            # pathlib's resolve() on a link that leads back to itself (--out, a case, a trajectory): bad input
+            print(f"workbench {args.command}: error: a loop of symbolic links at {str(exc)[len('Symlink loop from '):]}"
+                  ": the link leads back to itself; fix or remove it", file=sys.stderr)
+            return 2
         print(f"workbench {args.command}: failed: {type(exc).__name__}: {exc}", file=sys.stderr)
         if os.environ.get("WORKBENCH_DEBUG"):
             traceback.print_exc()

@@ -232,11 +232,16 @@ def check_out_dir(out_dir: Path, key: str = "--out") -> Path:
         raise InputError(f"{out_dir} is a file, not a folder", key=key)
     probe = path
     while not probe.exists():
+        if probe.is_symlink():   # a link to nothing: making the folder failed after the work (FileExistsError)
+            raise InputError(f"{out_dir}: {probe} is a symbolic link to {os.readlink(probe)}, which does not "
+                             "exist; make that folder or choose another --out", key=key)
         probe = probe.parent
     if not probe.is_dir():
         raise InputError(f"{out_dir}: {probe} is a file, so the folder cannot be made", key=key)
     if not os.access(probe, os.W_OK | os.X_OK):
-        raise InputError(f"{out_dir}: cannot write in {probe} (permission denied)", key=key)
+        read_only = bool(os.statvfs(probe).f_flag & os.ST_RDONLY)
+        raise InputError(f"{out_dir}: cannot write in {probe} ("
+                         + ("a read-only file system" if read_only else "permission denied") + ")", key=key)
     return path
 
 

@@ -14,6 +14,7 @@ import difflib
 import math
 import os
 import re
+import stat
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -400,6 +401,9 @@ INPUTS_READ: set[str] = set()
 def read_limited(path: Path, limit: int = MAX_FILE_BYTES) -> bytes:
     """The bytes of ``path``, read in chunks; ValueError past ``limit`` bytes (before reading it all)."""
     parts, n = [], 0
+    mode = os.stat(path).st_mode
+    if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):   # a FIFO would block the command for ever (a folder: open says so)
+        raise ValueError("is not a regular file (a pipe, a device or a socket)")
     with open(path, "rb") as fh:
         INPUTS_READ.add(os.path.realpath(path))
         while block := fh.read(_CHUNK):
