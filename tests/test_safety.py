@@ -822,3 +822,29 @@ def test_a_non_ascii_name_on_an_ascii_terminal_is_printed_escaped(tmp_path):
     assert proc.returncode == 2, proc.stderr
     assert b"case file not found" in proc.stderr and b"Stra\\udcc3\\udc9fe.toml" in proc.stderr
     assert b"Traceback" not in proc.stderr
+
+
+def test_outputs_reach_a_folder_on_another_file_system(tmp_path, capsys, monkeypatch):
+    """Probe: plots/ linked to another file system: moving a figure from the staging folder failed
+    with EXDEV (exit 1, every table rolled back). Here os.replace refuses every move between two
+    folders as a cross-device one (errno EXDEV), as the kernel would across file systems; a second
+    simulate into the same folder then copies beside each destination and replaces there: exit 0,
+    the new outputs in place, no temporary file left."""
+    import errno
+
+    out = tmp_path / "o"
+    assert cli(capsys, "simulate", CASE, "--out", out)[0] == 0
+    before = snapshot(out)
+    real = os.replace
+
+    def across(src, dst):
+        if Path(src).parent.resolve() != Path(dst).parent.resolve():
+            raise OSError(errno.EXDEV, "Invalid cross-device link")
+        real(src, dst)
+
+    monkeypatch.setattr(io.os, "replace", across)
+    assert cli(capsys, "simulate", CASE, "--out", out, "--set", "A.friction=0.7")[0] == 0
+    after = snapshot(out)
+    assert set(after) == set(before) and after["summary.json"] != before["summary.json"]
+    assert json.loads(after["summary.json"])["overrides"] == {"A.friction": 0.7}
+    assert not [p for p in out.rglob("*") if "staging" in p.name]

@@ -6,6 +6,7 @@ then all moved into place together; files the user owns are never replaced.
 
 from __future__ import annotations
 
+import errno
 import fnmatch
 import glob
 import hashlib
@@ -492,16 +493,35 @@ class OutputSet:
                 if dest.exists() or dest.is_symlink():
                     old = backup / rel
                     old.parent.mkdir(parents=True, exist_ok=True)
-                    os.replace(dest, old)
+                    _move(dest, old)
                 done.append((dest, old))
-                os.replace(self._staging / rel, dest)
+                _move(self._staging / rel, dest)
         except BaseException:
             for dest, old in reversed(done):  # put back what was there
                 if old is not None:
-                    os.replace(old, dest)
+                    _move(old, dest)
                 elif dest.exists():
                     dest.unlink()
             raise
+
+
+def _move(src: Path, dst: Path) -> None:
+    """os.replace, and across file systems (an output subfolder linked to another disk: EXDEV,
+    exit 1 with every output rolled back) a copy to a temporary name beside ``dst``, then a
+    replace there: ``dst`` is still never seen half written."""
+    try:
+        os.replace(src, dst)
+    except OSError as e:
+        if e.errno != errno.EXDEV:
+            raise
+        tmp = dst.with_name(f".{dst.name}{_STAGING}{os.getpid()}-move")
+        try:
+            shutil.copy2(src, tmp, follow_symlinks=False)
+            os.replace(tmp, dst)
+        finally:
+            if tmp.exists() or tmp.is_symlink():
+                tmp.unlink()
+        os.unlink(src)
 
 
 def _same_file(a: Path, b: Path) -> bool:
