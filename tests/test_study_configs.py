@@ -256,3 +256,18 @@ def test_an_effects_study_runs_csv_with_a_short_row_inside_exits_2(tmp_path, cap
     err = capsys.readouterr().err
     assert "runs.csv line 2 does not have the header's 7 values" in err, err
 
+
+
+def test_one_case_written_two_ways_or_two_cases_of_one_name_exit_2(tmp_path, capsys):
+    """Probe (session 27): validate ran RICSAC-3 twice when its list wrote it as
+    cases/measured/ricsac-3.toml and cases/measured/../measured/ricsac-3.toml (every row twice,
+    exit 0); run said "two cases share a name" without saying which. Both name the entries now."""
+    p = _study(tmp_path, "measured-validation.toml", '"cases/measured/ricsac-7.toml"',
+               '"cases/measured/../measured/ricsac-3.toml"')
+    _refused(tmp_path, capsys, ["validate", str(p)], "measured/../measured/ricsac-3.toml is listed twice (the same file as")
+    copy = tmp_path / "copy.toml"
+    copy.write_text((EXPERIMENTS / "cases" / "front-to-rear.toml").read_text())
+    exp = tmp_path / "exp.toml"
+    exp.write_text(f'format = 1\nname = "x"\ncases = ["{EXPERIMENTS}/cases/front-to-rear.toml", "copy.toml"]\n'
+                   'tire_models = ["gim"]\nestimators = ["box_complex"]\nseeds = [0]\nbudgets = [20]\n')
+    _refused(tmp_path, capsys, ["run", str(exp)], "copy.toml share the case name 'front-to-rear'")

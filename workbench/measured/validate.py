@@ -32,6 +32,7 @@ File format::
 from __future__ import annotations
 
 import math
+import os
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -116,6 +117,9 @@ def load_config(path: str | Path) -> dict:
         if not any(n.endswith((".speed_kmh", ".speed_mph")) for n in case.parameters):
             problems.append(Problem(file, f"cases[{i}]", f"{rel} estimates no speed ('<id>.speed_kmh' "
                                     "under [parameters])"))
+        same = next((q for q in cases if os.path.samefile(q, p)), None)
+        if same is not None:   # (written two ways, "a/../a/x.toml": every row came twice)
+            problems.append(Problem(file, f"cases[{i}]", f"{rel} is listed twice (the same file as {same})"))
         cases.append(str(p))
     if problems:
         raise InputError(problems)

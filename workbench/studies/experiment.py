@@ -214,7 +214,7 @@ def load_experiment(path: str | Path) -> Experiment:
                                             + registry.suggest(k, list(specs))))
                 elif not isinstance(v, str) and (msg := specs[k].check(v)):
                     problems.append(Problem(file, f"estimator_options.{name}.{k}", msg))
-    cases, loaded, by_index = [], {}, {}
+    cases, loaded, by_index, path_of = [], {}, {}, {}
     for i, rel in enumerate(d["cases"] or []):
         p = (path.parent / rel).resolve()
         try:
@@ -233,10 +233,18 @@ def load_experiment(path: str | Path) -> Experiment:
             problems.append(Problem(file, f"cases[{i}]", f"{rel} is listed twice"))
         cases.append(p)
         loaded[str(p)] = by_index[i] = case
+        path_of[i] = str(p)
     problems += impact_cross.check_keys(d, file, by_index)
-    names = [c.name for c in loaded.values()]
-    if len(set(names)) != len(names):
-        problems.append(Problem(file, "cases", "two cases share a name; runs.csv keys runs by case name"))
+    by_name: dict[str, list[str]] = {}
+    seen_paths: set[str] = set()
+    for i, case in by_index.items():
+        if path_of[i] not in seen_paths:   # (a file listed twice is reported above)
+            seen_paths.add(path_of[i])
+            by_name.setdefault(case.name, []).append(f"cases[{i}] {d['cases'][i]}")
+    for name, where in by_name.items():
+        if len(where) > 1:
+            problems.append(Problem(file, "cases", f"{', '.join(where)} share the case name {name!r}; runs.csv keys "
+                                    "runs by case name (give each case its own `name`)"))
     # a repeated value would run the same runs twice and count them twice in every table
     for k in ("seeds", "budgets", "tire_models", "truth_tire_models", "estimators", "truth_impact_models",
               "impact_models"):
