@@ -64,6 +64,16 @@ EFFECTS_PROBES = [
     ("max_evals = 3000", 'max_evals = 3000\nthreshold = "high"', "study.toml: threshold: must be a delta-BIC"),
     ("max_evals = 3000", "max_evals = 3000\nthreshold = nan", "study.toml: threshold: must be a delta-BIC"),
     ("max_evals = 3000", "max_evals = 3000\nthreshold = -1e9", "study.toml: threshold: must be a delta-BIC"),
+    # session 27: an effect without runs (exit 0, its detection table missing), seeds shared by the clean and
+    # calibration runs (the same data re-tested), a rate found out mid-study and named --rate, an estimator
+    # named without the file or key
+    ("seeds = [1, 2, 3]", "seeds = []", "study.toml: effects[0].seeds: must not be empty"),
+    ('sizes = [{ label = "0.7 m2", cd_area = 0.7 }, { label = "1.5 m2", cd_area = 1.5 }]', "sizes = []",
+     "study.toml: effects[3].sizes: must not be empty"),
+    ("first_seed = 1000", "first_seed = 5010",
+     "clean.first_seed: the clean runs of intersection-spin.toml share seeds 5010-5011 with its calibration runs"),
+    ("rate_hz = 10.0", "rate_hz = 1e9", "study.toml: rate_hz: 1e+09 samples per second over"),
+    ('estimator = "box_complex"', 'estimator = "nlopt.nosuch"', "study.toml: estimator: unknown estimator 'nlopt.nosuch'"),
 ]
 
 
@@ -104,6 +114,9 @@ MISMATCH_PROBES = [
     ("noise = [0.03, 0.5]", "noise = [0.03]", "noise: must be [sigma_xy_m, sigma_yaw_deg]"),
     ('stand_ins = ["curb_strike"]', 'stand_ins = ["curb_strik"]', "foreign[0].stand_ins[0]: unknown effect"),
     ('vehicle = "B"', 'vehicle = "Q"', "effects[3].vehicle: no scenario has a vehicle 'Q'"),
+    # session 27: data of the fit's own settings counted as mismatched (exit 0)
+    ('tire_model = "sakai"', 'tire_model = "gim"', "mismatch[0]: 'sakai tyres' changes nothing the fit does not share"),
+    ("stiffness_scale = 0.7", "stiffness_scale = 1.0", "mismatch[2]: 'stiffness x0.7' changes nothing"),
 ]
 
 

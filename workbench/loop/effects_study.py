@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from workbench import io
+from workbench.cases.plausibility import MAX_STEPS
 from workbench.cases.schema import SEED_LIMIT, near, read_toml, sigma_problem
 from workbench.errors import InputError, Problem
 # the tables and figures, made from runs.csv alone, live in effects_tables.py
@@ -92,6 +93,12 @@ def load_study(path: str | Path) -> dict:
     if not (math.isfinite(study["rate_hz"]) and study["rate_hz"] > 0):
         problems.append(Problem(file, "rate_hz", f"must be a positive number of samples per second, "
                                                  f"not {study['rate_hz']!r}"))
+    from workbench import registry
+
+    for key, kind in (("tire_model", "tire_models"), ("estimator", "estimators")):
+        if study[key] and study[key] not in registry.names(kind):   # (named no file or key before)
+            problems.append(Problem(file, key, f"unknown {kind[:-1].replace('_', ' ')} {study[key]!r}"
+                                    + registry.suggest(study[key], registry.names(kind))))
     t = study["threshold"]
     if t is not None and (isinstance(t, bool) or not isinstance(t, (int, float)) or not (math.isfinite(t) and t >= 0)):
         problems.append(Problem(file, "threshold", f"must be a delta-BIC, a number >= 0, not {t!r}"))
@@ -161,12 +168,16 @@ def load_study(path: str | Path) -> dict:
         name = need(e, "name", str, where, "")
         scen = need(e, "scenario", str, where, "")
         seeds = need(e, "seeds", list, where, [0])
-        if not all(isinstance(x, int) and not isinstance(x, bool) and 0 <= x < SEED_LIMIT for x in seeds):
+        if not seeds:   # (the effect got no runs, and its detection table was missing, without a word)
+            problems.append(Problem(file, f"{where}seeds", "must not be empty: an effect without seeds has no runs"))
+        elif not all(isinstance(x, int) and not isinstance(x, bool) and 0 <= x < SEED_LIMIT for x in seeds):
             problems.append(Problem(file, f"{where}seeds", f"must be a list of non-negative whole numbers, not {seeds!r}"))
             seeds = []
         elif len(set(seeds)) != len(seeds):
             problems.append(Problem(file, f"{where}seeds", "a seed is listed twice (its runs would count twice)"))
         sizes = need(e, "sizes", list, where, [])
+        if "sizes" in e and not sizes:
+            problems.append(Problem(file, f"{where}sizes", "must not be empty: an effect without sizes has no runs"))
         p = case_at(scen, f"{where}scenario") if scen else None
         checked = []
         for j, size in enumerate(sizes):
@@ -198,6 +209,21 @@ def load_study(path: str | Path) -> dict:
             problems.append(Problem(file, "", f"{n:,} runs (scenarios x noise levels x seeds, and effects x sizes x "
                                     f"noise levels x seeds) exceed {MAX_DIAGNOSES:,}, a month of one core at a minute "
                                     "per diagnosis; lower the counts"))
+    clean, cal = study["clean"], study["calibration"]
+    for sc in set(clean["scenarios"]) & set(cal["scenarios"]):
+        lo, hi = max(clean["first_seed"], cal["first_seed"]), min(clean["first_seed"] + clean["count"],
+                                                                   cal["first_seed"] + cal["count"])
+        if lo < hi:   # the same data twice: the "independent" clean check would re-test the calibration
+            problems.append(Problem(file, "clean.first_seed", f"the clean runs of {Path(sc).name} share seeds "
+                                    f"{lo}-{hi - 1} with its calibration runs: the same data, so the false-positive "
+                                    "check on clean data would re-test the calibration; give them other seeds"))
+    for sc in {s for r in ("clean", "calibration") for s in study[r]["scenarios"]} | {e["scenario"] for e in effects}:
+        c = cases.get(sc)
+        if c is not None and study["rate_hz"] * c.t_max > MAX_STEPS:   # (was an error naming --rate, mid-study)
+            problems.append(Problem(file, "rate_hz", f"{study['rate_hz']:g} samples per second over {Path(sc).name}'s "
+                                    f"t_max = {c.t_max:g} s could be {study['rate_hz'] * c.t_max:.3g} samples per vehicle, "
+                                    f"over the work budget of {MAX_STEPS:,}; lower the rate"))
+            break
     if problems:
         raise InputError(problems)
     return study

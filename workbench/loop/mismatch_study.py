@@ -145,6 +145,15 @@ def _problems(cfg: dict, file: str) -> list:
         elif any(not SCALE_RANGE[0] <= x <= SCALE_RANGE[1] for x in (sc.values() if isinstance(sc, dict) else [sc])):
             bad(f"{where}.mass_scale", f"must be within {SCALE_RANGE[0]:g}-{SCALE_RANGE[1]:g} (a mismatch of the "
                                        f"masses, not another vehicle), not {sc!r}")
+        # a mismatch that changes nothing the fit does not share makes clean data of the fit's own
+        # settings, counted as mismatched (exit 0 before)
+        same = (m.get("tire_model", cfg.get("fit_tire_model", "gim")) == cfg.get("fit_tire_model", "gim")
+                and m.get("stiffness_scale", 1.0) == 1.0 and all(case.dt == m.get("dt", case.dt) for case in cases.values())
+                and all(x == 1.0 for x in (sc.values() if isinstance(sc, dict) else [sc])))
+        if same and isinstance(m.get("label"), str):
+            bad(where, f"{m['label']!r} changes nothing the fit does not share (the fit's tyre model "
+                       f"{cfg.get('fit_tire_model', 'gim')!r}, stiffness x1, the scenarios' dt, masses x1): its data "
+                       "would be the fit's own; give tire_model, stiffness_scale, dt or mass_scale")
     for group, known in (("effects", registry.names("effects")), ("foreign", list(FOREIGN))):
         entries = cfg.get(group, [])
         if not (isinstance(entries, list) and all(isinstance(e, dict) for e in entries)):
