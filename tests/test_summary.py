@@ -55,6 +55,10 @@ def test_estimate_prints_objective_success_and_parameters_with_units(tmp_path, c
     text = capsys.readouterr().out
     r = json.loads((out / "result.json").read_text())
     assert f"objective {r['fun']:.4g} after {r['nfev']} evaluations" in text
+    # the polish's budget is on top of --max-evals: the line says whose evaluations they were
+    p = r["polish"]
+    assert p["nfev_before"] <= 150 and p["nfev_before"] + p["nfev_polish"] == r["nfev"]
+    assert f"({p['nfev_before']} by nlopt.ln_bobyqa, {p['nfev_polish']} by the scipy.least_squares polish)" in text
     assert "success: " + ("yes" if r["success"] else "NO") in text
     assert f"A.steer_deg = {r['x']['A.steer_deg']:.4g} deg  (truth 3)" in text
     assert f"e_n = {r['x']['e_n']:.4g}" in text

@@ -65,8 +65,12 @@ MAX_PARAMS = 12
 def estimate_lines(out: Path) -> tuple[list[str], list[str]]:
     """Objective, success, the estimated parameters with units; the files."""
     r = _read(Path(out) / "result.json")
+    pol = r.get("polish") or {}
+    # the polish's budget is on top of --max-evals: say whose evaluations they were ("1600" for --max-evals 100)
+    split = (f" ({pol['nfev_before']} by {r['estimator']}, {pol['nfev_polish']} by the {pol['estimator']} polish)"
+             if "nfev_polish" in pol else "")
     lines = [f"estimate {r['case']} ({r['estimator']}, {r['tire_model']} tyre model, {r['objective']} objective): "
-             f"objective {_num(r['fun'], '.4g')} after {r['nfev']} evaluations, {r['wall_time_s']:.1f} s",
+             f"objective {_num(r['fun'], '.4g')} after {r['nfev']} evaluations{split}, {r['wall_time_s']:.1f} s",
              f"  success: {'yes' if r['success'] else 'NO'} ({r['message']})"]
     items = list(r["x"].items())
     for name, value in items[:MAX_PARAMS]:
