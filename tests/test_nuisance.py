@@ -132,3 +132,49 @@ def test_bad_coverage_study_exits_2_naming_every_problem(tmp_path, capsys):
     for key in ("cases", "tire", "walkers", "held"):
         assert any(f": {key}: " in e for e in err), (key, err)
     assert not out.exists()
+
+
+def test_an_interrupted_coverage_study_resumes_to_the_same_result(tmp_path, monkeypatch, capsys):
+    """Ctrl-C during case 3 of 4 lost the two finished ones (the folder was never made). Each case
+    is now kept in DIR/cases.jsonl as it ends; the same command again is exit 2 naming --resume;
+    with --resume cases 0 and 1 are not run again (their draws replayed, so case 2 gets the draws it
+    would have had) and coverage.csv equals an uninterrupted run's, bit for bit apart from the
+    wall times. The MCMC of each case is stubbed (rows made from the case's own draws, which is
+    what resuming must keep in step); another --seed is refused as other settings."""
+    from workbench.studies import coverage as cov
+
+    ran = []
+
+    def fake(study, case, k, rng):
+        truth = cov.draw_truth(case, rng)
+        noise_seed = int(rng.integers(2 ** 31))
+        if k == 2 and not ran.count("resumed"):
+            raise KeyboardInterrupt
+        ran.append(k)
+        rows = []
+        for v in case.vehicles:
+            t = truth[f"{v.id}.speed_kmh"]
+            rows.append({"case": k, "vehicle": v.id, "truth_kmh": t, "median_kmh": t + 0.1 * noise_seed / 2 ** 31,
+                         "low_68": t - 1, "high_68": t + 1, "low_95": t - 2, "high_95": t + 2, "in_68": True,
+                         "in_95": True, "converged": True, "noise_seed": noise_seed, "wall_time_s": 0.0,
+                         **{f"truth.{n}": x for n, x in truth.items()}})
+        return rows, truth
+
+    monkeypatch.setattr(cov, "one_case", fake)
+    study = _study(tmp_path, cases=4)
+    whole = tmp_path / "whole"
+    ran.append("resumed")
+    assert main(["coverage", str(study), "--out", str(whole), "--quiet"]) == 0
+    ran.clear()
+    out = tmp_path / "cov"
+    assert main(["coverage", str(study), "--out", str(out), "--quiet"]) == 130
+    assert ran == [0, 1] and "--resume" in capsys.readouterr().err
+    assert len((out / "cases.jsonl").read_text().splitlines()) == 2
+    assert main(["coverage", str(study), "--out", str(out), "--quiet"]) == 2
+    assert "holds 2 finished case(s) of an earlier run: --resume goes on" in capsys.readouterr().err
+    ran[:] = ["resumed"]
+    assert main(["coverage", str(study), "--out", str(out), "--quiet", "--resume"]) == 0
+    assert ran == ["resumed", 2, 3]
+    pd.testing.assert_frame_equal(pd.read_csv(out / "coverage.csv"), pd.read_csv(whole / "coverage.csv"))
+    assert main(["coverage", str(study), "--out", str(out), "--quiet", "--resume", "--seed", "7"]) == 2
+    assert "other settings (seed differ" in capsys.readouterr().err

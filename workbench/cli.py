@@ -290,7 +290,7 @@ def _cmd_coverage(args) -> int:
 
     log = None if args.quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
     out, record = run_coverage(args.study, args.out, n_cases=args.cases, seed=args.seed, force=args.force,
-                               progress=log)
+                               progress=log, resume=args.resume)
     for w in record["warnings"]:
         print(f"workbench coverage: warning: {w}", file=sys.stderr)
     print("\n".join(summary_lines(record)))
@@ -384,6 +384,8 @@ def _add_measured_commands(sub) -> None:
     sp.add_argument("--seed", type=int, default=None, help="seed of the draws, noise and chains instead of the "
                     "file's")
     sp.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
+    sp.add_argument("--resume", action="store_true", help="go on from the cases an interrupted run finished "
+                    "(kept in DIR/cases.jsonl as each ends); the same settings, or more --cases")
     _add_safety_options(sp, cases=False)
     sp.set_defaults(func=_cmd_coverage)
 

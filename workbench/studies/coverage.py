@@ -41,6 +41,8 @@ File (TOML; paths relative to it)::
 from __future__ import annotations
 
 import dataclasses
+import json
+import os
 import time
 from pathlib import Path
 
@@ -282,11 +284,34 @@ def figure(study: Study, rows: list[dict]):
     return fig
 
 
+#: each finished case, one JSON line ({"case": k, "rows": [...]}), appended as it ends: what --resume
+#: goes on from (an interrupted study lost every finished case)
+FINISHED = "cases.jsonl"
+
+
+def _finished_cases(path: Path) -> dict[int, list[dict]]:
+    """The cases an earlier run finished (a line torn by a kill, the last, is left out)."""
+    if not path.exists():
+        return {}
+    out = {}
+    lines = path.read_text(encoding="utf-8").splitlines()
+    for n, line in enumerate(lines):
+        try:
+            d = json.loads(line)
+            out[int(d["case"])] = list(d["rows"])
+        except (ValueError, KeyError, TypeError):
+            if n == len(lines) - 1:
+                break
+            raise InputError(f"{path} line {n + 1} is not a finished case workbench wrote; the file was edited or "
+                             "damaged: move it away (or --force to start over)", key="--out") from None
+    return out
+
+
 def run_coverage(path: str | Path, out: str | Path | None = None, *, n_cases: int | None = None,
-                 seed: int | None = None, force: bool = False, progress=None) -> tuple[Path, dict]:
-    """``workbench coverage``: DIR/coverage.csv, DIR/coverage.json, DIR/coverage.png."""
-    import matplotlib.pyplot as plt
-    import pandas as pd
+                 seed: int | None = None, force: bool = False, progress=None, resume: bool = False
+                 ) -> tuple[Path, dict]:
+    """``workbench coverage``: DIR/coverage.csv, DIR/coverage.json, DIR/coverage.png; each finished
+    case kept in DIR/cases.jsonl as it ends, for ``resume``."""
 
     study, case = load_study(path)
     if n_cases is not None:
@@ -299,16 +324,49 @@ def run_coverage(path: str | Path, out: str | Path | None = None, *, n_cases: in
         study = dataclasses.replace(study, seed=seed)
     outs = io.output_set(Path(out) if out else Path("results") / study.name,
                          ["coverage.csv", "coverage.json", "coverage.png"], force=force, command="coverage")
+    with io.folder_lock(outs.out_dir):   # one runner per folder
+        return _run(study, case, outs, force, progress, resume)
+
+
+def _run(study: Study, case, outs, force: bool, progress, resume: bool) -> tuple[Path, dict]:
+    import matplotlib.pyplot as plt
+    import pandas as pd
+
+    from workbench.studies.settings import check_and_record
+
+    kept = outs.out_dir / FINISHED
+    done = {} if force else _finished_cases(kept)
+    if done and not resume:
+        raise InputError(f"{kept} holds {len(done)} finished case(s) of an earlier run: --resume goes on from "
+                         "them, --force starts over", key="--out")
+    # every setting but the number of cases (more cases: the study grows); the files by their hashes
+    settings = {k: v for k, v in dataclasses.asdict(study).items() if k not in ("cases", "path")}
+    check_and_record(outs.out_dir, "coverage", settings, [study.path, study.case_path], Path(study.path).parent,
+                     rows=bool(done), restart=force, rows_file=FINISHED)
+    if force and kept.exists():
+        kept.unlink()
     t0 = time.perf_counter()
     rng = np.random.default_rng([study.seed, 104729])
     rows, converged = [], []
     for k in range(study.cases):
-        r, _ = one_case(study, case, k, rng)
+        if k in done:   # the draws of a finished case replayed (the later cases' draws follow them), not run
+            truth, noise_seed = draw_truth(case, rng), int(rng.integers(2 ** 31))
+            r = done[k]
+            if any(x["noise_seed"] != noise_seed or x["truth_kmh"] != truth[f"{x['vehicle']}.speed_kmh"] for x in r):
+                raise InputError(f"{kept}: case {k} was not drawn with these settings; move the file away (or "
+                                 "--force to start over)", key="--out")
+        else:
+            r, _ = one_case(study, case, k, rng)
+            with open(kept, "a", encoding="utf-8") as fh:
+                fh.write(json.dumps({"case": k, "rows": r}, default=_plain) + "\n")
+                fh.flush()
+                os.fsync(fh.fileno())
         rows += r
         converged.append(all(x["converged"] for x in r))
         if progress:
             covered = sum(x["in_95"] for x in rows)
-            progress(f"coverage: case {k + 1}/{study.cases}, {covered} of {len(rows)} 95 % intervals cover")
+            progress(f"coverage: case {k + 1}/{study.cases}, {covered} of {len(rows)} 95 % intervals cover"
+                     + (" (finished before)" if k in done else ""))
     summary = summarise(rows)
     not_converged = converged.count(False)
     warnings = []
@@ -328,6 +386,15 @@ def run_coverage(path: str | Path, out: str | Path | None = None, *, n_cases: in
         outs.save_figure("coverage.png", fig)
         plt.close(fig)
     return outs.out_dir, record
+
+
+def _plain(v):
+    """numpy scalars as JSON numbers and booleans (a row's values come from numpy)."""
+    if isinstance(v, np.bool_):
+        return bool(v)
+    if isinstance(v, np.generic):
+        return v.item()
+    raise TypeError(f"not JSON: {type(v).__name__}")
 
 
 def summary_lines(record: dict) -> list[str]:

@@ -66,7 +66,7 @@ def differences(old: dict, new: dict, prefix: str = "") -> list[str]:
 
 
 def check_and_record(out_dir: Path, command: str, settings: dict, files=(), base: Path = Path("."), *, rows: bool,
-                     restart: bool = False, key: str = "--out") -> None:
+                     restart: bool = False, key: str = "--out", rows_file: str = "runs.csv") -> None:
     """Before a study adds rows to ``out_dir/runs.csv``: InputError if the rows there (``rows``: it
     holds any) were made with other ``settings`` (each study's own: every value that changes a row
     without being part of its identity, labelled entries as dicts by label) or other contents of
@@ -90,9 +90,9 @@ def check_and_record(out_dir: Path, command: str, settings: dict, files=(), base
         changed = differences(old, new)
         if changed:
             shown = ", ".join(c.removeprefix("settings.") for c in changed[:8]) + (" ..." if len(changed) > 8 else "")
-            raise InputError(f"{out_dir / 'runs.csv'} holds rows made with other settings ({shown} differ from "
+            raise InputError(f"{out_dir / rows_file} holds rows made with other settings ({shown} differ from "
                              f"{path.name}); adding to them would mix the two in one table: choose another "
-                             "--out, or start over (--force where the command has it, else move runs.csv away)",
+                             f"--out, or start over (--force where the command has it, else move {rows_file} away)",
                              key=key)
     if old is not None and rows and not restart:
         # growth is kept: the record holds every labelled entry and file the rows were made with
