@@ -353,3 +353,17 @@ def test_a_short_row_inside_runs_csv_is_refused(tmp_path):
     with pytest.raises(InputError, match="line 2 has 5 values"):
         run_experiment(exp, out, resume=True, progress=False, plots=False)
     assert (out / "runs.csv").read_bytes() == before
+
+
+def test_a_large_run_is_announced_before_it_starts(tmp_path, monkeypatch, capsys):
+    """Probe (session 27): 120,000 runs started at once, and with --no-progress nothing said how many.
+    Above experiment.LARGE_RUN_COUNT (here lowered to 1, so the two runs of a two-seed file count as
+    large) a warning gives the number and how to stop and go on."""
+    from workbench.cli import main
+    from workbench.studies import experiment
+
+    monkeypatch.setattr(experiment, "LARGE_RUN_COUNT", 1)
+    exp = write_experiment(tmp_path, seeds="[0, 1]")
+    assert main(["run", str(exp), "--out", str(tmp_path / "o"), "--no-plots", "--no-progress"]) == 0
+    assert "warning: 2 runs to do (cases x tyre models x estimators x seeds x budgets); Ctrl-C stops it" in \
+        capsys.readouterr().err

@@ -452,6 +452,10 @@ def read_done(runs_csv: Path, columns: list[str], keys: set[tuple] | None = None
     return done
 
 
+#: more runs than this are announced before they start (the paper's artificial study has 90)
+LARGE_RUN_COUNT = 10_000
+
+
 def run_experiment(path: str | Path, out: str | Path | None = None, *, resume: bool = False, workers: int = 1,
                    executor: str = "local", scheduler: str | None = None, progress: bool = True,
                    security: str | None = None, force: bool = False, plots: bool = True) -> Path:
@@ -485,6 +489,12 @@ def _run_locked(exp: Experiment, out_dir: Path, resume: bool, workers: int, exec
 
     check_and_record(out_dir, "run", exp.row_settings(), exp.cases, exp.path.parent, rows=bool(done), key="--resume")
     todo = [t for t in tasks if task_key(t) not in done]
+    if len(todo) > LARGE_RUN_COUNT:   # (120,000 runs started at once; with --no-progress nothing said how many)
+        from workbench.errors import warn
+
+        warn(f"{len(todo):,} runs to do (cases x tyre models x estimators x seeds x budgets"
+             + (f"; {len(done):,} in runs.csv already" if done else "") + "); Ctrl-C stops it and --resume "
+             "goes on from the finished runs")
     new_file = not runs_csv.exists() or runs_csv.stat().st_size == 0
     with open(runs_csv, "a", encoding="utf-8", newline="") as fh:
         if new_file:
