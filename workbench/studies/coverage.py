@@ -120,7 +120,9 @@ def load_study(path: str | Path) -> tuple[Study, object]:
     case = None
     if d["case"]:
         case_path = (path.parent / d["case"]).resolve()
-        if not case_path.is_file():
+        if case_path.is_dir():
+            problems.append(Problem(file, "case", f"{d['case']!r} is a folder, not a case file"))
+        elif not case_path.is_file():
             problems.append(Problem(file, "case", f"no case file {d['case']!r} beside the study"))
         else:
             try:
