@@ -322,3 +322,21 @@ def test_missing_key_columns_and_history_column(runs, tmp_path):
     csv = tmp_path / "no_history.csv"
     runs.drop(columns=["history"]).to_csv(csv, index=False)
     assert "history" not in report.read_runs(csv)
+
+
+def test_tables_do_not_depend_on_the_order_the_rows_arrived_in(runs, tmp_path):
+    """Rows arrive as runs finish (another order with --workers 2 or after --resume), and a mean summed
+    in arrival order differed in its last digit between two runs of one experiment (session 27's
+    probe: 0.22275763643927451 against ...745). read_runs puts the rows in the order of their keys,
+    so the same rows in reversed and shuffled order give the same tables bit for bit."""
+    paths = []
+    for k, order in enumerate((np.arange(len(runs)), np.arange(len(runs))[::-1],
+                               np.random.default_rng(0).permutation(len(runs)))):
+        p = tmp_path / f"runs{k}.csv"
+        runs.iloc[order].to_csv(p, index=False)
+        paths.append(p)
+    made = [report_tables.make_tables(report.read_runs(p)) for p in paths]
+    for other in made[1:]:
+        assert list(other) == list(made[0])
+        for name in made[0]:
+            pd.testing.assert_frame_equal(other[name], made[0][name], check_exact=True)

@@ -19,13 +19,20 @@ from workbench.studies.tables import make_tables
 
 
 def read_runs(runs_csv: Path) -> pd.DataFrame:
-    """runs.csv as a DataFrame; a torn last line (no final newline: a run killed mid-write) is dropped."""
+    """runs.csv as a DataFrame, in the order of the runs' keys; a torn last line (no final newline: a
+    run killed mid-write) is dropped. Why the order: rows arrive as runs finish (other orders with
+    --workers 2 or after --resume), and a table's mean summed in arrival order differed in its last
+    digit between two runs of one experiment."""
+    from workbench.studies.experiment import IMPACT_KEYS, KEY_COLUMNS
+
     text = Path(runs_csv).read_text(encoding="utf-8")
     if text and not text.endswith("\n"):
         text = text[: text.rfind("\n") + 1]
     if not text.strip():
         return pd.DataFrame()
-    return pd.read_csv(_stdio.StringIO(text), dtype={"history": str, "message": str})
+    runs = pd.read_csv(_stdio.StringIO(text), dtype={"history": str, "message": str})
+    keys = [k for k in KEY_COLUMNS + IMPACT_KEYS if k in runs.columns]
+    return runs.sort_values(keys, kind="mergesort", na_position="first").reset_index(drop=True) if keys else runs
 
 
 #: the files write_report makes (patterns of an io.output_set)
