@@ -33,6 +33,10 @@ def _write_tables(runs_csv: Path, outs) -> None:
     df = pd.read_csv(runs_csv)
     if df.empty:
         return
+    # rows arrive as runs finish (another order with --workers 2 or on resuming): the tables' means are
+    # summed in the order of the runs' keys, so one study gives one set of tables to the last digit
+    df = df.sort_values(["role", "scenario", "effect", "size", "noise_xy", "noise_yaw_deg", "seed"], kind="mergesort",
+                        na_position="first").reset_index(drop=True)
     df["selected"] = df["selected"].fillna("")
     df["n_selected"] = df["n_selected"].fillna(0).astype(int)
     clean = df[df.role.isin(["clean", "calibration"])]
