@@ -351,3 +351,19 @@ def test_bounds_that_exclude_every_impact_exit_2_before_profiling(argv, tmp_path
     err = capsys.readouterr().err
     assert "apart.toml: parameters: no candidate within the bounds" in err and "Traceback" not in err, err
     assert not out.exists()
+
+
+def test_speed_prints_its_warnings_on_stderr(tmp_path, monkeypatch, capsys):
+    """docs/interface.md: every command's warnings go to stderr as `workbench CMD: warning: ...`;
+    `speed` printed them as plain `warning: ...` lines inside its stdout summary (so a reader of
+    stderr missed "the intervals are too narrow"). The routing, with the fit stubbed: the summary's
+    warning lines on stderr in the commands' format, the rest on stdout."""
+    from workbench.fit import speed
+
+    monkeypatch.setattr(speed, "speed_command", lambda *a, **k: (tmp_path, None))
+    monkeypatch.setattr(speed, "summary_lines", lambda res: ["speed x: A.speed_kmh 50.0", "warning: too narrow"])
+    assert main(["speed", str(ROOT / "experiments" / "cases" / "front-to-rear-dv-prior.toml"), "--out",
+                 str(tmp_path)]) == 0
+    cap = capsys.readouterr()
+    assert "workbench speed: warning: too narrow" in cap.err and "too narrow" not in cap.out
+    assert "A.speed_kmh 50.0" in cap.out

@@ -73,6 +73,8 @@ def test_unknown_spec_or_table_exits_2_naming_the_key(tmp_path, capsys):
     assert main(["simulate", str(bad), "--out", str(tmp_path / "o1")]) == 2
     err = capsys.readouterr().err
     assert "vehicles[0].spec" in err and "did you mean '1974 Chevrolet Chevelle'" in err
+    # one line: not a "missing required key" for each value the spec would have filled (7 of them followed)
+    assert "missing required key" not in err and err.count("error:") == 1, err
     assert "Traceback" not in err
     missing = _with_spec(tmp_path, head='vehicle_table = "no-such-table.toml"\n')
     assert main(["simulate", str(missing), "--out", str(tmp_path / "o2")]) == 2

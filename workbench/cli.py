@@ -233,7 +233,12 @@ def _cmd_speed(args) -> int:
     out, res = speed_command(args.case, tire=args.tire, estimator=args.estimator, seed=args.seed,
                              max_evals=args.max_evals, out=args.out, force=args.force,
                              data_root=args.data_root, impact_model=args.impact_model, progress=log)
-    print("\n".join(summary_lines(res)))
+    lines = summary_lines(res)
+    # its warnings on stderr in the commands' format, as every other command's (they were on stdout)
+    print("\n".join(line for line in lines if not line.startswith("warning: ")))
+    for line in lines:
+        if line.startswith("warning: "):
+            print(f"workbench speed: {line}", file=sys.stderr)
     print(f"wrote {out}/speed.json")
     return 0
 
@@ -420,8 +425,11 @@ def _add_impact_model_option(sp) -> None:
 
 def _add_safety_options(sp, cases: bool = True, what: str = "output files") -> None:
     """--force (replace files workbench did not write) and, where cases are read, --data-root."""
-    sp.add_argument("--force", action="store_true", help=f"replace existing {what} that this workbench did not "
-                    "write (or that were changed since); without it such files are never replaced")
+    sp.add_argument("--force", action="store_true", help=(
+        "replace existing case files (without it an existing case file is never replaced, even one this "
+        "command made before)" if what == "case files" else
+        f"replace existing {what} that this workbench did not write (or that were changed since); without "
+        "it such files are never replaced"))
     if cases:
         sp.add_argument("--data-root", default=None, metavar="DIR", help="a folder the case's data files "
                         "(trajectory) may lie in besides the case's own folder")

@@ -52,7 +52,7 @@ from .schema import (Key, Walker, fields, join, mapping, matches, near, nonnegat
                      number, number_problem, ordered, positive, positive_sd,
                      read_toml, sigma, string, table, tables, unit_interval)
 from .trajectory_file import read_trajectory
-from .vehicle_table import expand_specs
+from .vehicle_table import drop_what_a_bad_spec_left_missing, expand_specs
 
 ID_RE = re.compile(r"[A-Za-z][A-Za-z0-9_-]*")
 SLUG_RE = re.compile(r"[A-Za-z0-9_-]+")
@@ -523,6 +523,7 @@ def load(path: Path, data_root: str | Path | None = None) -> Case:
     expand_specs(data, path, w.add)
     one = _one_vehicle(w, data)
     d = w.table(data, CASE_ONE if one else CASE, "")
+    drop_what_a_bad_spec_left_missing(w)
 
     vehicle_ids = _check_vehicle_ids(w, d["vehicles"], "vehicles" in d["_given"])
     _check_tires(w, d["vehicles"])
@@ -537,8 +538,7 @@ def load(path: Path, data_root: str | Path | None = None) -> Case:
     vehicles = tuple(_build_vehicle(v) for v in d["vehicles"])
     impact = None if one else Impact(**fields(d["impact"]), params=impact_params)
     observations = _build_observations(obs, trajectory)
-    if (obs is not None and obs["trajectory"] is not None and trajectory is None
-            and observations is not None):
+    if obs is not None and obs["trajectory"] is not None and trajectory is None and observations is not None:
         # keep trajectory.time_offset a name the case offers, even where the file has problems
         observations = dataclasses.replace(observations, trajectory=_NO_TRAJECTORY)
 

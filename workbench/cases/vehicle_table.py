@@ -233,3 +233,12 @@ def expand_specs(data: dict, case_path: Path, add: Callable[[str, str], None]) -
             elif all(_num(v.get(k)) for k in ("mass", "cg_to_front_axle", "cg_to_rear_axle")):
                 v["yaw_inertia"] = spec.yaw_dynamic_index * v["mass"] * v["cg_to_front_axle"] * v["cg_to_rear_axle"]
         v.setdefault("label", name)
+
+
+def drop_what_a_bad_spec_left_missing(w) -> None:
+    """A vehicle whose ``spec`` names no table entry got none of its values, so the schema then said
+    "missing required key" for each (7 lines after the one that matters): those are dropped."""
+    bad = [p.key[: -len(".spec")] for p in w.problems if p.key.endswith(".spec")]
+    if bad:
+        w.problems[:] = [p for p in w.problems if not (p.message.startswith("missing required key")
+                                                       and any(p.key.startswith(b + ".") for b in bad))]

@@ -3,7 +3,7 @@
 The usual data of a real reconstruction are time histories: a PC-Crash or Virtual CRASH export,
 or positions tracked on a video. This importer reads a CSV with a time, a position and a heading
 per row (one vehicle per file, or a vehicle column), maps its column names and units to the
-case's (``--columns t=time,x=X,y=Y,yaw=heading --units x=ft,yaw=deg``), and writes a new case:
+case's (``--columns t=time,x=X,y=Y,yaw=heading --units x=ft,y=ft,yaw=deg``), and writes a new case:
 the given case with ``[observations.trajectory]`` pointing to a trajectory file in the case
 format (``vehicle,t,x,y,yaw_deg,sigma_xy,sigma_yaw_deg``, times from the impact).
 
@@ -335,6 +335,10 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
     case = load_case(case_path)
     cols = parse_mapping(columns, "--columns", QUANTITIES)
     unit = parse_mapping(units, "--units", tuple(UNITS))
+    if unit.get("x", "m") != unit.get("y", "m"):   # one frame: "--units x=ft" alone read y in metres, 3.28x off
+        raise InputError(f"x in {unit.get('x', 'm')} but y in {unit.get('y', 'm')}: the positions of one frame share "
+                         f"a unit; give both (x={unit.get('x', unit.get('y'))},y={unit.get('x', unit.get('y'))})",
+                         key="--units")
     if vehicle is not None and vehicle not in case.vehicle_ids:
         raise InputError(f"no vehicle of the case has id {vehicle!r} (vehicles: {', '.join(case.vehicle_ids)})",
                          key="--vehicle")
