@@ -367,3 +367,58 @@ def test_speed_prints_its_warnings_on_stderr(tmp_path, monkeypatch, capsys):
     cap = capsys.readouterr()
     assert "workbench speed: warning: too narrow" in cap.err and "too narrow" not in cap.out
     assert "A.speed_kmh 50.0" in cap.out
+
+
+def test_a_profile_that_finds_a_better_fit_has_every_profile_walked_again(tmp_path, monkeypatch):
+    """A profile that lowers the best fit's chi2 makes its point the best fit; the profiles are then
+    walked again from it, with the Birge scale of the new chi2 (on RICSAC-3 a 95 % interval excluded a
+    speed fitting better than its own minimum, and "chi2/dof 36.66" stood beside "scaled x37.6").
+    The walk is stubbed: the first round finds a point 5 below the best fit, the second nothing new;
+    a walk that always finds a better point stops after REPROFILE_ROUNDS and says so."""
+    from workbench.fit import speed
+
+    _write_cases(tmp_path, [])
+    case = load_case(tmp_path / "plain.toml")
+    calls = []
+
+    def walk(gain):
+        def fake(problem, name, fit, **kw):
+            calls.append((name, fit.chi2, kw["scale"]))
+            lower = fit.chi2 - gain(len(calls))
+            levels = ("68", "95", "95s")
+            return speed.SpeedProfile(name=name, vehicle=name.split(".")[0], estimate=1.0, chi2_min=lower,
+                                      low=dict.fromkeys(levels, 0.5), high=dict.fromkeys(levels, 1.5),
+                                      low_at_bound=dict.fromkeys(levels, False),
+                                      high_at_bound=dict.fromkeys(levels, False), bounds=(0.0, 2.0),
+                                      x_min=fit.x.copy(), scale=kw["scale"])
+        return fake
+
+    monkeypatch.setattr(speed, "profile", walk(lambda n: 5.0 if n == 1 else 0.0))
+    res = speed.reconstruct_speeds(case, "gim", **FAST)
+    dof = res.n_residuals - res.n_parameters
+    first, rest = calls[0], calls[1:]
+    assert len(rest) == 2 * len(res.profiles) - 1   # round 1 (the other speed), then every speed again
+    assert all(c[1] == pytest.approx(first[1] - 5.0) for c in rest[len(res.profiles) - 1:])
+    assert rest[-1][2] == pytest.approx(max(1.0, (first[1] - 5.0) / dof))   # the new chi2's scale
+    assert not res.unsettled and not any("kept finding better fits" in w for w in speed.fit_warnings(res))
+    calls.clear()
+    monkeypatch.setattr(speed, "profile", walk(lambda n: 1.0))
+    res = speed.reconstruct_speeds(case, "gim", **FAST)
+    assert len(calls) == speed.REPROFILE_ROUNDS * len(res.profiles) and res.unsettled
+    assert any("kept finding better fits" in w for w in speed.fit_warnings(res))
+
+
+def test_speed_and_posterior_say_when_the_best_fit_leaves_a_car_moving(monkeypatch):
+    """`simulate` and `estimate` warn of a car that never comes to rest before t_max (its "rest
+    position" is where it is then); `speed` and `posterior` said nothing of their best fit (RICSAC-3:
+    car B still circling at 20 km/h at t = 20 s). adequacy.answer_warnings says it for a point: here
+    the dv-prior example with car B's friction set to 0 (nothing slows it), against the truth."""
+    from workbench.fit.adequacy import answer_warnings
+    from workbench.fit.objective import CaseProblem
+
+    case = load_case(ROOT / "experiments" / "cases" / "front-to-rear-dv-prior.toml")
+    problem = CaseProblem(case, "gim", "wls")
+    x = np.array([case.truth[n] for n in problem.names])
+    assert not any("never comes to rest" in w for w in answer_warnings(problem, x))
+    x[problem.names.index("B.friction")] = 0.0
+    assert any(w.startswith("B: never comes to rest before t_max") for w in answer_warnings(problem, x))

@@ -91,3 +91,19 @@ def rest_miss_warnings(case, rest_error: dict[str, dict[str, float]]) -> list[st
                        f"({r.sigma_xy:g} m, {math.degrees(r.sigma_yaw):g} deg{default}): the model within its "
                        "bounds does not reach it")
     return out
+
+
+def answer_warnings(problem, x) -> list[str]:
+    """What `simulate` and `estimate` say of a point and `speed`, `posterior` did not: the values
+    outside their plausible ranges (workbench.cases.plausibility) and the motion itself (a car that
+    never comes to rest before t_max, whose "rest position" is where it happens to be then; an impact
+    that gains energy; workbench.physics.checks). Why: on RICSAC-3 `speed`'s best fit had car B still
+    driving in circles at 20 km/h at t_max, with no word."""
+    from workbench.cases import addressing, plausibility
+    from workbench.physics import checks
+
+    case = problem.case
+    x = np.asarray(x, dtype=float)
+    sim = problem.model.simulate(x[None, :])
+    values = addressing.values_used(case, dict(zip(problem.names, map(float, x))))
+    return plausibility.warnings(case, values) + checks.outcome_warnings(case, sim)

@@ -108,6 +108,12 @@ class SpeedProfile:
                 **({"alternatives": self.alternatives, "gaps": self.gaps} if self.alternatives else {})}
 
 
+#: a profile that lowers the best fit's chi2 by more than this (a tenth of the 68 % level) has every
+#: profile walked again from the new best fit, at most REPROFILE_ROUNDS times in all
+REPROFILE_GAIN = 0.1
+REPROFILE_ROUNDS = 3
+
+
 def profile(problem: CaseProblem, name: str, fit: BestFit, *, step: float | None = None, max_steps: int = 24,
             refit_evals: int = 1500, stop_delta: float = 6.0, scale: float | None = None,
             xtol: float | None = None, jag_tol: float = 0.5,
@@ -272,6 +278,8 @@ class SpeedResult:
     chosen: str | None = None
     #: the tyre models compared as discrete alternatives (``--tire gim,sakai``); ``tire`` is the best one
     tires: list[str] = field(default_factory=list)
+    #: the profiles still found a better best fit in their last round (REPROFILE_ROUNDS): no minimum settled
+    unsettled: bool = False
 
     @property
     def chi2_min(self) -> float:
@@ -355,19 +363,31 @@ def reconstruct_speeds(case: Case, tire: str | list[str] = "gim", estimator: str
     check_usable(problem, fit)
     say(f"{tire}: best fit chi2 {fit.chi2:.2f} for {problem.n_residuals} residuals ({time.perf_counter() - t0:.0f} s)")
     dof = problem.n_residuals - len(problem.names)
-    scale = max(1.0, fit.chi2 / dof) if dof > 0 else None
     profiles = {}
-    for name in names:
-        p = profile(problem, name, fit, max_steps=profile_steps, refit_evals=refit_evals, scale=scale)
-        profiles[name] = p
-        say(f"{tire}: profile of {name} ({len(p.grid)} points), 95 % {format_interval(p)} "
-            f"({time.perf_counter() - t0:.0f} s)")
-        if p.chi2_min < fit.chi2 - 1e-6:   # the profile found a better point: it is the best fit now
-            fit = BestFit(x=p.x_min, chi2=p.chi2_min, nfev=fit.nfev + p.nfev, estimator=fit.estimator,
-                          message=fit.message + f"; improved by the profile of {name}")
+    for _round in range(REPROFILE_ROUNDS):
+        # a profile that finds a better point than the best fit makes it the best fit; every profile is
+        # then walked again from it (the others' levels were measured from the old minimum, their refits
+        # started from its parameters, and the Birge scale was the old chi2's: RICSAC-3 had a 95 %
+        # interval that excluded a speed fitting better than its own minimum, and "chi2/dof 36.66"
+        # beside "scaled x37.6")
+        scale = max(1.0, fit.chi2 / dof) if dof > 0 else None
+        improved = False
+        for name in names:
+            p = profile(problem, name, fit, max_steps=profile_steps, refit_evals=refit_evals, scale=scale)
+            profiles[name] = p
+            say(f"{tire}: profile of {name} ({len(p.grid)} points), 95 % {format_interval(p)} "
+                f"({time.perf_counter() - t0:.0f} s)")
+            if p.chi2_min < fit.chi2 - 1e-6:   # the profile found a better point: it is the best fit now
+                improved = improved or p.chi2_min < fit.chi2 - REPROFILE_GAIN
+                fit = BestFit(x=p.x_min, chi2=p.chi2_min, nfev=fit.nfev + p.nfev, estimator=fit.estimator,
+                              message=fit.message + f"; improved by the profile of {name}")
+        if not improved:
+            break
+    unsettled = improved
     n_res = problem.n_residuals
     return SpeedResult(case=case, tire=tire, estimator=estimator, fit=fit, profiles=profiles, n_residuals=n_res,
-                       n_parameters=len(problem.names), wall_time_s=time.perf_counter() - t0, problem=problem)
+                       n_parameters=len(problem.names), wall_time_s=time.perf_counter() - t0, problem=problem,
+                       unsettled=unsettled)
 
 
 def check_usable(problem: CaseProblem, fit: BestFit) -> None:
@@ -460,13 +480,18 @@ def fit_warnings(res: SpeedResult) -> list[str]:
     bad = inadequacy_warning(res.chi2_min, res.n_residuals, res.n_parameters, "the intervals are too narrow")
     if bad:
         out.append(bad)
+    if getattr(res, "unsettled", False):
+        out.append(f"the profiles kept finding better fits than the best one ({REPROFILE_ROUNDS} rounds, each walked "
+                   "again from the better point): the chi-square surface is rough and no minimum settled, so the "
+                   "intervals are not to be read as such")
     if res.problem is not None:
         out += bound_warnings(res.problem.names, res.fit.x, res.problem.model.bounds(), res.case)
-        # an impact centre fitted as a nuisance may wander off the cars
-        from workbench.cases.plausibility import geometry_warnings
+        # the best fit's values and motion as `simulate` would say them (plausibility, a car still
+        # moving at t_max, an impact centre fitted as a nuisance that wandered off the cars)
+        from workbench.fit.adequacy import answer_warnings
 
         if res.case is not None:
-            out += geometry_warnings(res.case, dict(zip(res.problem.names, map(float, res.fit.x))))
+            out += answer_warnings(res.problem, res.fit.x)
     return out
 
 
