@@ -366,6 +366,8 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
     other = [n for n in d.notes if "observed numbers" not in n]
     if other:
         lines += ["Notes:", ""] + [f"- {n}" for n in other] + [""]
+    if data.get("warnings"):
+        lines += ["Warnings (the final fit):", ""] + [f"- {w}" for w in data["warnings"]] + [""]
 
     ne = data.get("nested_evidence") or {}
     if ne.get("models"):

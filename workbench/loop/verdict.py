@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 from workbench import io
 from workbench.cases.case import Case
+from workbench.fit.adequacy import bound_warnings
 from workbench.loop.candidates import Candidate, candidate_json, rank_key
 from workbench.loop.evidence import effective_chi2, ess_weights, residual_location
 from workbench.loop.refit import (CHI2_LEVEL, ModelFit, effect_params, fit_summary, jacobian, parameter_sd,
@@ -122,6 +123,10 @@ class Diagnosis:
             "nested_evidence": self.nested_evidence,
             "base_fit": self.base_info,
             "notes": self.notes,
+            # the final fit's parameters held by a bound (verdict `none` with B.friction at 1.0 for a truth
+            # of 0.75 said nothing): the base model at the noise, but bent to get there
+            "warnings": bound_warnings(self.final.problem.names, self.final.x, self.final.problem.model.bounds(),
+                                       self.case),
             "wall_time_s": self.wall_time_s,
         }
 
