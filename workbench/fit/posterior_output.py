@@ -13,8 +13,8 @@ import numpy as np
 
 from workbench import io, registry
 from workbench.cases.addressing import unit_of
-from workbench.fit.posterior import (DEFAULT_COORDS, DEFAULT_MOVES, MIN_TAU_MULTIPLE, RHAT_LIMIT, PosteriorResult,
-                                    check_options, sample)
+from workbench.fit.posterior import (DEFAULT_COORDS, DEFAULT_MOVES, MIN_TAU_MULTIPLE, QUANTILES, RHAT_LIMIT,
+                                    PosteriorResult, check_options, sample)
 
 FILES = ["posterior.json", "chain.npz", "convergence.png", "corner.png"]
 
@@ -90,13 +90,15 @@ def corner_figure(res: PosteriorResult):
     flat = res.samples
     truth = res.problem.case.truth
     truths = [truth.get(n) for n in res.names] if truth else list(res.fit.x)
-    fig = corner.corner(flat, labels=[label(n) for n in res.names], quantiles=[0.16, 0.5, 0.84],
+    # the 68 % interval's own quantiles (posterior.QUANTILES: one normal sd each side), not corner's 0.16/0.84
+    q68 = [QUANTILES["68"][0], 0.5, QUANTILES["68"][1]]
+    fig = corner.corner(flat, labels=[label(n) for n in res.names], quantiles=q68,
                         truths=truths, truth_color="tab:red" if truth else "tab:blue",
                         label_kwargs={"fontsize": 8})
     # each marginal's title in plain text (corner's own titles are mathtext, which io draws as written)
     p = len(res.names)
     for j, name in enumerate(res.names):
-        lo, med, hi = np.quantile(flat[:, j], [0.16, 0.5, 0.84])
+        lo, med, hi = np.quantile(flat[:, j], q68)
         fig.axes[j * (p + 1)].set_title(f"{name} = {med:.4g} (-{med - lo:.2g} / +{hi - med:.2g})", fontsize=7)
     what = "lines: the truth that made the data" if truth else "lines: the least-squares best fit"
     fig.suptitle(f"{res.problem.case.name}: posterior of the parameters ({flat.shape[0]} samples; "
