@@ -80,6 +80,11 @@ class Fit:
             bad = adequacy.inadequacy_warning(float(self.result.fun), self.problem.n_residuals, len(x))
             fit += [bad] if bad else []
         fit += adequacy.start_warnings(self.problem.names, self.problem.model.x0, self.problem.model.bounds())
+        if self.problem.n_residuals <= len(x):   # (every estimator fitted 6 rest numbers to 1e-12, far from the truth)
+            fit.append(f"{self.problem.n_residuals} observed numbers (priors counted) for {len(x)} unknowns: many "
+                       "parameter vectors fit them exactly, and this answer is one of them; the seeds and "
+                       "estimators of a study show how far apart they lie (tracked positions or delta-V add "
+                       "information)")
         obs = case.observations
         unused = [what for what, there in (("tracked trajectory", obs is not None and obs.trajectory is not None),
                                            ("delta-v", obs is not None and bool(obs.delta_v)),

@@ -488,10 +488,13 @@ def fit_warnings(res: SpeedResult) -> list[str]:
         out += bound_warnings(res.problem.names, res.fit.x, res.problem.model.bounds(), res.case)
         # the best fit's values and motion as `simulate` would say them (plausibility, a car still
         # moving at t_max, an impact centre fitted as a nuisance that wandered off the cars)
+        from workbench.cases.plausibility import geometry_warnings
         from workbench.fit.adequacy import answer_warnings
 
-        if res.case is not None:
+        if hasattr(res.problem, "case"):
             out += answer_warnings(res.problem, res.fit.x)
+        elif res.case is not None:   # a stand-in result without a simulation (tests): the geometry alone
+            out += geometry_warnings(res.case, dict(zip(res.problem.names, map(float, res.fit.x))))
     return out
 
 
