@@ -151,3 +151,30 @@ class EstimateResult:
     history: list[tuple[int, float]]
     wall_time_s: float
     nit: int | None = None
+
+
+def checked(name: str, problem: BoundedProblem, result) -> EstimateResult:
+    """An estimator's result as the workbench takes it: the contract's promises checked, since a
+    third-party estimator is trusted with nothing (session 27's plugin probe: a made-up ``fun``, x far
+    outside the bounds and a NaN x each came back as "success: yes", exit 0).
+
+    RuntimeError (exit 1, a fault of the plugin) naming the estimator where the result is not an
+    :class:`EstimateResult`, x is not finite or not inside the bounds (1e-9 of each range), or
+    ``fun`` is not the problem's objective at x (one evaluation, relative 1e-9: the built-in
+    estimators report the value their Budget recorded for that very point)."""
+    if not isinstance(result, EstimateResult):
+        raise RuntimeError(f"estimator {name!r} returned a {type(result).__name__}, not an EstimateResult")
+    x = np.asarray(result.x, dtype=float)
+    if x.shape != problem.lower.shape or not np.all(np.isfinite(x)):
+        raise RuntimeError(f"estimator {name!r} returned x = {result.x!r}: not {problem.dim} finite numbers")
+    slack = 1e-9 * (problem.upper - problem.lower)
+    out = (x < problem.lower - slack) | (x > problem.upper + slack)
+    if np.any(out):
+        j = int(np.flatnonzero(out)[0])
+        raise RuntimeError(f"estimator {name!r} returned {problem.names[j]} = {x[j]:g}, outside its bounds "
+                           f"[{problem.lower[j]:g}, {problem.upper[j]:g}]: the contract keeps every point inside")
+    f = float(problem.objective(x[None, :])[0])
+    if not (math.isclose(f, float(result.fun), rel_tol=1e-9, abs_tol=1e-300) or (math.isinf(f) and math.isinf(result.fun))):
+        raise RuntimeError(f"estimator {name!r} reported an objective of {float(result.fun):g} at a point where it "
+                           f"is {f:g}: the reported value must be the problem's at x")
+    return result

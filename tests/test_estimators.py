@@ -516,3 +516,38 @@ def test_one_point_evaluation_keeps_the_batch_record():
         one.evaluate(points[0])
     assert one.nfev == len(points)
 
+
+
+def test_every_registered_estimators_result_passes_the_check():
+    """estimators.checked: each registered estimator's answer on the quadratic keeps its x inside the
+    bounds and reports the objective's own value at x (relative 1e-9): the check a third-party
+    estimator's result now gets before the workbench takes it."""
+    from estimators import checked
+
+    for name in registry.names("estimators"):
+        p = quadratic()
+        checked(name, p, registry.load("estimators", name).minimize(p, max_evals=300, seed=0))
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"x": np.array([np.nan, 0.0, 0.5, 0.0])}, "not 4 finite numbers"),
+    ({"x": np.array([41.0, 0.0, 0.5, 0.0])}, "returned speed = 41, outside its bounds \\[0, 40\\]"),
+    ({"fun": 1e-12}, "reported an objective of 1e-12 at a point where it is"),
+    ({"fun": float("nan")}, "reported an objective of nan"),
+])
+def test_a_result_that_breaks_the_contract_is_refused_naming_the_estimator(change, message):
+    """Session 27's plugin probe: a made-up fun, an x far outside the bounds and a NaN x each came
+    back as "success: yes" (exit 0). checked() refuses each, naming the estimator (exit 1: the
+    plugin's fault, not the input's); the reference is the problem's objective at the returned x."""
+    import dataclasses
+
+    from estimators import checked
+
+    p = quadratic()
+    x = np.array(p.x0, dtype=float)
+    good = EstimateResult(x=x, fun=float(p.objective(x[None, :])[0]), nfev=1, success=True, message="",
+                          history=[], wall_time_s=0.0)
+    assert checked("fake", p, good) is good
+    with pytest.raises(RuntimeError, match=message) as exc:
+        checked("fake", p, dataclasses.replace(good, **change))
+    assert "'fake'" in str(exc.value)

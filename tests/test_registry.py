@@ -13,12 +13,12 @@ def fake_group(monkeypatch):
     """Replace the installed entry points of one group by a list we control."""
 
     def install(eps):
-        registry._entry_points.cache_clear()
+        registry._registered.cache_clear()
         registry.load.cache_clear()
         monkeypatch.setattr(registry, "entry_points", lambda group: [e for e in eps if e.group == group])
 
     yield install
-    registry._entry_points.cache_clear()
+    registry._registered.cache_clear()
     registry.load.cache_clear()
 
 
@@ -28,11 +28,17 @@ def test_the_three_seed_tyre_models_are_registered():
 
 
 def test_duplicate_name_is_refused(fake_group):
-    """Two distributions registering one name in one group: refused, naming both targets."""
+    """Two distributions registering one name in one group: refused when that name is asked for,
+    naming both targets (exit 2); the other plugins of the kind still load (session 27: the clash
+    made every command of the kind exit 1, `--tire sakai` too)."""
     g = "workbench.tire_models"
-    fake_group([EntryPoint("gim", "pkg_a:MODEL", g), EntryPoint("gim", "pkg_b:MODEL", g)])
-    with pytest.raises(registry.RegistryError, match=r"duplicate tire model name 'gim'.*pkg_a:MODEL.*pkg_b:MODEL"):
-        registry.names("tire_models")
+    fake_group([EntryPoint("gim", "pkg_a:MODEL", g), EntryPoint("gim", "pkg_b:MODEL", g),
+                EntryPoint("sakai", "tire_models.sakai:MODEL", g)])
+    assert registry.names("tire_models") == ["gim", "sakai"]
+    with pytest.raises(InputError, match=r"two installed distributions register the tire model 'gim' "
+                                         r"\(pkg_a:MODEL and pkg_b:MODEL\)"):
+        registry.load("tire_models", "gim")
+    assert registry.load("tire_models", "sakai").name == "sakai"
 
 
 def test_unknown_name_lists_near_matches():
@@ -45,7 +51,7 @@ def test_plugin_name_must_match_entry_point(fake_group):
     """An entry point whose object carries another name is a packaging error, said plainly."""
     g = "workbench.tire_models"
     fake_group([EntryPoint("other", "tire_models.gim:MODEL", g)])
-    with pytest.raises(registry.RegistryError, match="must agree"):
+    with pytest.raises(InputError, match="it is named 'gim', and the entry-point name and the plugin's name must agree"):
         registry.load("tire_models", "other")
 
 
@@ -66,3 +72,61 @@ def test_a_plugin_that_cannot_be_imported_is_named_and_hides_no_other(fake_group
     cap = capsys.readouterr()
     assert "tire_model gim " in cap.out and "tire_model broken  (cannot be loaded)" in cap.out
     assert "workbench plugins: error: tire model plugin 'broken'" in cap.err
+
+
+
+def test_plugins_of_the_wrong_shape_are_named_with_the_rule_they_break(fake_group, monkeypatch, capsys):
+    """Session 27's plugin probe: a tyre model whose force is plain Python, or whose params are not
+    ParamSpecs, failed deep in a command (AttributeError, or 20 lines of numba, exit 1); an impact
+    model's parameter named 'A.friction' took car A's tyre friction without a word; an empty
+    description made `workbench plugins` exit 1 (IndexError), and `plugins --json` said 0 with a
+    plugin that cannot be loaded. Now each is exit 2 naming the plugin and the rule (CONTRACT)."""
+    import dataclasses
+    import sys
+    import types
+
+    from tire_models import gim
+    from workbench.cli import main
+    from workbench.params import ParamSpec
+
+    mod = types.ModuleType("probe_plugins_xyz")
+    mod.PLAIN = dataclasses.replace(gim.MODEL, name="plain", force=gim.force.py_func)
+    mod.NOSPEC = dataclasses.replace(gim.MODEL, name="nospec", params=({"name": "c_s"},))
+    mod.QUIET = dataclasses.replace(gim.MODEL, name="quiet", description="")
+    ishikawa = registry.load("impact_models", "ishikawa")
+    mod.DOTTED = dataclasses.replace(ishikawa, name="dotted", params=(ParamSpec("A.friction", "-", 0.2, (0.0, 1.0),
+                                                                                "a clash"),))
+    monkeypatch.setitem(sys.modules, "probe_plugins_xyz", mod)
+    g, gi = "workbench.tire_models", "workbench.impact_models"
+    fake_group([EntryPoint(n, f"probe_plugins_xyz:{n.upper()}", g) for n in ("plain", "nospec", "quiet")]
+               + [EntryPoint("dotted", "probe_plugins_xyz:DOTTED", gi)])
+    for kind, name, rule in (("tire_models", "plain", "its force is not a @numba.njit function"),
+                             ("tire_models", "nospec", "its params is not a tuple of workbench.params.ParamSpec"),
+                             ("impact_models", "dotted", "its parameter 'A.friction' has a dot in its name")):
+        with pytest.raises(InputError, match="breaks the plugin contract") as exc:
+            registry.load(kind, name)
+        assert rule in str(exc.value), exc.value
+    assert registry.load("tire_models", "quiet").description == ""
+    assert main(["plugins"]) == 2
+    cap = capsys.readouterr()
+    assert "tire_model quiet  \n" in cap.out and "tire_model plain  (cannot be loaded)" in cap.out
+    assert main(["plugins", "--json"]) == 2
+    assert "workbench plugins: error: tire model plugin 'plain'" in capsys.readouterr().err
+
+
+def test_unreadable_entry_points_are_an_input_error(monkeypatch):
+    """A malformed entry_points.txt of any installed distribution made every command exit 1 with
+    importlib's TypeError. Now exit 2 saying so."""
+    registry._registered.cache_clear()
+    registry.load.cache_clear()
+
+    def broken(group):
+        raise TypeError("Pair.__new__() missing 1 required positional argument: 'value'")
+
+    monkeypatch.setattr(registry, "entry_points", broken)
+    try:
+        with pytest.raises(InputError, match="an entry_points.txt is malformed"):
+            registry.names("tire_models")
+    finally:
+        registry._registered.cache_clear()
+        registry.load.cache_clear()

@@ -28,14 +28,16 @@ def _print_summary(lines_and_warnings) -> None:
 
 def _cmd_plugins(args) -> int:
     listing = {kind: registry.describe(kind) for kind in registry.KINDS}
-    if args.json:
+    broken = [item["error"] for items in listing.values() for item in items if "error" in item]
+    if args.json:   # the same exit status as the text listing (it was 0 with a plugin that cannot be loaded)
         print(json.dumps(listing, indent=2))
-        return 0
+        for message in broken:
+            print(f"workbench plugins: error: {message}", file=sys.stderr)
+        return 2 if broken else 0
     for kind, items in listing.items():
         label = registry.SINGULAR[kind].replace(" ", "_")
         for item in items:
             print(f"{label} {item['name']}  {item['description']}")
-    broken = [item["error"] for items in listing.values() for item in items if "error" in item]
     for message in broken:
         print(f"workbench plugins: error: {message}", file=sys.stderr)
     return 2 if broken else 0

@@ -3,11 +3,12 @@
 Four kinds of plugin, one entry-point group each (docs/interface.md):
 ``workbench.tire_models``, ``workbench.estimators``, ``workbench.effects``,
 ``workbench.impact_models`` (impact_models/__init__.py).
-A plugin is any object with ``name`` and ``description`` attributes; its entry
+A plugin is any object with ``name`` and ``description`` attributes and what its kind
+needs (:data:`CONTRACT`, checked on loading: exit 2 naming the plugin and the rule); its entry
 point name must equal its ``name``. Plugins are imported on first use, so an
 optional back-end costs nothing until it is asked for. Two distributions that
-register the same name in one group are refused: which one would win is not a
-choice we leave to import order.
+register the same name in one group are refused when that name is asked for: which one
+would win is not a choice we leave to import order.
 """
 
 from __future__ import annotations
@@ -33,17 +34,66 @@ class RegistryError(RuntimeError):
 
 
 @lru_cache(maxsize=None)
-def _entry_points(kind: str) -> dict[str, EntryPoint]:
+def _registered(kind: str) -> tuple[dict[str, EntryPoint], dict[str, str]]:
+    """The entry points of a kind by name, and the names two distributions register (name -> both
+    targets): refused when that name is asked for (a clash broke every command of the kind, the
+    other plugins' too)."""
     group = KINDS[kind]
     found: dict[str, EntryPoint] = {}
-    for ep in entry_points(group=group):
+    try:
+        eps = list(entry_points(group=group))
+    except Exception as e:  # noqa: BLE001 - a malformed entry_points.txt of some installed distribution
+        raise InputError(f"the installed distributions' entry points cannot be read ({type(e).__name__}: {e}): "
+                         "an entry_points.txt is malformed; repair or uninstall that distribution",
+                         key=group) from None
+    conflicts: dict[str, str] = {}
+    for ep in eps:
         if ep.name in found and found[ep.name].value != ep.value:
-            raise RegistryError(
-                f"duplicate {SINGULAR[kind]} name {ep.name!r} in entry-point group {group}: "
-                f"{found[ep.name].value} and {ep.value}"
-            )
+            conflicts[ep.name] = f"{found[ep.name].value} and {ep.value}"
         found[ep.name] = ep
-    return dict(sorted(found.items()))
+    return dict(sorted(found.items())), conflicts
+
+
+def _entry_points(kind: str) -> dict[str, EntryPoint]:
+    return _registered(kind)[0]
+
+
+#: what each kind of plugin must have (attribute -> what it is), checked when it is loaded, so that a
+#: plugin of the wrong shape is named with the rule it breaks (an AttributeError deep in a command,
+#: or a numba error 20 lines long, exit 1, before)
+def _compiled(x) -> bool:
+    return hasattr(x, "py_func")   # a numba dispatcher (@numba.njit): the kernels call it
+
+
+def _specs(x) -> bool:
+    from workbench.params import ParamSpec
+
+    return isinstance(x, (tuple, list)) and all(isinstance(p, ParamSpec) for p in x)
+
+
+CONTRACT = {
+    "tire_models": {"force": (_compiled, "a @numba.njit function force(s, tan_a, fz, mu, v_slip, p)"),
+                    "params": (_specs, "a tuple of workbench.params.ParamSpec")},
+    "estimators": {"minimize": (callable, "a method minimize(problem, max_evals, seed, **options)"),
+                   "options": (_specs, "a tuple of workbench.params.ParamSpec (its options)")},
+    "effects": {"hook": (_compiled, "a @numba.njit hook(phase, t, st, ctx, p, off)"),
+                "params": (_specs, "a tuple of workbench.params.ParamSpec")},
+    "impact_models": {"kernel": (_compiled, "a @numba.njit batched kernel"),
+                      "params": (_specs, "a tuple of workbench.params.ParamSpec")},
+}
+
+
+def contract_problems(kind: str, obj) -> list[str]:
+    """How ``obj`` breaks the contract of its kind (docs/interface.md, "Plugins"), or []."""
+    out = [f"its {attr} is not {what}" for attr, (ok, what) in CONTRACT[kind].items()
+           if not ok(getattr(obj, attr, None))]
+    if not isinstance(getattr(obj, "description", None), str):
+        out.append("its description is not a string")
+    if kind == "impact_models" and _specs(getattr(obj, "params", None)):
+        # the case addresses an impact parameter by its bare name: a dotted one would be a vehicle's
+        out += [f"its parameter {p.name!r} has a dot in its name, which addresses a vehicle's parameter "
+                "(A.friction would be car A's friction)" for p in obj.params if "." in p.name]
+    return out
 
 
 def names(kind: str) -> list[str]:
@@ -63,6 +113,10 @@ def load(kind: str, name: str):
     eps = _entry_points(kind)
     if name not in eps:
         raise InputError(f"unknown {SINGULAR[kind]} {name!r}" + suggest(name, list(eps)))
+    conflict = _registered(kind)[1].get(name)
+    if conflict:
+        raise InputError(f"two installed distributions register the {SINGULAR[kind]} {name!r} ({conflict}): "
+                         "which one would run is not left to import order; uninstall one", key=KINDS[kind])
     ep = eps[name]
     try:
         obj = ep.load()
@@ -72,11 +126,13 @@ def load(kind: str, name: str):
                          + (f", from the installed distribution {dist!r}" if dist else "")
                          + f") cannot be loaded: {type(e).__name__}: {e}; repair or uninstall that distribution",
                          key=KINDS[kind]) from None
+    problems = contract_problems(kind, obj)
     if getattr(obj, "name", None) != name:
-        raise RegistryError(
-            f"{SINGULAR[kind]} entry point {name!r} ({eps[name].value}) loads an object named "
-            f"{getattr(obj, 'name', None)!r}; the entry-point name and the plugin's name must agree"
-        )
+        problems.insert(0, f"it is named {getattr(obj, 'name', None)!r}, and the entry-point name and the "
+                           "plugin's name must agree")
+    if problems:
+        raise InputError(f"{SINGULAR[kind]} plugin {name!r} ({ep.value}) breaks the plugin contract "
+                         f"(docs/interface.md, \"Plugins\"): {'; '.join(problems)}", key=KINDS[kind])
     return obj
 
 
@@ -90,5 +146,5 @@ def describe(kind: str) -> list[dict[str, str]]:
         except InputError as e:
             out.append({"name": name, "description": "(cannot be loaded)", "error": str(e.problems[0].message)})
             continue
-        out.append({"name": name, "description": str(obj.description).strip().splitlines()[0]})
+        out.append({"name": name, "description": (str(obj.description).strip().splitlines() or [""])[0]})
     return out

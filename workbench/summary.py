@@ -80,7 +80,9 @@ def estimate_lines(out: Path) -> tuple[list[str], list[str]]:
     if len(items) > MAX_PARAMS:
         lines.append(f"  ... and {len(items) - MAX_PARAMS} more in result.json")
     for vid, e in r.get("rest_error", {}).items():
-        lines.append(f"  {vid}: rest {e['distance_m']:.3f} m and {e['yaw_deg']:+.2f} deg from the observed one")
+        # (a non-finite simulation, e.g. a plugin's NaN, leaves them null: "n/a", not a TypeError after the writing)
+        lines.append(f"  {vid}: rest {_num(e['distance_m'], '.3f', 'm')} and {_num(e['yaw_deg'], '+.2f', 'deg')} "
+                     "from the observed one")
     lines.append(f"  {len(r.get('warnings', []))} warning(s)")
     lines.append(_files(out, ("result.json", "history.csv", "fit.png")))
     return lines, warning_lines("estimate", r)

@@ -136,7 +136,10 @@ def fit_case(case: Case, tire: str = "gim", estimator: str = "box_complex", obje
     check_estimate_options(seed, max_evals)
     est = registry.load("estimators", estimator)
     problem = CaseProblem(case, tire, objective, physical_only=physical_only)
-    result = est.minimize(problem.bounded_problem(), max_evals=max_evals, seed=seed, **(options or {}))
+    from estimators import checked
+
+    bp = problem.bounded_problem()
+    result = checked(estimator, bp, est.minimize(bp, max_evals=max_evals, seed=seed, **(options or {})))
     return Fit(problem, estimator, seed, result)
 
 

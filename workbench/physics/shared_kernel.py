@@ -19,13 +19,21 @@ MAX_FLAT_HOOKS = 12
 
 @lru_cache(maxsize=None)
 def _registered_effects() -> tuple:
-    """Every registered effect the cache can key, in registry (name) order; () when one fails to load."""
+    """Every registered effect the cache can key, in registry (name) order, leaving out any that fails to
+    load (it is reported where a case uses it; one broken third-party effect made every case with a
+    built-in effect fail, all effects sharing this kernel)."""
     from workbench import registry  # here: the registry's plugins import this package
 
+    effects = []
     try:
-        effects = tuple(registry.load("effects", name) for name in registry.names("effects"))
-    except Exception:  # a broken plugin is reported where it is used; here it only costs the shared kernel
+        for name in registry.names("effects"):
+            try:
+                effects.append(registry.load("effects", name))
+            except Exception:  # noqa: BLE001 - said where it is used
+                continue
+    except Exception:  # noqa: BLE001 - the entry points themselves unreadable: said by the command
         return ()
+    effects = tuple(effects)
     if fingerprint(tuple(e.hook for e in effects)) is None:
         effects = tuple(e for e in effects if fingerprint((e.hook,)) is not None)
     return effects
