@@ -29,9 +29,6 @@ SINGULAR = {"tire_models": "tire model", "estimators": "estimator", "effects": "
             "impact_models": "impact model"}
 
 
-class RegistryError(RuntimeError):
-    """The installed plugins are inconsistent (a duplicate name, a bad plugin)."""
-
 
 @lru_cache(maxsize=None)
 def _registered(kind: str) -> tuple[dict[str, EntryPoint], dict[str, str]]:
@@ -58,9 +55,6 @@ def _entry_points(kind: str) -> dict[str, EntryPoint]:
     return _registered(kind)[0]
 
 
-#: what each kind of plugin must have (attribute -> what it is), checked when it is loaded, so that a
-#: plugin of the wrong shape is named with the rule it breaks (an AttributeError deep in a command,
-#: or a numba error 20 lines long, exit 1, before)
 def _compiled(x) -> bool:
     return hasattr(x, "py_func")   # a numba dispatcher (@numba.njit): the kernels call it
 
@@ -71,6 +65,9 @@ def _specs(x) -> bool:
     return isinstance(x, (tuple, list)) and all(isinstance(p, ParamSpec) for p in x)
 
 
+#: what each kind of plugin must have (attribute -> (test, what it is)), checked when it is loaded, so
+#: that a plugin of the wrong shape is named with the rule it breaks (an AttributeError deep in a
+#: command, or a numba error 20 lines long, exit 1, before)
 CONTRACT = {
     "tire_models": {"force": (_compiled, "a @numba.njit function force(s, tan_a, fz, mu, v_slip, p)"),
                     "params": (_specs, "a tuple of workbench.params.ParamSpec")},
