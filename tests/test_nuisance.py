@@ -136,7 +136,8 @@ def test_bad_coverage_study_exits_2_naming_every_problem(tmp_path, capsys):
 
 def test_an_interrupted_coverage_study_resumes_to_the_same_result(tmp_path, monkeypatch, capsys):
     """Ctrl-C during case 3 of 4 lost the two finished ones (the folder was never made). Each case
-    is now kept in DIR/cases.jsonl as it ends; the same command again is exit 2 naming --resume;
+    is now kept in DIR/cases.jsonl as it ends (a line torn by a kill, written here by hand, is cut on
+    resuming); the same command again is exit 2 naming --resume;
     with --resume cases 0 and 1 are not run again (their draws replayed, so case 2 gets the draws it
     would have had) and coverage.csv equals an uninterrupted run's, bit for bit apart from the
     wall times. The MCMC of each case is stubbed (rows made from the case's own draws, which is
@@ -170,6 +171,8 @@ def test_an_interrupted_coverage_study_resumes_to_the_same_result(tmp_path, monk
     assert main(["coverage", str(study), "--out", str(out), "--quiet"]) == 130
     assert ran == [0, 1] and "--resume" in capsys.readouterr().err
     assert len((out / "cases.jsonl").read_text().splitlines()) == 2
+    with open(out / "cases.jsonl", "a", encoding="utf-8") as fh:
+        fh.write('{"case": 2, "rows": [{"ca')        # the line a kill would tear
     assert main(["coverage", str(study), "--out", str(out), "--quiet"]) == 2
     assert "holds 2 finished case(s) of an earlier run: --resume goes on" in capsys.readouterr().err
     ran[:] = ["resumed"]

@@ -347,6 +347,10 @@ def _run(study: Study, case, outs, force: bool, progress, resume: bool) -> tuple
                      rows=bool(done), restart=force, rows_file=FINISHED)
     if force and kept.exists():
         kept.unlink()
+    if kept.exists():   # a line torn by a kill is cut, so the next case's line starts a line of its own
+        text = kept.read_text(encoding="utf-8")
+        if text and not text.endswith("\n"):
+            io.write_text(kept, text[: text.rfind("\n") + 1])
     t0 = time.perf_counter()
     rng = np.random.default_rng([study.seed, 104729])
     rows, converged = [], []
