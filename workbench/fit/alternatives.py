@@ -113,7 +113,8 @@ def reconstruct_with_alternatives(case: Case, tires: list[str], estimator: str, 
     import time
 
     from workbench.fit.objective import penalised
-    from workbench.fit.speed import LEVELS, SpeedResult, check_usable, profile
+    from workbench.fit.search import BestFit
+    from workbench.fit.speed import LEVELS, REPROFILE_GAIN, REPROFILE_ROUNDS, SpeedResult, check_usable, profile
 
     t0 = time.perf_counter()
     mem = members(case, tires)
@@ -134,19 +135,33 @@ def reconstruct_with_alternatives(case: Case, tires: list[str], estimator: str, 
     # -2 ln p_k, plus the members' Gaussian normalisation relative to the case's own
     sigma_term = [2.0 * (pr.log_sigma_sum() - problems[0].log_sigma_sum()) for pr in problems]
     penalty = [-2.0 * math.log(p) + st for (_, _, p, _), st in zip(mem, sigma_term)]
-    d_best = min(f.chi2 + pen for f, pen in zip(fits, penalty))
-    profiles: list[dict | None] = []
-    near = sum(f.chi2 + pen - d_best <= PROFILE_BAND for f, pen in zip(fits, penalty))
-    for (name, *_), problem, fit, pen in zip(mem, problems, fits, penalty):
-        gap = fit.chi2 + pen - d_best
-        if gap > PROFILE_BAND:
-            profiles.append(None)
-            continue
-        extra = {f"{lv}@": LEVELS[lv] - gap for lv in ("68", "95")}
-        profiles.append({n: profile(problem, n, fit, max_steps=profile_steps, refit_evals=refit_evals,
-                                    extra_levels=extra) for n in names})
-        say(f"profiled {len(profiles) - profiles.count(None)}/{near} {name} (delta {gap:.2f}) "
-            f"({time.perf_counter() - t0:.0f} s)")
+    for _round in range(REPROFILE_ROUNDS):
+        # as for one model (speed.reconstruct_speeds): a profile that finds a better point than its
+        # member's best fit makes it that member's best fit, and the members near the best are walked
+        # again from there (their levels and gaps were measured from the old minima)
+        d_best = min(f.chi2 + pen for f, pen in zip(fits, penalty))
+        profiles: list[dict | None] = []
+        near = sum(f.chi2 + pen - d_best <= PROFILE_BAND for f, pen in zip(fits, penalty))
+        for (name, *_), problem, fit, pen in zip(mem, problems, fits, penalty):
+            gap = fit.chi2 + pen - d_best
+            if gap > PROFILE_BAND:
+                profiles.append(None)
+                continue
+            extra = {f"{lv}@": LEVELS[lv] - gap for lv in ("68", "95")}
+            profiles.append({n: profile(problem, n, fit, max_steps=profile_steps, refit_evals=refit_evals,
+                                        extra_levels=extra) for n in names})
+            say(f"profiled {len(profiles) - profiles.count(None)}/{near} {name} (delta {gap:.2f}) "
+                f"({time.perf_counter() - t0:.0f} s)")
+        improved = False
+        for k, pr in enumerate(profiles):
+            for p in (pr or {}).values():
+                if p.chi2_min < fits[k].chi2 - REPROFILE_GAIN:
+                    fits[k] = BestFit(x=p.x_min, chi2=p.chi2_min, nfev=fits[k].nfev + p.nfev,
+                                      estimator=fits[k].estimator,
+                                      message=fits[k].message + f"; improved by the profile of {p.name}")
+                    improved = True
+        if not improved:
+            break
     # the penalised minima again: a profile can find a lower point than its member's best fit
     d_min = [min([f.chi2] + [p.chi2_min for p in (pr or {}).values()]) + pen
              for f, pr, pen in zip(fits, profiles, penalty)]
@@ -165,7 +180,7 @@ def reconstruct_with_alternatives(case: Case, tires: list[str], estimator: str, 
     return SpeedResult(case=case, tire=mem[k_best][3], estimator=estimator, fit=best, profiles=combined,
                        n_residuals=best_problem.n_residuals, n_parameters=len(best_problem.names),
                        wall_time_s=time.perf_counter() - t0, problem=best_problem, alternatives=summary,
-                       chosen=mem[k_best][0], tires=list(tires))
+                       chosen=mem[k_best][0], tires=list(tires), unsettled=improved)
 
 
 def union_of_bands(grids: list[tuple[np.ndarray, np.ndarray]], thr: float):
