@@ -130,3 +130,39 @@ def test_unreadable_entry_points_are_an_input_error(monkeypatch):
     finally:
         registry._registered.cache_clear()
         registry.load.cache_clear()
+
+
+def test_a_tyre_force_that_is_not_finite_or_does_not_oppose_the_slip_is_refused(fake_group, monkeypatch):
+    """Session 27's plugin probe: a tyre model whose force returned inf stopped both cars after
+    0.08 s (the kernel's low-speed cap clipped it) and one whose force pushed forwards ran, both
+    with exit 0. On loading, the force's plain-Python function is called on a small grid (nothing
+    compiled) against the conformance rules (tests/test_tire_conformance.py): finite, within
+    mu F_z, fx <= 0, fy tan_a <= 0; the built-in models pass them."""
+    import dataclasses
+    import math
+    import sys
+    import types
+
+    import numba
+
+    from tire_models import gim
+
+    def infinite(s, tan_a, fz, mu, v_slip, p):
+        return math.inf, 0.0
+
+    def forwards(s, tan_a, fz, mu, v_slip, p):
+        fx, fy = gim.force.py_func(s, tan_a, fz, mu, v_slip, p)
+        return -fx, fy
+
+    mod = types.ModuleType("probe_forces_xyz")
+    mod.INF = dataclasses.replace(gim.MODEL, name="inf", force=numba.njit(infinite))
+    mod.FWD = dataclasses.replace(gim.MODEL, name="fwd", force=numba.njit(forwards))
+    monkeypatch.setitem(sys.modules, "probe_forces_xyz", mod)
+    g = "workbench.tire_models"
+    fake_group([EntryPoint("inf", "probe_forces_xyz:INF", g), EntryPoint("fwd", "probe_forces_xyz:FWD", g),
+                EntryPoint("gim", "tire_models.gim:MODEL", g)])
+    with pytest.raises(InputError, match=r"its force is not finite at s = 0, tan_a = -1"):
+        registry.load("tire_models", "inf")
+    with pytest.raises(InputError, match=r"does not oppose the slip at s = 0.2, tan_a = -1"):
+        registry.load("tire_models", "fwd")
+    assert registry.load("tire_models", "gim").name == "gim"

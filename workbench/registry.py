@@ -14,6 +14,7 @@ would win is not a choice we leave to import order.
 from __future__ import annotations
 
 import difflib
+import math
 from functools import lru_cache
 from importlib.metadata import EntryPoint, entry_points
 
@@ -80,12 +81,41 @@ CONTRACT = {
 }
 
 
+def _tyre_force_problems(model) -> list[str]:
+    """A tyre force's basic physics on a small grid (fz 4000 N, mu 0.8, v_slip 1 m/s; s 0, 0.2, 1;
+    tan_a -1 to 1), through its plain-Python function (``py_func``: nothing compiled): finite, the
+    resultant within mu F_z, the braking force not driving (fx <= 0), the side force against the
+    slip angle (fy tan_a <= 0). The rules of tests/test_tire_conformance.py, on a grid small enough
+    for every load (15 calls). Why: a force returning inf stopped both cars after 0.08 s, and one
+    pushing forwards ran with exit 0, the warnings blaming the case."""
+    fz, mu = 4000.0, 0.8
+    try:
+        p = model.defaults(fz)
+        for s in (0.0, 0.2, 1.0):
+            for tan_a in (-1.0, -0.1, 0.0, 0.1, 1.0):
+                fx, fy = model.force.py_func(s, tan_a, fz, mu, 1.0, p)
+                where = f"at s = {s:g}, tan_a = {tan_a:g}, F_z = {fz:g} N, mu = {mu:g}"
+                if not (math.isfinite(fx) and math.isfinite(fy)):
+                    return [f"its force is not finite {where} ({fx!r}, {fy!r})"]
+                tol = 1e-9 * mu * fz
+                if math.hypot(fx, fy) > mu * fz + tol:
+                    return [f"its force {math.hypot(fx, fy):.6g} N exceeds mu F_z = {mu * fz:g} N {where}"]
+                if fx > tol or fy * tan_a > tol:
+                    return [f"its force ({fx:.6g}, {fy:.6g}) N does not oppose the slip {where} (fx <= 0 and "
+                            "fy tan_a <= 0: friction acts against the patch's sliding)"]
+    except Exception as e:  # noqa: BLE001 - a force that raises is a broken plugin, said as such
+        return [f"its force (or defaults) raised {type(e).__name__}: {e}"]
+    return []
+
+
 def contract_problems(kind: str, obj) -> list[str]:
     """How ``obj`` breaks the contract of its kind (docs/interface.md, "Plugins"), or []."""
     out = [f"its {attr} is not {what}" for attr, (ok, what) in CONTRACT[kind].items()
            if not ok(getattr(obj, attr, None))]
     if not isinstance(getattr(obj, "description", None), str):
         out.append("its description is not a string")
+    if kind == "tire_models" and not out:
+        out += _tyre_force_problems(obj)
     if kind == "impact_models" and _specs(getattr(obj, "params", None)):
         # the case addresses an impact parameter by its bare name: a dotted one would be a vehicle's
         out += [f"its parameter {p.name!r} has a dot in its name, which addresses a vehicle's parameter "
