@@ -361,7 +361,7 @@ def test_speed_prints_its_warnings_on_stderr(tmp_path, monkeypatch, capsys):
     from workbench.fit import speed
 
     monkeypatch.setattr(speed, "speed_command", lambda *a, **k: (tmp_path, None))
-    monkeypatch.setattr(speed, "summary_lines", lambda res: ["speed x: A.speed_kmh 50.0", "warning: too narrow"])
+    monkeypatch.setattr(speed, "summary_lines", lambda res: (["speed x: A.speed_kmh 50.0"], ["too narrow"]))
     assert main(["speed", str(ROOT / "experiments" / "cases" / "front-to-rear-dv-prior.toml"), "--out",
                  str(tmp_path)]) == 0
     cap = capsys.readouterr()

@@ -345,16 +345,16 @@ def test_speed_summary_prints_intervals_and_warnings():
         return SpeedResult(case=case, tire="gim", estimator="test", fit=fit, profiles=profiles, n_residuals=16,
                            n_parameters=12, wall_time_s=0.0, problem=None)
 
-    lines = summary_lines(result(205.0, {"A.speed_kmh": prof("A.speed_kmh", 38.0, None, False),
-                                         "B.speed_kmh": prof("B.speed_kmh", 37.5, 42.5, True)}))
-    text = "\n".join(lines)
+    lines, warns = summary_lines(result(205.0, {"A.speed_kmh": prof("A.speed_kmh", 38.0, None, False),
+                                                "B.speed_kmh": prof("B.speed_kmh", 37.5, 42.5, True)}))
+    text = "\n".join(lines + [f"warning: {w}" for w in warns])
     assert "A.speed_kmh: 40.0   68 % [39.0, 41.0]   95 % [38.0, bound]" in text and "measured 50.7" in text
     assert "95 % [37.5, 42.5]" in text
     assert "warning: model inadequate: chi2 205.0 for 16 residuals, chi2/dof 51.2" in text
     assert "warning: A.speed_kmh: the 95 % interval runs to the high bound" in text
     assert "warning: B.speed_kmh: the profile is jagged" in text
-    clean = summary_lines(result(10.0, {"B.speed_kmh": prof("B.speed_kmh", 37.5, 42.5, False)}))
-    assert not any(line.startswith("warning") for line in clean)
+    clean, clean_warns = summary_lines(result(10.0, {"B.speed_kmh": prof("B.speed_kmh", 37.5, 42.5, False)}))
+    assert clean_warns == [] and not any("warning" in line for line in clean)
     # one tyre model: the summary says the intervals are conditional on it
     assert ("(the intervals hold for the gim tyre model; `--tire all` profiles the choice of tyre model too)"
             in clean[-1])

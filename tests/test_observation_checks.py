@@ -21,7 +21,7 @@ TRACKED = CASES / "front-to-rear-tracked.toml"
 CSV = CASES / "front-to-rear-tracked.trajectory.csv"
 
 
-def _tracked(tmp_path, edit_row=None, add_point=None) -> Path:
+def _tracked(tmp_path, edit_row=None) -> Path:
     """The tracked example in tmp_path with its CSV's rows edited by ``edit_row(row) -> row``."""
     rows = list(csv.DictReader(CSV.open()))
     if edit_row:
@@ -34,6 +34,19 @@ def _tracked(tmp_path, edit_row=None, add_point=None) -> Path:
     case = tmp_path / TRACKED.name
     case.write_text(TRACKED.read_text())
     return case
+
+
+def _simulated_warnings(tmp_path, source: Path, *replacements, name="case.toml") -> list[str]:
+    """`workbench simulate` on ``source`` with each (old, new) text replaced (exit 0): its warnings."""
+    text = source.read_text()
+    for old, new in replacements:
+        assert old in text, old
+        text = text.replace(old, new, 1)
+    case = tmp_path / name
+    case.write_text(text)
+    out = tmp_path / f"out-{name}"
+    assert main(["simulate", str(case), "--out", str(out)]) == 0
+    return json.loads((out / "summary.json").read_text())["warnings"]
 
 
 def _exit_2(tmp_path, capsys, case, *needles):
@@ -90,11 +103,7 @@ def test_both_cars_tracked_at_one_place_warns(tmp_path):
         w = csv.DictWriter(fh, fieldnames=list(rows[0].keys()))
         w.writeheader()
         w.writerows(a_rows + copy)
-    case = tmp_path / TRACKED.name
-    case.write_text(TRACKED.read_text())
-    out = tmp_path / "out"
-    assert main(["simulate", str(case), "--out", str(out)]) == 0
-    warns = json.loads((out / "summary.json").read_text())["warnings"]
+    warns = _simulated_warnings(tmp_path, TRACKED, name=TRACKED.name)   # beside the CSV just written
     assert any(f"vehicles A and B are tracked within 0.5 m of each other at {len(a_rows)} of their "
                f"{len(a_rows)} common times" in m for m in warns), warns
 
@@ -103,29 +112,17 @@ def test_two_cars_resting_on_top_of_each_other_warn(tmp_path):
     """B's rest position written as A's (5.936, 0.335, 7.49 deg): the outlines overlap by A's and B's
     widths' worth (the smaller projection, 1.70 m across for identical headings): a warning; the
     example's own rest positions, 6.5 m apart, none."""
-    text = (CASES / "front-to-rear.toml").read_text()
-    assert "x = 12.408\ny = 0.489\nyaw_deg = -2.74" in text
-    case = tmp_path / "rest.toml"
-    case.write_text(text.replace("x = 12.408\ny = 0.489\nyaw_deg = -2.74", "x = 5.936\ny = 0.335\nyaw_deg = 7.49"))
-    out = tmp_path / "out"
-    assert main(["simulate", str(case), "--out", str(out)]) == 0
-    warns = json.loads((out / "summary.json").read_text())["warnings"]
+    warns = _simulated_warnings(tmp_path, CASES / "front-to-rear.toml",
+                                ("x = 12.408\ny = 0.489\nyaw_deg = -2.74", "x = 5.936\ny = 0.335\nyaw_deg = 7.49"))
     assert any("the two cars' outlines at rest overlap by 1.70 m" in m for m in warns), warns
-    assert main(["simulate", str(CASES / "front-to-rear.toml"), "--out", str(tmp_path / "own")]) == 0
-    own = json.loads((tmp_path / "own" / "summary.json").read_text())["warnings"]
+    own = _simulated_warnings(tmp_path, CASES / "front-to-rear.toml", name="own.toml")
     assert not any("observations" in m for m in own), own
 
 
 def test_delta_vs_that_break_the_momentum_balance_warn(tmp_path):
     """A's delta-V typed 100 instead of 17.54 km/h: m dv of A is 1250 x 100 / (1200 x 18.27) = 5.70 x
     B's, where an impact's equal and opposite impulses make them equal (the example: 1.00)."""
-    text = (CASES / "front-to-rear-dv-prior.toml").read_text()
-    assert "kmh = 17.54" in text
-    case = tmp_path / "dv.toml"
-    case.write_text(text.replace("kmh = 17.54", "kmh = 100.0"))
-    out = tmp_path / "out"
-    assert main(["simulate", str(case), "--out", str(out)]) == 0
-    warns = json.loads((out / "summary.json").read_text())["warnings"]
+    warns = _simulated_warnings(tmp_path, CASES / "front-to-rear-dv-prior.toml", ("kmh = 17.54", "kmh = 100.0"))
     assert any("m dv of A (1250 kg x 100 km/h) is 5.70 x that of B" in m for m in warns), warns
 
 
@@ -134,11 +131,6 @@ def test_an_implausible_mass_is_warned_of_once(mass, inertia, tmp_path):
     """A mass of 1 kg (its yaw inertia 1 kg m^2, under the body's limit m (l^2 + w^2)) or 100 t: one
     mass warning (it came twice, once as a parameter's value, once as vehicle data, and the count
     said 2)."""
-    text = (CASES / "front-to-rear.toml").read_text()
-    case = tmp_path / "m.toml"
-    case.write_text(text.replace("mass = 1250.0", f"mass = {mass}", 1).replace("yaw_inertia = 1900.0",
-                                                                                f"yaw_inertia = {inertia}", 1))
-    out = tmp_path / "out"
-    assert main(["simulate", str(case), "--out", str(out)]) == 0
-    warns = json.loads((out / "summary.json").read_text())["warnings"]
+    warns = _simulated_warnings(tmp_path, CASES / "front-to-rear.toml", ("mass = 1250.0", f"mass = {mass}"),
+                                ("yaw_inertia = 1900.0", f"yaw_inertia = {inertia}"))
     assert sum("A.mass" in m for m in warns) == 1, warns

@@ -494,19 +494,22 @@ def test_observations_and_values_no_car_can_have_exit_2(what, change, needles, t
 def test_speed_warns_where_the_fitted_impact_centre_leaves_the_cars():
     """`speed` fits the impact centre as a nuisance on measured cases; a best fit that puts it 1 m
     ahead of A's front bumper (3.0, 0.2: inside B, whose rear bumper is at x = 2.0) is named among its fit
-    warnings, one inside both outlines (2.0, 0.2) is not (stand-in results on the example case)."""
+    warnings, one inside both outlines (2.0, 0.2) is not (stand-in results on the example case, its
+    problem a real one with the centre as its two parameters: the warnings simulate the fit)."""
+    import dataclasses
     from types import SimpleNamespace
 
     from workbench.cases.case import load_case
+    from workbench.fit.objective import CaseProblem
     from workbench.fit.speed import fit_warnings
 
     case = load_case(CASE)
-    bounds = np.array([[0.0, 5.0], [-1.0, 1.0]])
+    case = dataclasses.replace(case, parameters={"impact.x": (0.0, 5.0), "impact.y": (-1.0, 1.0)}, truth={})
+    problem = CaseProblem(case, "gim", "wls")
+    assert problem.names == ["impact.x", "impact.y"]
 
     def res(x):
-        return SimpleNamespace(n_residuals=10, n_parameters=2, chi2_min=1.0, case=case,
-                               problem=SimpleNamespace(names=["impact.x", "impact.y"],
-                                                       model=SimpleNamespace(bounds=lambda: bounds)),
+        return SimpleNamespace(n_residuals=10, n_parameters=2, chi2_min=1.0, case=case, problem=problem,
                                fit=SimpleNamespace(x=np.array(x)))
 
     assert any("lies 1 m outside vehicle A's outline" in m for m in fit_warnings(res([3.0, 0.2])))

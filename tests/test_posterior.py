@@ -288,7 +288,7 @@ def test_progress_by_default_and_quiet_silences_it(tmp_path, capsys):
     assert "best fit" not in err and "30/30" not in err and "autocorrelation times" in err, err
 
 
-def test_a_parameter_the_walkers_never_move_is_named_not_a_nan_tau():
+def test_a_parameter_the_walkers_never_move_is_named_not_a_nan_tau(monkeypatch):
     """A chain column that never changes has no autocorrelation time (emcee's estimator divides 0 by 0:
     NaN, with a numpy RuntimeWarning on the terminal, and the message said "tau up to nan steps").
     Built by hand: walker chains of white noise (tau about 1, an independent draw per step) beside
@@ -299,8 +299,10 @@ def test_a_parameter_the_walkers_never_move_is_named_not_a_nan_tau():
 
     import emcee
 
+    from workbench.fit import adequacy
     from workbench.fit.posterior import posterior_warnings
 
+    monkeypatch.setattr(adequacy, "answer_warnings", lambda problem, x: [])   # the stand-in has no simulation
     rng = np.random.default_rng(0)
     chain = rng.normal(size=(400, 16, 2))
     chain[:, :, 1] = 0.5
@@ -313,7 +315,7 @@ def test_a_parameter_the_walkers_never_move_is_named_not_a_nan_tau():
                                                               n_residuals=20),
                                 chain=chain, burn=100, tau=tau, names=["e_n", "A.friction"],
                                 rhat=np.array([1.0, 1.0]), acceptance=np.full(16, 0.3),
-                                fit=types.SimpleNamespace(chi2=18.0))
+                                fit=types.SimpleNamespace(chi2=18.0, x=np.zeros(2)))
     w = posterior_warnings(res)
     assert any(m.startswith("the chain of A.friction has no autocorrelation time") for m in w), w
     assert not any("nan" in m for m in w), w

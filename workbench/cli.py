@@ -235,12 +235,9 @@ def _cmd_speed(args) -> int:
     out, res = speed_command(args.case, tire=args.tire, estimator=args.estimator, seed=args.seed,
                              max_evals=args.max_evals, out=args.out, force=args.force,
                              data_root=args.data_root, impact_model=args.impact_model, progress=log)
-    lines = summary_lines(res)
+    lines, warnings = summary_lines(res)
     # its warnings on stderr in the commands' format, as every other command's (they were on stdout)
-    print("\n".join(line for line in lines if not line.startswith("warning: ")))
-    for line in lines:
-        if line.startswith("warning: "):
-            print(f"workbench speed: {line}", file=sys.stderr)
+    _print_summary((lines, [f"workbench speed: warning: {w}" for w in warnings]))
     print(f"wrote {out}/speed.json")
     return 0
 

@@ -44,12 +44,6 @@ TRACKS_APART_M = 0.5
 MOMENTUM_RATIO_PLAUSIBLE = 1.5
 
 
-def _speed_limit() -> float:
-    from .plausibility import QUANTITIES
-
-    return QUANTITIES["speed"].hard[1]
-
-
 def observation_problems(case, parameters: dict | None = None) -> list[tuple[str, str]]:
     """(key, message) for observations no car can make. ``parameters``: the case's bounds (a fitted
     time offset of the tracking clock moves every sample by up to its largest bound)."""
@@ -63,7 +57,7 @@ def observation_problems(case, parameters: dict | None = None) -> list[tuple[str
         msg = QUANTITIES["speed"].hard_problem(dv.delta_v, KMH, "km/h")
         if msg and math.isfinite(dv.delta_v):
             out.append((f"observations.delta_v[{i}].kmh", msg))
-    v_max = _speed_limit()
+    v_max = QUANTITIES["speed"].hard[1]
     start = {v.id: v.impact_state for v in case.vehicles}
     for i, r in enumerate(obs.rest):
         s = start.get(r.vehicle)

@@ -461,8 +461,7 @@ def posterior_warnings(res: PosteriorResult) -> list[str]:
                              "the credible intervals are too narrow by an unknown factor")
     if bad:
         out.append(bad)
-    if hasattr(res.problem, "model") and hasattr(res.fit, "x"):   # the best fit the chain starts from
-        from workbench.fit.adequacy import answer_warnings
+    from workbench.fit.adequacy import answer_warnings   # of the best fit the chain starts from
 
-        out += [f"the best fit: {w}" for w in answer_warnings(res.problem, res.fit.x)]
+    out += [f"the best fit: {w}" for w in answer_warnings(res.problem, res.fit.x)]
     return out

@@ -488,18 +488,17 @@ def fit_warnings(res: SpeedResult) -> list[str]:
         out += bound_warnings(res.problem.names, res.fit.x, res.problem.model.bounds(), res.case)
         # the best fit's values and motion as `simulate` would say them (plausibility, a car still
         # moving at t_max, an impact centre fitted as a nuisance that wandered off the cars)
-        from workbench.cases.plausibility import geometry_warnings
         from workbench.fit.adequacy import answer_warnings
 
-        if hasattr(res.problem, "case"):
+        if res.case is not None:
             out += answer_warnings(res.problem, res.fit.x)
-        elif res.case is not None:   # a stand-in result without a simulation (tests): the geometry alone
-            out += geometry_warnings(res.case, dict(zip(res.problem.names, map(float, res.fit.x))))
     return out
 
 
-def summary_lines(res: SpeedResult) -> list[str]:
-    """The terminal summary of ``workbench speed``: each speed with its intervals, then warnings."""
+def summary_lines(res: SpeedResult) -> tuple[list[str], list[str]]:
+    """The terminal summary of ``workbench speed`` (each speed with its intervals) and its warnings,
+    as the other commands' summaries (workbench/summary.py): the lines for stdout, the warnings for
+    stderr."""
     dof = res.n_residuals - res.n_parameters
     which = " (initial speeds at t = 0: one vehicle, no impact)" if res.case.one_vehicle else ""
     compared = (f" (the best fit of the tyre models {', '.join(res.tires)}, compared as alternatives)"
@@ -532,8 +531,7 @@ def summary_lines(res: SpeedResult) -> list[str]:
         # true speeds, the best of the three models' 14 of 20 (benchmarks/foreign_seeds.py)
         lines.append(f"  (the intervals hold for the {res.tire} tyre model; `--tire all` profiles the choice of "
                      "tyre model too)")
-    lines += [f"warning: {w}" for w in warnings]
-    return lines
+    return lines, warnings
 
 
 def format_interval(p: SpeedProfile, level: str = "95") -> str:

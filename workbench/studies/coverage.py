@@ -364,7 +364,7 @@ def _run(study: Study, case, outs, force: bool, progress, resume: bool) -> tuple
         else:
             r, _ = one_case(study, case, k, rng)
             with open(kept, "a", encoding="utf-8") as fh:
-                fh.write(json.dumps({"case": k, "rows": r}, default=_plain) + "\n")
+                fh.write(json.dumps({"case": k, "rows": r}, default=io._jsonable) + "\n")
                 fh.flush()
                 os.fsync(fh.fileno())
         rows += r
@@ -392,15 +392,6 @@ def _run(study: Study, case, outs, force: bool, progress, resume: bool) -> tuple
         outs.save_figure("coverage.png", fig)
         plt.close(fig)
     return outs.out_dir, record
-
-
-def _plain(v):
-    """numpy scalars as JSON numbers and booleans (a row's values come from numpy)."""
-    if isinstance(v, np.bool_):
-        return bool(v)
-    if isinstance(v, np.generic):
-        return v.item()
-    raise TypeError(f"not JSON: {type(v).__name__}")
 
 
 def summary_lines(record: dict) -> list[str]:
