@@ -224,3 +224,17 @@ def test_diagnose_clean_slide_finds_nothing(tmp_path):
     d = json.loads((out / "diagnosis.json").read_text())
     assert d["residual_verdict"] == "none", d["residual_verdict"]
     assert d["selected"] == []
+
+
+def test_validate_gives_no_delta_v_for_a_one_vehicle_case():
+    """Probe (session 29): validate wrote delta_v_estimated_kmh = 0.0 for a single car (its initial
+    velocity minus itself): a confident number for a quantity that does not exist without an
+    impact. Empty now, as posterior's delta_v_kmh is; a two-car case still gets one per car."""
+    from workbench.measured.validate import _delta_v
+
+    case = load_case(EXAMPLE)
+    problem = CaseProblem(case, "gim", "wls")
+    assert _delta_v(problem, problem.model.x0) == {}
+    two = CaseProblem(load_case(ROOT / "experiments" / "cases" / "front-to-rear.toml"), "gim", "wls")
+    dv = _delta_v(two, two.model.x0)
+    assert sorted(dv) == sorted(two.case.vehicle_ids) and all(v > 0 for v in dv.values())

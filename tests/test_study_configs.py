@@ -284,3 +284,22 @@ def test_one_case_written_two_ways_or_two_cases_of_one_name_exit_2(tmp_path, cap
     exp.write_text(f'format = 1\nname = "x"\ncases = ["{EXPERIMENTS}/cases/front-to-rear.toml", "copy.toml"]\n'
                    'tire_models = ["gim"]\nestimators = ["box_complex"]\nseeds = [0]\nbudgets = [20]\n')
     _refused(tmp_path, capsys, ["run", str(exp)], "copy.toml share the case name 'front-to-rear'")
+
+
+def test_validate_refuses_two_cases_of_one_name_or_one_file_name(tmp_path, capsys):
+    """Probe (session 29): validate grouped its tyre-envelope row by the case's name, so a case and
+    the same case re-imported (import-trajectory keeps the name) gave a 'profiled' row built from
+    two data sets' profiles, exit 0; two files of one stem shared one task file, and --resume re-ran
+    one of them every time. Both are exit 2 naming the entry now."""
+    src = (EXPERIMENTS / "cases" / "measured" / "ricsac-3.toml").read_text()
+    for sub in ("a", "b"):
+        (tmp_path / sub).mkdir()
+    (tmp_path / "a" / "ricsac-3.toml").write_text(src)
+    (tmp_path / "b" / "other.toml").write_text(src)                                     # the same name
+    (tmp_path / "b" / "ricsac-3.toml").write_text(src.replace('name = "ricsac-3"', 'name = "ricsac-3b"'))
+    assert 'name = "ricsac-3"' in src
+    cfg = tmp_path / "v.toml"
+    cfg.write_text('format = 1\nname = "v"\ncases = ["a/ricsac-3.toml", "b/ricsac-3.toml"]\ntire_models = ["gim"]\n')
+    _refused(tmp_path, capsys, ["validate", str(cfg)], "b/ricsac-3.toml has the same file name 'ricsac-3'")
+    cfg.write_text('format = 1\nname = "v"\ncases = ["a/ricsac-3.toml", "b/other.toml"]\ntire_models = ["gim"]\n')
+    _refused(tmp_path, capsys, ["validate", str(cfg)], "b/other.toml has the same name 'ricsac-3'")

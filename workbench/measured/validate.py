@@ -104,7 +104,7 @@ def load_config(path: str | Path) -> dict:
     if d["estimator"] not in registry.names("estimators"):
         problems.append(Problem(file, "estimator", f"unknown estimator {d['estimator']!r}"
                                 + registry.suggest(d["estimator"], registry.names("estimators"))))
-    cases = []
+    cases, seen = [], []
     for i, rel in enumerate(d["cases"]):
         p = (path.parent / rel).resolve()
         try:
@@ -120,6 +120,14 @@ def load_config(path: str | Path) -> dict:
         same = next((q for q in cases if os.path.samefile(q, p)), None)
         if same is not None:   # (written two ways, "a/../a/x.toml": every row came twice)
             problems.append(Problem(file, f"cases[{i}]", f"{rel} is listed twice (the same file as {same})"))
+        # the tables' `case` column and the tyre-envelope row go by the case's name, the task files
+        # by the file's stem: two cases sharing either would be merged or overwrite each other
+        for key, value in (("name", case.name), ("file name", p.stem)):
+            other = next((q for q, n, s in seen if (n if key == "name" else s) == value), None)
+            if same is None and other is not None:
+                problems.append(Problem(file, f"cases[{i}]", f"{rel} has the same {key} {value!r} as {other}: the "
+                                        "validation's rows and task files are keyed by both; rename one"))
+        seen.append((str(p), case.name, p.stem))
         cases.append(str(p))
     if problems:
         raise InputError(problems)
@@ -138,7 +146,10 @@ def diagnosis_function():
 
 
 def _delta_v(problem, x: np.ndarray) -> dict[str, float]:
-    """|change of CG velocity| in the impact (km/h) per vehicle at parameters x."""
+    """|change of CG velocity| in the impact (km/h) per vehicle at parameters x; empty for a
+    one-vehicle case (no impact: its 'delta-V' would be a confident 0)."""
+    if problem.case.one_vehicle:
+        return {}
     res = problem.model.simulate(np.atleast_2d(x))
     vals = problem.model.values(np.atleast_2d(x))
     out = {}
@@ -246,8 +257,8 @@ def run_task(task: dict) -> dict:
                     continue
                 row[col] = bool((lo is None or lo <= measured) and (hi is None or measured <= hi))
         row["delta_v_measured_kmh"] = dv_meas.get(vid)
-        row["delta_v_estimated_kmh"] = dv_est[vid]
-        if vid in dv_meas:
+        row["delta_v_estimated_kmh"] = dv_est.get(vid)
+        if vid in dv_meas and vid in dv_est:
             row["delta_v_error_kmh"] = dv_est[vid] - dv_meas[vid]
         if vid in rest_err:
             row["rest_error_m"], row["rest_yaw_error_deg"] = rest_err[vid]
