@@ -384,3 +384,85 @@ def test_simulates_own_trajectory_round_trips_with_at_rest(tmp_path, capsys):
     assert main(["import-trajectory", str(sim / "trajectory.csv"), "--case", str(base), "--out",
                  str(tmp_path / "c.toml"), "--at-rest", "C"]) == 2
     assert "--at-rest: no vehicle of the data has id 'C'" in capsys.readouterr().err
+
+
+SLIDE = ROOT / "experiments" / "cases" / "one-vehicle" / "single-car-slide.toml"
+
+
+def _slide_rows():
+    """The one-vehicle example's own tracked samples (t, x, y, yaw deg; the car turns to 192 deg)."""
+    lines = (SLIDE.parent / "single-car-slide.trajectory.csv").read_text().splitlines()[1:]
+    return [[float(c) for c in l.split(",")[1:5]] for l in lines]
+
+
+def test_a_column_given_twice_exits_2(tmp_path, capsys):
+    """Probe (session 29): a header `vehicle,t,x,y,yaw,x` was read from the first `x` with no word
+    (the case loader's own reader refuses it): which copy is the data is the user's to say."""
+    data = tmp_path / "dup.csv"
+    data.write_text("vehicle,t,x,y,yaw,x\n" + "".join(f"A,{t},{x},{y},{w},{x * 1000}\n" for t, x, y, w in _slide_rows()))
+    out = tmp_path / "dup.toml"
+    assert main(["import-trajectory", str(data), "--case", str(SLIDE), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "line 1: column(s) 'x' appear more than once" in err and "Traceback" not in err, err
+    assert not out.exists()
+
+
+def test_radians_read_as_degrees_warn_and_degrees_read_as_radians_name_the_option(tmp_path, capsys):
+    """Probe (session 29): headings in radians read as degrees (the default unit) are 57 times too
+    small and never jump, so the sample-to-sample check cannot see them: exit 0 with a rest heading
+    of 3.4 deg for a car that stops at 192 deg. Now a warning names --units yaw=rad (the headings all
+    lie within +-2 pi 'deg' while the car turns by 3.3 of them). The opposite mistake, degree data
+    with --units yaw=rad, jumps: exit 2, and the message now says the option may be the cause
+    (it told the user to add it), and how many bad rows it did not list."""
+    rows = _slide_rows()
+    rad = tmp_path / "rad.csv"
+    rad.write_text("vehicle,t,x,y,yaw\n" + "".join(f"A,{t},{x},{y},{math.radians(w)!r}\n" for t, x, y, w in rows))
+    assert main(["import-trajectory", str(rad), "--case", str(SLIDE), "--out", str(tmp_path / "r.toml")]) == 0
+    err = capsys.readouterr().err
+    turn = math.radians(max(r[3] for r in rows) - min(r[3] for r in rows))       # 3.34 'deg'
+    assert f"warning: every heading read lies within +-6.28 deg of zero, though a car turns by {turn:.3g} deg" in err, err
+    assert "give --units yaw=rad" in err
+    assert main(["import-trajectory", str(rad), "--case", str(SLIDE), "--out", str(tmp_path / "r2.toml"),
+                 "--units", "yaw=rad"]) == 0
+    assert "every heading read" not in capsys.readouterr().err    # read right: no warning
+    # at the file's 0.25 s a 57-fold turn wraps (mod 360) to less than the yaw-rate limit allows;
+    # at 50 Hz (the samples interpolated) it cannot
+    a = np.array(rows)
+    t = np.arange(a[0, 0], a[-1, 0] + 1e-9, 0.02)
+    dense = np.column_stack([t] + [np.interp(t, a[:, 0], a[:, k]) for k in (1, 2, 3)])
+    deg = tmp_path / "deg.csv"
+    deg.write_text("vehicle,t,x,y,yaw\n" + "".join(f"A,{t:.6f},{x:.6f},{y:.6f},{w:.5f}\n" for t, x, y, w in dense))
+    assert main(["import-trajectory", str(deg), "--case", str(SLIDE), "--out", str(tmp_path / "d.toml"),
+                 "--units", "yaw=rad"]) == 2
+    err = capsys.readouterr().err
+    assert "a heading in degrees read as radians (--units yaw=rad was given: is the column in degrees?)" in err, err
+    shown = err.count("the heading turns")
+    assert shown == 10 and "more bad rows not listed" in err and "Traceback" not in err, err
+
+
+def test_one_vehicle_data_not_starting_at_the_initial_state_warn(tmp_path, capsys):
+    """Probe (session 29): with --impact-time 0.9 the slide's first sample kept (t = 0.1 s) lies
+    21.6 m from where the case starts the car at t = 0, which 70 km/h covers in 2 m: a two-car case
+    warned, a one-vehicle case said nothing. The same check now runs against its initial_state."""
+    data = tmp_path / "slide.csv"
+    data.write_text("vehicle,t,x,y,yaw\n" + "".join(f"A,{t},{x},{y},{w}\n" for t, x, y, w in _slide_rows()))
+    assert main(["import-trajectory", str(data), "--case", str(SLIDE), "--out", str(tmp_path / "a.toml")]) == 0
+    assert "first sample" not in capsys.readouterr().err          # the data start where the case has the car
+    assert main(["import-trajectory", str(data), "--case", str(SLIDE), "--out", str(tmp_path / "b.toml"),
+                 "--impact-time", "0.9"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: A: its first sample (t = 0.1 s) is at (21.57, 0.3973) m" in err and "at t = 0: 21.6 m" in err, err
+
+
+@pytest.mark.parametrize("text,needle", [
+    ("", "the file is empty"),
+    ("vehicle;t;x;y;yaw\nA;0;0;0;0\n", "the values are separated by semicolons; this importer reads comma-separated"),
+])
+def test_an_empty_or_semicolon_file_says_what_it_is(text, needle, tmp_path, capsys):
+    """Probe (session 29): both were exit 2 with "no column for ... (the header is ...); give
+    --vehicle ID", a hint beside the point. Now the message says what the file is."""
+    data = tmp_path / "odd.csv"
+    data.write_text(text)
+    assert main(["import-trajectory", str(data), "--case", str(SLIDE), "--out", str(tmp_path / "o.toml")]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "--vehicle" not in err and "Traceback" not in err, err

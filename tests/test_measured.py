@@ -102,6 +102,19 @@ def test_import_table_bad_table_exit_2_names_file_and_key(tmp_path, capsys):
     t3.write_text(text.replace("21.23,0,10", "2123,0,10", 1))
     code, err = _bad(tmp_path, capsys, [t3, "--test", "RICSAC-3", "--vehicles", SPECS, "--out", out])
     assert code == 2 and "fast.csv: line 2, column v1_impact_mph: 2123 is outside the physical limit" in err, err
+    # probe (session 29): a rest displacement past the scene's limit (1e5 m = 328,084 ft) was blamed
+    # on the specification file and a key of the case not yet written; a column pasted twice was
+    # read from its last copy (99 mph written into [measured], exit 0)
+    lines = text.splitlines()
+    t4 = tmp_path / "far.csv"
+    t4.write_text(text.replace(lines[1], lines[1].replace(",111.4,", ",1e6,", 1), 1))
+    assert ",111.4," in lines[1]
+    code, err = _bad(tmp_path, capsys, [t4, "--test", "RICSAC-3", "--vehicles", SPECS, "--out", out])
+    assert code == 2 and "far.csv: line 2, column v1_dx_ft: 1e+06 is outside the physical limit" in err, err
+    t5 = tmp_path / "twice.csv"
+    t5.write_text("\n".join([lines[0] + ",v1_impact_mph"] + [l + ",99" for l in lines[1:] if l]) + "\n")
+    code, err = _bad(tmp_path, capsys, [t5, "--test", "RICSAC-3", "--vehicles", SPECS, "--out", out])
+    assert code == 2 and "twice.csv: line 1: column(s) v1_impact_mph appear more than once" in err, err
     assert not out.exists()
 
 

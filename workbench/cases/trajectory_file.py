@@ -80,7 +80,7 @@ def jump_problem(prev: tuple, cur: tuple, sigma_xy: float, sigma_yaw_deg: float,
     if turn > reach:
         return (f"the heading turns {turn:.4g} deg in {dt:.4g} s since the previous sample (the physical limit of "
                 f"a yaw rate and 6 sigma of tracking noise allow {reach:.3g} deg): a mis-tracked heading or a "
-                "heading in radians read as degrees (--units yaw=rad)")
+                "heading in degrees read as radians")
     return None
 
 

@@ -79,10 +79,12 @@ class Imported:
 
 def first_sample_warnings(case, rows: list[dict]) -> list[str]:
     """Where a car's first sample after the impact is not where the case has it at the impact
-    (its ``impact_state``), beyond what it can have moved and turned since (the constants above)."""
-    if case.one_vehicle:
-        return []
+    (its ``impact_state``; a one-vehicle case's ``initial_state`` at t = 0), beyond what it can
+    have moved and turned since (the constants above)."""
     from workbench.cases.plausibility import QUANTITIES
+
+    when = "at t = 0" if case.one_vehicle else "at the impact"
+    after = "" if case.one_vehicle else "after the impact "
 
     v_max = max(v.impact_state.speed for v in case.vehicles)
     r_max = math.degrees(QUANTITIES["yaw_rate"].plausible[1])   # deg/s: the plausible yaw rate
@@ -97,12 +99,33 @@ def first_sample_warnings(case, rows: list[dict]) -> list[str]:
         reach = FIRST_SAMPLE_REACH_M + 1.2 * v_max * r["t"]
         turns = FIRST_SAMPLE_TURN_DEG + r_max * r["t"]
         if d > reach or turn > turns:
-            out.append(f"{v.id}: its first sample after the impact (t = {r['t']:.3g} s) is at ({r['x']:.4g}, "
+            out.append(f"{v.id}: its first sample {after}(t = {r['t']:.3g} s) is at ({r['x']:.4g}, "
                        f"{r['y']:.4g}) m, heading {r['yaw_deg']:.4g} deg, but the case has it at ({s.x:.4g}, "
-                       f"{s.y:.4g}) m, heading {math.degrees(s.yaw):.4g} deg at the impact: {d:.3g} m and "
+                       f"{s.y:.4g}) m, heading {math.degrees(s.yaw):.4g} deg {when}: {d:.3g} m and "
                        f"{turn:.3g} deg apart (more than {reach:.3g} m or {turns:.3g} deg): check --units, "
                        "--impact-time and whether the data and the case share one frame")
     return out
+
+
+#: deg: headings read in degrees that all lie within this of zero, though the car turns, may be
+#: radians read as degrees (2 pi: a heading in radians never leaves it); a warning, not an error,
+#: since a car driving near the x axis has such headings in degrees too
+RADIANS_AS_DEGREES_DEG = 2.0 * math.pi
+
+
+def radians_warnings(samples: dict[str, np.ndarray], units: dict[str, str]) -> list[str]:
+    """A warning where every heading read (as degrees) lies within +-2 pi of zero while some car's
+    heading changes by more than a degree: radians read as degrees makes headings 57 times smaller,
+    which the sample-to-sample check cannot catch (it catches the opposite mistake)."""
+    if units.get("yaw", "deg") != "deg":
+        return []
+    yaw = np.concatenate([s[:, 3] for s in samples.values()])
+    turn = max(float(np.ptp(s[:, 3])) for s in samples.values())
+    if np.max(np.abs(yaw)) <= RADIANS_AS_DEGREES_DEG and turn > 1.0:
+        return [f"every heading read lies within +-{RADIANS_AS_DEGREES_DEG:.3g} deg of zero, though a car turns "
+                f"by {turn:.3g} deg: if the yaw column is in radians, give --units yaw=rad (read as degrees "
+                "here, the headings are 57 times too small)"]
+    return []
 
 
 def parse_mapping(text: str | None, option: str, allowed) -> dict[str, str]:
@@ -155,6 +178,13 @@ def read_time_history(path: Path, columns: dict[str, str], units: dict[str, str]
         raise InputError(f"cannot read the time history: {getattr(e, 'strerror', None) or e}", file=file) from None
     reader = csv.reader(text.splitlines())
     header = [c.strip() for c in next(reader, [])]
+    if not any(header):
+        raise InputError("the file is empty (expected a header line: vehicle,t,x,y,yaw or the columns that "
+                         "--columns maps)", file=file)
+    if len(header) == 1 and any(sep in header[0] for sep in ";\t"):
+        raise InputError(f"line 1: one column {header[0]!r}: the values are separated by "
+                         f"{'semicolons' if ';' in header[0] else 'tabs'}; this importer reads comma-separated "
+                         "values (convert the file, e.g. save it as CSV with commas)", file=file)
     names = {q: columns.get(q, q) for q in QUANTITIES}
     if "yaw" not in columns and "yaw" not in header and "yaw_deg" in header:
         names["yaw"] = "yaw_deg"   # the column of this workbench's own trajectory.csv (degrees, the default unit)
@@ -176,12 +206,19 @@ def read_time_history(path: Path, columns: dict[str, str], units: dict[str, str]
             "; give --vehicle ID for a file of one vehicle, or map its column with --columns vehicle=NAME"
         raise InputError(f"line 1: no column for {', '.join(missing)} (the header is {','.join(header)}){hint}",
                          file=file, key="--columns")
+    twice = [c for c in names.values() if header.count(c) > 1]
+    if twice:   # which copy is the data? (the case loader's trajectory reader refuses the same)
+        raise InputError(f"line 1: column(s) {', '.join(map(repr, twice))} appear more than once", file=file,
+                         key="--columns")
     index = {q: header.index(c) for q, c in names.items()}
     problems: list[Problem] = []
+    n_bad = 0
     samples: dict[str, list[tuple[float, float, float, float]]] = {}
 
     def bad(line: int, msg: str) -> None:
-        if len(problems) < MAX_ROW_PROBLEMS:
+        nonlocal n_bad
+        n_bad += 1
+        if n_bad <= MAX_ROW_PROBLEMS:
             problems.append(Problem(file, f"line {line}", msg))
 
     for row in reader:
@@ -218,9 +255,14 @@ def read_time_history(path: Path, columns: dict[str, str], units: dict[str, str]
         if prev:
             jump = jump_problem(prev[-1], vals, sigma_xy, sigma_yaw_deg)
             if jump:
-                bad(line, f"columns {names['x']!r}, {names['y']!r}, {names['yaw']!r}: {jump} (vehicle {vid})")
+                if "heading" in jump and factors["yaw"] != 1.0:   # the likeliest cause: the option itself
+                    jump += " (--units yaw=rad was given: is the column in degrees?)"
+                bad(line, f"columns {names['x']!r}, {names['y']!r}, {names['yaw']!r}: {jump} (vehicle {vid}; "
+                          "each sample is compared with the car's last sample accepted)")
                 continue
         samples.setdefault(vid, []).append(tuple(vals))
+    if n_bad > MAX_ROW_PROBLEMS:
+        problems.append(Problem(file, "", f"{n_bad - MAX_ROW_PROBLEMS} more bad rows not listed ({n_bad} in all)"))
     if problems:
         raise InputError(problems)
     if not samples:
@@ -353,7 +395,7 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
     imp = import_samples(samples, sigma_xy, sigma_yaw_deg, rest_speed, rest_window, declared)
     if not imp.rows:
         raise InputError("no samples at or after the impact (t >= 0; see --impact-time)", file=str(data))
-    imp.warnings = first_sample_warnings(case, imp.rows)
+    imp.warnings = radians_warnings(samples, unit) + first_sample_warnings(case, imp.rows)
     text = Path(case_path).read_text(encoding="utf-8-sig")
     d = tomllib.loads(text)
     obs = dict(d.get("observations", {}))

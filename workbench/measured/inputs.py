@@ -92,6 +92,9 @@ def read_table(path: Path) -> list[dict]:
     missing = [c for c in TABLE_COLUMNS if c not in header]
     if missing:
         problems.append(Problem(file, "line 1", "missing column(s) " + ", ".join(missing)))
+    twice = sorted({c for c in header if c and header.count(c) > 1})
+    if twice:   # the later copy would silently win (a pasted column changed [measured])
+        problems.append(Problem(file, "line 1", "column(s) " + ", ".join(twice) + " appear more than once"))
     unknown = [c for c in header if c not in TABLE_COLUMNS]
     if unknown:
         problems.append(Problem(file, "line 1", "unknown column(s) " + ", ".join(unknown)
@@ -125,6 +128,10 @@ def read_table(path: Path) -> list[dict]:
             if (c.endswith("_impact_mph") or c.endswith("_delta_v_mph")) and v < 0:
                 problems.append(Problem(file, f"line {line}, column {c}", f"a speed must not be negative, not {v:g}"))
             elif c.endswith("_mph") and (msg := QUANTITIES["speed"].hard_problem(v * MPH, MPH, "mph")):
+                problems.append(Problem(file, f"line {line}, column {c}", msg))
+            elif c.endswith(("_dx_ft", "_dy_ft")) and (msg := QUANTITIES["position"].hard_problem(v * FT, FT, "ft")):
+                # named here, at its cell: the generated case's rest position would fail to load,
+                # and that message named the specification file and a key of a case not yet written
                 problems.append(Problem(file, f"line {line}, column {c}", msg))
             d[c] = v
         rows.append(d)
