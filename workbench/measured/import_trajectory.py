@@ -246,7 +246,7 @@ def read_time_history(path: Path, columns: dict[str, str], units: dict[str, str]
             vals.append(v * factors[q])
         if not ok:
             continue
-        vals[0] -= impact_time
+        vals[0] = round(vals[0] - impact_time, 9)   # ns: no "0.09999999999999998" in the file written
         prev = samples.get(vid)
         if prev and vals[0] <= prev[-1][0]:
             bad(line, f"column {names['t']!r}: time {row[index['t']].strip()} is not after the previous sample "
