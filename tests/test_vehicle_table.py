@@ -81,6 +81,8 @@ def test_unknown_spec_or_table_exits_2_naming_the_key(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "vehicle_table" in err and "not found" in err
     assert "unknown key 'spec'" not in err, err   # said once, not again as an unknown key (session 26)
+    # nor as a "missing required key" for each value the spec would have given (probe, session 29: 7 lines)
+    assert "missing required key" not in err and "not looked up: the vehicle table is missing" in err, err
     # a table named but used by no vehicle was not looked for: a typo that said nothing
     unused = tmp_path / "unused.toml"
     unused.write_text('vehicle_table = "no-such-table.toml"\n' + RICSAC_7.read_text())

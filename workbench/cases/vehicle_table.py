@@ -205,9 +205,9 @@ def expand_specs(data: dict, case_path: Path, add: Callable[[str, str], None]) -
     if not table_path.is_file() and (given or uses):  # a table named but absent is a typo, used or not
         add("vehicle_table" if given else "vehicles", f"vehicle table {str(table_path)!r} not found"
             + ("" if given else "; give vehicle_table = \"path\" in the case"))
-        for v in vehicles if uses else ():   # said once: not again as an unknown key 'spec'
-            if isinstance(v, dict):
-                v.pop("spec", None)
+        for i, v in enumerate(vehicles if uses else ()):   # not again as an unknown key 'spec', nor as
+            if isinstance(v, dict) and "spec" in v:        # each key the spec would have given
+                add(f"vehicles[{i}].spec", f"{v.pop('spec')!r} not looked up: the vehicle table is missing")
         return
     if not uses:
         return
