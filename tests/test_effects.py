@@ -677,6 +677,17 @@ def test_effect_declared_for_one_vehicle_acts_on_that_vehicle_only(tmp_path):
     p.write_text(text.replace('vehicle = "B"', 'vehicle = "C"'))
     with pytest.raises(InputError, match=r"effects\[0\]\.vehicle: no vehicle has id 'C'"):
         load_case(p)
+    # probe (session 29): a grade given `vehicle = "A"` tilted A's road and not B's, exit 0; a
+    # property of the road (Effect.road) takes no vehicle; a car's own drag may be one car's
+    grade = text.replace('name = "steering_change"\nvehicle = "B"\ntime_s = 0.3\nsteer_deg = 20.0',
+                         'name = "road_grade"\nvehicle = "A"\ngrade_percent = 4.0')
+    assert grade != text
+    p.write_text(grade)
+    with pytest.raises(InputError, match=r"effects\[0\]\.vehicle: 'road_grade' is a property of the road"):
+        load_case(p)
+    p.write_text(grade.replace('"road_grade"', '"aero_drag"').replace("grade_percent = 4.0", "cd_area = 0.7"))
+    assert load_case(p).effects[0].vehicle == "A"
+    assert [n for n in EFFECTS if effect(n).road] == (["road_grade"] if "road_grade" in EFFECTS else [])
 
 
 @pytest.mark.parametrize("name", EFFECTS)

@@ -331,12 +331,9 @@ def _check_impact_model(w: Walker, d: dict) -> dict[str, float]:
 
 
 def _check_effects(w: Walker, effects: list[dict], vehicle_ids: list[str]) -> tuple[list[EffectDecl], set[str]]:
-    """Effects with their parameters checked and defaults filled.
-
-    Returns the declarations and the ids of effects whose parameters are not
-    known (an unregistered name), so that parameter names under them are not
-    reported a second time.
-    """
+    """Effects with their parameters checked and defaults filled; the declarations, and the ids of
+    effects whose parameters are not known (an unregistered name): names under them are not
+    reported a second time."""
     known = registry.names("effects")
     decls: list[EffectDecl] = []
     uncertain: set[str] = set()
@@ -358,6 +355,7 @@ def _check_effects(w: Walker, effects: list[dict], vehicle_ids: list[str]) -> tu
                       f"{eid!r} is not a valid effect id (pattern {ID_RE.pattern}); give the effect an 'id'")
             seen.setdefault(eid, i)
         params: dict[str, float] = {}
+        plugin = None
         if name is None:
             pass
         elif name not in known:
@@ -395,6 +393,8 @@ def _check_effects(w: Walker, effects: list[dict], vehicle_ids: list[str]) -> tu
         vehicle = e.get("vehicle")
         if vehicle is not None and vehicle not in vehicle_ids:
             w.add(f"{where}.vehicle", f"no vehicle has id {vehicle!r}" + near(vehicle, vehicle_ids, "the vehicles"))
+        elif vehicle is not None and getattr(plugin, "road", False):   # felt by every car on that road
+            w.add(f"{where}.vehicle", f"{name!r} is a property of the road: it acts on every vehicle, so no 'vehicle'")
         decls.append(EffectDecl(name=name or "", id=eid or "", params=params, vehicle=vehicle))
     return decls, uncertain
 

@@ -100,6 +100,10 @@ class Effect:
     #: curb strike): a case declares it with ``vehicle = "<id>"`` and the
     #: diagnosis tries it on each vehicle separately. Road effects act on all.
     per_vehicle: bool = False
+    #: True for a property of the road that every car on it feels alike (a grade): a case may
+    #: not limit it to one car (``vehicle``). A car's own property (its drag area, rolling
+    #: resistance, CG height) may be given for one car, though the diagnosis tries it on all.
+    road: bool = False
     #: for the diagnosis' refits: parameters held fixed (at the start's value,
     #: else the default) because a trajectory cannot tell them or they are a
     #: choice rather than a number (air density; which wheel is locked) ...

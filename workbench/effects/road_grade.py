@@ -49,5 +49,6 @@ EFFECT = Effect(
     pack=_pack,
     n_packed=4,
     null={"grade_percent": 0.0},
+    road=True,
     fit_starts=tuple({"grade_percent": 3.0, "direction_deg": d} for d in (0.0, 90.0, 180.0, 270.0)),
 )
