@@ -319,8 +319,18 @@ def test_a_parameter_the_walkers_never_move_is_named_not_a_nan_tau(monkeypatch):
                                 rhat=np.array([1.0, 1.0]), acceptance=np.full(16, 0.3),
                                 fit=types.SimpleNamespace(chi2=18.0, x=np.zeros(2)))
     w = posterior_warnings(res)
-    assert any(m.startswith("the chain of A.friction has no autocorrelation time") for m in w), w
+    assert any(m.startswith("the chain of A.friction has no autocorrelation time: no walker moved it") for m in w), w
     assert not any("nan" in m for m in w), w
+    # probe (session 29): a column that walkers do move, but one walker never did in a short chain,
+    # has no tau either (that walker's 0 / 0); it was reported as pinned, "no walker moved it"
+    chain[:, :, 1] = rng.normal(size=(400, 16))
+    chain[100:, 0, 1] = 0.5
+    with np.errstate(invalid="ignore", divide="ignore"):
+        res.tau = emcee.autocorr.integrated_time(chain[100:], tol=0, quiet=True)
+    assert np.isnan(res.tau[1])
+    w = posterior_warnings(res)
+    assert not any("no walker moved it" in m for m in w), w
+    assert any(m.startswith("the chain of A.friction has no autocorrelation time although walkers moved it") for m in w), w
 
 
 def test_the_acceptance_fraction_is_of_the_chain_after_burn_in():

@@ -448,11 +448,19 @@ def posterior_warnings(res: PosteriorResult) -> list[str]:
         out.append(f"the case lists {len(alts)} discrete alternatives ([[alternatives]]): this posterior samples the "
                    "case's own configuration only; `workbench speed` profiles the choice among them")
     n_post = res.chain.shape[0] - res.burn
-    stuck = [n for n, t in zip(res.names, res.tau) if not np.isfinite(t)]
+    # no autocorrelation time: a parameter no walker moved, or a chain too short to estimate one
+    # (session 29's probe: 15 post-burn steps, every parameter moving, were reported as stuck)
+    moved = np.ptp(res.chain[res.burn:], axis=(0, 1)) > 0 if n_post > 0 else np.zeros(len(res.names), bool)
+    stuck = [n for n, t, m in zip(res.names, res.tau, moved) if not np.isfinite(t) and not m]
+    short = [n for n, t, m in zip(res.names, res.tau, moved) if not np.isfinite(t) and m]
     if stuck:
         out.append(f"the chain of {', '.join(stuck)} has no autocorrelation time: no walker moved it after burn-in "
                    "(a value pinned at a bound, or a posterior far narrower than the walkers' steps); its "
                    "interval is no posterior")
+    if short:
+        out.append(f"the chain of {', '.join(short)} has no autocorrelation time although walkers moved it after "
+                   f"burn-in: some walker never moved it in the {n_post} post-burn steps (a chain too short, or a "
+                   "walker stuck); the intervals are not converged; run more --steps")
     finite = res.tau[np.isfinite(res.tau)]
     tau_max = float(np.max(finite)) if finite.size else math.nan
     if finite.size and n_post < MIN_TAU_MULTIPLE * tau_max:
