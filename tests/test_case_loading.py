@@ -354,6 +354,11 @@ MALFORMED = [
      "vehicles[0].impact_state.speed_mph", ["give only one of 'speed_kmh' and 'speed_mph'"]),
     ("negative-speed", "speed < 0", [("speed_kmh = 20.0", "speed_kmh = -20.0")], "",
      "vehicles[1].impact_state.speed_kmh", ["must not be negative"]),
+    # probe (session 29): 1e300 km/h at the approach's start was exit 1, an OverflowError squaring it
+    ("pre-impact-speed-huge", "pre_impact 1e300 km/h", [("speed_kmh = 60.0", "speed_kmh = 1e300")], "",
+     "vehicles[0].pre_impact.speed_kmh", ["1e+300 is outside the physical limit [0, 500] km/h"]),
+    ("impact-speed-huge", "impact 1e300 km/h beside an approach", [("speed_kmh = 50.0", "speed_kmh = 1e300")], "",
+     "vehicles[0].impact_state.speed_kmh", ["1e+300 is outside the physical limit [0, 500] km/h"]),
     ("pre-impact-unknown", "typo in pre_impact", [("speed_kmh = 60.0", "speed_kph = 60.0")], "",
      "vehicles[0].pre_impact.speed_kph", ["unknown key 'speed_kph'", "did you mean"]),
     ("slip-above-one", "slip 1.5", [("slip_front = 0.2", "slip_front = 1.5")], "",
@@ -401,6 +406,10 @@ MALFORMED = [
      "observations.delta_v[0].vehicle", ["no vehicle has id 'Z'"]),
     ("rest-twice", "two rests for A", [('vehicle = "B"', 'vehicle = "A"')], "",
      "observations.rest[1].vehicle", ["second rest position for vehicle 'A'"]),
+    # probe (session 29): one car's delta-v listed twice counted twice, exit 0 (as a rest position would)
+    ("delta-v-twice", "two delta-v for A", [("sigma_kmh = 2.0\n", 'sigma_kmh = 2.0\n[[observations.delta_v]]\n'
+                                               'vehicle = "A"\nkmh = 40.0\nsigma_kmh = 2.0\n')], "",
+     "observations.delta_v[1].vehicle", ["second delta-v for vehicle 'A'", "first at observations.delta_v[0]"]),
     ("delta-v-negative", "kmh < 0", [("kmh = 17.5", "kmh = -17.5")], "",
      "observations.delta_v[0].kmh", ["must not be negative"]),
     ("delta-v-both-units", "kmh and mph", [("kmh = 17.5", "kmh = 17.5\nmph = 10.0")], "",

@@ -409,18 +409,15 @@ def _check_observation_vehicles(w: Walker, obs: dict | None, vehicle_ids: list[s
             if vid is not None and vid not in vehicle_ids:
                 w.add(f"observations.{table_name}[{i}].vehicle",
                       f"no vehicle has id {vid!r} (vehicles: {ids})" + near(vid, vehicle_ids))
-    first: dict[str, int] = {}
-    for i, x in enumerate(obs["rest"]):
-        vid = x["vehicle"]
-        if vid is None:
-            continue
-        if vid in first:
-            w.add(f"observations.rest[{i}].vehicle",
-                  f"a second rest position for vehicle {vid!r} (first at observations.rest[{first[vid]}])")
-        else:
-            first[vid] = i
-
-
+    for table_name, what in (("rest", "rest position"), ("delta_v", "delta-v")):   # each would count twice
+        first: dict[str, int] = {}
+        for i, x in enumerate(obs[table_name]):
+            vid = x["vehicle"]
+            if vid in first:
+                w.add(f"observations.{table_name}[{i}].vehicle", f"a second {what} for vehicle {vid!r} (first "
+                      f"at observations.{table_name}[{first[vid]}])")
+            elif vid is not None:
+                first[vid] = i
 
 
 def _check_parameter_names(w: Walker, d: dict, offered: dict | None, uncertain: set[str]) -> None:

@@ -230,6 +230,11 @@ def check_case(case, parameters: dict | None = None) -> list[tuple[str, str]]:
         speed = QUANTITIES["speed"].hard_problem(v.impact_state.speed, KMH, "km/h")
         if speed and math.isfinite(v.impact_state.speed):
             out.append((f"{where}.{case.state_table}.speed_kmh", speed))
+        pre = v.pre_impact   # the approach's start speed: 1e300 km/h drove a car into the impact, exit 0
+        if pre is not None and math.isfinite(pre.speed):
+            speed = QUANTITIES["speed"].hard_problem(pre.speed, KMH, "km/h")
+            if speed:
+                out.append((f"{where}.pre_impact.speed_kmh", speed))
     from .observation_checks import observation_problems
 
     return out + observation_problems(case, parameters) + budget_problems(case, case.dt) + approach_problems(case)[0]
@@ -314,8 +319,8 @@ def approach_problems(case) -> tuple[list[tuple[str, str]], list[str]]:
             continue
         dx, dy = st.x - pre.x, st.y - pre.y
         dist = math.hypot(dx, dy)
-        if dist == 0.0 or pre.speed + st.speed <= 0.0:
-            continue
+        if dist == 0.0 or pre.speed + st.speed <= 0.0 or max(pre.speed, st.speed) > QUANTITIES["speed"].hard[1]:
+            continue   # (a speed over the physical limit is said at its key; 1e300 squared overflowed here)
         where = f"vehicles[{i}].pre_impact"
         if st.speed > 0.0:
             cos = (dx * math.cos(st.course) + dy * math.sin(st.course)) / dist
