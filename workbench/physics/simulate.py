@@ -42,6 +42,9 @@ def parse_sets(case: Case, sets: list[str]) -> dict[str, float]:
         if msg:
             problems.append(Problem("--set", name, msg))
             continue
+        if name in out:   # the later one silently won
+            problems.append(Problem("--set", name, f"given twice ({out[name]:g} and {v:g}); set it once"))
+            continue
         out[name] = v
     for name in [n for n in out if n.endswith(".speed_mph") and n[:-4] + "_kmh" in out]:
         problems.append(Problem("--set", name, f"{name[:-4]}_kmh is set too: one speed in two units; set one"))
