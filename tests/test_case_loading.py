@@ -391,6 +391,9 @@ MALFORMED = [
      'priors."A.friction"', ["sd must be positive"]),
     ("prior-sd-negative", "sd < 0", [('"A.friction" = [0.75, 0.05]', '"A.friction" = [0.75, -0.05]')], "",
      'priors."A.friction"', ["sd must be positive"]),
+    # probe (session 29): sd 1e300 said nothing yet counted as an observed number (and chose wls)
+    ("prior-sd-huge", "sd 1e300", [('"A.friction" = [0.75, 0.05]', '"A.friction" = [0.75, 1e300]')], "",
+     'priors."A.friction"', ["sd 1e+300 is over 10 times the parameter's range"]),
     ("truth-not-parameter", "truth on a non-parameter", [("e_t = 0.1\n", 'e_t = 0.1\n"impact.x" = 2.0\n')], "",
      'truth."impact.x"', ["truth value for 'impact.x'", "not under [parameters]"]),
     ("truth-incomplete", "a parameter without truth", [('"B.slip_rear" = 0.4\n', "")], "",

@@ -261,6 +261,10 @@ def sigma_warnings(case) -> list[str]:
 
 #: a prior narrower than this fraction of its parameter's range fixes the parameter (prior_problems)
 PRIOR_SD_MIN = 1e-6
+#: ... and one wider than this many ranges says nothing inside the bounds (at most (1/10)^2 = 0.01
+#: of chi2 across the whole range), yet counted as an observation (degrees of freedom, the default
+#: objective wls): as an observation sigma "so coarse it says nothing" is refused
+PRIOR_SD_MAX = 10.0
 
 
 #: km/h: faster than this backwards (course more than 90 deg from the heading) is warned of; a car's
@@ -276,7 +280,8 @@ def prior_problems(case, priors: dict, parameters: dict, checkable) -> list[tupl
     limit (a friction prior of 7.5 describes no car; ``checkable(name)``: the name's limits are
     known), a mean more than PRIOR_OUTSIDE_SD sd outside the bounds (the fit sat at the bound and its
     warnings blamed the data), an sd under PRIOR_SD_MIN of the parameter's range (that fixes the value;
-    an sd of 1e-300 overflowed every residual: "no candidate could be evaluated")."""
+    an sd of 1e-300 overflowed every residual: "no candidate could be evaluated") or over
+    PRIOR_SD_MAX ranges (it says nothing)."""
     out = []
     for name, (mean, sd) in priors.items():
         msg = check_value(case, name, mean) if checkable(name) else None
@@ -293,6 +298,10 @@ def prior_problems(case, priors: dict, parameters: dict, checkable) -> list[tupl
             out.append((name, f"the prior's sd {sd:g} is under {PRIOR_SD_MIN:g} of the parameter's range "
                               f"[{lo:g}, {hi:g}]: that fixes the value; write it in the case and leave it out of "
                               "[parameters] instead"))
+        if hi > lo and sd > PRIOR_SD_MAX * (hi - lo):
+            out.append((name, f"the prior's sd {sd:g} is over {PRIOR_SD_MAX:g} times the parameter's range "
+                              f"[{lo:g}, {hi:g}]: it says nothing inside the bounds (which already give a "
+                              "uniform prior) but would count as an observation; leave it out"))
     return out
 
 
