@@ -170,6 +170,8 @@ def test_bad_alternatives_are_refused_with_file_and_key(tmp_path, capsys, alts, 
     with pytest.raises(InputError) as e:
         load_case(path)
     assert any(p.key == key and message in p.message for p in e.value.problems), e.value.problems
+    # one problem each: a prior refused is not again "the priors sum to nan" (probe, session 29)
+    assert len(e.value.problems) == 1 and "nan" not in str(e.value), e.value.problems
     assert main(["speed", str(path), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert str(path) in err and key in err and "Traceback" not in err

@@ -491,6 +491,16 @@ def test_many_bad_rows_are_capped(tmp_path):
 
 # --------------------------------------------------------------------------- all problems at once
 
+@pytest.mark.parametrize("value", ['"x"', "nan"])
+def test_a_refused_truth_value_is_one_problem_not_its_placeholder_again(tmp_path, value):
+    """Probe (session 29): `"A.friction" = "x"` under [truth] was followed by "must be a finite
+    number, not nan" (the walk's placeholder reported as a value), and a nan was said twice."""
+    path = variant(tmp_path, ('"A.friction" = 0.75\n', f'"A.friction" = {value}\n'))
+    problems = [p for p in problems_of(path) if p.key == 'truth."A.friction"']
+    assert len(problems) == 1, problems
+    assert value == "nan" or "nan" not in problems[0].message, problems
+
+
 def test_multiple_problems_are_reported_together(tmp_path):
     """One pass reports every problem of the file, each at its own key."""
     path = variant(tmp_path,

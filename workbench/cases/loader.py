@@ -480,7 +480,7 @@ def _check_alternatives(w: Walker, path: Path, name: str, alternatives: list[dic
         if a["name"] is not None and file is not None and a["prior"] is not None:
             out.append(Alternative(name=a["name"], path=file, prior=float(a["prior"])))
     total = sum(a["prior"] for a in alternatives if a["prior"] is not None)
-    if alternatives and not total < 1.0:
+    if alternatives and not total < 1.0 and math.isfinite(total):   # nan: a prior refused above
         w.add("alternatives", f"the alternatives' priors sum to {total:g}: they must leave the case's own "
               "configuration a positive prior (it gets 1 - their sum)")
     return tuple(out)
@@ -566,8 +566,9 @@ def load(path: Path, data_root: str | Path | None = None) -> Case:
             if msg:
                 w.add(join("parameters", name), msg)
     for table_name in ("truth", "measured"):   # values a run or a comparison takes as physical
-        for name, value in d[table_name].items():
-            if offered is not None and name in offered and name.split(".", 1)[0] not in uncertain:
+        for name, value in d[table_name].items():   # (not again for a value already refused: its nan)
+            if offered is not None and name in offered and name.split(".", 1)[0] not in uncertain \
+                    and w.clean(join(table_name, name)):
                 msg = plausibility.check_value(case, name, value)
                 if msg:
                     w.add(join(table_name, name), msg)
