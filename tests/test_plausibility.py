@@ -600,3 +600,16 @@ def test_a_truth_outside_its_bounds_warns(tmp_path):
     w = plausibility.warnings(load_case(case), {})
     assert any("truth.A.friction = 0.75 lies outside its [parameters] bounds [0, 0.5]" in m for m in w), w
     assert not any("[parameters] bounds" in m for m in plausibility.warnings(load_case(CASE), {}))
+
+
+def test_a_dimensionless_parameter_prints_no_unit_1():
+    """Probe (session 29): "5 is outside the valid range [1.0, 4.0] 1" and "3 1 is outside the
+    plausible range": a dimensionless parameter's unit "1" was printed as if it were one."""
+    from workbench.cases import plausibility
+    from workbench.params import ParamSpec
+
+    spec = ParamSpec("wheel", "1", 1.0, (1.0, 4.0), "which wheel")
+    assert spec.check(5) == "5 is outside the valid range [1, 4]"
+    assert ParamSpec("cd_area", "m^2", 0.7, (0.0, 3.0), "drag area").check(5.0) == \
+        "5.0 is outside the valid range [0, 3] m^2"
+    assert plausibility._u("1") == "" and plausibility._u("m") == " m"

@@ -40,7 +40,8 @@ class ParamSpec:
             return f"must be finite, not {value!r}"
         lo, hi = self.bounds
         if not lo <= value <= hi:
-            return f"{value!r} is outside the valid range [{lo}, {hi}] {self.unit}"
+            unit = "" if self.unit in ("", "1") else f" {self.unit}"   # "1": dimensionless, no unit to print
+            return f"{value!r} is outside the valid range [{lo:g}, {hi:g}]{unit}"
         if self.whole and not float(value).is_integer():   # (2.5 was rounded to a wheel without a word)
             return f"must be a whole number from {lo:g} to {hi:g} (a category, not a quantity), not {value!r}"
         return None

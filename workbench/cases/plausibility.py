@@ -74,7 +74,7 @@ class Quantity:
 
 
 def _u(unit: str) -> str:
-    return f" {unit}" if unit else ""
+    return f" {unit}" if unit and unit != "1" else ""   # "1": a dimensionless parameter's unit
 
 
 def _interval(r, factor=1.0, open_low=False) -> str:
