@@ -428,8 +428,12 @@ def test_every_model_can_be_drawn(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["curves.png"]
 
 
-@pytest.mark.parametrize("args,needle", [(["--fz", "1e12"], "--fz must be in (0, 9.9e+06] N"),
-                                         (["--fz", "-5"], "--fz must be in"), (["--friction", "50"], "--friction in (0, 2]")])
+@pytest.mark.parametrize("args,needle", [(["--fz", "1e12"], "--fz: must be in (0, 9.9e+06] N"),
+                                         (["--fz", "-5"], "--fz: must be in"),
+                                         (["--friction", "50"], "--friction: must be in (0, 3]"),
+                                         # probe (session 29): the message named both options whichever was wrong
+                                         (["--friction", "0"], "--friction: must be in (0, 3] (the physical "
+                                                               "limit of a case's friction), not 0.0")])
 def test_tire_curves_refuses_loads_and_frictions_no_tyre_has(args, needle, tmp_path, capsys):
     """`workbench tire-curves --fz 1e12` (10^12 N on an axle: more than any vehicle the limits allow
     weighs, 10^6 kg x 9.9 m/s^2) drew a plot, exit 0; now exit 2, nothing written, like a negative
@@ -439,7 +443,7 @@ def test_tire_curves_refuses_loads_and_frictions_no_tyre_has(args, needle, tmp_p
     out = tmp_path / "curves.png"
     code = main(["tire-curves", *args, "--out", str(out)])
     err = capsys.readouterr().err
-    assert code == 2 and needle in err, err
+    assert code == 2 and needle in err and err.count("error:") == 1, err
     assert not out.exists()
 
 

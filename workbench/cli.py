@@ -11,7 +11,7 @@ import warnings
 from pathlib import Path
 
 from workbench import __version__, registry, summary
-from workbench.errors import InputError
+from workbench.errors import InputError, Problem
 
 
 class _Parser(argparse.ArgumentParser):
@@ -92,9 +92,13 @@ def _cmd_tire_curves(args) -> int:
         registry.load("tire_models", n)
     # an axle carries at most the whole weight of the heaviest vehicle the limits allow
     fz_max = QUANTITIES["mass"].hard[1] * QUANTITIES["gravity"].hard[1]
-    if not (0 < args.fz <= fz_max and 0 < args.friction <= 2):
-        raise InputError(f"--fz must be in (0, {fz_max:.3g}] N (the weight of the heaviest vehicle the limits "
-                         "allow) and --friction in (0, 2]", key="--fz/--friction")
+    mu_max = QUANTITIES["friction"].hard[1]   # the case's own physical limit, one place for it
+    bad = ([Problem("", "--fz", f"must be in (0, {fz_max:.3g}] N (the weight of the heaviest vehicle the limits "
+                                f"allow), not {args.fz!r}")] if not 0 < args.fz <= fz_max else []) \
+        + ([Problem("", "--friction", f"must be in (0, {mu_max:g}] (the physical limit of a case's friction), not "
+                                      f"{args.friction!r}")] if not 0 < args.friction <= mu_max else [])
+    if bad:
+        raise InputError(bad)
     out = check_out_file(args.out, formats=figure_formats(), example="tire-curves.png")
     # through an output set like every command's files: a file of the user's (or one changed since
     # workbench drew it) is not replaced without --force, and a drawing that fails leaves the old one
