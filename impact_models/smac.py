@@ -39,7 +39,6 @@ import numba as nb
 import numpy as np
 
 from workbench.params import ParamSpec
-from workbench.physics.impact import PHYSICAL_RTOL
 
 from . import INFO, ImpactModel, result_from
 
@@ -49,6 +48,12 @@ DT = 1.0e-4
 MAX_CONTACT = 1.0
 #: gap between the outlines at the start (m)
 MARGIN = 0.01
+#: a contact that returns more kinetic energy than this fraction of the energy before is not
+#: physical; why not PHYSICAL_RTOL (1e-9, rounding): velocity Verlet at DT errs by about
+#: (omega DT)^2 in energy (1.1e-7 of it in an exactly elastic centred impact, whose flag then
+#: depended on the masses: session 29's probe), while the gains of a contact whose width grows as
+#: it unloads (an energy source of this force law, docs/impact-smac.md) are percent-sized
+ENERGY_RTOL = 1.0e-3
 
 PARAMS = (
     ParamSpec("stiffness", "N/m^2", 1.0e6, (1.0e4, 1.0e8),
@@ -174,7 +179,7 @@ def kernel(m, inertia, cg, vel, w, centre, normal, p, data, out_state, out_info)
         out_info[k, 0], out_info[k, 1], out_info[k, 2] = jx * nx + jy * ny, jx * tx + jy * ty, loss
         out_info[k, 3], out_info[k, 4] = gx * nx + gy * ny, gx * tx + gy * ty
         out_info[k, 5], out_info[k, 6] = hx * nx + hy * ny, hx * tx + hy * ty
-        out_info[k, 7] = 1.0 if (separated and loss >= -PHYSICAL_RTOL * ke_before) else 0.0
+        out_info[k, 7] = 1.0 if (separated and loss >= -ENERGY_RTOL * ke_before) else 0.0
         residual = d_max * (1.0 - e * e)
         out_info[k, 8], out_info[k, 9] = share * residual, (1.0 - share) * residual
         out_info[k, 10], out_info[k, 11], out_info[k, 12] = d_max, duration, peak_width
@@ -249,7 +254,7 @@ def reference(m, inertia, cg, vel, w, centre, normal, p, data):
         h = v[1] + om[1] * rp[1] - v[0] - om[0] * rp[0]
         ke = lambda vv, ww: 0.5 * np.sum(m * np.sum(vv**2, axis=1)) + 0.5 * np.sum(inertia * ww**2)  # noqa: E731
         loss = ke(vel[k], w[k]) - ke(v, om)
-        physical = separated and loss >= -PHYSICAL_RTOL * ke(vel[k], w[k])
+        physical = separated and loss >= -ENERGY_RTOL * ke(vel[k], w[k])
         states[k] = np.column_stack([v, om])
         residual = d_max * (1 - e**2)
         infos[k] = [impulse @ n, impulse @ t, loss, g @ n, g @ t, h @ n, h @ t, float(physical),

@@ -440,3 +440,34 @@ def test_smac_crush_fed_to_crash3_gives_the_delta_v_back(offset):
     assert dv_crash3 == pytest.approx(dv_smac, rel=0.10)
     if offset == 0.0:
         assert dv_crash3 == pytest.approx(dv_smac, rel=1e-3)
+
+
+@pytest.mark.parametrize("masses", [(1500.0, 1000.0), (1500.0, 1200.0)])
+def test_smac_elastic_centred_impact_is_physical_whatever_the_masses(masses):
+    """Probe (session 29): e = 1, the top of the documented range, centred: the exact loss is 0, but
+    velocity Verlet at DT = 1e-4 s errs by about (omega DT)^2 in energy (here about 1e-7 of it), and
+    with the rounding tolerance 1e-9 the flag depended on the masses (1500/1200: 'not physical').
+    The test now allows smac.ENERGY_RTOL (1e-3) of the energy before: the loss is within 1e-6 of it
+    either way (the measured 1e-7 with a factor 10) and the flag is set."""
+    m, inertia, cg, vel, w, centre, normal, vs = collinear(m=masses, widths=(1.6, 1.6))
+    r, _ = smac.MODEL.solve(m, inertia, cg, vel, w, centre, normal, np.array([1.0e6, 1.0, 0.5]), smac.pack(vs))
+    ke = 0.5 * float(m @ (vel[0] ** 2).sum(axis=1))
+    assert abs(r.energy_loss[0]) < 1e-6 * ke and r.physical[0]
+
+
+def test_smac_contact_that_widens_while_unloading_gains_energy_and_is_flagged():
+    """Probe (session 29): the force f(delta) w acts with the width w of the moment, so a contact whose
+    overlap widens as it unloads returns more than it stored (docs/impact-smac.md, "Energy"): this
+    oblique elastic contact (the probe's example; width 1.17 m at peak crush, 1.47 m while unloading)
+    gains 33 kJ of 438 kJ. That is no integration error (the same contact with the width frozen loses
+    18 J, the probe's instrumented copy): the flag says it is not physical."""
+    m = np.array([2244.720297895522, 2321.525027859046])
+    inertia = np.array([4828.698870481582, 5624.9924985387215])
+    cg = np.array([[-2.0, 0.0], [2.5, 0.14098581552548306]])
+    vel = np.array([[[19.627958735670113, 1.2367593581757892], [1.4922666972116483, 0.68464167895418]]])
+    w = np.array([[0.4369572814945619, 0.17920078605242507]])
+    outlines = np.array([2.0, 2.5, 0.9, -0.18087972406186986, 2.0, 2.2, 0.85, -0.09443611559767695])
+    r, _ = smac.MODEL.solve(m, inertia, cg, vel, w, np.array([[0.15, 0.0]]), np.array([-0.19303294202935783]),
+                            np.array([[5962810.606274278, 1.0, 0.5]]), outlines)
+    ke = 0.5 * float(m @ (vel[0] ** 2).sum(axis=1) + inertia @ w[0] ** 2)
+    assert r.energy_loss[0] < -0.05 * ke and not r.physical[0]
