@@ -13,7 +13,8 @@ Sources and assumptions: ``docs/impact-smac.md``. In short:
   1's nearest). From then on the crush depth delta grows at the approach speed,
   along n, of the two bodies' points at the contact point q (the centre of the
   overlap region), so the work of the contact force is exactly the work of the
-  crush law (energy-consistent also when the vehicles turn). The contact width
+  crush law per unit width (also when the vehicles turn; in total it is not: a
+  contact that widens as it unloads returns more than it stored, ENERGY_RTOL). The contact width
   w is the overlap of the outlines' projections on the tangent t. The force per unit contact width is linear in
   the crush, ``f = k delta`` while loading (``stiffness`` k, N/m per m); on
   unloading it falls along a steeper line ``f = k delta_max - k_u (delta_max -
