@@ -39,8 +39,10 @@ it vanishes as dt -> 0, so rest positions still converge.
 
 Integration: fixed step ``dt`` (0.01 s, the seed's), Heun's method (explicit
 trapezoidal, 2nd order): the tyre forces are continuous in the state, so a
-second-order scheme makes rest positions converge as dt**2 while costing two
-force evaluations per step. A run rests when its CG speed is below
+moving car's state converges as dt**2 for two force evaluations per step; rest
+positions at about first order (the stop test fires on the first step below
+V_STOP, an error of about V_STOP dt, and the low-speed cap shrinks with dt:
+docs/physics.md). A run rests when its CG speed is below
 ``V_STOP`` and its yaw rate below ``R_STOP``; it is then held. A run still
 moving at ``t_max`` is reported as not at rest.
 
