@@ -317,8 +317,18 @@ def test_resume_with_other_settings_is_refused_and_growth_is_not(tmp_path):
         run_experiment(write_experiment(tmp_path, seeds="[0]", cases=f'["{case}"]'), moved, resume=True,
                        progress=False, plots=False)
     assert (out / "runs.csv").read_bytes() == before
+    # probe (session 29): an option left at its default, then set, counted as growth (exit 0, the old
+    # rows pooled with rows of the new option, settings.json rewritten to claim it for all)
+    with pytest.raises(InputError, match=r"other settings \(estimator_options\.box_complex\.reflection differ"):
+        run_experiment(write_experiment(tmp_path, "[estimator_options.box_complex]\nreflection = 1.2\n", seeds="[0, 1]"),
+                       out, resume=True, progress=False, plots=False)
+    assert (out / "runs.csv").read_bytes() == before
     run_experiment(write_experiment(tmp_path, seeds="[0, 1]"), out, resume=True, progress=False, plots=False)
     assert len(pd.read_csv(out / "runs.csv")) == 2
+    # growth stays growth: another estimator (a new key of estimator_options) runs as new rows
+    run_experiment(write_experiment(tmp_path, seeds="[0, 1]", estimators='["box_complex", "scipy.nelder_mead"]'),
+                   out, resume=True, progress=False, plots=False)
+    assert len(pd.read_csv(out / "runs.csv")) == 4
 
 
 def test_a_runs_csv_with_its_header_alone_is_no_earlier_run(tmp_path):

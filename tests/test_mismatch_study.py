@@ -297,7 +297,10 @@ def test_mismatch_study_resume_with_another_noise_or_mismatch_value_is_refused(t
     rows = (out / "runs.csv").read_bytes()
     assert "noise = [0.03, 0.5]" in cfg.read_text() and "stiffness_scale = 0.7" in cfg.read_text()
     for old, new, named in (("noise = [0.03, 0.5]", "noise = [0.05, 0.5]", "fit.noise"),
-                            ("stiffness_scale = 0.7", "stiffness_scale = 0.6", "mismatch.stiffness x0.7")):
+                            ("stiffness_scale = 0.7", "stiffness_scale = 0.6", "mismatch.stiffness x0.7"),
+                            # probe (session 29): a key added to a labelled mismatch counted as growth
+                            ('tire_model = "sakai"\n', 'tire_model = "sakai"\nstiffness_scale = 1.3\n',
+                             "mismatch.sakai tyres.stiffness_scale")):
         (tmp_path / "changed.toml").write_text(cfg.read_text().replace(old, new, 1), encoding="utf-8")
         assert cli.main(["mismatch-study", str(tmp_path / "changed.toml"), "--smoke", "--out", str(out), "--resume",
                          "--quiet"]) == 2

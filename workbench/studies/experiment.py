@@ -114,9 +114,18 @@ class Experiment:
     loaded: dict[str, Case] = field(default_factory=dict, repr=False)
 
     def row_settings(self) -> dict:
-        """What changes a run's row without being part of its identity (workbench/studies/settings.py)."""
-        return {k: getattr(self, k) for k in ("objective", "physical_only", "identifiability", "noise",
-                                              "estimator_options", "impact_truth", "impact_fit", "cross")}
+        """What changes a run's row without being part of its identity (workbench/studies/settings.py):
+        the options of every estimator run and the parameters of every impact model used, each
+        written ({} where none is given), so that one given on a resume is a change, not growth."""
+        out = {k: getattr(self, k) for k in ("objective", "physical_only", "identifiability", "noise", "cross")}
+        out["estimator_options"] = {e: dict(self.estimator_options.get(e, {})) for e in self.estimators}
+        models = list(dict.fromkeys(self.truth_impact_models + self.impact_models))
+        out["impact_truth"] = {m: dict(self.impact_truth.get(m, {})) for m in self.truth_impact_models}
+        out["impact_fit"] = {m: dict(self.impact_fit.get(m, {})) for m in models}
+        return out
+
+    #: row_settings' tables where a new key is new rows (another estimator or impact model)
+    GROWTH = (("estimator_options",), ("impact_truth",), ("impact_fit",))
 
     @property
     def crosses_impact(self) -> bool:
@@ -506,7 +515,8 @@ def _run_locked(exp: Experiment, out_dir: Path, resume: bool, workers: int, exec
     done = read_done(runs_csv, columns, {task_key(t) for t in tasks}) if runs_csv.exists() else set()
     from workbench.studies.settings import check_and_record
 
-    check_and_record(out_dir, "run", exp.row_settings(), exp.cases, exp.path.parent, rows=bool(done), key="--resume")
+    check_and_record(out_dir, "run", exp.row_settings(), exp.cases, exp.path.parent, rows=bool(done), key="--resume",
+                     growth=Experiment.GROWTH)
     todo = [t for t in tasks if task_key(t) not in done]
     if len(todo) > LARGE_RUN_COUNT:   # (120,000 runs started at once; with --no-progress nothing said how many)
         from workbench.errors import warn

@@ -62,25 +62,37 @@ def file_hashes(paths, base: Path) -> dict[str, str]:
     return out
 
 
-def differences(old: dict, new: dict, prefix: str = "") -> list[str]:
-    """The dotted keys whose values differ between two records, or that ``new`` lacks; a key only
-    ``new`` has is growth (another labelled mismatch, size or case: its rows are new), not a change."""
+#: where a key only the new record has is growth (its rows are new: another case file), not a change
+GROWTH = (("files",),)
+
+
+def differences(old: dict, new: dict, prefix: str = "", growth=GROWTH, path: tuple = ()) -> list[str]:
+    """The dotted keys whose values differ between two records, or that one of them lacks. A key
+    only ``new`` has is growth, not a change, in a table whose path of keys matches one of
+    ``growth`` (tuples of keys, ``"*"`` any one key: a labelled mismatch, an effect's size, a case
+    file: its rows are new); anywhere else it is a change (session 29's probe: an option left at its
+    default, then set, counted as growth, and the rows made before were pooled with the new)."""
     out = []
     for k in sorted(old):
         a, b = old[k], new.get(k)
         if isinstance(a, dict) and isinstance(b, dict):
-            out += differences(a, b, f"{prefix}{k}.")
+            out += differences(a, b, f"{prefix}{k}.", growth, path + (k,))
         elif k not in new or a != b:
             out.append(f"{prefix}{k}")
+    grows = any(len(g) == len(path) and all(p in ("*", q) for p, q in zip(g, path)) for g in growth)
+    if not grows:
+        out += [f"{prefix}{k}" for k in sorted(set(new) - set(old))]
     return out
 
 
 def check_and_record(out_dir: Path, command: str, settings: dict, files=(), base: Path = Path("."), *, rows: bool,
-                     restart: bool = False, key: str = "--out", rows_file: str = "runs.csv") -> None:
+                     restart: bool = False, key: str = "--out", rows_file: str = "runs.csv",
+                     growth: tuple[tuple[str, ...], ...] = ()) -> None:
     """Before a study adds rows to ``out_dir/runs.csv``: InputError if the rows there (``rows``: it
     holds any) were made with other ``settings`` (each study's own: every value that changes a row
     without being part of its identity, labelled entries as dicts by label) or other contents of
-    ``files`` (case files, by their path from ``base``, the study file's folder); then
+    ``files`` (case files, by their path from ``base``, the study file's folder; ``growth``: the
+    study's tables, as paths of keys under ``settings``, where a new key is new rows); then
     ``settings.json`` records these. ``restart``: runs.csv is being replaced (``--force``), so nothing
     is compared. Rows with no settings.json (made before it
     was written) are compared with nothing, and recorded from now on. The code that made the rows
@@ -98,7 +110,8 @@ def check_and_record(out_dir: Path, command: str, settings: dict, files=(), base
             raise InputError(f"{path} exists and was not written by workbench; not replacing it (move it away)",
                              key=key)
     if rows and not restart and old is not None:
-        changed = differences({k: v for k, v in old.items() if k != "code"}, new)
+        changed = differences({k: v for k, v in old.items() if k != "code"}, new,
+                              growth=GROWTH + tuple(("settings", *g) for g in growth))
         if changed:
             shown = ", ".join(c.removeprefix("settings.") for c in changed[:8]) + (" ..." if len(changed) > 8 else "")
             raise InputError(f"{out_dir / rows_file} holds rows made with other settings ({shown} differ from "
@@ -133,4 +146,9 @@ def effects_study_settings(study: dict) -> dict:
     effect size's parameters, by effect, scenario and label."""
     return {"fit": {k: study.get(k) for k in ("tire_model", "estimator", "max_evals", "rate_hz", "threshold")},
             "sizes": {f"{e['name']} @ {e['scenario']}": dict(e["sizes"]) for e in study["effects"]}}
+
+
+#: effects-study's tables where a new key is new rows (check_and_record's ``growth``): another
+#: effect at a scenario, another size of one
+EFFECTS_STUDY_GROWTH = (("sizes",), ("sizes", "*"))
 
