@@ -463,3 +463,18 @@ def test_a_resume_by_other_code_is_said(tmp_path, capsys, monkeypatch):
     run_experiment(write_experiment(tmp_path, seeds="[0, 1, 2]"), out, resume=True, progress=False, plots=False)
     err = capsys.readouterr().err
     assert "warning:" in err and "at commit" in err and "0123456789ab" in err and "pool the two" in err
+
+
+def test_a_refused_run_leaves_the_users_folder_as_it_was(tmp_path, capsys):
+    """Probe (session 29): `run` (and effects-study) into a folder holding a runs.csv of the user's
+    was refused, exit 2, but left a .workbench.lock there (the lock is taken before the check). A
+    refusal now removes a lock file it created; the folder holds exactly what it held."""
+    from workbench.cli import main
+
+    exp = write_experiment(tmp_path, seeds="[0]")
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "runs.csv").write_text("a,b\n1,2\n")
+    assert main(["run", str(exp), "--out", str(out), "--no-progress"]) == 2
+    assert "add --resume" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["runs.csv"] and (out / "runs.csv").read_text() == "a,b\n1,2\n"

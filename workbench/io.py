@@ -561,6 +561,7 @@ def folder_lock(out_dir: Path, key: str = "--out"):
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / LOCK_NAME
+    created = not path.exists()
     fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
     try:
         try:
@@ -571,6 +572,14 @@ def folder_lock(out_dir: Path, key: str = "--out"):
                              f"{path}); wait for it to finish or choose another --out", key=key) from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
-        yield path
+        try:
+            yield path
+        except InputError:
+            # refused (bad input): a lock file this call put in the folder goes too, so that the
+            # folder is left as it was (session 29's probe: a user's folder kept .workbench.lock).
+            # Unlinked while held: a process that opened it meanwhile fails its non-blocking lock
+            if created:
+                path.unlink(missing_ok=True)
+            raise
     finally:
-        os.close(fd)  # releases the lock; the file stays (removing it would race a waiting process)
+        os.close(fd)  # releases the lock; otherwise the file stays (removing it would race a waiting process)
