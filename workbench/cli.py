@@ -512,6 +512,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from workbench.errors import terminated_as_interrupt
+
+    with terminated_as_interrupt():
+        return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     for stream in (sys.stdout, sys.stderr):
         # a non-UTF-8 terminal (LC_ALL=C without UTF-8 mode) cannot print a non-ASCII file name: it
         # failed with UnicodeEncodeError, exit 1; such characters are printed as escapes instead
@@ -548,11 +555,15 @@ def main(argv: list[str] | None = None) -> int:
         for problem in exc.problems:
             print(f"workbench {args.command}: error: {problem}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        # the commands that keep their finished tasks say how to go on
-        print("interrupted" + ("; run the same command with --resume to go on from the finished tasks"
-                               if hasattr(args, "resume") else ""), file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        # the commands that keep their finished tasks say how to go on (effects-study goes on from
+        # its runs.csv by itself, without --resume)
+        how = ("; run the same command with --resume to go on from the finished tasks" if hasattr(args, "resume")
+               else "; run the same command again to go on from the finished runs" if args.command == "effects-study"
+               else "")
+        term = isinstance(exc, errors.Terminated)
+        print(("terminated (SIGTERM)" if term else "interrupted") + how, file=sys.stderr)
+        return 143 if term else 130
     except Exception as exc:  # noqa: BLE001 - the contract is exit 1 with a message
         if isinstance(exc, RuntimeError) and str(exc).startswith("Symlink loop"):
             # pathlib's resolve() on a link that leads back to itself (--out, a case, a trajectory): bad input

@@ -1,7 +1,8 @@
-"""Errors that the command line turns into exit status 2 (bad input)."""
+"""Errors that the command line turns into exit status 2 (bad input), and SIGTERM as an interrupt."""
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
 
@@ -45,3 +46,36 @@ def warn(message: str) -> None:
 
     print(f"workbench {COMMAND}: warning: {message}" if COMMAND else f"warning: {message}", file=sys.stderr)
 
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (a batch system's kill, ``kill PID``) in the command's own process: ended as Ctrl-C
+    is, with the same word on how to go on (it was exit 143 with nothing said)."""
+
+
+@contextlib.contextmanager
+def terminated_as_interrupt():
+    """SIGTERM raises :class:`Terminated` in this process while the block runs (the handler before
+    it restored after). A worker process forked meanwhile inherits the handler; there it dies of
+    the signal as it would have."""
+    import os
+    import signal
+
+    pid = os.getpid()
+
+    def handler(signum, frame):
+        if os.getpid() != pid:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+            os.kill(os.getpid(), signal.SIGTERM)
+            return
+        raise Terminated
+
+    try:
+        previous = signal.signal(signal.SIGTERM, handler)
+    except ValueError:   # not the main thread (a program embedding workbench): SIGTERM left as it is
+        previous = None
+    try:
+        yield
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
