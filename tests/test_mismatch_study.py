@@ -332,3 +332,16 @@ def test_two_scenarios_with_one_file_name_are_refused(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "scenarios[1]" in err and f"also named {Path(scen).name}" in err and "Traceback" not in err
     assert not (tmp_path / "o").exists()
+
+
+def test_a_runs_csv_of_the_users_is_not_called_an_earlier_run(tmp_path, capsys):
+    """Probe (session 29): a folder holding someone else's runs.csv was refused as holding "runs.csv
+    of an earlier run", with --force offered, which would replace the user's file. Now the message
+    says it is not a mismatch study's and offers no --force; the file is left as it was."""
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "runs.csv").write_text("a,b\n1,2\n")
+    assert cli.main(["mismatch-study", CONFIG, "--smoke", "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "is not a mismatch study's (its header differs)" in err and "--force" not in err, err
+    assert (out / "runs.csv").read_text() == "a,b\n1,2\n"

@@ -444,8 +444,12 @@ def run_study(config: str, out: str | None = None, workers: int = 1, smoke: bool
     runs_csv = out_dir / "runs.csv"
     header_only = runs_csv.exists() and runs_csv.read_bytes() in (b"", (",".join(COLUMNS) + "\n").encode())
     if runs_csv.exists() and not (resume or force or header_only):   # (a header alone: a run that made no row)
+        with open(runs_csv, encoding="utf-8", errors="replace") as fh:
+            ours = fh.readline().rstrip("\r\n") == ",".join(COLUMNS)
         raise InputError(f"{out_dir} already holds runs.csv of an earlier run: add --resume to continue it, "
-                         "--force to start over, or choose another --out", key="--out")
+                         "--force to start over, or choose another --out" if ours else
+                         f"{runs_csv} is not a mismatch study's (its header differs): move it away or choose "
+                         "another --out", key="--out")
     out_dir.mkdir(parents=True, exist_ok=True)
     with io.folder_lock(out_dir):   # one runner per folder: two would run every task twice
         if runs_csv.exists() and not resume:

@@ -113,8 +113,12 @@ def check_and_record(out_dir: Path, command: str, settings: dict, files=(), base
         changed = differences({k: v for k, v in old.items() if k != "code"}, new,
                               growth=GROWTH + tuple(("settings", *g) for g in growth))
         if changed:
-            shown = ", ".join(c.removeprefix("settings.") for c in changed[:8]) + (" ..." if len(changed) > 8 else "")
-            raise InputError(f"{out_dir / rows_file} holds rows made with other settings ({shown} differ from "
+            # a file the rows read that this run does not: its name or place changed (or it was dropped)
+            gone = {c for c in changed if c.startswith("files.") and c[len("files."):] not in new["files"]}
+            shown = ", ".join(c.removeprefix("settings.") + (" (not read now: renamed or moved?)" if c in gone else "")
+                              for c in changed[:8]) + (" ..." if len(changed) > 8 else "")
+            verb = "differs" if len(changed) == 1 else "differ"
+            raise InputError(f"{out_dir / rows_file} holds rows made with other settings ({shown} {verb} from "
                              f"{path.name}); adding to them would mix the two in one table: choose another "
                              f"--out, or start over (--force where the command has it, else move {rows_file} away)",
                              key=key)
