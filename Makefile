@@ -30,7 +30,7 @@ test: setup
 # the measured validations (assumptions fixed, and as nuisances) and the undeclared-effects study
 # (which also resumes: a run already in its runs.csv is not run again). The effects study is the longest (docs/diagnosis.md); to try it:
 #   workbench effects-study experiments/undeclared-effects.toml --smoke --workers 2
-# Here: the mismatch study's 42 clean cases (about 3 min on 2 cores). Not here: the whole mismatch study
+# Here: the mismatch study's 42 clean cases (5-10 min on 2 cores, README). Not here: the whole mismatch study
 # (experiments/undeclared-effects-mismatch.toml, 504 diagnoses; --resume continues it):
 #   workbench mismatch-study experiments/undeclared-effects-mismatch.toml --workers 2 --resume
 RUN_EXPERIMENTS := paper-artificial paper-identifiability paper-sapporo paper-sapporo-physical estimator-benchmark \

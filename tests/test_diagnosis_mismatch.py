@@ -66,7 +66,11 @@ def run(job: dict) -> dict:
     try:
         if job.get("narrow_grade"):      # after the data are made: only the diagnosis sees the narrow bounds
             narrow(job["narrow_grade"])
-        data = diagnose_case(syn.case, candidates=job["candidates"]).to_json()
+        from workbench.loop.diagnosis_report import report_markdown
+
+        d = diagnose_case(syn.case, candidates=job["candidates"])
+        data = d.to_json()
+        data["_report"] = report_markdown(d, data)
         data["_cpu_s"] = time.process_time() - cpu
         return data
     finally:
@@ -892,3 +896,29 @@ def test_the_joint_step_prefers_an_unflagged_joint_variant(monkeypatch):
     rounds.joint_round(None, [(wheel4, None)], tested, cands, 0, 2.0, lambda *_: None)
     assert tested == [wheel2] and cands == [wheel2]
     assert wheel4 in wheel2.variant_cands and not wheel2.flags
+
+
+def test_the_reports_words_follow_their_numbers(results):
+    """Probe (session 29): report.md said "No candidate reached the threshold" for an `unexplained`
+    verdict whose best candidate had delta-BIC 2981.8 (threshold 2); "the case's own model fits the
+    observations to their stated noise" for a `none` reached by a tyre-model change (chi2/dof 1.96
+    before); "no candidate was refitted" above a table of refits; "Round 2, against the model with :"
+    when nothing was kept. Checked on every diagnosis of this file: each sentence against the numbers
+    of its own diagnosis.json."""
+    for name, data in results.items():
+        text, thr = data["_report"], data["delta_bic_threshold"]
+        first = data["rounds"][0] if data["rounds"] else []
+        best = first[0]["delta_bic"] if first else None
+        if "No candidate reached the threshold" in text:
+            assert best is None or best <= thr, (name, best)
+        if best is not None and best > thr and not data["selected"] and data["residual_verdict"] == "unexplained" \
+                and not data["ambiguous"]:
+            assert "Candidates pass the threshold" in text, name
+        assert "against the model with :" not in text, name
+        refitted = any(c.get("chi2") is not None for rd in data["rounds"] for c in rd)
+        assert ("no candidate was refitted" not in text) or not refitted, name
+        if data["residual_verdict"] == "none" and data["before"]["consistent_with_noise"] is False:
+            change = data["base_model"]["chosen"]["change"]
+            assert "the case's own model does not fit" in text and change in text, name
+        elif data["residual_verdict"] == "none":
+            assert "the case's own model fits the observations to their stated noise" in text, name

@@ -123,11 +123,17 @@ def diagnose_lines(out: Path) -> tuple[list[str], list[str]]:
         lines.append("  kept: no effect")
     for s in d.get("suggestions", [])[:3]:
         params = ", ".join(f"{k} = {_num(v, '.3g', unit_of(k))}" for k, v in s["params"].items())
+        with_ = f" with {', '.join(s['with'])}" if s.get("with") else ""
         lines.append(f"  suggestion (not kept): {s['effect']}{' (' + s['variant'] + ')' if s.get('variant') else ''}"
-                     f" ({params}): leaves chi2/dof {_num(s['chi2_per_dof'], '.3g')}"
+                     f"{with_} ({params}): leaves chi2/dof {_num(s['chi2_per_dof'], '.3g')}"
                      + (f"; flagged: {'; '.join(s['flags'])}" if s.get("flags") else ""))
-    loc = (d.get("residual_location") or {}).get("after")
-    # an exact fit of too few data (no degrees of freedom) has no residual worth locating
+    locs = d.get("residual_location") or {}
+    # an exact fit of too few data (no degrees of freedom) has no residual worth locating; a base fit
+    # at the noise (verdict none, nothing changed) none either
+    if d.get("detectable", True) and (locs.get("before") or {}).get("text") and not (
+            d["residual_verdict"] == "none" and before.get("consistent_with_noise")):
+        lines.append(f"  residual of the base fit: {locs['before']['text']}")
+    loc = locs.get("after")
     if loc and loc.get("text") and d["residual_verdict"] != "none" and d.get("detectable", True):
         lines.append(f"  residual left: {loc['text']}")
     for a in d.get("ambiguous", []):

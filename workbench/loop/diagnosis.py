@@ -330,7 +330,8 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
                      rounds=rounds, selected=selected, verdict=verdict, notes=notes, ambiguous=ambiguous,
                      detectable=detectable, wall_time_s=time.perf_counter() - t0, threshold=threshold,
                      base_refits=restarts, ambiguous_fits=ambiguous_fits, suggestions=suggestions,
-                     base_model=base_model, original_base=original, nested_evidence=nested)
+                     base_model=base_model, original_base=original, nested_evidence=nested,
+                     path=[c.name for c in path], restricted=candidates is not None)
 
 
 def effect_against_change(original: ModelFit, base_model: dict, effects: list, ids, seed: int, threshold: float,
@@ -452,8 +453,11 @@ def diagnose(case_path: str, tire: str = "gim", estimator: str = "box_complex", 
     log = None if quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
     d = diagnose_case(case, tire, estimator, seed, max_evals, candidates=candidates, log=log, evidence=evidence)
     data = d.to_json()
-    fig_b = residual_figure(d.base, f"{case.name}: base model fit")
-    fig_a = residual_figure(d.final, f"{case.name}: after the diagnosis ({d.final.label})")
+    # before: the case's own model, as diagnosis.json's `before` (a changed base is the final fit's)
+    fig_b = residual_figure(d.original_base or d.base, f"{case.name}: base model fit")
+    change = (d.base_model.get("chosen") or {}).get("change") if d.final is d.base else None
+    fig_a = residual_figure(d.final, f"{case.name}: after the diagnosis ({d.final.label}"
+                            + (f", {change}" if change else "") + ")")
     text = report_markdown(d, data)
     with outs:
         outs.save_figure("residual_before.png", fig_b)

@@ -121,9 +121,13 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
     lines = [f"# Diagnosis of `{case.name}`", ""]
     if case.title and case.title != case.name:
         lines += [f"*{case.title}*", ""]
+    change = ((data.get("base_model") or {}).get("chosen") or {}).get("change")
     verdict_text = {
-        "none": "**none**: the case's own model fits the observations to their stated noise; no missing "
-                "effect is needed to explain them.",
+        "none": ("**none**: the case's own model fits the observations to their stated noise; no missing "
+                 "effect is needed to explain them." if not change else
+                 f"**none**: the case's own model does not fit the observations to their stated noise "
+                 f"(chi2/dof {_fmt(b['chi2_per_dof'], '.3g')}), but with a change of the base model itself, the "
+                 f"{change}, it does; no missing effect is needed to explain them."),
         "explained": ("**explained**: the base model left a significant residual; adding "
                       if data["before"]["consistent_with_noise"] is False else
                       "**explained**: the base model's residual passed the chi-square test, but not by a wide "
@@ -227,6 +231,11 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
                        f"{bm['set_aside']['chi2']:.1f}), at the noise alone, but an effect does better (below)."
                        if bm.get("set_aside") else
                        f"None is better by the rule: the {bm['tire_model_before']} tyre model stays."), ""]
+        if abs(bm["chi2_before"] - b["chi2"]) > 1e-6 * max(1.0, b["chi2"]):
+            # the guard refitted the base later (diagnosis.py): this table was made against the fit before it
+            lines += [f"This table compares with the base fit as it was then (chi2 {bm['chi2_before']:.1f}); a "
+                      f"later refit of the base from a candidate's base parameters brought it to {b['chi2']:.1f} "
+                      "(the `before` above), against which the effects below are judged.", ""]
         if co:
             lines += [f"A change that alone reaches the noise can absorb a real effect, so the effects were "
                       f"refitted on the case's own base model and weighed against it ({co['rule']}): "
@@ -269,7 +278,8 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
         lines += ["None: " + ("with no more observed numbers than unknowns there is nothing to test an effect "
                               "against." if not d.detectable else "no registered effect could be tried.")
                   + "", ""]
-    lines += ["Every registered effect the case does not declare was tried. *Score*: the chi2 drop that one "
+    lines += [("Every registered effect the case does not declare was tried." if not d.restricted else
+               "The effects named by --candidates were tried (the others were not).") + " *Score*: the chi2 drop that one "
               "linearised step in the base and effect parameters together predicts (what the base "
               "parameters can mimic is no evidence for an effect). *L1*: the candidate's weight in a sparse "
               "non-negative fit of the residual over all candidates' projected signatures at once "
@@ -286,8 +296,8 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
                   "others are in diagnosis.json (`other_variants`). Event times, directions and zone lines were "
                   "first scanned over their whole range in one batch (`scanned`: grid points).", ""]
     for r_i, rd in enumerate(data["rounds"]):
-        ref = "the base model" if r_i == 0 else "the model with " + ", ".join(
-            f"`{s['effect']}`" for s in data["selected"][:r_i])
+        # against the forward selection's effects so far, kept or not (selected is empty unless explained)
+        ref = "the base model" if r_i == 0 else "the model with " + ", ".join(f"`{n}`" for n in d.path[:r_i])
         lines += [f"Round {r_i + 1}, against {ref}:", "",
                   "| effect | variant | score | L1 | absorbed | refit chi2 | delta-BIC | fitted parameters | flags |",
                   "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
@@ -336,9 +346,18 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
                   + " The verdict therefore claims no effect, whatever the refits say.", ""]
     elif not data["selected"] and not d.ambiguous and data["rounds"]:
         best = data["rounds"][0][0] if data["rounds"][0] else None
-        if d.verdict == "none":
+        refitted = any(c.get("chi2") is not None for rd in data["rounds"] for c in rd)
+        if d.verdict == "none" and not refitted:
             lines += ["The base fit is at the noise level, so no candidate was refitted; the signatures above "
                       "say what these data could hide.", ""]
+        elif d.verdict == "none":
+            lines += [f"The changed base model ({change}) reaches the noise, and no effect refitted against the "
+                      "case's own model did better by the evidence rule (the round above): none is kept.", ""]
+        elif best is not None and best["delta_bic"] is not None and best["delta_bic"] > d.threshold:
+            # (session 29's probe: this said "no candidate reached the threshold" at delta-BIC 2981.8)
+            lines += [f"Candidates pass the threshold (best: `{best['effect']}`, delta-BIC "
+                      f"{_fmt(best['delta_bic'], '.1f')} > {d.threshold:g}), but none, alone or with those chosen "
+                      "after it, brings the residual to the noise level, so none is kept (suggestions below).", ""]
         elif best is not None:
             lines += [f"No candidate reached the threshold (best: `{best['effect']}`, delta-BIC "
                       f"{_fmt(best['delta_bic'], '.1f')}).", ""]

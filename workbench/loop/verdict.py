@@ -69,6 +69,10 @@ class Diagnosis:
     original_base: ModelFit | None = None
     #: ``--evidence nested``: ln Z of the base model and the best candidates (nested_evidence.py)
     nested_evidence: dict = field(default_factory=dict)
+    #: the forward selection's effects in order, kept or not (round k was fitted against the first k)
+    path: list[str] = field(default_factory=list)
+    #: the candidates were restricted (``--candidates``)
+    restricted: bool = False
 
     def to_json(self) -> dict:
         first = self.rounds[0] if self.rounds else []
