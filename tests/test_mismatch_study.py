@@ -105,7 +105,8 @@ def test_mismatch_study_refuses_a_foreign_runs_csv_and_bad_workers(tmp_path, cap
     (tmp_path / "runs.csv").write_text("earlier rows\n")
     assert cli.main(["mismatch-study", CONFIG, "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
-    assert "--out" in err and "--force" in err and "Traceback" not in err
+    # not this study's file: no --force offered (it would replace the user's file; session 29)
+    assert "--out" in err and "is not a mismatch study's" in err and "--force" not in err and "Traceback" not in err
     assert cli.main(["mismatch-study", CONFIG, "--out", str(tmp_path), "--resume"]) == 2
     assert "--resume" in capsys.readouterr().err
     assert (tmp_path / "runs.csv").read_text() == "earlier rows\n"
