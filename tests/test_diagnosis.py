@@ -227,8 +227,21 @@ def test_an_exact_fit_of_too_few_data_locates_no_residual(diagnoses, tmp_path):
     assert "Where the base fit's residual is" not in diagnoses["rest-only"]["report"]   # ... not shown
     (tmp_path / "diagnosis.json").write_text(json.dumps(data), encoding="utf-8")
     lines, _ = diagnose_lines(tmp_path)
-    assert not any("residual left" in line for line in lines), lines
+    assert not any("residual left" in line or "residual of the base fit" in line for line in lines), lines
     assert any("not detectable" in line for line in lines), lines
+
+
+def test_the_terminal_says_where_the_base_fits_residual_was(diagnoses, tmp_path):
+    """Probe (session 29): docs/diagnosis.md says the terminal prints the residual's location before
+    and after; it printed only the after. An explained grade: both lines, each the JSON's text."""
+    from workbench.summary import diagnose_lines
+
+    data = diagnoses["road_grade"]["data"]
+    (tmp_path / "diagnosis.json").write_text(json.dumps(data), encoding="utf-8")
+    lines, _ = diagnose_lines(tmp_path)
+    loc = data["residual_location"]
+    assert f"  residual of the base fit: {loc['before']['text']}" in lines, lines
+    assert f"  residual left: {loc['after']['text']}" in lines, lines
 
 
 @pytest.mark.parametrize("key", [k for k, _, _ in CLEAN])

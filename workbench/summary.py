@@ -135,7 +135,8 @@ def diagnose_lines(out: Path) -> tuple[list[str], list[str]]:
         lines.append(f"  residual of the base fit: {locs['before']['text']}")
     loc = locs.get("after")
     if loc and loc.get("text") and d["residual_verdict"] != "none" and d.get("detectable", True):
-        lines.append(f"  residual left: {loc['text']}")
+        same = loc["text"] == (locs.get("before") or {}).get("text")   # nothing kept: the base fit's own
+        lines.append("  residual left: " + ("the same (nothing kept)" if same else loc["text"]))
     for a in d.get("ambiguous", []):
         lines.append(f"  ambiguous: {' or '.join(a['effects'])} (delta BIC gap {a['delta_bic_gap']:.1f})")
     for r in (d.get("nested_evidence") or {}).get("models", []):
