@@ -516,3 +516,47 @@ def test_speed_json_says_whether_an_interval_can_be_relied_on(monkeypatch):
     assert not unsettled["settled"] and not unsettled["speeds"]["A.speed_kmh"]["reliable_95"]
     assert not out(205.0)["speeds"]["A.speed_kmh"]["reliable_95"]        # chi2 205 for 16 residuals
     assert out(205.0)["speeds"]["A.speed_kmh"]["determined_95"]          # while still "determined"
+
+
+def test_a_second_valley_within_the_band_widens_the_profile_interval():
+    """Probe (session 29): data with a 4 % grade the fit lacks (our simulator, front-to-rear tracked
+    case with its nuisances, 2 cm / 0.5 deg at 10 Hz, seed 7: `workbench synth ... --effect
+    road_grade:grade_percent=4,direction_deg=90`). The search's best fit (chi2 86.82, e_t 0.8) and a
+    second valley 1.7 above it (e_t = -1, B.friction = 1) both fit; the profile walked only the first,
+    so its 95 % interval for A, [50.3, 64.2], excluded the true 50 km/h, where the second valley's
+    refit is 3.04 above the minimum (inside 3.84; the probe's own least squares from 16 starts).
+    Here both valleys come from least squares from two starts (the written values with e_t 0.8,
+    B.friction 0.85, B.slip_rear 1, and with e_t = -1, B.friction = 1), the deeper one the fit,
+    the other its basin: the profile with the basin covers 50 km/h; reference: the one without
+    excludes it (the probe's miss, reproduced)."""
+    import dataclasses
+
+    from workbench.fit.search import BestFit, basins, local
+    from workbench.loop.synth import EffectSpec, make_synthetic
+
+    case = load_case(ROOT / "experiments" / "cases" / "front-to-rear-tracked-nuisance.toml")
+    syn = make_synthetic(case, [EffectSpec("road_grade", {"grade_percent": 4.0, "direction_deg": 90.0})],
+                         0.02, 0.5, 10.0, seed=7)
+    problem = CaseProblem(syn.case, "gim", "wls")
+    bp = problem.bounded_problem()
+    fits = []
+    for other in ({"e_t": 0.8, "B.friction": 0.85, "B.slip_rear": 1.0}, {"e_t": -1.0, "B.friction": 1.0}):
+        x0 = np.array(problem.model.x0, dtype=float)
+        for n, v in other.items():
+            x0[problem.names.index(n)] = v
+        bp.x0 = np.clip(x0, bp.lower, bp.upper)
+        r = local(bp, 1500)
+        fits.append((float(r.fun), np.asarray(r.x)))
+    fits.sort(key=lambda t: t[0])
+    (c0, x0), (c1, x1) = fits
+    assert 0.5 < c1 - c0 < 6.0                               # a second valley, within the profile's band
+    found = basins(problem, fits, x0)
+    assert len(found) == 1 and found[0][0] == c1
+    plain = BestFit(x=x0, chi2=c0, nfev=0, estimator="least squares", message="")
+    with_basin = dataclasses.replace(plain, basins=found)
+    kw = dict(max_steps=12, refit_evals=600)
+    p0 = profile(problem, "A.speed_kmh", plain, **kw)
+    p1 = profile(problem, "A.speed_kmh", with_basin, **kw)
+    assert not p0.low["95"] <= 50.0 <= p0.high["95"], (p0.low, p0.high)       # the probe's miss, reproduced
+    assert p1.low["95"] <= 50.0 <= p1.high["95"], (p1.low, p1.high)
+    assert p1.chi2_min <= p0.chi2_min + 1e-9

@@ -157,7 +157,7 @@ def reconstruct_with_alternatives(case: Case, tires: list[str], estimator: str, 
             for p in (pr or {}).values():
                 if p.chi2_min < fits[k].chi2 - REPROFILE_GAIN:
                     fits[k] = BestFit(x=p.x_min, chi2=p.chi2_min, nfev=fits[k].nfev + p.nfev,
-                                      estimator=fits[k].estimator,
+                                      estimator=fits[k].estimator, basins=fits[k].basins,
                                       message=fits[k].message + f"; improved by the profile of {p.name}")
                     improved = True
         if not improved:

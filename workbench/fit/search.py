@@ -82,6 +82,36 @@ class BestFit:
     nfev: int
     estimator: str
     message: str
+    #: other local minima the search ended in, (chi2, x) by chi2, each apart from the best and from
+    #: one another (:func:`basins`): a profile refits from them too (speed.profile), since a second
+    #: valley within the band is part of the interval (session 29's probe: one 1.7 above the best
+    #: fit, which the profile never left, held the true speeds its 95 % interval excluded)
+    basins: tuple = ()
+
+
+#: at most this many other minima are kept, each at least this far from the others in some
+#: parameter (a fraction of its range: refits of one valley end apart along its flat directions,
+#: e_t 0.77-0.89 at one chi2 in the probe's case, while its second valley lay at e_t = -1), and
+#: within this chi2 of the best (further ones cannot reach a profile's band)
+BASINS = 3
+BASIN_DISTANCE = 0.25
+BASIN_DELTA = 50.0
+
+
+def basins(problem: CaseProblem, cands: list[tuple[float, np.ndarray]], best: np.ndarray) -> tuple:
+    """The distinct local minima among the search's results (chi2, x), best first, without the best."""
+    b = problem.model.bounds()
+    span = np.where(b[:, 1] > b[:, 0], b[:, 1] - b[:, 0], 1.0)
+    kept, out = [np.asarray(best, dtype=float)], []
+    chi2_best = min(c for c, _ in cands)
+    for c, x in sorted(cands, key=lambda t: t[0]):
+        x = np.asarray(x, dtype=float)
+        if not np.isfinite(c) or c - chi2_best > BASIN_DELTA or len(out) >= BASINS:
+            continue
+        if all(np.max(np.abs(x - k) / span) > BASIN_DISTANCE for k in kept):
+            kept.append(x)
+            out.append((float(c), x))
+    return tuple(out)
 
 
 def nuisance_names(problem: CaseProblem) -> list[str]:
@@ -184,4 +214,4 @@ def best_fit(problem: CaseProblem, estimator: str = "box_complex", seed: int = 0
             break
         fun, x, msg = float(p.fun), p.x, msg + f"; continued: {p.message}"
     return BestFit(x=np.asarray(x, dtype=float), chi2=float(fun), nfev=nfev, estimator=estimator,
-                   message=f"best of {len(cands)} fits: {msg}")
+                   message=f"best of {len(cands)} fits: {msg}", basins=basins(problem, [(c, xx) for c, xx, _ in cands], x))

@@ -148,6 +148,12 @@ def profile(problem: CaseProblem, name: str, fit: BestFit, *, step: float | None
     points = {float(x_best[j]): (fit.chi2, free_best)}
     nfev = 0
     chi2_min = fit.chi2
+    # the search's other valleys that reach the band: each its own point, and a start of every refit
+    near = [(c, xb) for c, xb in getattr(fit, "basins", ()) if c - fit.chi2 <= stop_delta]
+    basin_frees = tuple(np.delete(xb, j) for _, xb in near)
+    for c, xb in near:
+        if float(xb[j]) not in points or c < points[float(xb[j])][0]:
+            points[float(xb[j])] = (float(c), np.delete(xb, j))
 
     def refit(v, starts):
         nonlocal nfev
@@ -168,7 +174,7 @@ def profile(problem: CaseProblem, name: str, fit: BestFit, *, step: float | None
             if (direction < 0 and v <= lo_b) or (direction > 0 and v >= hi_b):
                 break
             v = float(np.clip(v + direction * h, lo_b, hi_b))
-            chi2, xf = refit(v, (prev_free, free_best))
+            chi2, xf = refit(v, (prev_free, free_best) + basin_frees)
             points[v] = (chi2, xf)
             chi2_min = min(chi2_min, chi2)
             # stop after two points in a row above the band (one can be a refit stuck in a local minimum)
@@ -389,7 +395,7 @@ def reconstruct_speeds(case: Case, tire: str | list[str] = "gim", estimator: str
             if p.chi2_min < fit.chi2 - 1e-6:   # the profile found a better point: it is the best fit now
                 improved = improved or p.chi2_min < fit.chi2 - REPROFILE_GAIN
                 fit = BestFit(x=p.x_min, chi2=p.chi2_min, nfev=fit.nfev + p.nfev, estimator=fit.estimator,
-                              message=fit.message + f"; improved by the profile of {name}")
+                              message=fit.message + f"; improved by the profile of {name}", basins=fit.basins)
         if not improved:
             break
     unsettled = improved
