@@ -210,7 +210,8 @@ def test_run_one_turns_a_diagnosis_into_the_studys_row(monkeypatch):
     def fake_diagnosis(case, *args, **kw):
         kept, after = answer["kept"], answer["after"]
         return SimpleNamespace(to_json=lambda: {
-            "selected": [{"effect": e, "delta_bic": 500.0} for e in kept], "residual_verdict": "explained",
+            "selected": [{"effect": e, "delta_bic": 500.0, "vehicle": answer.get("vehicle")} for e in kept],
+            "residual_verdict": "explained",
             "before": {"rms_position_m": 0.30}, "after": {"rms_position_m": after, "noise_rms_position_m": 0.042},
             "base_model": {"chosen": None},
             "rounds": [[{"effect": kept[0] if kept else "curb_strike", "delta_bic": 500.0, "flags": [],
@@ -227,11 +228,25 @@ def test_run_one_turns_a_diagnosis_into_the_studys_row(monkeypatch):
                                         else ["load_transfer"], 0.05, "wrong"),
                                        (pick["clean"], ["road_grade"], 0.04, "false claim"),
                                        (pick["clean"], [], 0.04, "right")]:
-        answer.update(kept=kept, after=after)
+        answer.update(kept=kept, after=after, vehicle=task["job"].get("vehicle"))
         row = ms.run_one(task)
         assert list(row) == ms.COLUMNS
         assert row["outcome"] == outcome, (task["job"], kept, after)
-        assert row["mismatch"] == task["mismatch"]["label"] and row["kept"] == ";".join(kept)
+        on = f" on {task['job']['vehicle']}" if task["job"].get("vehicle") else ""
+        assert row["mismatch"] == task["mismatch"]["label"] and row["kept"] == ";".join(k + on for k in kept)
+    # probe (session 29): an effect of one car kept on the other, or on both, was scored `found` (and
+    # a stand-in on the wrong car `stand-in`): the vehicle the kept effect acts on must be the data's
+    one_car = next(t for t in todo if t["job"]["kind"] == "library" and t["job"].get("vehicle"))
+    one_foreign = next(t for t in todo if t["job"]["kind"] == "foreign" and t["job"].get("vehicle")
+                       and t["job"].get("stand_ins"))
+    for task, name in ((one_car, one_car["job"]["name"]), (one_foreign, one_foreign["job"]["stand_ins"][0])):
+        other = "B" if task["job"]["vehicle"] == "A" else "A"
+        for vehicle, outcome in ((task["job"]["vehicle"], {"library": "found", "foreign": "stand-in"}),
+                                 (other, {"library": "wrong", "foreign": "wrong"}),
+                                 (None, {"library": "wrong", "foreign": "wrong"})):
+            answer.update(kept=[name], after=0.05, vehicle=vehicle)
+            row = ms.run_one(task)
+            assert row["outcome"] == outcome[task["job"]["kind"]], (task["job"], vehicle)
 
 
 def _started(task):

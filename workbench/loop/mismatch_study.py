@@ -288,11 +288,13 @@ def smoke_tasks(cfg: dict, full: list[dict]) -> list[dict]:
     return out
 
 
-def data_case(case, m: dict):
-    """The case as the data's world has it: tyre stiffness, time step, mass and yaw inertia changed."""
+def data_case(case, m: dict, fit_tire: str = "gim"):
+    """The case as the data's world has it: tyre stiffness, time step, mass and yaw inertia changed;
+    the data's tyre model is the mismatch's, else the fit's (``fit_tire``: a study fitting with
+    another tyre model than Gim would otherwise make two mismatches of its dt and mass rows)."""
     from workbench.loop.base_model import scaled_tyres
 
-    tire = m.get("tire_model", "gim")
+    tire = m.get("tire_model", fit_tire)
     if "stiffness_scale" in m:
         case = scaled_tyres(case, tire, float(m["stiffness_scale"]))
     if "dt" in m:
@@ -314,7 +316,7 @@ def study_data(task: dict):
 
     case = load_case(task["scenario"])
     j, m = task["job"], task["mismatch"]
-    world, data_tire = data_case(case, m)
+    world, data_tire = data_case(case, m, task["tire"])
     effects = [] if j["kind"] == "clean" else [EffectSpec(j["name"], dict(j.get("params", {})), j.get("vehicle"))]
     with available([j["name"]] if j["kind"] == "foreign" else []):
         syn = make_synthetic(world, effects, *task["noise"], task["rate"], seed=task["seed"], tire=data_tire)
@@ -330,15 +332,18 @@ def run_one(task: dict) -> dict:
     d = diagnose_case(fit_case, task["tire"], task["estimator"], task["seed"], task["max_evals"])
     data = d.to_json()
     kept = [s["effect"] for s in data["selected"]]
+    # where the data's effect happens to one car, what is kept must act on that car (alone): a curb
+    # strike of A kept on B or on both is another effect (session 29's probe: the vehicle was ignored)
+    right_car = all(s.get("vehicle") == j["vehicle"] for s in data["selected"]) if j.get("vehicle") else True
     after, noise = data["after"]["rms_position_m"], data["after"]["noise_rms_position_m"]
     at_noise = after <= 1.5 * noise
     if j["kind"] == "clean":
         outcome = "false claim" if kept else "right"
     elif j["kind"] == "library":
-        outcome = "found" if kept == [j["name"]] and at_noise else ("wrong" if kept else "missed")
+        outcome = "found" if kept == [j["name"]] and right_car and at_noise else ("wrong" if kept else "missed")
     else:
         ok = set(j.get("stand_ins", []))
-        outcome = ("wrong" if kept and (not set(kept) <= ok or not at_noise) else
+        outcome = ("wrong" if kept and (not set(kept) <= ok or not right_car or not at_noise) else
                    "stand-in" if kept else "not kept")
     chosen = (data.get("base_model") or {}).get("chosen")
     joint = [s["base_model_change"]["change"] for s in data["selected"] if s.get("base_model_change")]
@@ -351,7 +356,8 @@ def run_one(task: dict) -> dict:
     top = max(first, key=lambda c: c["delta_bic"], default=None)
     return {"scenario": Path(task["scenario"]).stem, "mismatch": m["label"], "kind": j["kind"],
             "effect": j.get("name", ""), "seed": task["seed"], "max_evals": task["max_evals"], "verdict": data["residual_verdict"],
-            "kept": ";".join(kept), "base_model_change": chosen["change"] if chosen else "",
+            "kept": ";".join(n + (f" on {s['vehicle']}" if s.get("vehicle") else "")
+                             for n, s in zip(kept, data["selected"])), "base_model_change": chosen["change"] if chosen else "",
             "rms_before_m": data["before"]["rms_position_m"], "rms_after_m": after, "noise_rms_m": noise,
             "outcome": outcome, "delta_bic_kept": ";".join(f"{s['delta_bic']:.1f}" for s in data["selected"]),
             "best_candidate": top["effect"] if top else "", "best_delta_bic": f"{top['delta_bic']:.1f}" if top else "",
