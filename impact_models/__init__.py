@@ -83,6 +83,16 @@ class ImpactModel:
         vals = {**self.defaults, **(values or {})}
         return np.array([vals[n] * si_factor(n) for n in self.param_names], dtype=float)
 
+    def compiled(self):
+        """The kernel as the residual kernel compiles it (workbench.physics.simulation._plugin_copy):
+        cached under a fingerprint of its file and of every compiled helper it calls, so an edit of
+        a helper in another file (impact_models/_rigid.py) compiles it anew. Calling ``kernel``
+        itself would use numba's own cache, which checks the kernel's file alone and kept the old
+        helper's code (session 29's probe)."""
+        from workbench.physics.simulation import _plugin_copy
+
+        return _plugin_copy(self.kernel, self.name)
+
     def solve(self, m, inertia, cg, vel, w, centre, normal, p, data=None) -> tuple[ImpactResult, dict]:
         """Run the compiled kernel on a batch; returns the ImpactResult and the extras as (N,) arrays."""
         vel = np.ascontiguousarray(vel, dtype=float)
@@ -91,7 +101,7 @@ class ImpactModel:
         data = np.zeros(0) if data is None else np.ascontiguousarray(data, dtype=float)
         out_state = np.empty((n, 2, 3))
         out_info = np.empty((n, len(INFO) + len(self.extras)))
-        self.kernel(np.asarray(m, dtype=float), np.asarray(inertia, dtype=float),
+        self.compiled()(np.asarray(m, dtype=float), np.asarray(inertia, dtype=float),
                     np.ascontiguousarray(cg, dtype=float), vel, np.ascontiguousarray(w, dtype=float),
                     np.ascontiguousarray(centre, dtype=float), np.ascontiguousarray(normal, dtype=float),
                     p, data, out_state, out_info)

@@ -162,3 +162,29 @@ def test_an_edit_of_a_core_file_gives_every_kernel_new_cache_files(tmp_path, mon
         edited = specialise.fingerprint((force,))
         assert edited != original, name
         original = edited
+
+
+def test_an_edit_of_a_helper_in_another_file_gives_the_plugins_kernel_new_cache_files(monkeypatch):
+    """Probe (session 29): the impulse and crash3 impact models call compiled helpers in
+    impact_models/_rigid.py, ishikawa those of workbench/physics/impact.py; the cache key hashed only
+    the plugin's own file, so after an edit of a helper the next process ran the old machine code
+    (the estimate's objective 0.04308 where a fresh cache gives 0.01257). The key now covers the
+    files of every compiled function a plugin calls (by the names its code uses). Checked by
+    making the digest of one helper file read as edited: the kernels that call into it get another
+    fingerprint, the others keep theirs."""
+    from workbench import registry
+    from workbench.physics import specialise
+
+    kernels = {n: registry.load("impact_models", n).kernel for n in ("impulse", "crash3", "ishikawa", "smac")}
+    deps = {n: [m for m, _ in specialise.compiled_dependencies(k.py_func)] for n, k in kernels.items()}
+    assert "impact_models._rigid" in deps["impulse"] and "impact_models._rigid" in deps["crash3"]
+    assert "workbench.physics.impact" in deps["ishikawa"] and deps["smac"] == ["impact_models.smac"]
+    before = {n: specialise.fingerprint((k,)) for n, k in kernels.items()}
+    real = specialise._file_digest
+
+    def edited(path):
+        return "edited" if path.endswith("_rigid.py") else real(path)
+
+    monkeypatch.setattr(specialise, "_file_digest", edited)
+    after = {n: specialise.fingerprint((k,)) for n, k in kernels.items()}
+    assert {n for n in kernels if after[n] != before[n]} == {"impulse", "crash3"}

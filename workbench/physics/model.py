@@ -176,12 +176,13 @@ class CaseModel:
             info = np.empty((n, 8 + len(bound.model.extras)))
             args = (self.cg, vel, w, centre, np.ascontiguousarray(v[:, c["normal"]]),
                     np.ascontiguousarray(v[:, bound.columns]), bound.data, out_state, info)
+            kernel = bound.model.compiled()   # cached under a key that covers the helpers it calls
             if not self.varies_vehicle:
-                bound.model.kernel(np.ascontiguousarray(self.veh[:, 0]), np.ascontiguousarray(self.veh[:, 1]), *args)
+                kernel(np.ascontiguousarray(self.veh[:, 0]), np.ascontiguousarray(self.veh[:, 1]), *args)
             else:  # a plugin's kernel takes one pair of masses: candidate by candidate
                 for k in range(n):
-                    bound.model.kernel(np.ascontiguousarray(mass[k]), np.ascontiguousarray(inertia[k]),
-                                       *(a[k:k + 1] if a is not self.cg and a is not bound.data else a for a in args))
+                    kernel(np.ascontiguousarray(mass[k]), np.ascontiguousarray(inertia[k]),
+                           *(a[k:k + 1] if a is not self.cg and a is not bound.data else a for a in args))
         with np.errstate(divide="ignore", invalid="ignore"):
             ratio = np.where(info[:, 0] == 0.0, np.inf, np.abs(info[:, 1] / info[:, 0]))
         res = ImpactResult(v1=out_state[:, 0, :2], v2=out_state[:, 1, :2], w1=out_state[:, 0, 2],

@@ -27,7 +27,9 @@ numba's Notes on Caching): the residual evaluation (fit/residual_kernel.py)
 links the run of physics/simulation.py, which links the lanes of
 physics/lanes.py. So the fingerprint also holds the bytes of those core files
 (:data:`CORE_FILES`): after a ``git pull`` that changes one of them, every
-kernel gets new cache files. A plugin whose function is a closure cannot be fingerprinted from its
+kernel gets new cache files; and the bytes of the files of every compiled function a plugin's
+function calls (:func:`compiled_dependencies`: impact_models/_rigid.py for the impulse model, a
+third party's helper module), whose edit left stale machine code before session 29. A plugin whose function is a closure cannot be fingerprinted from its
 source: its kernel is compiled in every process and not written to the cache.
 
 One cache entry per plugin combination and signature (registered effects share one combination:
@@ -77,9 +79,45 @@ CORE_FILES = ("workbench/physics/simulation.py", "workbench/physics/lanes.py", "
 _ROOT = Path(__file__).resolve().parents[2]
 
 
+def compiled_dependencies(py) -> list[tuple[str, str]]:
+    """(module, source file) of the compiled functions ``py`` calls, transitively (by the names its code
+    uses: a global dispatcher, or one taken from a module, ``_rigid.apply``), its own file first.
+
+    Why: a kernel compiles in every function it calls, so a cache key from the plugin's own file
+    alone kept a stale kernel after an edit of a helper in another file (session 29's probe: the
+    impulse model's helpers in impact_models/_rigid.py, a third party's tyre helper; exit 0, the old
+    numbers)."""
+    files, seen, todo = [], set(), [py]
+    while todo:
+        f = todo.pop()
+        if id(f) in seen or not hasattr(f, "__code__"):
+            continue
+        seen.add(id(f))
+        try:
+            path = inspect.getfile(f)
+        except TypeError:
+            continue
+        if (f.__module__, path) not in files:
+            files.append((f.__module__, path))
+        names, codes = set(), [f.__code__]
+        while codes:   # the function's own names and those of any code nested in it
+            c = codes.pop()
+            names.update(c.co_names)
+            codes += [k for k in c.co_consts if isinstance(k, types.CodeType)]
+        g = getattr(f, "__globals__", {})
+        for n in names:
+            v = g.get(n)
+            if getattr(v, "py_func", None) is not None:
+                todo.append(v.py_func)
+            elif isinstance(v, types.ModuleType):
+                todo += [getattr(v, a).py_func for a in names if getattr(getattr(v, a, None), "py_func", None) is not None]
+    return files
+
+
 def fingerprint(functions) -> str | None:
-    """Short hash naming what a specialisation binds (and the :data:`CORE_FILES` it is compiled with);
-    None when one of them is a closure (not cacheable)."""
+    """Short hash naming what a specialisation binds (and the :data:`CORE_FILES` it is compiled with,
+    and the files of every compiled function the bound ones call); None when one of them is a
+    closure (not cacheable)."""
     h = hashlib.sha256()
     for name in CORE_FILES:
         h.update(f"{name}:{_file_digest(str(_ROOT / name))};".encode())
@@ -87,7 +125,9 @@ def fingerprint(functions) -> str | None:
         py = getattr(fn, "py_func", fn)
         if py.__closure__ is not None:
             return None
-        h.update(f"{py.__module__}.{py.__qualname__}:{_file_digest(inspect.getfile(py))};".encode())
+        h.update(f"{py.__module__}.{py.__qualname__}:".encode())
+        for module, path in compiled_dependencies(py):   # by module name: the same bytes elsewhere, the same key
+            h.update(f"{module}:{_file_digest(path)};".encode())
     return h.hexdigest()[:12]
 
 
