@@ -96,13 +96,23 @@ def test_plugins_of_the_wrong_shape_are_named_with_the_rule_they_break(fake_grou
     ishikawa = registry.load("impact_models", "ishikawa")
     mod.DOTTED = dataclasses.replace(ishikawa, name="dotted", params=(ParamSpec("A.friction", "-", 0.2, (0.0, 1.0),
                                                                                 "a clash"),))
+    # session 29's probe: parameters named as the case table's own keys could never be written
+    mod.CENTRED = dataclasses.replace(ishikawa, name="centred", params=(ParamSpec("x", "m", 0.0, (-1.0, 1.0), "a clash"),))
+    grade = registry.load("effects", "road_grade")
+    mod.OWNED = dataclasses.replace(grade, name="owned", params=grade.params + (ParamSpec("vehicle", "-", 1.0,
+                                                                                           (0.0, 2.0), "a clash"),))
     monkeypatch.setitem(sys.modules, "probe_plugins_xyz", mod)
     g, gi = "workbench.tire_models", "workbench.impact_models"
     fake_group([EntryPoint(n, f"probe_plugins_xyz:{n.upper()}", g) for n in ("plain", "nospec", "quiet")]
-               + [EntryPoint("dotted", "probe_plugins_xyz:DOTTED", gi)])
+               + [EntryPoint(n, f"probe_plugins_xyz:{n.upper()}", gi) for n in ("dotted", "centred")]
+               + [EntryPoint("owned", "probe_plugins_xyz:OWNED", "workbench.effects")])
     for kind, name, rule in (("tire_models", "plain", "its force is not a @numba.njit function"),
                              ("tire_models", "nospec", "its params is not a tuple of workbench.params.ParamSpec"),
-                             ("impact_models", "dotted", "its parameter 'A.friction' has a dot in its name")):
+                             ("impact_models", "dotted", "its parameter 'A.friction' has a dot in its name"),
+                             ("impact_models", "centred", "its parameter 'x' has the name of a key of the case's "
+                                                          "[impact] table itself"),
+                             ("effects", "owned", "its parameter 'vehicle' has the name of a key of the case's "
+                                                  "[[effects]] table itself")):
         with pytest.raises(InputError, match="breaks the plugin contract") as exc:
             registry.load(kind, name)
         assert rule in str(exc.value), exc.value

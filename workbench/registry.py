@@ -120,6 +120,15 @@ def contract_problems(kind: str, obj) -> list[str]:
         # the case addresses an impact parameter by its bare name: a dotted one would be a vehicle's
         out += [f"its parameter {p.name!r} has a dot in its name, which addresses a vehicle's parameter "
                 "(A.friction would be car A's friction)" for p in obj.params if "." in p.name]
+    if kind in ("impact_models", "effects") and _specs(getattr(obj, "params", None)):
+        # its parameters are written in the case's table beside the table's own keys: a parameter of
+        # such a name could never be written (session 29's probe: an effect parameter `vehicle` was
+        # refused as "must be a string", an impact parameter `x` as "missing required key 'x'")
+        from workbench.cases.loader import EFFECT, IMPACT
+
+        table, own = ("[impact]", IMPACT) if kind == "impact_models" else ("[[effects]]", EFFECT)
+        out += [f"its parameter {p.name!r} has the name of a key of the case's {table} table itself "
+                f"({', '.join(own)}); rename it" for p in obj.params if p.name in own]
     return out
 
 
