@@ -101,18 +101,26 @@ def test_plugins_of_the_wrong_shape_are_named_with_the_rule_they_break(fake_grou
     grade = registry.load("effects", "road_grade")
     mod.OWNED = dataclasses.replace(grade, name="owned", params=grade.params + (ParamSpec("vehicle", "-", 1.0,
                                                                                            (0.0, 2.0), "a clash"),))
+    import numba
+
+    @numba.njit
+    def five(phase, t, state, ctx, p):   # one argument short of HOOK_SIG: the shared kernel failed to compile
+        pass
+
+    mod.FIVE = dataclasses.replace(grade, name="five", hook=five)
     monkeypatch.setitem(sys.modules, "probe_plugins_xyz", mod)
     g, gi = "workbench.tire_models", "workbench.impact_models"
     fake_group([EntryPoint(n, f"probe_plugins_xyz:{n.upper()}", g) for n in ("plain", "nospec", "quiet")]
                + [EntryPoint(n, f"probe_plugins_xyz:{n.upper()}", gi) for n in ("dotted", "centred")]
-               + [EntryPoint("owned", "probe_plugins_xyz:OWNED", "workbench.effects")])
+               + [EntryPoint(n, f"probe_plugins_xyz:{n.upper()}", "workbench.effects") for n in ("owned", "five")])
     for kind, name, rule in (("tire_models", "plain", "its force is not a @numba.njit function"),
                              ("tire_models", "nospec", "its params is not a tuple of workbench.params.ParamSpec"),
                              ("impact_models", "dotted", "its parameter 'A.friction' has a dot in its name"),
                              ("impact_models", "centred", "its parameter 'x' has the name of a key of the case's "
                                                           "[impact] table itself"),
                              ("effects", "owned", "its parameter 'vehicle' has the name of a key of the case's "
-                                                  "[[effects]] table itself")):
+                                                  "[[effects]] table itself"),
+                             ("effects", "five", "its hook takes 5 arguments, not the 6 of workbench.effects.HOOK_SIG")):
         with pytest.raises(InputError, match="breaks the plugin contract") as exc:
             registry.load(kind, name)
         assert rule in str(exc.value), exc.value

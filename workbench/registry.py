@@ -81,6 +81,24 @@ CONTRACT = {
 }
 
 
+def _hook_signature_problems(hook) -> list[str]:
+    """An effect hook that the shared kernel could not call as ``HOOK_SIG``: its own signatures, where
+    it declares them, are not that one, or its Python function takes another number of arguments.
+    Why (session 29's probe): a five-argument hook loaded, and then every case using any effect
+    failed in the shared kernel's compilation (exit 1, 20 lines of numba)."""
+    from workbench.effects import HOOK_SIG
+
+    py = getattr(hook, "py_func", None)
+    n_args = len(HOOK_SIG.args)
+    if py is not None and py.__code__.co_argcount != n_args:
+        return [f"its hook takes {py.__code__.co_argcount} arguments, not the {n_args} of "
+                "workbench.effects.HOOK_SIG (phase, t, state, ctx, p, off)"]
+    wrong = [s for s in getattr(hook, "signatures", ()) if tuple(s) != tuple(HOOK_SIG.args)]
+    if wrong:
+        return [f"its hook is compiled for {wrong[0]}, not workbench.effects.HOOK_SIG {HOOK_SIG}"]
+    return []
+
+
 def _tyre_force_problems(model) -> list[str]:
     """A tyre force's basic physics on a small grid (fz 4000 N, mu 0.8, v_slip 1 m/s; s 0, 0.2, 1;
     tan_a -1 to 1), through its plain-Python function (``py_func``: nothing compiled): finite, the
@@ -116,6 +134,8 @@ def contract_problems(kind: str, obj) -> list[str]:
         out.append("its description is not a string")
     if kind == "tire_models" and not out:
         out += _tyre_force_problems(obj)
+    if kind == "effects" and not out:
+        out += _hook_signature_problems(obj.hook)
     if kind == "impact_models" and _specs(getattr(obj, "params", None)):
         # the case addresses an impact parameter by its bare name: a dotted one would be a vehicle's
         out += [f"its parameter {p.name!r} has a dot in its name, which addresses a vehicle's parameter "
