@@ -31,6 +31,12 @@ class BudgetExhausted(Exception):
     """Raised by :class:`Budget` when an evaluation would exceed the budget."""
 
 
+class EstimatorFault(RuntimeError):
+    """An estimator plugin broke its contract (a result outside the bounds, a made-up objective or
+    evaluation count, evaluating past its budget): a fault of the plugin, exit 1 naming it; ``run``
+    records it in the run's row and goes on with the other runs."""
+
+
 class BudgetOverrun(BaseException):
     """Raised where an estimator goes on evaluating after it was told its budget is used up.
 
@@ -183,19 +189,19 @@ def checked(name: str, problem: BoundedProblem, result) -> EstimateResult:
     ``fun`` is not the problem's objective at x (one evaluation, relative 1e-9: the built-in
     estimators report the value their Budget recorded for that very point)."""
     if not isinstance(result, EstimateResult):
-        raise RuntimeError(f"estimator {name!r} returned a {type(result).__name__}, not an EstimateResult")
+        raise EstimatorFault(f"estimator {name!r} returned a {type(result).__name__}, not an EstimateResult")
     x = np.asarray(result.x, dtype=float)
     if x.shape != problem.lower.shape or not np.all(np.isfinite(x)):
-        raise RuntimeError(f"estimator {name!r} returned x = {result.x!r}: not {problem.dim} finite numbers")
+        raise EstimatorFault(f"estimator {name!r} returned x = {result.x!r}: not {problem.dim} finite numbers")
     slack = 1e-9 * (problem.upper - problem.lower)
     out = (x < problem.lower - slack) | (x > problem.upper + slack)
     if np.any(out):
         j = int(np.flatnonzero(out)[0])
-        raise RuntimeError(f"estimator {name!r} returned {problem.names[j]} = {x[j]:g}, outside its bounds "
+        raise EstimatorFault(f"estimator {name!r} returned {problem.names[j]} = {x[j]:g}, outside its bounds "
                            f"[{problem.lower[j]:g}, {problem.upper[j]:g}]: the contract keeps every point inside")
     f = float(problem.objective(x[None, :])[0])
     if not (math.isclose(f, float(result.fun), rel_tol=1e-9, abs_tol=1e-300) or (math.isinf(f) and math.isinf(result.fun))):
-        raise RuntimeError(f"estimator {name!r} reported an objective of {float(result.fun):g} at a point where it "
+        raise EstimatorFault(f"estimator {name!r} reported an objective of {float(result.fun):g} at a point where it "
                            f"is {f:g}: the reported value must be the problem's at x")
     return result
 
@@ -234,12 +240,12 @@ def minimize_checked(name: str, estimator, problem: BoundedProblem, max_evals: i
     try:
         result = estimator.minimize(counted, max_evals=max_evals, seed=seed, **options)
     except BudgetOverrun as e:
-        raise RuntimeError(f"estimator {name!r} {e}") from None
+        raise EstimatorFault(f"estimator {name!r} {e}") from None
     except BudgetExhausted:
-        raise RuntimeError(f"estimator {name!r} went past its budget of {max_evals} evaluations and did not "
+        raise EstimatorFault(f"estimator {name!r} went past its budget of {max_evals} evaluations and did not "
                            "stop: it must evaluate through problem.budget(max_evals) and stop at "
                            "BudgetExhausted") from None
     if isinstance(result, EstimateResult) and result.nfev != count[0]:
-        raise RuntimeError(f"estimator {name!r} reported {result.nfev} evaluations and made {count[0]}: "
+        raise EstimatorFault(f"estimator {name!r} reported {result.nfev} evaluations and made {count[0]}: "
                            "nfev must count every evaluation")
     return checked(name, problem, result)

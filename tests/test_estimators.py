@@ -660,3 +660,34 @@ def test_nlopt_seeds_beyond_32_bits_are_not_the_low_bits():
     a = est.minimize(quadratic(), max_evals=200, seed=1)
     b = est.minimize(quadratic(), max_evals=200, seed=2 ** 32 + 1)
     assert not np.array_equal(a.x, b.x)
+
+
+def test_a_faulty_estimator_in_run_ends_its_own_runs_not_the_experiment(monkeypatch, tmp_path, capsys):
+    """Probe (session 29): an experiment with a rogue estimator listed first wrote only the header of
+    runs.csv: its first fault ended the run, box_complex never ran, and --resume stopped at it again.
+    Now a broken contract (EstimatorFault) ends that run alone: its row says the fault and is not
+    usable, box_complex's rows are made as ever, and `run` ends with exit 1 naming the estimator."""
+    import pandas as pd
+    from pathlib import Path
+
+    from workbench.cli import main
+
+    case = Path(__file__).resolve().parents[1] / "experiments" / "cases" / "front-to-rear.toml"
+    original_load, original_names = registry.load, registry.names
+    monkeypatch.setattr(registry, "load", lambda kind, name: _Rogue("wrong nfev") if name == "rogue"
+                        else original_load(kind, name))
+    monkeypatch.setattr(registry, "names", lambda kind: original_names(kind) + (["rogue"] if kind == "estimators"
+                                                                                 else []))
+    exp = tmp_path / "exp.toml"
+    exp.write_text(f'format = 1\nname = "rogue"\ncases = ["{case}"]\ntruth_tire_models = ["gim"]\n'
+                   'tire_models = ["gim"]\nestimators = ["rogue", "box_complex"]\nseeds = [0, 1]\nbudgets = [60]\n')
+    out = tmp_path / "o"
+    assert main(["run", str(exp), "--out", str(out), "--no-progress", "--no-plots", "--workers", "1"]) == 1
+    err = capsys.readouterr().err
+    assert "2 run(s) of estimator 'rogue' ended in a fault of the plugin" in err, err
+    assert "reported 1 evaluations and made 30" in err and "Traceback" not in err
+    runs = pd.read_csv(out / "runs.csv")
+    assert sorted(runs.estimator) == ["box_complex", "box_complex", "rogue", "rogue"]
+    rogue = runs[runs.estimator == "rogue"]
+    assert (~rogue.usable.astype(bool)).all() and rogue.message.str.startswith("estimator fault").all()
+    assert runs[runs.estimator == "box_complex"].usable.astype(bool).all()

@@ -162,7 +162,13 @@ def run_lines(out: Path) -> tuple[list[str], list[str]]:
     plots = sorted(p.name for p in (out / "plots").glob("*")) if (out / "plots").is_dir() else []
     lines.append(f"  tables in {out}/tables/: {', '.join(tables) or 'none'}")
     lines.append(f"  plots in {out}/plots/: {', '.join(plots) or 'none'}")
-    return lines, []
+    from workbench.studies.experiment import FAULT
+
+    faults = runs[runs["message"].fillna("").astype(str).str.startswith(FAULT)] if "message" in runs else runs[:0]
+    warns = [f"workbench run: error: {len(g)} run(s) of estimator {name!r} ended in a fault of the plugin (kept in runs.csv, not usable; "
+             f"--resume keeps them, --force runs them again): {g['message'].iloc[0][len(FAULT) + 2:]}"
+             for name, g in faults.groupby("estimator")]
+    return lines, warns
 
 
 def synth_lines(case_file: Path) -> tuple[list[str], list[str]]:

@@ -347,6 +347,10 @@ def _case_for(case_path: str, truth: str, noise_key: tuple, seed: int, truth_imp
     return case, case
 
 
+#: the start of a row's message where the estimator broke its contract (run_one; summary.run_lines)
+FAULT = "estimator fault"
+
+
 def run_one(task: dict) -> dict:
     """One run of an experiment: estimate, then measure; returns one flat row."""
     from workbench.fit.estimate import fit_case
@@ -359,10 +363,21 @@ def run_one(task: dict) -> dict:
                                  _frozen(fits.get(t_imp, {})))
     if f_imp and f_imp != t_imp:  # with the model that made the data: the truth case's parameters and bounds
         case = impact_cross.fit_case(case, f_imp, fits.get(f_imp, {}))
-    fit = fit_case(case, task["tire_model"], task["estimator"], task["objective"], task["seed"],
-                   task["max_evals"], task["options"], task["physical_only"])
-    r = fit.result
+    from estimators import EstimatorFault
+
     row = {k: task[k] for k in KEY_COLUMNS}
+    try:
+        fit = fit_case(case, task["tire_model"], task["estimator"], task["objective"], task["seed"],
+                       task["max_evals"], task["options"], task["physical_only"])
+    except EstimatorFault as e:
+        # one estimator's broken contract ends its run, not the experiment (session 29's probe: the
+        # first faulty run stopped every other estimator's, and --resume stopped at it again); the
+        # row says so, and `run` ends with exit 1 naming it
+        if task.get("impact_columns"):
+            row.update({k: task[k] for k in IMPACT_KEYS})
+        row.update(objective=task["objective"], success=False, usable=False, message=f"{FAULT}: {e}")
+        return row
+    r = fit.result
     if task.get("impact_columns"):
         row.update({k: task[k] for k in IMPACT_KEYS})
         row.update(impact_cross.outcome_columns(fit, truth_case if task["truth_tire_model"] else None,
