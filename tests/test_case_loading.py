@@ -491,6 +491,16 @@ def test_many_bad_rows_are_capped(tmp_path):
 
 # --------------------------------------------------------------------------- all problems at once
 
+def test_a_misspelt_impact_model_is_one_problem_not_its_parameters_again(tmp_path):
+    """Probe (session 29): `model = "ishikwa"` gave the right "did you mean 'ishikawa'" and then "the
+    case offers no parameter named 'e_n'" (and e_t, under [parameters], [priors], [truth]): the
+    same mistake said again. Now the model's typo alone."""
+    path = variant(tmp_path, ("[impact]", '[impact]\nmodel = "ishikwa"'))
+    problems = problems_of(path)
+    assert [p.key for p in problems] == ["impact.model"], problems
+    assert "did you mean 'ishikawa'" in problems[0].message
+
+
 @pytest.mark.parametrize("value", ['"x"', "nan"])
 def test_a_refused_truth_value_is_one_problem_not_its_placeholder_again(tmp_path, value):
     """Probe (session 29): `"A.friction" = "x"` under [truth] was followed by "must be a finite

@@ -426,8 +426,9 @@ def _check_parameter_names(w: Walker, d: dict, offered: dict | None, uncertain: 
     ``offered`` is None when the names cannot be known (a vehicle without a
     usable id); the names are then not checked, to avoid follow-on messages.
     """
-    def unverifiable(name: str) -> bool:
-        return offered is None or name.split(".", 1)[0] in uncertain and "." in name
+    def unverifiable(name: str) -> bool:   # (a bare name is an impact model's: not again after a model's typo)
+        return offered is None or name.split(".", 1)[0] in uncertain and "." in name or (
+            "." not in name and not w.clean("impact.model"))
 
     params = d["parameters"]
     for name in params:
