@@ -164,7 +164,9 @@ def run_lines(out: Path) -> tuple[list[str], list[str]]:
     lines.append(f"  plots in {out}/plots/: {', '.join(plots) or 'none'}")
     from workbench.studies.experiment import FAULT
 
-    faults = runs[runs["message"].fillna("").astype(str).str.startswith(FAULT)] if "message" in runs else runs[:0]
+    if not {"message", "estimator"} <= set(runs.columns):
+        return lines, []
+    faults = runs[runs["message"].fillna("").astype(str).str.startswith(FAULT)]
     warns = [f"workbench run: error: {len(g)} run(s) of estimator {name!r} ended in a fault of the plugin (kept in runs.csv, not usable; "
              f"--resume keeps them, --force runs them again): {g['message'].iloc[0][len(FAULT) + 2:]}"
              for name, g in faults.groupby("estimator")]
