@@ -666,7 +666,8 @@ def test_a_faulty_estimator_in_run_ends_its_own_runs_not_the_experiment(monkeypa
     """Probe (session 29): an experiment with a rogue estimator listed first wrote only the header of
     runs.csv: its first fault ended the run, box_complex never ran, and --resume stopped at it again.
     Now a broken contract (EstimatorFault) ends that run alone: its row says the fault and is not
-    usable, box_complex's rows are made as ever, and `run` ends with exit 1 naming the estimator."""
+    usable, box_complex's rows are made as ever, and `run` ends with exit 1 naming the estimator;
+    a --resume makes the faulty runs again."""
     import pandas as pd
     from pathlib import Path
 
@@ -691,3 +692,13 @@ def test_a_faulty_estimator_in_run_ends_its_own_runs_not_the_experiment(monkeypa
     rogue = runs[runs.estimator == "rogue"]
     assert (~rogue.usable.astype(bool)).all() and rogue.message.str.startswith("estimator fault").all()
     assert runs[runs.estimator == "box_complex"].usable.astype(bool).all()
+    # the plugin mended (here: the name given to a working estimator), --resume makes the faulty runs
+    # again, and only those: box_complex's rows stay byte for byte, no fault row is left
+    kept = [line for line in (out / "runs.csv").read_text().splitlines() if ",box_complex," in line]
+    monkeypatch.setattr(registry, "load", lambda kind, name: original_load(kind, "scipy.nelder_mead")
+                        if name == "rogue" else original_load(kind, name))
+    assert main(["run", str(exp), "--out", str(out), "--no-progress", "--no-plots", "--workers", "1", "--resume"]) == 0
+    runs = pd.read_csv(out / "runs.csv")
+    assert sorted(runs.estimator) == ["box_complex", "box_complex", "rogue", "rogue"]
+    assert not runs.message.fillna("").str.startswith("estimator fault").any()
+    assert [line for line in (out / "runs.csv").read_text().splitlines() if ",box_complex," in line] == kept

@@ -167,8 +167,8 @@ def run_lines(out: Path) -> tuple[list[str], list[str]]:
     if not {"message", "estimator"} <= set(runs.columns):
         return lines, []
     faults = runs[runs["message"].fillna("").astype(str).str.startswith(FAULT)]
-    warns = [f"workbench run: error: {len(g)} run(s) of estimator {name!r} ended in a fault of the plugin (kept in runs.csv, not usable; "
-             f"--resume keeps them, --force runs them again): {g['message'].iloc[0][len(FAULT) + 2:]}"
+    warns = [f"workbench run: error: {len(g)} run(s) of estimator {name!r} ended in a fault of the plugin (in runs.csv, not usable; "
+             f"--resume runs them again, after the plugin is mended): {g['message'].iloc[0][len(FAULT) + 2:]}"
              for name, g in faults.groupby("estimator")]
     return lines, warns
 

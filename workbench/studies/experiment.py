@@ -499,6 +499,22 @@ def read_done(runs_csv: Path, columns: list[str], keys: set[tuple] | None = None
 LARGE_RUN_COUNT = 10_000
 
 
+def drop_fault_rows(runs_csv: Path, columns: list[str]) -> set[tuple]:
+    """The rows of runs that ended in an estimator's fault (FAULT), taken out of runs.csv (rewritten
+    whole, atomically) so that a resume runs them again, after the plugin was mended; their keys."""
+    with open(runs_csv, encoding="utf-8", newline="") as fh:
+        rows = list(csv.reader(fh))
+    k = columns.index("message")
+    keep = [r for r in rows[1:] if not (len(r) > k and r[k].startswith(FAULT))]
+    if len(keep) == len(rows) - 1:
+        return set()
+    dropped = {task_key(dict(zip(columns, r))) for r in rows[1:] if len(r) > k and r[k].startswith(FAULT)}
+    buf = _io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerows([rows[0]] + keep)
+    io.write_text(runs_csv, buf.getvalue())
+    return dropped
+
+
 def run_experiment(path: str | Path, out: str | Path | None = None, *, resume: bool = False, workers: int = 1,
                    executor: str = "local", scheduler: str | None = None, progress: bool = True,
                    security: str | None = None, force: bool = False, plots: bool = True) -> Path:
@@ -532,6 +548,8 @@ def _run_locked(exp: Experiment, out_dir: Path, resume: bool, workers: int, exec
 
     check_and_record(out_dir, "run", exp.row_settings(), exp.cases, exp.path.parent, rows=bool(done), key="--resume",
                      growth=Experiment.GROWTH)
+    if done:
+        done -= drop_fault_rows(runs_csv, columns)
     todo = [t for t in tasks if task_key(t) not in done]
     if len(todo) > LARGE_RUN_COUNT:   # (120,000 runs started at once; with --no-progress nothing said how many)
         from workbench.errors import warn
