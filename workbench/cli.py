@@ -77,9 +77,9 @@ def _cmd_run(args) -> int:
     out = run_experiment(args.experiment, args.out, resume=args.resume, workers=args.workers,
                          executor=args.executor, scheduler=args.scheduler, progress=not args.no_progress,
                          security=args.security, force=args.force, plots=not args.no_plots)
-    lines, warns = summary.run_lines(out)
-    _print_summary((lines, warns))
-    return 1 if warns and any("ended in a fault of the plugin" in w for w in warns) else 0
+    lines, faults = summary.run_lines(out)   # its only warnings: runs that ended in an estimator's fault
+    _print_summary((lines, faults))
+    return 1 if faults else 0
 
 
 def _cmd_tire_curves(args) -> int:

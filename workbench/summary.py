@@ -149,7 +149,8 @@ def diagnose_lines(out: Path) -> tuple[list[str], list[str]]:
 
 
 def run_lines(out: Path) -> tuple[list[str], list[str]]:
-    """How many runs the table holds (and how many succeeded); where the tables and plots are."""
+    """How many runs the table holds (and how many succeeded); where the tables and plots are; and,
+    as the warnings, one line per estimator whose runs ended in a fault of the plugin (exit 1)."""
     import pandas as pd
 
     out = Path(out)

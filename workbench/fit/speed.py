@@ -149,7 +149,7 @@ def profile(problem: CaseProblem, name: str, fit: BestFit, *, step: float | None
     nfev = 0
     chi2_min = fit.chi2
     # the search's other valleys that reach the band: each its own point, and a start of every refit
-    near = [(c, xb) for c, xb in getattr(fit, "basins", ()) if c - fit.chi2 <= stop_delta]
+    near = [(c, xb) for c, xb in fit.basins if c - fit.chi2 <= stop_delta]
     basin_frees = tuple(np.delete(xb, j) for _, xb in near)
     for c, xb in near:
         if float(xb[j]) not in points or c < points[float(xb[j])][0]:
