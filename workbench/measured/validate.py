@@ -104,7 +104,7 @@ def load_config(path: str | Path) -> dict:
     if d["estimator"] not in registry.names("estimators"):
         problems.append(Problem(file, "estimator", f"unknown estimator {d['estimator']!r}"
                                 + registry.suggest(d["estimator"], registry.names("estimators"))))
-    cases, seen = [], []
+    cases, names, stems = [], {}, {}
     for i, rel in enumerate(d["cases"]):
         p = (path.parent / rel).resolve()
         try:
@@ -122,12 +122,11 @@ def load_config(path: str | Path) -> dict:
             problems.append(Problem(file, f"cases[{i}]", f"{rel} is listed twice (the same file as {same})"))
         # the tables' `case` column and the tyre-envelope row go by the case's name, the task files
         # by the file's stem: two cases sharing either would be merged or overwrite each other
-        for key, value in (("name", case.name), ("file name", p.stem)):
-            other = next((q for q, n, s in seen if (n if key == "name" else s) == value), None)
-            if same is None and other is not None:
-                problems.append(Problem(file, f"cases[{i}]", f"{rel} has the same {key} {value!r} as {other}: the "
-                                        "validation's rows and task files are keyed by both; rename one"))
-        seen.append((str(p), case.name, p.stem))
+        for key, value, taken in (("name", case.name, names), ("file name", p.stem, stems)):
+            if same is None and value in taken:
+                problems.append(Problem(file, f"cases[{i}]", f"{rel} has the same {key} {value!r} as {taken[value]}: "
+                                        "the validation's rows and task files are keyed by both; rename one"))
+            taken.setdefault(value, str(p))
         cases.append(str(p))
     if problems:
         raise InputError(problems)
