@@ -195,6 +195,23 @@ def test_estimator_summary_runtimes_to_targets(tables):
     assert r["success_rate"] == pytest.approx(0.5, rel=REL)                     # seeds 0 and 2
 
 
+def test_a_run_ended_by_an_estimators_fault_is_left_out_of_the_targets(runs):
+    """Review (session 29): a row of a run an estimator's fault ended (no fun, nfev, history; usable
+    false) lowered the fraction reaching each target but was charged no evaluations in aRT. The
+    reference: the same table without that row."""
+    sel = (runs["estimator"] == HAND["estimator"]) & (runs["seed"] == 0) & (runs["case"] == HAND["case"]) \
+        & (runs["tire_model"] == HAND["tire_model"]) & (runs["truth_tire_model"] == HAND["truth_tire_model"])
+    fault = runs[sel].iloc[[0]].copy()
+    fault[["fun", "nfev", "history"]] = [math.nan, math.nan, ""]
+    fault["seed"], fault["usable"], fault["message"] = 99, False, "estimator fault: made up"
+    plain = _one(report_tables.estimator_summary_table(runs), **HAND)
+    with_fault = _one(report_tables.estimator_summary_table(pd.concat([runs, fault], ignore_index=True)), **HAND)
+    for col in plain.index:
+        if col.startswith(("fraction_reached", "art_nfev", "median_nfev_to")):
+            assert with_fault[col] == pytest.approx(plain[col], rel=REL, nan_ok=True), col
+    assert with_fault["n_runs"] == plain["n_runs"] + 1
+
+
 def test_targets_keyword(runs):
     t = report_tables.estimator_summary_table(runs, targets=(0.5,))
     assert "median_nfev_to_fun_le_5e-01" in t and "median_nfev_to_fun_le_1e-02" not in t

@@ -449,7 +449,10 @@ def estimator_summary_table(runs: pd.DataFrame, targets: Sequence[float] = DEFAU
             row["n_unusable"] = int((g["usable"] == 0.0).sum())
         traces = [run_trace(r) for _, r in g.iterrows()]
         row["n_runs_with_history"] = sum(t[2] for t in traces)
-        spent = np.array([float(n[-1]) if len(n) else math.nan for n, _, _ in traces])   # each run's evaluations
+        # a run with no evaluation on record (an estimator's fault ended it: no fun, nfev, history)
+        # is neither a run that missed a target nor one that spent nothing: left out of both
+        traces = [t for t in traces if len(t[0])]
+        spent = np.array([float(n[-1]) for n, _, _ in traces])   # each run's evaluations
         for t in targets:
             hits = np.array([evals_to_target(n, b, t) for n, b, _ in traces])
             reached = hits[~np.isnan(hits)]
