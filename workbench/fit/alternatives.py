@@ -40,6 +40,7 @@ says which file differs). The reported interval is the hull of the union;
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -113,7 +114,6 @@ def reconstruct_with_alternatives(case: Case, tires: list[str], estimator: str, 
     import time
 
     from workbench.fit.objective import penalised
-    from workbench.fit.search import BestFit
     from workbench.fit.speed import LEVELS, REPROFILE_GAIN, REPROFILE_ROUNDS, SpeedResult, check_usable, profile
 
     t0 = time.perf_counter()
@@ -156,9 +156,8 @@ def reconstruct_with_alternatives(case: Case, tires: list[str], estimator: str, 
         for k, pr in enumerate(profiles):
             for p in (pr or {}).values():
                 if p.chi2_min < fits[k].chi2 - REPROFILE_GAIN:
-                    fits[k] = BestFit(x=p.x_min, chi2=p.chi2_min, nfev=fits[k].nfev + p.nfev,
-                                      estimator=fits[k].estimator, basins=fits[k].basins,
-                                      message=fits[k].message + f"; improved by the profile of {p.name}")
+                    fits[k] = dataclasses.replace(fits[k], x=p.x_min, chi2=p.chi2_min, nfev=fits[k].nfev + p.nfev,
+                                                  message=fits[k].message + f"; improved by the profile of {p.name}")
                     improved = True
         if not improved:
             break

@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import math
 import time
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -394,8 +395,8 @@ def reconstruct_speeds(case: Case, tire: str | list[str] = "gim", estimator: str
                 f"({time.perf_counter() - t0:.0f} s)")
             if p.chi2_min < fit.chi2 - 1e-6:   # the profile found a better point: it is the best fit now
                 improved = improved or p.chi2_min < fit.chi2 - REPROFILE_GAIN
-                fit = BestFit(x=p.x_min, chi2=p.chi2_min, nfev=fit.nfev + p.nfev, estimator=fit.estimator,
-                              message=fit.message + f"; improved by the profile of {name}", basins=fit.basins)
+                fit = dataclasses.replace(fit, x=p.x_min, chi2=p.chi2_min, nfev=fit.nfev + p.nfev,
+                                          message=fit.message + f"; improved by the profile of {name}")
         if not improved:
             break
     unsettled = improved

@@ -356,8 +356,8 @@ def run_one(task: dict) -> dict:
     top = max(first, key=lambda c: c["delta_bic"], default=None)
     return {"scenario": Path(task["scenario"]).stem, "mismatch": m["label"], "kind": j["kind"],
             "effect": j.get("name", ""), "seed": task["seed"], "max_evals": task["max_evals"], "verdict": data["residual_verdict"],
-            "kept": ";".join(n + (f" on {s['vehicle']}" if s.get("vehicle") else "")
-                             for n, s in zip(kept, data["selected"])), "base_model_change": chosen["change"] if chosen else "",
+            "kept": ";".join(s["effect"] + (f" on {s['vehicle']}" if s.get("vehicle") else "")
+                             for s in data["selected"]), "base_model_change": chosen["change"] if chosen else "",
             "rms_before_m": data["before"]["rms_position_m"], "rms_after_m": after, "noise_rms_m": noise,
             "outcome": outcome, "delta_bic_kept": ";".join(f"{s['delta_bic']:.1f}" for s in data["selected"]),
             "best_candidate": top["effect"] if top else "", "best_delta_bic": f"{top['delta_bic']:.1f}" if top else "",

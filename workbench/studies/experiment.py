@@ -366,6 +366,8 @@ def run_one(task: dict) -> dict:
     from estimators import EstimatorFault
 
     row = {k: task[k] for k in KEY_COLUMNS}
+    if task.get("impact_columns"):
+        row.update({k: task[k] for k in IMPACT_KEYS})
     try:
         fit = fit_case(case, task["tire_model"], task["estimator"], task["objective"], task["seed"],
                        task["max_evals"], task["options"], task["physical_only"])
@@ -373,13 +375,10 @@ def run_one(task: dict) -> dict:
         # one estimator's broken contract ends its run, not the experiment (session 29's probe: the
         # first faulty run stopped every other estimator's, and --resume stopped at it again); the
         # row says so, and `run` ends with exit 1 naming it
-        if task.get("impact_columns"):
-            row.update({k: task[k] for k in IMPACT_KEYS})
-        row.update(objective=task["objective"], success=False, usable=False, message=f"{FAULT}: {e}")
+        row.update(success=False, usable=False, message=f"{FAULT}: {e}")
         return row
     r = fit.result
     if task.get("impact_columns"):
-        row.update({k: task[k] for k in IMPACT_KEYS})
         row.update(impact_cross.outcome_columns(fit, truth_case if task["truth_tire_model"] else None,
                                                 task["truth_tire_model"]))
     row["objective"] = fit.problem.objective_name
