@@ -500,7 +500,7 @@ def test_speed_json_says_whether_an_interval_can_be_relied_on(monkeypatch):
                             low={"68": 39.0, "95": 38.0, "95s": None}, high={"68": 41.0, "95": 42.0, "95s": None},
                             low_at_bound={"68": False, "95": False, "95s": None},
                             high_at_bound={"68": False, "95": False, "95s": None},
-                            bounds=(5.0, 100.0), jagged=jagged, scale=1.0)
+                            bounds=(5.0, 100.0), jagged=jagged, scale=max(1.0, chi2 / 5), scale_chi2=chi2)
 
     def out(chi2, jagged=False, unsettled=False):
         fit = BestFit(x=np.array([40.0]), chi2=chi2, nfev=0, estimator="test", message="")
@@ -510,7 +510,9 @@ def test_speed_json_says_whether_an_interval_can_be_relied_on(monkeypatch):
         return res.as_dict()
     good = out(4.0)
     assert good["settled"] and good["speeds"]["A.speed_kmh"]["reliable_95"]
-    assert good["speeds"]["A.speed_kmh"]["scale_of_chi2"] == pytest.approx(5.0)
+    # the fit's own chi2, 4 for 5 dof (review, session 29: `scale * dof` gave 5, the dof, where the
+    # scale is clamped at 1)
+    assert good["speeds"]["A.speed_kmh"]["scale_of_chi2"] == pytest.approx(4.0)
     assert not out(4.0, jagged=True)["speeds"]["A.speed_kmh"]["reliable_95"]
     unsettled = out(4.0, unsettled=True)
     assert not unsettled["settled"] and not unsettled["speeds"]["A.speed_kmh"]["reliable_95"]

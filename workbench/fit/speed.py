@@ -83,6 +83,9 @@ class SpeedProfile:
     x_min: np.ndarray | None = None
 
     scale: float | None = None
+    #: the chi2 of the fit the profile was walked from, whose scale ``scale`` is (clamped at 1: the
+    #: scale alone cannot give it back; ``scale * dof`` reported the dof where chi2 < dof)
+    scale_chi2: float | None = None
     #: the profile still falls by more than ``jag_tol`` somewhere walking away from its minimum
     #: after the neighbour restarts: refits ended in different local minima, the interval is rough
     jagged: bool = False
@@ -239,7 +242,8 @@ def profile(problem: CaseProblem, name: str, fit: BestFit, *, step: float | None
     x_min = np.insert(np.asarray(points[estimate][1], dtype=float), j, estimate)
     return SpeedProfile(name=name, vehicle=vehicle, estimate=estimate, chi2_min=chi2_min, low=low, high=high,
                         low_at_bound=low_b, high_at_bound=high_b, bounds=(float(lo_b), float(hi_b)), grid=grid,
-                        nfev=nfev, scale=scale, x_min=x_min, jagged=jagged)
+                        nfev=nfev, scale=scale, scale_chi2=fit.chi2 if scale is not None else None, x_min=x_min,
+                        jagged=jagged)
 
 
 def hull(values: np.ndarray, delta: np.ndarray, thr: float) -> tuple[float | None, float | None, bool, bool]:
@@ -341,7 +345,7 @@ class SpeedResult:
             d["reliable_95"] = bool(p.determined("95") and not p.jagged and not self.unsettled
                                     and self.model_adequate)
             dof = self.n_residuals - self.n_parameters
-            d["scale_of_chi2"] = None if p.scale is None or dof <= 0 else p.scale * dof   # the fit it was walked from
+            d["scale_of_chi2"] = p.scale_chi2   # the fit it was walked from
             out["speeds"][name] = d
         out["settled"] = not self.unsettled
         return out
