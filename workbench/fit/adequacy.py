@@ -40,6 +40,17 @@ def inadequacy_warning(chi2: float, n_residuals: int, n_parameters: int,
             f"{consequence}")
 
 
+def fit_adequacy_warnings(chi2: float, n_residuals: int, n_parameters: int, consequence: str) -> list[str]:
+    """What `speed` and `posterior` say of a best fit before its intervals: no degrees of freedom
+    left (chi2 then tests nothing), or :func:`inadequacy_warning` (saying ``consequence``)."""
+    out = []
+    if n_residuals - n_parameters <= 0:   # session 28's probe: RICSAC-7, 12 parameters for 12 residuals
+        out.append(f"{n_parameters} parameters for {n_residuals} residuals (priors counted): no degrees of "
+                   "freedom are left, so chi2 cannot test the model and the intervals rest on the priors")
+    bad = inadequacy_warning(chi2, n_residuals, n_parameters, consequence)
+    return out + ([bad] if bad else [])
+
+
 def bound_warnings(names, x, bounds, case=None) -> list[str]:
     """One warning per parameter of the fit ``x`` within 1e-6 of its range from a bound. With
     ``case``, a bound that is the parameter's physical limit (a slip of 0, a friction of 0) is

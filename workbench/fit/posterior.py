@@ -440,7 +440,7 @@ def sample(problem: CaseProblem, *, walkers: int | None = None, steps: int = STE
 
 def posterior_warnings(res: PosteriorResult) -> list[str]:
     """What a reader must know before trusting the intervals: convergence and model adequacy."""
-    from workbench.fit.adequacy import inadequacy_warning
+    from workbench.fit.adequacy import fit_adequacy_warnings
 
     out = []
     alts = res.problem.case.alternatives
@@ -475,13 +475,8 @@ def posterior_warnings(res: PosteriorResult) -> list[str]:
     if not 0.15 <= acc <= 0.6:
         out.append(f"mean acceptance fraction {acc:.2f} is outside 0.15-0.6: the ensemble is stuck or the "
                    "posterior is badly scaled")
-    n_res, k = res.problem.n_residuals, len(res.names)
-    if n_res - k <= 0:   # as `speed` says it (session 28's probe: RICSAC-7, 12 parameters for 12 residuals)
-        out.append(f"{k} parameters for {n_res} residuals (priors counted): no degrees of freedom are left, so "
-                   "chi2 cannot test the model and the intervals rest on the priors")
-    bad = inadequacy_warning(res.fit.chi2, n_res, k, "the credible intervals are too narrow by an unknown factor")
-    if bad:
-        out.append(bad)
+    out += fit_adequacy_warnings(res.fit.chi2, res.problem.n_residuals, len(res.names),
+                                 "the credible intervals are too narrow by an unknown factor")
     from workbench.fit.adequacy import answer_warnings, bound_warnings   # of the best fit the chain starts from
 
     out += [f"the best fit: {w}" for w in answer_warnings(res.problem, res.fit.x)]

@@ -491,15 +491,9 @@ def fit_warnings(res: SpeedResult) -> list[str]:
     """Model adequacy (chi2_min against the residuals' count and the degrees of freedom), the
     best fit's parameters that sit on a bound of their range (workbench.fit.adequacy), and a
     fitted impact centre off the cars' outlines (plausibility.geometry_warnings)."""
-    from workbench.fit.adequacy import bound_warnings, inadequacy_warning
+    from workbench.fit.adequacy import bound_warnings, fit_adequacy_warnings
 
-    out = []
-    if res.n_residuals - res.n_parameters <= 0:
-        out.append(f"{res.n_parameters} parameters for {res.n_residuals} residuals (priors counted): no degrees "
-                   "of freedom are left, so chi2 cannot test the model and the intervals rest on the priors")
-    bad = inadequacy_warning(res.chi2_min, res.n_residuals, res.n_parameters, "the intervals are too narrow")
-    if bad:
-        out.append(bad)
+    out = fit_adequacy_warnings(res.chi2_min, res.n_residuals, res.n_parameters, "the intervals are too narrow")
     if getattr(res, "unsettled", False):
         out.append(f"the profiles kept finding better fits than the best one ({REPROFILE_ROUNDS} rounds, each walked "
                    "again from the better point): the chi-square surface is rough and no minimum settled, so the "

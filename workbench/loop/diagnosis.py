@@ -454,7 +454,7 @@ def diagnose(case_path: str, tire: str = "gim", estimator: str = "box_complex", 
     d = diagnose_case(case, tire, estimator, seed, max_evals, candidates=candidates, log=log, evidence=evidence)
     data = d.to_json()
     # before: the case's own model, as diagnosis.json's `before` (a changed base is the final fit's)
-    fig_b = residual_figure(d.original_base or d.base, f"{case.name}: base model fit")
+    fig_b = residual_figure(d.case_fit, f"{case.name}: base model fit")
     change = (d.base_model.get("chosen") or {}).get("change") if d.final is d.base else None
     fig_a = residual_figure(d.final, f"{case.name}: after the diagnosis ({d.final.label}"
                             + (f", {change}" if change else "") + ")")

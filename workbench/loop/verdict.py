@@ -74,6 +74,12 @@ class Diagnosis:
     #: the candidates were restricted (``--candidates``)
     restricted: bool = False
 
+    @property
+    def case_fit(self) -> ModelFit:
+        """The fit of the case's own model (``before``): the base fit itself when no base-model
+        change was written into it."""
+        return self.original_base or self.base
+
     def to_json(self) -> dict:
         first = self.rounds[0] if self.rounds else []
         sel = []
@@ -96,12 +102,12 @@ class Diagnosis:
         return {
             "case": self.case.name, "tire_model": self.tire, "estimator": self.estimator, "seed": self.seed,
             "provenance": io.provenance(self.case.sha256),
-            "before": fit_summary(self.original_base or self.base),
+            "before": fit_summary(self.case_fit),
             "base_model": self.base_model,
             "candidates": [candidate_json(c) for c in sorted(first, key=rank_key)],
             "selected": sel,
             "suggestions": self.suggestions,
-            "residual_location": {"before": residual_location(self.original_base or self.base),
+            "residual_location": {"before": residual_location(self.case_fit),
                                   "after": residual_location(self.final)},
             "after": fit_summary(self.final),
             "residual_verdict": self.verdict,
@@ -115,7 +121,7 @@ class Diagnosis:
             "delta_bic_threshold": self.threshold,
             "chi2_level": CHI2_LEVEL,
             "rounds": [[candidate_json(c) for c in sorted(rd, key=rank_key)] for rd in self.rounds],
-            "residual_structure": residual_structure(self.original_base or self.base),
+            "residual_structure": residual_structure(self.case_fit),
             "evidence": {"rule": "delta-BIC = BIC(without) - BIC(with), BIC = chi2_eff + k ln n_eff: each "
                                  "tracked channel (a vehicle's position, the (x, y) residual as one 2-vector, or its "
                                  "yaw) counted with its effective sample size n (1 - rho) / (1 + rho), rho its "
