@@ -605,11 +605,10 @@ def test_a_truth_outside_its_bounds_warns(tmp_path):
 def test_a_dimensionless_parameter_prints_no_unit_1():
     """Probe (session 29): "5 is outside the valid range [1.0, 4.0] 1" and "3 1 is outside the
     plausible range": a dimensionless parameter's unit "1" was printed as if it were one."""
-    from workbench.cases import plausibility
-    from workbench.params import ParamSpec
+    from workbench.params import ParamSpec, unit_suffix
 
     spec = ParamSpec("wheel", "1", 1.0, (1.0, 4.0), "which wheel")
     assert spec.check(5) == "5 is outside the valid range [1, 4]"
     assert ParamSpec("cd_area", "m^2", 0.7, (0.0, 3.0), "drag area").check(5.0) == \
         "5.0 is outside the valid range [0, 3] m^2"
-    assert plausibility._u("1") == "" and plausibility._u("m") == " m"
+    assert unit_suffix("1") == "" and unit_suffix("") == "" and unit_suffix("m") == " m"   # the one rule, both users

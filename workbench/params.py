@@ -40,11 +40,15 @@ class ParamSpec:
             return f"must be finite, not {value!r}"
         lo, hi = self.bounds
         if not lo <= value <= hi:
-            unit = "" if self.unit in ("", "1") else f" {self.unit}"   # "1": dimensionless, no unit to print
-            return f"{value!r} is outside the valid range [{lo:g}, {hi:g}]{unit}"
+            return f"{value!r} is outside the valid range [{lo:g}, {hi:g}]{unit_suffix(self.unit)}"
         if self.whole and not float(value).is_integer():   # (2.5 was rounded to a wheel without a word)
             return f"must be a whole number from {lo:g} to {hi:g} (a category, not a quantity), not {value!r}"
         return None
+
+
+def unit_suffix(unit: str | None) -> str:
+    """A unit as printed after a number: " m", or nothing for "" and "1" (dimensionless)."""
+    return f" {unit}" if unit and unit != "1" else ""
 
 
 def param_table(specs: tuple[ParamSpec, ...]) -> str:

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .addressing import DEG, IMPACT_NAMES, KMH, TIME_OFFSET, VEHICLE_NAMES, si_factor, unit_of
+from ..params import unit_suffix
 
 #: at most this many integration steps per run (t_max/dt): 20 s at dt = 0.01 s is 2,000;
 #: 50,000 keeps the samples of a population of 100 candidates under 500 MB
@@ -55,26 +56,22 @@ class Quantity:
         if not math.isfinite(si):
             return f"must be a finite number, not {si / factor!r}"
         lo, hi = self.hard
-        v, limit = si / factor, f"{_interval(self.hard, factor, self.positive)}{_u(unit or self.unit)}"
+        v, limit = si / factor, f"{_interval(self.hard, factor, self.positive)}{unit_suffix(unit or self.unit)}"
         if si <= 0 and (self.positive or lo > 0):
             return f"must be positive, not {v!r} (physical limit {limit}: {self.meaning})"
         if si < 0 and lo == 0:
             return f"must not be negative, not {v!r} (physical limit {limit}: {self.meaning})"
         if (si <= lo if self.positive else si < lo) or si > hi:
             return (f"{si / factor:g} is outside the physical limit "
-                    f"{_interval(self.hard, factor, self.positive)}{_u(unit or self.unit)} ({self.meaning})")
+                    f"{_interval(self.hard, factor, self.positive)}{unit_suffix(unit or self.unit)} ({self.meaning})")
         return None
 
     def implausible(self, si: float, factor: float = 1.0, unit: str | None = None) -> str | None:
         lo, hi = self.plausible
         if math.isfinite(si) and not lo <= si <= hi:
-            return (f"{si / factor:g}{_u(unit or self.unit)} is outside the plausible range "
-                    f"{_interval(self.plausible, factor)}{_u(unit or self.unit)} ({self.meaning})")
+            return (f"{si / factor:g}{unit_suffix(unit or self.unit)} is outside the plausible range "
+                    f"{_interval(self.plausible, factor)}{unit_suffix(unit or self.unit)} ({self.meaning})")
         return None
-
-
-def _u(unit: str) -> str:
-    return f" {unit}" if unit and unit != "1" else ""   # "1": a dimensionless parameter's unit
 
 
 def _interval(r, factor=1.0, open_low=False) -> str:
@@ -542,7 +539,7 @@ def warnings(case, values: dict[str, float], *, dt: float | None = None) -> list
             msg = spec.implausible(value * factor, factor, unit)
         else:
             lo, hi = spec.plausible if getattr(spec, "plausible", None) else spec.bounds
-            msg = None if lo <= value <= hi else f"{value:g}{_u(unit)} is outside the plausible range [{lo:g}, {hi:g}]"
+            msg = None if lo <= value <= hi else f"{value:g}{unit_suffix(unit)} is outside the plausible range [{lo:g}, {hi:g}]"
         if msg:
             out.append(f"{name}: {msg}")
     for v in case.vehicles:
