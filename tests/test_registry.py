@@ -184,3 +184,60 @@ def test_a_tyre_force_that_is_not_finite_or_does_not_oppose_the_slip_is_refused(
     with pytest.raises(InputError, match=r"does not oppose the slip at s = 0.2, tan_a = -1"):
         registry.load("tire_models", "fwd")
     assert registry.load("tire_models", "gim").name == "gim"
+
+
+def test_an_effects_pack_and_requires_are_checked(fake_group, monkeypatch, tmp_path):
+    """Session 30: an effect's ``pack``, ``n_packed`` and ``requires`` were not checked at load. A
+    misspelt ``requires`` met an AttributeError inside a command, and a pack that returns another
+    number of values than its ``n_packed`` a reshape ValueError (exit 1) at the first evaluation.
+    Now the first three are refused at load with the rule they break, and a pack's wrong output is an
+    InputError naming the plugin (checked on the real road_grade with its pack replaced)."""
+    import dataclasses
+    import sys
+    import types
+
+    import numpy as np
+
+    from workbench.cases.case import load_case
+    from workbench.physics.model import CaseModel
+
+    grade = registry.load("effects", "road_grade")
+    mod = types.ModuleType("probe_packs_xyz")
+    mod.NOPACK = dataclasses.replace(grade, name="nopack", pack=None)
+    mod.NEGATIVE = dataclasses.replace(grade, name="negative", n_packed=-1)
+    mod.MISSPELT = dataclasses.replace(grade, name="misspelt", requires=("cg_hieght",))
+    mod.CRUSHED = dataclasses.replace(registry.load("impact_models", "crash3"), name="crushed", requires=("crash",))
+    monkeypatch.setitem(sys.modules, "probe_packs_xyz", mod)
+    g = "workbench.effects"
+    fake_group([EntryPoint(n, f"probe_packs_xyz:{n.upper()}", g) for n in ("nopack", "negative", "misspelt")]
+               + [EntryPoint("crushed", "probe_packs_xyz:CRUSHED", "workbench.impact_models")])
+    with pytest.raises(InputError, match="its requires names 'crash', which is no vehicle attribute; did you mean 'crush'"):
+        registry.load("impact_models", "crushed")
+    for name, rule in (("nopack", "its pack is not a function pack(values, vehicle, gravity)"),
+                       ("negative", "its n_packed is not a whole number >= 0"),
+                       ("misspelt", "its requires names 'cg_hieght', which is no vehicle attribute; did you "
+                                    "mean 'cg_height'?")):
+        with pytest.raises(InputError, match="breaks the plugin contract") as exc:
+            registry.load("effects", name)
+        assert rule in str(exc.value), exc.value
+    monkeypatch.undo()
+    registry._registered.cache_clear()
+    registry.load.cache_clear()
+
+    from pathlib import Path
+
+    case_file = Path(__file__).resolve().parents[1] / "experiments" / "cases" / "diagnosis" / "intersection-spin.toml"
+    (tmp_path / "case.toml").write_text(case_file.read_text() + '\n[[effects]]\nname = "road_grade"\ngrade_percent = 4.0\n')
+    model = CaseModel(load_case(tmp_path / "case.toml"))   # the spin case names no other file
+    effect, cols = model.effects[0]
+    v = model.value_matrix(model.x0[None].repeat(3, axis=0))
+    assert model.effect_params(v).shape == (2 * 3, model.packed_width)      # the real pack: accepted
+    short = dataclasses.replace(effect, pack=lambda values, vehicle, gravity: np.zeros((3, effect.n_packed - 1)))
+    model.effects[0] = (short, cols)
+    with pytest.raises(InputError, match=r"effect plugin 'road_grade': its pack returned \d+ values for 3 "
+                                         r"candidates, not n_packed = \d+ per candidate \(vehicle A\)"):
+        model.effect_params(v)
+    nan = dataclasses.replace(effect, pack=lambda values, vehicle, gravity: np.full((3, effect.n_packed), np.nan))
+    model.effects[0] = (nan, cols)
+    with pytest.raises(InputError, match="non-finite values for parameters inside their declared ranges"):
+        model.effect_params(v)

@@ -75,7 +75,10 @@ CONTRACT = {
     "estimators": {"minimize": (callable, "a method minimize(problem, max_evals, seed, **options)"),
                    "options": (_specs, "a tuple of workbench.params.ParamSpec (its options)")},
     "effects": {"hook": (_compiled, "a @numba.njit hook(phase, t, st, ctx, p, off)"),
-                "params": (_specs, "a tuple of workbench.params.ParamSpec")},
+                "params": (_specs, "a tuple of workbench.params.ParamSpec"),
+                "pack": (callable, "a function pack(values, vehicle, gravity) returning an (N, n_packed) array"),
+                "n_packed": (lambda n: isinstance(n, int) and not isinstance(n, bool) and n >= 0,
+                             "a whole number >= 0 (the SI values pack returns per candidate)")},
     "impact_models": {"kernel": (_compiled, "a @numba.njit batched kernel"),
                       "params": (_specs, "a tuple of workbench.params.ParamSpec")},
 }
@@ -97,6 +100,20 @@ def _hook_signature_problems(hook) -> list[str]:
     if wrong:
         return [f"its hook is compiled for {wrong[0]}, not workbench.effects.HOOK_SIG {HOOK_SIG}"]
     return []
+
+
+def _requires_problems(requires) -> list[str]:
+    """``requires`` must name attributes a case's vehicle has (workbench.cases.case.Vehicle): a
+    misspelt one was met only as an AttributeError inside a command (exit 1)."""
+    import dataclasses
+
+    from workbench.cases.case import Vehicle
+
+    if not (isinstance(requires, (tuple, list)) and all(isinstance(a, str) for a in requires)):
+        return [f"its requires is not a tuple of vehicle attribute names: {requires!r}"]
+    known = [f.name for f in dataclasses.fields(Vehicle)]
+    return [f"its requires names {a!r}, which is no vehicle attribute" + suggest(a, known).split(" (registered")[0]
+            for a in requires if a not in known]
 
 
 def _tyre_force_problems(model) -> list[str]:
@@ -136,6 +153,11 @@ def contract_problems(kind: str, obj) -> list[str]:
         out += _tyre_force_problems(obj)
     if kind == "effects" and not out:
         out += _hook_signature_problems(obj.hook)
+        out += _requires_problems(getattr(obj, "requires", ()))
+    if kind == "impact_models" and not out:
+        if not callable(getattr(obj, "pack", None)):
+            out.append("its pack is not a function pack(vehicles) returning the kernel's vehicle data")
+        out += _requires_problems(getattr(obj, "requires", ()))
     if kind == "impact_models" and _specs(getattr(obj, "params", None)):
         # the case addresses an impact parameter by its bare name: a dotted one would be a vehicle's
         out += [f"its parameter {p.name!r} has a dot in its name, which addresses a vehicle's parameter "

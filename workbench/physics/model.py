@@ -227,9 +227,17 @@ class CaseModel:
                 if self.effect_on[k, e] == 0.0:
                     continue
                 a = self.packed_offsets[e]
-                block = effect.pack({name: v[:, c] for name, c in zip(effect.param_names, cols)}, vehicle,
-                                    self.case.gravity)
-                out[:, k, a:a + effect.n_packed] = np.reshape(block, (n, effect.n_packed))
+                block = np.asarray(effect.pack({name: v[:, c] for name, c in zip(effect.param_names, cols)},
+                                               vehicle, self.case.gravity), dtype=float)
+                if block.size != n * effect.n_packed or not np.isfinite(block).all():
+                    # a third party's pack that breaks its own n_packed (a ValueError from reshape, exit 1,
+                    # before) or gives NaN from values inside their declared ranges: the plugin is wrong
+                    raise InputError(f"effect plugin {effect.name!r}: its pack returned "
+                                     + (f"{block.size} values for {n} candidates, not n_packed = {effect.n_packed} "
+                                        "per candidate" if block.size != n * effect.n_packed else
+                                        "non-finite values for parameters inside their declared ranges")
+                                     + f" (vehicle {vehicle.id}); repair that plugin", key="effects")
+                out[:, k, a:a + effect.n_packed] = block.reshape(n, effect.n_packed)
         return out.reshape(self.n_vehicles * n, -1)
 
     def simulate(self, X: np.ndarray, sample_times: np.ndarray | None = None, *, dt: float | None = None) -> BatchResult:
