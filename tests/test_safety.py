@@ -247,6 +247,29 @@ def test_unwritable_out_is_refused(tmp_path, capsys):
         assert code == 2 and "permission denied" in err
 
 
+def test_a_file_that_may_not_be_written_mid_command_is_exit_2_naming_it(tmp_path, capsys, monkeypatch):
+    """Session 29's probe: an immutable runs.csv (chattr +i, which stops root too) gave exit 1,
+    "failed: PermissionError", as if the workbench were at fault. A permission refused (EACCES,
+    EPERM) or a read-only file system (EROFS) while a command runs is now exit 2 naming the file;
+    any other OSError (a full disk) stays exit 1. Raised here by the command itself (chattr needs
+    privileges CI may not have); the errno values are the ones the OS gives for those cases."""
+    import errno
+
+    from workbench import cli as cli_module
+
+    target = str(tmp_path / "o" / "runs.csv")
+    for code_no, exit_code, said in ((errno.EPERM, 2, f"error: {target}: operation not permitted: this command must"),
+                                     (errno.EACCES, 2, f"error: {target}: permission denied"),
+                                     (errno.EROFS, 2, "read-only file system"),
+                                     (errno.ENOSPC, 1, "failed: OSError")):
+        def boom(args, code_no=code_no):
+            raise OSError(code_no, os.strerror(code_no), target)
+
+        monkeypatch.setattr(cli_module, "_cmd_simulate", boom)   # build_parser takes it when main runs
+        assert cli_module.main(["simulate", str(CASE), "--out", str(tmp_path / "o")]) == exit_code
+        assert said in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("folder", ["/", "/etc", "/usr/lib/x", "/proc/self", "/sys", "~"])
 def test_system_folders_are_refused(folder, capsys):
     """Probe: `--out /` wrote into /. System folders and $HOME itself are refused (exit 2)."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import os
 import sys
@@ -565,19 +566,32 @@ def _main(argv: list[str] | None) -> int:
         term = isinstance(exc, errors.Terminated)
         print(("terminated (SIGTERM)" if term else "interrupted") + how, file=sys.stderr)
         return 143 if term else 130
+    except OSError as exc:
+        if exc.errno not in (errno.EACCES, errno.EPERM, errno.EROFS):
+            return _failed(args, exc)
+        # a folder or file the user named that may not be written (an immutable runs.csv, a
+        # read-only --out): their setting, not our fault, so exit 2 like bad input (was exit 1)
+        print(f"workbench {args.command}: error: {exc.filename or '?'}: {exc.strerror.lower()}: this command "
+              "must read or write it; change its permissions or choose another --out", file=sys.stderr)
+        return 2
     except Exception as exc:  # noqa: BLE001 - the contract is exit 1 with a message
         if isinstance(exc, RuntimeError) and str(exc).startswith("Symlink loop"):
             # pathlib's resolve() on a link that leads back to itself (--out, a case, a trajectory): bad input
             print(f"workbench {args.command}: error: a loop of symbolic links at {str(exc)[len('Symlink loop from '):]}"
                   ": the link leads back to itself; fix or remove it", file=sys.stderr)
             return 2
-        print(f"workbench {args.command}: failed: {type(exc).__name__}: {exc}", file=sys.stderr)
-        if os.environ.get("WORKBENCH_DEBUG"):
-            traceback.print_exc()
-        return 1
+        return _failed(args, exc)
     finally:
         warnings.showwarning, errors.COMMAND = shown, ""
         logging.getLogger().removeHandler(logged)
+
+
+def _failed(args, exc: BaseException) -> int:
+    """Exit 1: a failure that is not the input's (a bug, a broken plugin, a full disk)."""
+    print(f"workbench {args.command}: failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+    if os.environ.get("WORKBENCH_DEBUG"):
+        traceback.print_exc()   # called inside the except clause: the exception being handled
+    return 1
 
 
 if __name__ == "__main__":
