@@ -217,7 +217,8 @@ def test_run_one_turns_a_diagnosis_into_the_studys_row(monkeypatch):
             "rounds": [[{"effect": kept[0] if kept else "curb_strike", "delta_bic": 500.0, "flags": [],
                          "consistent_with_noise": True}]]})
 
-    monkeypatch.setattr(ms, "study_data", lambda task: None)
+    ids = [("A", "B")]
+    monkeypatch.setattr(ms, "study_data", lambda task: SimpleNamespace(vehicle_ids=ids[0]))
     monkeypatch.setattr(diagnosis, "diagnose_case", fake_diagnosis)
     lib, foreign = pick["library"]["job"]["name"], pick["foreign"]["job"]
     for task, kept, after, outcome in [(pick["library"], [lib], 0.05, "found"),
@@ -247,6 +248,11 @@ def test_run_one_turns_a_diagnosis_into_the_studys_row(monkeypatch):
             answer.update(kept=[name], after=0.05, vehicle=vehicle)
             row = ms.run_one(task)
             assert row["outcome"] == outcome[task["job"]["kind"]], (task["job"], vehicle)
+    # session 30's probe: in a one-car scenario the diagnosis names no vehicle (its effect acts on the
+    # only car), and the study's `vehicle = "A"` scored the right find `wrong`
+    ids[0] = ("A",)
+    answer.update(kept=[one_car["job"]["name"]], after=0.05, vehicle=None)
+    assert ms.run_one(dict(one_car, job=dict(one_car["job"], vehicle="A")))["outcome"] == "found"
 
 
 def _started(task):

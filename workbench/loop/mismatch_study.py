@@ -334,7 +334,10 @@ def run_one(task: dict) -> dict:
     kept = [s["effect"] for s in data["selected"]]
     # where the data's effect happens to one car, what is kept must act on that car (alone): a curb
     # strike of A kept on B or on both is another effect (session 29's probe: the vehicle was ignored)
-    right_car = all(s.get("vehicle") == j["vehicle"] for s in data["selected"]) if j.get("vehicle") else True
+    # (in a one-car scenario the diagnosis names no vehicle: the effect acts on the only car, which the
+    # study's `vehicle = "A"` names; session 30's probe: a right find scored `wrong` there)
+    sole = fit_case.vehicle_ids[0] if len(fit_case.vehicle_ids) == 1 else None
+    right_car = all((s.get("vehicle") or sole) == j["vehicle"] for s in data["selected"]) if j.get("vehicle") else True
     after, noise = data["after"]["rms_position_m"], data["after"]["noise_rms_position_m"]
     at_noise = after <= 1.5 * noise
     if j["kind"] == "clean":
