@@ -478,3 +478,31 @@ def test_a_refused_run_leaves_the_users_folder_as_it_was(tmp_path, capsys):
     assert main(["run", str(exp), "--out", str(out), "--no-progress"]) == 2
     assert "add --resume" in capsys.readouterr().err
     assert sorted(p.name for p in out.iterdir()) == ["runs.csv"] and (out / "runs.csv").read_text() == "a,b\n1,2\n"
+
+
+def test_keys_that_would_change_nothing_are_refused(tmp_path):
+    """Session 30's probe: settings an experiment cannot apply ran with exit 0. [noise] and cross
+    without truth_tire_models (the cases' own observations are fitted as they are; settings.json
+    recorded the noise, and a --resume was refused over it); impact models crossed on a one-vehicle
+    case (an AttributeError, exit 1, and a lock file left behind); physical_only where no case has an
+    impact. Each is now a problem naming the file and key (load_experiment: what `run` exits 2 on)."""
+    from workbench.errors import InputError
+    from workbench.studies.experiment import load_experiment
+
+    one = ROOT / "experiments" / "cases" / "one-vehicle" / "single-car-slide.toml"
+    observed = {"truth_tire_models": None}
+    for over, body, key, said in (
+            (observed, "[noise]\nxy = 0.05\n", "noise", "noise is added to synthetic observations only"),
+            ({**observed, "cross": '"full"'}, "", "cross", "it needs truth_tire_models"),
+            ({"cases": f'["{one}"]', "impact_models": '["impulse"]'}, "", "impact_models",
+             "cases[0] (single-car-slide) is a one-vehicle case and has no impact"),
+            ({"cases": f'["{one}"]', "truth_impact_models": '["impulse"]'}, "", "truth_impact_models",
+             "is a one-vehicle case and has no impact"),
+            ({"cases": f'["{one}"]', "physical_only": "true"}, "", "physical_only", "every case here is a one-vehicle")):
+        with pytest.raises(InputError) as exc:
+            load_experiment(write_experiment(tmp_path, body, **over))
+        assert any(p.key == key and said in p.message and p.file.endswith("exp.toml") for p in exc.value.problems), \
+            exc.value.problems
+    # the same keys where they apply load (their own rules aside)
+    load_experiment(write_experiment(tmp_path, "[noise]\nxy = 0.05\n", cross='"full"'))
+    load_experiment(write_experiment(tmp_path, "", **observed))

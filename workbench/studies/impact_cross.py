@@ -211,6 +211,13 @@ def check_keys(d: dict, file: str, cases: dict[str, Case]) -> list:
                 problems.append(Problem(file, key, f"unknown impact model {name!r}" + registry.suggest(name, known)))
             else:
                 used.append(name)
+    # a one-vehicle case has no impact (session 30's probe: impact_models on one gave an
+    # AttributeError, exit 1, and a lock file left in a new folder)
+    lone = [f"cases[{key}] ({c.name})" for key, c in cases.items() if c.impact is None]
+    for key in ("truth_impact_models", "impact_models", "impact_truth", "impact_fit"):
+        if d[key] and lone:
+            problems.append(Problem(file, key, f"{', '.join(lone)} is a one-vehicle case and has no impact; "
+                                    "cross impact models in an experiment of two-car cases only"))
     if d["truth_impact_models"] and not d["truth_tire_models"]:
         problems.append(Problem(file, "truth_impact_models", "data made with an impact model are artificial: "
                                 "give truth_tire_models too (the case's [truth] is simulated with both)"))
@@ -220,7 +227,8 @@ def check_keys(d: dict, file: str, cases: dict[str, Case]) -> list:
             if name not in allowed:
                 problems.append(Problem(file, where, "a table for an impact model the experiment does not "
                                         + ("make data with" if table == "impact_truth" else "use")
-                                        + near(name, allowed, "its models")))
+                                        + near(name, allowed, "impact models in " + ("truth_impact_models"
+                                                                     if table == "impact_truth" else "impact_models"))))
                 continue
             if not isinstance(values, dict):
                 problems.append(Problem(file, where, "must be a table of parameter = value"))
