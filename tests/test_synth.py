@@ -131,6 +131,8 @@ def test_parse_effect_option():
     # session 26: clean data listed as holding the effect (a steering change long after both cars stop)
     (["--effect", "steering_change:time_s=19.9,steer_deg=30"], ["--effect", "changes nothing in these data"]),
     (["--effect", "locked_wheel:wheel=2.5"], ["--effect", "must be a whole number from 1 to 4"]),
+    # session 30's probe: a grade on car A alone, B level beside it, exit 0 (the loader refuses it)
+    (["--effect", "road_grade:grade_percent=4,vehicle=A"], ["--effect", "'road_grade' is a property of the road"]),
 ])
 def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, args, words):
     """Bad --effect / --noise / --rate: exit 2, the option and the fault named, no file written."""
@@ -197,3 +199,47 @@ def test_a_rate_above_the_integration_steps_warns(tmp_path, capsys):
     code = main(["synth", str(SPIN), "--noise", "0.03,0.5", "--rate", "100", "--seed", "3", "--out",
                  str(tmp_path / "step.toml")])
     assert code == 0 and "--rate" not in capsys.readouterr().err
+
+
+def test_a_case_naming_other_files_by_relative_paths(tmp_path, capsys):
+    """Session 30's probe: synth loaded the case it made from its staging folder, so a relative
+    `vehicle_table` resolved there (exit 1, "does not load"), and a case with [[alternatives]] kept
+    their measured observations beside the synthetic ones. Now the table is named absolutely (the
+    new case loads from any folder, its vehicles those of the source) and alternatives are exit 2."""
+    import shutil
+
+    src = tmp_path / "src"
+    src.mkdir()
+    shutil.copy(ROOT / "experiments" / "vehicles.toml", src / "mytable.toml")
+    text = SPIN.read_text()
+    assert "vehicle_table" not in text
+    (src / "case.toml").write_text('vehicle_table = "mytable.toml"\n' + text)
+    out = tmp_path / "elsewhere" / "new.toml"
+    out.parent.mkdir()
+    assert main(["synth", str(src / "case.toml"), "--noise", "0.03", "--rate", "10", "--seed", "0",
+                 "--out", str(out)]) == 0, capsys.readouterr().err
+    new, orig = load_case(out), load_case(src / "case.toml")
+    assert [v.mass for v in new.vehicles] == [v.mass for v in orig.vehicles]
+    alt = ROOT / "experiments" / "cases" / "measured" / "ricsac-3-alternatives.toml"
+    capsys.readouterr()
+    assert main(["synth", str(alt), "--noise", "0.03", "--rate", "10", "--seed", "0",
+                 "--out", str(tmp_path / "alt.toml")]) == 2
+    err = capsys.readouterr().err
+    assert "alternatives" in err and "[[alternatives]]" in err and not (tmp_path / "alt.toml").exists()
+
+
+def test_a_positive_clock_offset_drops_the_samples_before_the_cameras_zero(tmp_path):
+    """Session 30's probe: with `trajectory.time_offset` estimated and its truth 0.3 s, synth wrote
+    video times t_sim - 0.3 < 0, which the loader refuses (exit 1). The samples before the video
+    clock's zero are not taken; every written time is >= 0 and its simulated time t + offset is a
+    sample time k / rate (the reference: t_video = t_sim - offset, docs/case-format.md)."""
+    case = load_case(ROOT / "experiments" / "cases" / "front-to-rear-tracked.toml")
+    import dataclasses
+
+    case = dataclasses.replace(case, parameters={**case.parameters, "trajectory.time_offset": (-0.5, 0.5)},
+                               truth={**case.truth, "trajectory.time_offset": 0.3})
+    syn = make_synthetic(case, [], 0.03, 0.5, 10.0, seed=0)
+    t = np.array([r["t"] for r in syn.rows])
+    assert t.min() >= 0.0 and len(t) > 10
+    k = (t + 0.3) * 10.0
+    assert np.allclose(k, np.round(k), atol=1e-6) and np.round(k).min() >= 3   # t_sim from 0.3 s on

@@ -162,6 +162,9 @@ def declare_effects(case: Case, effects: list[EffectSpec], key: str = "--effect"
         if spec.vehicle is not None and spec.vehicle not in case.vehicle_ids:
             raise InputError(f"{spec.name}: no vehicle has id {spec.vehicle!r} (vehicles: "
                              f"{', '.join(case.vehicle_ids)})", key=key)
+        if spec.vehicle is not None and effect.road:   # as the case loader says it (session 30's probe: B drove
+            raise InputError(f"{spec.name!r} is a property of the road: it acts on every vehicle, so no "   # level
+                             "'vehicle'", key=key)                                                          # beside A)
         for attr in effect.requires:
             missing = [v.id for v in case.vehicles if getattr(v, attr) is None]
             if missing:
@@ -288,10 +291,14 @@ def make_synthetic(case: Case, effects: list[EffectSpec], sigma_xy: float, sigma
     # a clock offset between video and impact, where the case estimates one: t_video = t_sim - offset
     offset = values.get(TIME_OFFSET, 0.0)
     t = np.round(np.concatenate(ts) - offset, 9)
+    # the video clock's span is the case's [0, t_max] too: with a positive offset the first samples
+    # fall before the camera's zero, and are not taken (the loader refuses them: exit 1, session 30)
+    seen = (t >= 0.0) & (t <= case.t_max)
+    t, vehicles = t[seen], [v for v, k in zip(vehicles, seen) if k]
     n = len(t)
-    tx = np.concatenate(xs) + sigma_xy * rng.standard_normal(n)
-    ty = np.concatenate(ys) + sigma_xy * rng.standard_normal(n)
-    tyaw = np.concatenate(yaws) + syaw * rng.standard_normal(n)
+    tx = np.concatenate(xs)[seen] + sigma_xy * rng.standard_normal(n)
+    ty = np.concatenate(ys)[seen] + sigma_xy * rng.standard_normal(n)
+    tyaw = np.concatenate(yaws)[seen] + syaw * rng.standard_normal(n)
 
     rest = []
     for i, v in enumerate(case.vehicles):
@@ -370,6 +377,10 @@ def case_toml(original_text: str, syn: Synthetic, name: str, trajectory_file: st
     import tomli_w
 
     d = tomllib.loads(original_text)
+    if isinstance(d.get("vehicle_table"), str) and not Path(d["vehicle_table"]).is_absolute():
+        # relative to the source case's folder; the new case may be written elsewhere, and is loaded
+        # once from the staging folder (session 30's probe: exit 1), so it names the table absolutely
+        d["vehicle_table"] = str((source.parent / d["vehicle_table"]).resolve())
     c = syn.case
     d["name"] = name
     title = d.get("title", d.get("name", ""))
@@ -439,6 +450,10 @@ def synth(case_path: str, effects: list[str], noise: str, rate: float, seed: int
     if not case.parameters:
         raise InputError("the case has no [parameters] (a synthetic case is made to be estimated)",
                          file=str(case.path), key="parameters")
+    if case.alternatives:   # their own files keep their measured observations beside the synthetic ones
+        raise InputError(f"the case lists {len(case.alternatives)} [[alternatives]], whose case files keep their "
+                         "own observations: synth makes data for one configuration; give that case file "
+                         "(without [[alternatives]])", file=str(case.path), key="alternatives")
     syn = make_synthetic(case, specs, sigma_xy, sigma_yaw, float(rate), seed, tire, dt)
     step = case.dt if dt is None else dt
     if float(rate) * step > 1.0 + 1e-9:
