@@ -144,6 +144,10 @@ SIGMA_PROBES = {  # session 26's probes: each was exit 0 (1e-300 overflowed ever
                         'priors."A.friction": the prior\'s sd 1e-300 is under 1e-06 of the parameter\'s range'),
     # session 27: 1.2 +- 0.02 against bounds [0, 1] (10 sd above): the fit sat at the bound, and its
     # warnings said "the data push it there" and "the model does not explain the data"
+    # session 30's probe: the objective's normalising ranges had no limit (1e-300 m overflowed, exit 0)
+    "range x 1e-300 m": (("ranges = { x = 10.0,", "ranges = { x = 1e-300,"),
+                         "observations.ranges.x: 1e-300 m is outside [0.0001, 10000] m"),
+    "range yaw 1e9 deg": (("yaw_deg = 90.0 }", "yaw_deg = 1e9 }"), "observations.ranges.yaw_deg: 1e+09 deg is outside"),
     "prior 10 sd above the bounds": (('"A.friction" = [0.75, 0.03]', '"A.friction" = [1.2, 0.02]'),
                                      'priors."A.friction": the prior 1.2 +- 0.02 lies 10 sd outside the parameter\'s '
                                      'bounds [0, 1]'),

@@ -48,8 +48,8 @@ from .case import (
     Trajectory,
     Vehicle,
 )
-from .schema import (Key, Walker, fields, join, mapping, matches, near, nonnegative,
-                     number, number_problem, ordered, positive, positive_sd,
+from .schema import (Key, Walker, fields, join, mapping, matches, near, nonnegative, range_check,
+                     number, number_problem, ordered, positive_sd,
                      read_toml, sigma, string, table, tables, unit_interval)
 from .trajectory_file import read_trajectory
 from .vehicle_table import drop_what_a_bad_spec_left_missing, expand_specs
@@ -104,10 +104,11 @@ IMPACT = {
 }  # + the model's declared parameters (ishikawa: e_n, e_t), in their names' units: the table's extra keys
 #: [vehicles.crush] keys -> (required, what a valid value is)
 CRUSH_KEYS = {"width": True, "depths": True, "stiffness_a": True, "stiffness_b": True, "stiffness_g": False}
+
 RANGES = {
-    "x": number(default=10.0, check=positive),
-    "y": number(default=10.0, check=positive),
-    "yaw_deg": number(default=90.0, check=positive),
+    "x": number(default=10.0, check=range_check("m", 1e4)),
+    "y": number(default=10.0, check=range_check("m", 1e4)),
+    "yaw_deg": number(default=90.0, check=range_check("deg", 3600.0)),
 }
 REST = {
     "vehicle": string(required=True),

@@ -159,6 +159,21 @@ def sigma(unit: str) -> Check:
     return lambda v: sigma_problem(v, unit)
 
 
+def range_check(unit: str, high: float):
+    """A normalising range of the paper's objective (eq. 30): finer than a measurement's sigma can be
+    (SIGMA_LIMITS) overflowed every residual (1e-300 m: "no candidate could be evaluated", exit 0),
+    and one wider than ``high`` (no scene is 10 km wide) squares every residual to nothing."""
+    low = SIGMA_LIMITS[unit][0]
+
+    def check(v):
+        if not v > 0:
+            return f"must be positive, not {v!r}"
+        if not low <= v <= high:
+            return f"{v:g} {unit} is outside [{low:g}, {high:g}] {unit} (a scale the rest errors are divided by)"
+        return None
+    return check
+
+
 def positive_sd(pair):
     return None if pair[1] > 0 else f"prior sd must be positive, not {pair[1]!r} (give [mean, sd])"
 
