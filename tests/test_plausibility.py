@@ -616,3 +616,18 @@ def test_a_dimensionless_parameter_prints_no_unit_1():
     assert ParamSpec("cd_area", "m^2", 0.7, (0.0, 3.0), "drag area").check(5.0) == \
         "5.0 is outside the valid range [0, 3] m^2"
     assert unit_suffix("1") == "" and unit_suffix("") == "" and unit_suffix("m") == " m"   # the one rule, both users
+
+
+def test_at_a_bound_is_relative_to_the_bound_too():
+    """Session 30's probe: "A.yaw_inertia = 312.1 is at the low end of its range [1, 1e+09] in the best
+    fit, its physical limit": 1e-6 of that range is 1000, so 312 counted as at the bound 1, and 1 as the
+    physical limit 0. A value is at a non-zero bound only within 1e-3 of the bound's own size too; at a
+    zero bound, and in ordinary ranges, the rule is 1e-6 of the range as before."""
+    from workbench.fit.adequacy import bound_warnings
+
+    names = ["A.yaw_inertia", "A.slip_front", "A.friction"]
+    bounds = [(1.0, 1e9), (0.0, 1.0), (0.1, 1.0)]
+    assert bound_warnings(names, [312.1, 0.5, 0.5], bounds) == []
+    w = bound_warnings(names, [1.0 + 1e-4, 3e-7, 1.0 - 5e-7], bounds)
+    assert [m.split(" = ")[0] for m in w] == names
+    assert all("is at the" in m for m in w)

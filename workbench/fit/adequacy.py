@@ -52,26 +52,35 @@ def fit_adequacy_warnings(chi2: float, n_residuals: int, n_parameters: int, cons
 
 
 def bound_warnings(names, x, bounds, case=None) -> list[str]:
-    """One warning per parameter of the fit ``x`` within 1e-6 of its range from a bound. With
+    """One warning per parameter of the fit ``x`` at a bound (within :func:`_end_tolerance`). With
     ``case``, a bound that is the parameter's physical limit (a slip of 0, a friction of 0) is
     said to be one: there the model, not the range, is what stops the fit."""
     from workbench.cases.plausibility import physical_limits
 
     out = []
     for name, v, (lo, hi) in zip(names, np.asarray(x, dtype=float), np.asarray(bounds, dtype=float)):
-        tol = 1e-6 * (hi - lo)
-        if not (v <= lo + tol or v >= hi - tol):
+        tol_lo, tol_hi = _end_tolerance(lo, hi, lo), _end_tolerance(lo, hi, hi)
+        if not (v <= lo + tol_lo or v >= hi - tol_hi):
             continue
-        low = v <= lo + tol
-        end = lo if low else hi
+        low = v <= lo + tol_lo
+        end, tol = (lo, tol_lo) if low else (hi, tol_hi)
         limits = physical_limits(case, name) if case is not None else None
         what = f"{name} = {v:.4g} is at the {'low' if low else 'high'} end of its range [{lo:g}, {hi:g}] in the best fit"
         if limits is not None and abs(end - (limits[0] if low else limits[1])) <= tol:
             out.append(f"{what}, its physical limit: the data push it there and the model cannot follow "
-                       "(an effect it lacks, or an observation it cannot explain)")
+                       "(an effect it lacks, or an observation it cannot explain), or the search stopped "
+                       "there (another seed or estimator tells which)")
         else:
             out.append(f"{what}: the data push it there and the bound, not the data, holds it")
     return out
+
+
+def _end_tolerance(lo: float, hi: float, end: float) -> float:
+    """How near ``end`` of [lo, hi] a value is "at" it: 1e-6 of the range, but at most 1e-3 of a
+    non-zero end itself. Why (session 30's probe): over [1, 1e9] the range's share is 1000, and a yaw
+    inertia of 312 was said to sit at its bound 1, "its physical limit"."""
+    tol = 1e-6 * (hi - lo)
+    return min(tol, 1e-3 * abs(end)) if end != 0 else tol
 
 
 def start_warnings(names, x0, bounds) -> list[str]:
@@ -99,8 +108,9 @@ def rest_miss_warnings(case, rest_error: dict[str, dict[str, float]]) -> list[st
             default = "" if case.observations.has_sigmas else "; the defaults, the case writes none"
             out.append(f"{r.vehicle}: the fitted rest position is {e['distance_m']:.3g} m and {e['yaw_deg']:+.3g} deg "
                        f"from the observed one, {n_xy:.3g} and {n_yaw:.3g} times its sigmas "
-                       f"({r.sigma_xy:g} m, {math.degrees(r.sigma_yaw):g} deg{default}): the model within its "
-                       "bounds does not reach it")
+                       f"({r.sigma_xy:g} m, {math.degrees(r.sigma_yaw):g} deg{default}): the fit does not reach "
+                       "it: the model within its bounds cannot, or the search stopped short (another seed or "
+                       "estimator tells which)")
     return out
 
 
