@@ -631,3 +631,29 @@ def test_at_a_bound_is_relative_to_the_bound_too():
     w = bound_warnings(names, [1.0 + 1e-4, 3e-7, 1.0 - 5e-7], bounds)
     assert [m.split(" = ")[0] for m in w] == names
     assert all("is at the" in m for m in w)
+
+
+def test_the_yaw_inertia_limit_holds_for_set_values_and_bounds(tmp_path, capsys):
+    """Session 30's probe: I_z <= m (length^2 + width^2) (no mass beyond the body; the reference: the
+    second moment of a body inside its outline) was checked on the written vehicle only. --set
+    A.yaw_inertia=1e9 gave exit 0 with no word, --set A.mass=1e-3 a 1 g car of 1900 kg m^2, and
+    bounds "A.mass" = [0.5, 1] an estimate "success: yes" at 1 kg. Now --set is exit 2 naming the key,
+    bounds whose worst corner breaks it are exit 2, and the inertia-ratio warning reads the value set."""
+    from workbench.cases.case import load_case
+
+    case = ROOT / "experiments" / "cases" / "front-to-rear.toml"
+    for sets, key in ((["A.yaw_inertia=1e9"], "A.yaw_inertia"), (["A.mass=1e-3"], "A.mass")):
+        _exit_2_nothing_written(tmp_path, capsys, ["simulate", case, *sum([["--set", x] for x in sets], [])],
+                                f"--set: {key}: ", "exceeds the physical limit m (length^2 + width^2)")
+    text = case.read_text()
+    assert '"A.friction" = [0.0, 1.0]' in text
+    bad = tmp_path / "bounds.toml"
+    bad.write_text(text.replace('"A.friction" = [0.0, 1.0]', '"A.friction" = [0.0, 1.0]\n"A.mass" = [0.5, 1.0]', 1))
+    _exit_2_nothing_written(tmp_path, capsys, ["estimate", bad, "--max-evals", "20"],
+                            'parameters."A.mass": the bounds allow', "at a mass of 0.5 kg")
+    loaded = load_case(case)
+    a = loaded.vehicles[0]
+    ok = a.mass * a.cg_to_front_axle * a.cg_to_rear_axle     # ratio 1: plausible
+    assert not any("A.yaw_inertia" in w for w in plausibility.warnings(loaded, {"A.yaw_inertia": ok}))
+    assert any(w.startswith("A.yaw_inertia: ") and "x the regression" in w
+               for w in plausibility.warnings(loaded, {"A.yaw_inertia": 0.2 * ok}))

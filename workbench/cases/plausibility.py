@@ -11,13 +11,11 @@ Each quantity has two ranges, in SI:
     right (a truck of 44 t, racing tyres) but deserves a second look: a
     warning on the terminal and under ``warnings`` in the outputs' JSON.
 
-The same ranges apply wherever a value enters: the case file (the schema in
-:mod:`workbench.cases.loader` uses :func:`file_check`), ``--set`` and the
-bounds under ``[parameters]`` (:func:`check_value`, :func:`check_bounds`, by
-parameter name, :mod:`workbench.cases.addressing`), and effect parameters
-(their :class:`~workbench.params.ParamSpec` bounds are the hard limit).
-Warnings about a whole set of values (the case as simulated, an estimate) come
-from :func:`warnings`.
+The same ranges apply wherever a value enters: the case file (the loader's schema uses
+:func:`file_check`), ``--set`` and the bounds under ``[parameters]`` (:func:`check_value`,
+:func:`check_bounds`, by parameter name, :mod:`workbench.cases.addressing`; limits of several
+values, :func:`check_case`), effect parameters (their ParamSpec bounds are the hard limit).
+Warnings about a whole set of values (the case as simulated, an estimate): :func:`warnings`.
 
 The work budget (:data:`MAX_STEPS`) bounds t_max/dt, so that a case cannot
 ask for an allocation of gigabytes or a run that never ends.
@@ -210,6 +208,13 @@ def check_bounds(case, name: str, bounds: tuple[float, float]) -> str | None:
     return None
 
 
+def inertia_limit_problem(v, mass: float, inertia: float) -> str | None:
+    """No mass lies beyond the body: I_z <= m (length^2 + width^2) (of the file, --set or bounds)."""
+    i_max = mass * (v.length ** 2 + v.width ** 2)
+    return None if inertia <= i_max else (f"{inertia:g} kg m^2 exceeds the physical limit m (length^2 + width^2) = "
+                                          f"{i_max:.4g} kg m^2 at a mass of {mass:g} kg (no mass can lie beyond the body)")
+
+
 def check_case(case, parameters: dict | None = None) -> list[tuple[str, str]]:
     """(key, message) for limits that need more than one key of the file (``parameters``: its bounds)."""
     out = []
@@ -219,11 +224,14 @@ def check_case(case, parameters: dict | None = None) -> list[tuple[str, str]]:
         if reach > v.length * (1 + 1e-9):
             out.append((f"{where}.cg_to_rear_axle", f"the rear axle lies {reach - v.length:.3g} m behind the body: "
                         f"front overhang + wheelbase = {reach:g} m exceeds the length {v.length:g} m"))
-        # no mass lies farther from the CG than the diagonal of the body
-        i_max = v.mass * (v.length ** 2 + v.width ** 2)
-        if v.yaw_inertia > i_max:
-            out.append((f"{where}.yaw_inertia", f"{v.yaw_inertia:g} kg m^2 exceeds the physical limit "
-                        f"m (length^2 + width^2) = {i_max:.4g} kg m^2 (no mass can lie beyond the body)"))
+        # no mass lies farther from the CG than the diagonal of the body; at the bounds' worst corner too
+        b = parameters or {}
+        m_lo, i_hi = b.get(f"{v.id}.mass", (v.mass,))[0], b.get(f"{v.id}.yaw_inertia", (0.0, v.yaw_inertia))[1]
+        if msg := inertia_limit_problem(v, v.mass, v.yaw_inertia):
+            out.append((f"{where}.yaw_inertia", msg))
+        elif all(isinstance(x, (int, float)) for x in (m_lo, i_hi)) and (msg := inertia_limit_problem(v, m_lo, i_hi)):
+            out.append((f'parameters."{v.id}.{"mass" if m_lo != v.mass else "yaw_inertia"}"',
+                        f"the bounds allow {msg}; an estimator would try values that describe no car"))
         speed = QUANTITIES["speed"].hard_problem(v.impact_state.speed, KMH, "km/h")
         if speed and math.isfinite(v.impact_state.speed):
             out.append((f"{where}.{case.state_table}.speed_kmh", speed))
@@ -549,10 +557,11 @@ def warnings(case, values: dict[str, float], *, dt: float | None = None) -> list
                 msg = QUANTITIES[qname].implausible(value)
                 if msg:
                     out.append(f"{v.id}.{key}: {msg}")
-        ratio = v.yaw_inertia / (v.mass * v.cg_to_front_axle * v.cg_to_rear_axle)
+        mass, inertia = values.get(f"{v.id}.mass", v.mass), values.get(f"{v.id}.yaw_inertia", v.yaw_inertia)
+        ratio = inertia / (mass * v.cg_to_front_axle * v.cg_to_rear_axle)
         if not INERTIA_RATIO[0] <= ratio <= INERTIA_RATIO[1]:
-            out.append(f"{v.id}.yaw_inertia: {v.yaw_inertia:g} kg m^2 is {ratio:.3g} x the regression m a b = "
-                       f"{v.mass * v.cg_to_front_axle * v.cg_to_rear_axle:.4g} kg m^2 of road vehicles "
+            out.append(f"{v.id}.yaw_inertia: {inertia:g} kg m^2 is {ratio:.3g} x the regression m a b = "
+                       f"{mass * v.cg_to_front_axle * v.cg_to_rear_axle:.4g} kg m^2 of road vehicles "
                        f"(plausible {INERTIA_RATIO[0]:g}-{INERTIA_RATIO[1]:g} x)")
         st = v.impact_state
         speed = values.get(f"{v.id}.speed_kmh", st.speed / KMH)

@@ -48,6 +48,12 @@ def parse_sets(case: Case, sets: list[str]) -> dict[str, float]:
         out[name] = v
     for name in [n for n in out if n.endswith(".speed_mph") and n[:-4] + "_kmh" in out]:
         problems.append(Problem("--set", name, f"{name[:-4]}_kmh is set too: one speed in two units; set one"))
+    for v in case.vehicles if not problems else ():   # limits of two values, as a written case's (check_case)
+        names = [n for n in (f"{v.id}.mass", f"{v.id}.yaw_inertia") if n in out]
+        msg = names and plausibility.inertia_limit_problem(v, out.get(f"{v.id}.mass", v.mass),
+                                                           out.get(f"{v.id}.yaw_inertia", v.yaw_inertia))
+        if msg:   # (session 30's probe: --set A.yaw_inertia=1e9 was exit 0 without a word, written exit 2)
+            problems.append(Problem("--set", names[-1], msg))
     if not problems and case.impact is not None and len(case.vehicles) == 2:
         problems += impact_set_problems(case, out)
     if problems:
