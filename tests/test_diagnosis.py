@@ -435,3 +435,35 @@ def test_effects_study_tables_come_from_runs_csv_alone(tmp_path):
     assert set(conf["true"]) == {"(clean)", "road_grade"}
     for png in ("detection_rate.png", "clean_max_delta_bic.png", "confusion.png", "rms_before_after.png"):
         assert (tmp_path / "plots" / png).exists()
+
+
+def test_the_clean_delta_bic_curve_counts_runs_with_nothing_refitted_as_the_table_does(tmp_path):
+    """Session 30's probe: runs with nothing refitted (max_delta_bic empty) were drawn as the LARGEST
+    delta-BIC in clean_max_delta_bic.png (np.sort puts NaN last) while threshold_calibration.csv
+    counted them below every threshold, and false_positives.csv wrote its run count as 1.0. The
+    curve's steps (effects_tables.exceedance) now equal the table's rate_above at each threshold."""
+    import pandas as pd
+
+    from workbench.loop.effects_tables import exceedance, write_tables
+
+    values = [np.nan, np.nan, -3.0, 1.0]
+    m, above = exceedance(values)
+    assert m.tolist() == [-3.0, 1.0] and above.tolist() == [0.25, 0.0]
+    base = {"scenario": "s", "size": "", "params": "{}", "noise_xy": 0.03, "noise_yaw_deg": 0.5, "ambiguous": "",
+            "threshold": 2.0, "chi2_before": 150.0, "dof_before": 150, "chi2dof_before": 1.0, "chi2_after": 150.0,
+            "dof_after": 150, "chi2dof_after": 1.0, "rms_before_m": 0.04, "rms_after_m": 0.04, "noise_rms_m": 0.042,
+            "rest_truth_error_before_m": 0.01, "rest_truth_error_after_m": 0.01, "chi2_true_model": 155.0,
+            "wall_time_s": 1.0, "role": "clean", "effect": "", "verdict": "none", "selected": "", "n_selected": 0,
+            "detected": "", "correct": True, "wrong_effect": False}
+    pd.DataFrame([dict(base, seed=i, max_delta_bic=v) for i, v in enumerate(values)]).to_csv(tmp_path / "runs.csv",
+                                                                                         index=False)
+    write_tables(tmp_path / "runs.csv", tmp_path)
+    cal = pd.read_csv(tmp_path / "tables" / "threshold_calibration.csv").set_index("threshold")
+    for t in (0.0, 1.0, 5.0):   # the step function's value at t: the fraction of all runs above t
+        drawn = above[np.searchsorted(m, t, side="right") - 1] if t >= m[0] else 0.5
+        assert drawn == cal.loc[t, "rate_above"], t
+    fp = pd.read_csv(tmp_path / "tables" / "false_positives.csv", dtype=str)
+    assert fp.runs.tolist() == ["4"] and fp.refitted_runs.tolist() == ["2"]
+    from workbench.loop.effects_tables import summary_lines
+
+    assert summary_lines(tmp_path / "runs.csv") == ["clean data: an effect claimed in 0 of 4 runs (0.0 %)"]

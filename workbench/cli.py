@@ -138,7 +138,8 @@ def _cmd_effects_study(args) -> int:
 
     out = run_study(args.config, args.out, workers=args.workers, only=args.only, progress=not args.no_progress,
                     smoke=args.smoke, force=args.force)
-    print(f"wrote {out}/runs.csv, {out}/tables/, {out}/plots/")
+    from workbench.loop.effects_tables import summary_lines
+    print("\n".join(summary_lines(Path(out) / "runs.csv") + [f"wrote {out}/runs.csv, {out}/tables/, {out}/plots/"]))
     return 0
 
 

@@ -73,7 +73,7 @@ def load_study(path: str | Path) -> dict:
              "calibration", "effects", "threshold"}
     for k in data:
         if k not in known:
-            problems.append(Problem(file, k, "unknown key"))
+            problems.append(Problem(file, k, "unknown key" + near(k, sorted(known))))
     study = {
         "path": path, "name": need(data, "name", str, "", ""), "title": data.get("title", data.get("name", "")),
         "tire_model": need(data, "tire_model", str, "", "gim"), "estimator": need(data, "estimator", str, "",

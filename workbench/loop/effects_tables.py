@@ -50,6 +50,7 @@ def _write_tables(runs_csv: Path, outs) -> None:
             "false_positive_rate": float((x.n_selected > 0).mean()),
             "verdict_not_none_rate": float((x.verdict != "none").mean()),
             "verdict_unexplained_rate": float((x.verdict == "unexplained").mean()),
+            "refitted_runs": int(x.max_delta_bic.notna().sum()),   # the quantiles below are over these
             "max_delta_bic_q50": float(x.max_delta_bic.quantile(0.5)),
             "max_delta_bic_q95": float(x.max_delta_bic.quantile(0.95)),
             "max_delta_bic_max": float(x.max_delta_bic.max()),
@@ -57,6 +58,7 @@ def _write_tables(runs_csv: Path, outs) -> None:
             "base_fit_missed_rate": float((x.chi2_before > x.chi2_true_model + 1.0).mean()),
             "wall_time_s_mean": float(x.wall_time_s.mean()),
         }), include_groups=False).reset_index()
+        fp[["runs", "refitted_runs"]] = fp[["runs", "refitted_runs"]].astype(int)   # (a mixed Series gave 1.0)
         outs.write_csv("tables/false_positives.csv", fp)
         grid = np.arange(0.0, 40.5, 1.0)
         cal = []
@@ -145,6 +147,7 @@ def _plots(df, eff, clean, conf, outs) -> None:
                 if groups:
                     ax.boxplot(groups, tick_labels=[e for e, _ in x.groupby("effect")])
                 ax.set_title(col[4:], fontsize=8)
+                ax.set_ylabel(f"estimate - truth{_unit_label(col[4:])}", fontsize=7)
                 ax.tick_params(labelsize=6, rotation=45)
                 ax.axhline(0, color="0.5", lw=0.6)
             fig.suptitle("Parameter recovery error (estimate - truth), where the effect was selected", fontsize=9)
@@ -154,8 +157,15 @@ def _plots(df, eff, clean, conf, outs) -> None:
     if not clean.empty:
         fig, ax = plt.subplots(figsize=(6, 4))
         for role, x in clean.groupby("role"):
-            m = np.sort(x.max_delta_bic.to_numpy(dtype=float))
-            ax.step(m, 1.0 - np.arange(1, len(m) + 1) / len(m), where="post", label=f"{role} ({len(m)} runs)")
+            # a run with nothing refitted (the base fit at the noise) has no delta-BIC: below every threshold,
+            # as threshold_calibration.csv counts it (np.sort put those NaN last: drawn as the largest)
+            all_m = x.max_delta_bic.to_numpy(dtype=float)
+            m, above = exceedance(all_m)
+            label = f"{role} ({len(all_m)} runs, {len(all_m) - len(m)} with nothing refitted)"
+            if len(m):
+                ax.step(m, above, where="post", label=label)
+            else:
+                ax.plot([], [], label=label + ": no delta-BIC to draw")
         # the threshold the clean (validation) runs were judged with; calibration runs may predate it
         thr = df[df.role != "calibration"].threshold.dropna()
         thr = thr if len(thr) else df.threshold.dropna()
@@ -180,3 +190,47 @@ def _plots(df, eff, clean, conf, outs) -> None:
     ax.set_ylabel("in the data")
     ax.set_title("Confusion between effects", fontsize=9)
     outs.save_figure("plots/confusion.png", fig)
+
+
+def exceedance(values) -> tuple[np.ndarray, np.ndarray]:
+    """The finite values sorted, and at each the fraction of ALL runs above it (a step drawn "post"):
+    a NaN (nothing refitted) is below every threshold, as in threshold_calibration.csv."""
+    v = np.asarray(values, dtype=float)
+    m = np.sort(v[np.isfinite(v)])
+    return m, (len(m) - np.arange(1, len(m) + 1)) / max(len(v), 1)
+
+
+def _unit_label(param: str) -> str:
+    """" (unit)" of an effect parameter by its name, from the registry (the one place for units)."""
+    from workbench import registry
+
+    for name in registry.names("effects"):
+        try:
+            spec = next((p for p in registry.load("effects", name).params if p.name == param), None)
+        except Exception:  # noqa: BLE001 - a plugin that does not load has no unit to give
+            continue
+        if spec is not None:
+            return f" ({spec.unit})" if spec.unit not in ("", "1", "-") else ""
+    return ""
+
+
+def summary_lines(runs_csv: Path) -> list[str]:
+    """What `workbench effects-study` found, for the terminal (docs/interface.md: every command ends
+    with a short summary of what it found): per role, the runs and the rate the tables give."""
+    import pandas as pd
+
+    df = pd.read_csv(runs_csv)
+    if not {"role", "n_selected", "correct"} <= set(df.columns):   # rows of another writer: no rates to give
+        return []
+    out = []
+    for role in ("clean", "calibration"):
+        x = df[df.role == role]
+        if len(x):
+            k = int((x.n_selected.fillna(0) > 0).sum())
+            out.append(f"{role} data: an effect claimed in {k} of {len(x)} runs ({100 * k / len(x):.1f} %)")
+    x = df[df.role == "effect"]
+    if len(x):
+        k = int(_bool(x["correct"]).sum())
+        out.append(f"effects in the data: the true effect, and only it, selected in {k} of {len(x)} runs "
+                   f"({100 * k / len(x):.1f} %; per effect and size: tables/detection.csv)")
+    return out
