@@ -75,6 +75,8 @@ BALL = 0.1
 MAX_CHAIN_NUMBERS = 50_000_000
 #: split R-hat above this warns (Vehtari et al. 2021)
 RHAT_LIMIT = 1.01
+#: the mean acceptance fraction outside which the sampler is warned of (and the figure's shaded band)
+ACCEPTANCE_RANGE = (0.15, 0.6)
 #: credible levels, percent -> (lower, upper) quantiles (equal-tailed)
 QUANTILES = {"68": (0.15865525393145707, 0.8413447460685429), "95": (0.025, 0.975)}
 #: the ``--moves`` choices: emcee move mixtures, each (move class name, keyword arguments, weight)
@@ -472,9 +474,9 @@ def posterior_warnings(res: PosteriorResult) -> list[str]:
     if bad:
         out.append(f"split R-hat at or above {RHAT_LIMIT}: {', '.join(bad)}: walker halves and chain halves disagree")
     acc = float(np.mean(res.acceptance))
-    if not 0.15 <= acc <= 0.6:
-        out.append(f"mean acceptance fraction {acc:.2f} is outside 0.15-0.6: the ensemble is stuck or the "
-                   "posterior is badly scaled")
+    if not ACCEPTANCE_RANGE[0] <= acc <= ACCEPTANCE_RANGE[1]:
+        out.append(f"mean acceptance fraction {acc:.2f} is outside {ACCEPTANCE_RANGE[0]:g}-{ACCEPTANCE_RANGE[1]:g}: "
+                   "the ensemble is stuck or the posterior is badly scaled")
     out += fit_adequacy_warnings(res.fit.chi2, res.problem.n_residuals, len(res.names),
                                  "the credible intervals are too narrow by an unknown factor")
     from workbench.fit.adequacy import answer_warnings, bound_warnings   # of the best fit the chain starts from
