@@ -111,6 +111,7 @@ def test_small_coverage_study(tmp_path, capsys):
     rows = pd.read_csv(out / "coverage.csv")
     record = json.loads((out / "coverage.json").read_text())
     assert len(rows) == 6 and record["data_dt"] == 0.0025 and record["fit_dt"] == 0.01
+    assert record["speed_is"] == "impact speed, just before the impulse"
     for level in ("68", "95"):
         inside = (rows[f"low_{level}"] <= rows["truth_kmh"]) & (rows["truth_kmh"] <= rows[f"high_{level}"])
         assert (inside == rows[f"in_{level}"]).all()
@@ -132,6 +133,35 @@ def test_bad_coverage_study_exits_2_naming_every_problem(tmp_path, capsys):
     for key in ("cases", "tire", "walkers", "held"):
         assert any(f": {key}: " in e for e in err), (key, err)
     assert not out.exists()
+
+
+def test_a_refused_data_dt_or_steps_is_said_once(tmp_path, capsys):
+    """Session 30's probe: data_dt = -1 gave its own message and then "data_dt: must be a finite
+    number, not nan" (the walker's placeholder checked again); steps = 0 a second line about burn."""
+    for over, key in (({"data_dt": "-1"}, "data_dt"), ({"steps": "0"}, "steps")):
+        study = _study(tmp_path, **over)
+        assert main(["coverage", str(study), "--out", str(tmp_path / "cov")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and f": {key}: " in err[0], err
+
+
+def test_the_figure_of_a_one_vehicle_study_speaks_of_initial_speeds():
+    """Session 30's probe: a one-vehicle case's coverage figure said "impact speed", and its case
+    axis had ticks at 0.25. The speed is named as `speed` and `posterior` name it; ticks are whole."""
+    import types
+
+    from workbench.studies.coverage import figure
+
+    rows = [{"vehicle": "A", "truth_kmh": 50.0, "low_95": 45.0, "high_95": 55.0, "low_68": 48.0, "high_68": 52.0,
+             "median_kmh": 50.5, "in_95": True, "in_68": True} for _ in range(3)]
+    study = types.SimpleNamespace(title="t", data_dt=0.0025)
+    fig = figure(study, rows, one_vehicle=True)
+    ax = fig.axes[0]
+    assert ax.get_ylabel() == "A initial speed (t = 0) - truth, km/h" and "initial speed (t = 0)s" in fig._suptitle.get_text()
+    fig.canvas.draw()
+    assert all(float(t).is_integer() for t in ax.get_xticks())
+    two = figure(study, rows)
+    assert two.axes[0].get_ylabel() == "A impact speed - truth, km/h"
 
 
 def test_an_interrupted_coverage_study_resumes_to_the_same_result(tmp_path, monkeypatch, capsys):

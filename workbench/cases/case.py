@@ -208,6 +208,12 @@ class Case:
         return self.impact is None
 
     @property
+    def speed_is(self) -> str:
+        """Which speed the estimated `<id>.speed_kmh` is, as `speed`, `posterior` and `coverage` say it."""
+        return ("initial speed at t = 0 (a one-vehicle case has no impact, so no delta-V)" if self.one_vehicle
+                else "impact speed, just before the impulse")
+
+    @property
     def state_table(self) -> str:
         """The file table of a vehicle's state at t = 0: ``impact_state``, or ``initial_state`` of one car."""
         return "initial_state" if self.one_vehicle else "impact_state"

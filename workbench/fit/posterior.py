@@ -302,8 +302,7 @@ class PosteriorResult:
             "best_fit": {n: float(v) for n, v in zip(self.names, self.fit.x)}, "chi2_best": self.fit.chi2,
             "n_residuals": int(self.problem.n_residuals),
             "parameters": {n: {**credible(flat[:, j]), "unit": unit_of(n)} for j, n in enumerate(self.names)},
-            "speed_is": "initial speed at t = 0 (a one-vehicle case has no impact, so no delta-V)"
-                        if case.one_vehicle else "impact speed, just before the impulse",
+            "speed_is": case.speed_is,
             "speeds_kmh": {}, "delta_v_kmh": {},
             "convergence": {
                 "tau_steps": {n: _finite(t) for n, t in zip(self.names, self.tau)},
@@ -374,7 +373,7 @@ def check_options(n_params: int, walkers: int | None, steps: int, burn: int, mov
                                 f"{n_params} parameters), not {walkers}"))
     if steps < 2:
         problems.append(Problem("", "--steps", f"must be at least 2, not {steps}"))
-    if burn < 0 or burn > steps - 2:
+    if burn < 0 or (steps >= 2 and burn > steps - 2):   # (steps < 2 said above: not again through burn)
         problems.append(Problem("", "--burn", f"must be in [0, steps - 2] = [0, {max(steps - 2, 0)}], not {burn}"
                                 + (f" (the default burn-in; with --steps {steps} give a smaller --burn, or at least "
                                    f"{BURN + 2} --steps)" if burn == BURN else "")))

@@ -319,8 +319,7 @@ class SpeedResult:
             "chi2_min": self.chi2_min, "n_residuals": self.n_residuals, "n_parameters": self.n_parameters,
             "model_adequate": self.model_adequate, "best_fit": self.x_best(), "fit_message": self.fit.message,
             "wall_time_s": self.wall_time_s,
-            "speed_is": "initial speed at t = 0 (a one-vehicle case has no impact)" if case.one_vehicle
-                        else "impact speed, just before the impulse",
+            "speed_is": case.speed_is,
             "speeds": {},
             **({"alternatives": self.alternatives, "best_alternative": self.chosen,
                 "alternatives_method": "discrete profiling: D(v) = min over alternatives of chi2_k(v) + 2 sum ln sigma_k - 2 ln p_k; "

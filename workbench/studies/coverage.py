@@ -142,8 +142,10 @@ def load_study(path: str | Path) -> tuple[Study, object]:
         from workbench.cases.plausibility import QUANTITIES, budget_problems
 
         dd = d["data_dt"]
-        msg = QUANTITIES["dt"].hard_problem(dd) or "; ".join(m for _, m in budget_problems(case, dd))
-        if msg or dd > case.dt:
+        said = {p.key for p in problems}   # a key the walker refused holds a placeholder (NaN): not again
+        msg = None if "data_dt" in said else (QUANTITIES["dt"].hard_problem(dd)
+                                              or "; ".join(m for _, m in budget_problems(case, dd)))
+        if "data_dt" not in said and (msg or dd > case.dt):
             problems.append(Problem(file, "data_dt", msg or f"{dd:g} s is coarser than the fit's own step, the case's "
                                     f"dt = {case.dt:g} s: the data must be made finer than the fit"))
         if len(set(d["held"] or [])) != len(d["held"] or []):
@@ -157,7 +159,8 @@ def load_study(path: str | Path) -> tuple[Study, object]:
             elif name.endswith((".speed_kmh", ".speed_mph")):
                 problems.append(Problem(file, "held", f"{name!r}: the speeds are what the study measures"))
         try:
-            if d["steps"] is not None and d["burn"] is not None:
+            if d["steps"] is not None and d["burn"] is not None and not said & {"walkers", "steps", "burn", "moves",
+                                                                                  "coords"}:
                 n_fit = len(case.parameters) - len(set(d["held"] or []) & set(case.parameters))
                 check_options(n_fit, d["walkers"], d["steps"], d["burn"], d["moves"], d["coords"],
                               [n for n in case.parameters if n not in (d["held"] or [])])
@@ -260,13 +263,16 @@ def summarise(rows: list[dict]) -> dict:
     return out
 
 
-def figure(study: Study, rows: list[dict]):
+def figure(study: Study, rows: list[dict], one_vehicle: bool = False):
     """Each speed's 68 % and 95 % intervals minus the truth, case by case, one panel per vehicle."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from matplotlib.ticker import MaxNLocator
+
+    speed = "initial speed (t = 0)" if one_vehicle else "impact speed"   # a one-vehicle case has no impact
     vids = sorted({r["vehicle"] for r in rows})
     fig, axes = plt.subplots(len(vids), 1, figsize=(10, 3.2 * len(vids)), squeeze=False)
     for ax, vid in zip(axes[:, 0], vids):
@@ -281,11 +287,12 @@ def figure(study: Study, rows: list[dict]):
         miss = [i for i, r in enumerate(rs) if not r["in_95"]]
         ax.plot(miss, np.zeros(len(miss)), "rx", ms=8, label="95 % interval misses the truth")
         ax.axhline(0.0, color="k", lw=0.8)
-        ax.set(xlabel="synthetic case", ylabel=f"{vid} impact speed - truth, km/h",
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))   # case numbers (ticks at 0.25 before)
+        ax.set(xlabel="synthetic case", ylabel=f"{vid} {speed} - truth, km/h",
                title=f"{vid}: {sum(r['in_95'] for r in rs)} of {len(rs)} 95 % intervals and "
                      f"{sum(r['in_68'] for r in rs)} of {len(rs)} 68 % intervals cover the truth")
         ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
-    fig.suptitle(f"{study.title}: credible intervals of the impact speeds against the truth that made the data "
+    fig.suptitle(f"{study.title}: credible intervals of the {speed}s against the truth that made the data "
                  f"(data at dt = {study.data_dt:g} s)")
     fig.tight_layout()
     return fig
@@ -391,13 +398,14 @@ def _run(study: Study, case, outs, force: bool, progress, resume: bool) -> tuple
               "walkers": study.walkers, "steps": study.steps, "burn": study.burn, "starts": study.starts,
               "held": study.held, "moves": study.moves, "coords": study.coords,
               "coverage": summary, "wall_time_s": time.perf_counter() - t0,
+              "speed_is": case.speed_is,
               # wall_time_s is this run's (a resumed one's covers only the cases it ran: session 28's
               # probe saw "2 s" for a 6-case study); sampling_time_s sums every case's own time
               "sampling_time_s": float(sum(sampled)), "warnings": warnings}
     with outs:
         outs.write_csv("coverage.csv", pd.DataFrame(rows))
         outs.write_json("coverage.json", record)
-        fig = figure(study, rows)
+        fig = figure(study, rows, case.one_vehicle)
         outs.save_figure("coverage.png", fig)
         plt.close(fig)
     return outs.out_dir, record
@@ -409,6 +417,8 @@ def summary_lines(record: dict) -> list[str]:
              f"(data at dt = {record['data_dt']:g} s, fit at {record['fit_dt']:g} s), {record['wall_time_s']:.0f} s"
              + (f" this run, the cases' sampling {record['sampling_time_s']:.0f} s in all"
                 if record.get("sampling_time_s", 0.0) > record["wall_time_s"] + 1.0 else "")]
+    if record.get("speed_is", "").startswith("initial"):
+        lines.append(f"  the speeds covered: {record['speed_is']}")
     if record["held"]:
         lines.append(f"  held at their written values in the fit: {', '.join(record['held'])}")
     for level, c in record["coverage"].items():
