@@ -506,3 +506,32 @@ def test_keys_that_would_change_nothing_are_refused(tmp_path):
     # the same keys where they apply load (their own rules aside)
     load_experiment(write_experiment(tmp_path, "[noise]\nxy = 0.05\n", cross='"full"'))
     load_experiment(write_experiment(tmp_path, "", **observed))
+
+
+def test_figures_of_a_one_vehicle_case_beside_a_two_car_case_show_each_its_own(tmp_path):
+    """Session 30's probe: in an experiment of a one-vehicle and a two-car case, the one-car panels of
+    parameter_error.png held empty slots e_n, e_t, B.* and the rest-error panels an empty vehicle B
+    (an empty bar reads as error 0); the two-car panel an empty A.speed_kmh panel. Each panel now
+    lists its own case's parameters and vehicles (from runs.csv; 2 runs of 100 evaluations)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from workbench.studies.figures import _rest_figure, parameter_error_figure
+
+    one = ROOT / "experiments" / "cases" / "one-vehicle" / "single-car-slide.toml"
+    exp = write_experiment(tmp_path, cases=f'["{one}", "{CASE}"]', truth_tire_models=None,
+                           estimators='["nlopt.ln_bobyqa"]', seeds="[0]", budgets="[100]")
+    runs = pd.read_csv(run_experiment(exp, tmp_path / "o", progress=False, plots=False) / "runs.csv")
+    fig = parameter_error_figure(runs, "mixed")
+    shown = {}
+    for ax in fig.axes:
+        if ax.axison and ax.get_title():
+            shown.setdefault(ax.get_title(), []).extend(t.get_text() for t in ax.get_xticklabels())
+    lone = next(k for k in shown if "single-car" in k)
+    pair = next(k for k in shown if "front-to-rear" in k)
+    assert not any(p.startswith(("B.", "e_")) for p in shown[lone]), shown[lone]
+    assert any(p.startswith("B.") for p in shown[pair]) and "A.speed_kmh" not in shown[pair], shown[pair]
+    rest = _rest_figure(runs, "mixed", "distance")
+    vehicles = {ax.get_title(): [t.get_text() for t in ax.get_xticklabels()] for ax in rest.axes if ax.get_title()}
+    assert next(v for k, v in vehicles.items() if "single-car" in k) == ["A"]
+    assert next(v for k, v in vehicles.items() if "front-to-rear" in k) == ["A", "B"]

@@ -165,9 +165,15 @@ def parameter_error_figure(runs: pd.DataFrame, title: str) -> Figure | None:
                       width_ratios=ratios)
     varying = _varying(table, panel_keys, always=("truth_tire_model",))
     for r, (kv, g) in enumerate(problems):
-        for c, unit in enumerate(units):
+        own = set(g.loc[g["median_error"].notna(), "parameter"])   # this case's parameters (the table's rows
+        for c, unit in enumerate(units):                           # hold every case's: session 30's probe)
             ax = axes[r * len(units) + c]
-            ps = [p for p in params if param_unit(p) == unit]
+            ps = [p for p in params if param_unit(p) == unit and p in own]
+            if not ps:
+                ax.axis("off")
+                ax.text(0.5, 0.5, f"{_problem_label(kv, varying) or 'all runs'}:\nno parameter in {unit}",
+                        ha="center", va="center", fontsize=8, transform=ax.transAxes)
+                continue
             series = []
             for t, e in combos:
                 s = _select(g, t, e).set_index("parameter")
@@ -207,15 +213,18 @@ def _rest_figure(runs: pd.DataFrame, title: str, which: str) -> Figure | None:
     varying = _varying(df, panel_keys, always=("truth_tire_model",))
     centres = []
     for ax, (kv, g) in zip(axes, problems):
+        # this case's vehicles only (a one-vehicle case beside a two-car one showed an empty "B": an empty
+        # slot reads as no error; session 30's probe)
+        mine = [(v, c) for v, c in cols if has_values(g, c)] or cols
         series = []
         for t, e in combos:
             s = _select(g, t, e)
             if s.empty:
                 continue
-            q = np.array([quartiles(np.abs(column_values(s, c))) for _, c in cols]).reshape(-1, 3)
+            q = np.array([quartiles(np.abs(column_values(s, c))) for _, c in mine]).reshape(-1, 3)
             series.append((label(t, e), colours[(t, e)], q[:, 1], q[:, 0], q[:, 2]))
             centres.append(q[:, 1])
-        _grouped_bars(ax, [v for v, _ in cols], series)
+        _grouped_bars(ax, [v for v, _ in mine], series)
         ax.set_xlabel("vehicle")
         ax.set_ylabel("rest distance error (m)" if which == "distance" else "|rest yaw error| (deg)")
         ax.set_title(_problem_label(kv, varying) or "all runs", fontsize=9)
