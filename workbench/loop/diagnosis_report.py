@@ -280,8 +280,9 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
                   + "", ""]
     lines += [("Every registered effect the case does not declare was tried." if not d.restricted else
                "The effects named by --candidates were tried (the others were not).") + " *Score*: the chi2 drop that one "
-              "linearised step in the base and effect parameters together predicts (what the base "
-              "parameters can mimic is no evidence for an effect). *L1*: the candidate's weight in a sparse "
+              "linearised step in the base and effect parameters together predicts, from the effect's best start "
+              "(what the base parameters can mimic is no evidence for an effect; negative where even that step "
+              "leaves more than the base fit: the starts lie far from any improvement). *L1*: the candidate's weight in a sparse "
               "non-negative fit of the residual over all candidates' projected signatures at once "
               "(sigma units; 0: not needed). *Absorbed*: the share of the effect's signature (at its start "
               "values) that the base parameters can mimic. Then each was refitted (least squares from "
