@@ -69,3 +69,16 @@ def test_estimate_records_the_objective_before_and_after_the_polish(tmp_path):
     assert p["polish"]["fun_before"] == r["fun"]
     assert p["polish"]["x_before"] == pytest.approx(r["x"], rel=1e-12)
     assert p["nfev"] == r["nfev"] + p["polish"]["nfev_polish"]
+
+
+def test_the_terminal_says_when_the_polish_made_most_of_the_answer(tmp_path, capsys):
+    """Session 30's probe: `--max-evals 1` with box_complex reported a near-perfect fit on the
+    terminal with nothing but the evaluation split to say the polish found it. Where the polish
+    made more evaluations than the estimator and changed the objective, a line says so and points
+    at --no-polish (the estimators' comparison); a run whose estimator did most of the work has none."""
+    for evals, said in (("10", True), ("1500", False)):
+        assert main(["estimate", str(CASE), "--max-evals", evals, "--seed", "1", "--out", str(tmp_path / evals)]) == 0
+        out = capsys.readouterr().out
+        p = json.loads((tmp_path / evals / "result.json").read_text())["polish"]
+        assert ("the polish made most of this answer" in out) == said, (out, p)
+        assert said == (p["nfev_polish"] > p["nfev_before"] and p["fun_before"] != p["fun_after"])
