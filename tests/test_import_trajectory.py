@@ -344,7 +344,8 @@ def test_sigmas_no_tracking_has_exit_2(option, value, needle, tmp_path, capsys):
 
 def test_a_file_of_one_vehicle_takes_vehicle(tmp_path, capsys):
     """`--vehicle A` names the car of a file without a vehicle column: its samples become A's tracked
-    observations (equal to the simulation to the trajectory file's rounding, 1e-6 m), none B's."""
+    observations (equal to the simulation to the trajectory file's rounding, 1e-6 m); B's tracked
+    samples are the case's own, kept (until session 30 they were dropped: the docs say they stay)."""
     sims, _, _ = _simulated(1.0)
     data = tmp_path / "a.csv"
     data.write_text("t,x,y,yaw\n" + "".join(f"{float(t)!r},{float(x)!r},{float(y)!r},{float(yaw)!r}\n" for t, x, y, yaw in sims["A"]))
@@ -352,8 +353,10 @@ def test_a_file_of_one_vehicle_takes_vehicle(tmp_path, capsys):
     assert main(["import-trajectory", str(data), "--case", str(CASE), "--out", str(out), "--vehicle", "A",
                  "--units", "yaw=rad"]) == 0
     tr = load_case(out).observations.trajectory
-    assert set(tr.vehicle) == {"A"} and len(tr.t) == len(sims["A"])
-    np.testing.assert_allclose(tr.x, sims["A"][:, 1], rtol=0, atol=1e-6)
+    a = tr.vehicle == "A"
+    assert a.sum() == len(sims["A"]) and (tr.vehicle[~a] == "B").all()
+    assert (~a).sum() == (load_case(CASE).observations.trajectory.vehicle == "B").sum()
+    np.testing.assert_allclose(tr.x[a], sims["A"][:, 1], rtol=0, atol=1e-6)
 
 
 
@@ -466,3 +469,36 @@ def test_an_empty_or_semicolon_file_says_what_it_is(text, needle, tmp_path, caps
     assert main(["import-trajectory", str(data), "--case", str(SLIDE), "--out", str(tmp_path / "o.toml")]) == 2
     err = capsys.readouterr().err
     assert needle in err and "--vehicle" not in err and "Traceback" not in err, err
+
+
+def test_the_cases_tracked_samples_of_other_vehicles_are_kept(tmp_path, capsys):
+    """Session 30's probe: importing car A's track into a case that tracks A and B wrote a trajectory
+    file of A's samples alone, exit 0 (B's 26 samples gone), though the docs say the other vehicles'
+    observations are kept. Now B's rows are carried over as the case had them (to the file's
+    rounding: 1e-6 m, 1e-5 deg) and the terminal says so. Also: a case naming its vehicle table by a
+    relative path imports (it was exit 1, the staged copy's path not found), into another folder too."""
+    import shutil
+
+    sims, _, _ = _simulated(3.0)
+    data = tmp_path / "a-only.csv"
+    _export(data, {"A": sims["A"]})
+    src = tmp_path / "src"
+    src.mkdir()
+    shutil.copy(CASE, src / CASE.name)
+    shutil.copy(CASE.with_name(CASE.stem + ".trajectory.csv"), src / (CASE.stem + ".trajectory.csv"))
+    shutil.copy(ROOT / "experiments" / "vehicles.toml", src / "mytable.toml")
+    text = (src / CASE.name).read_text()
+    (src / CASE.name).write_text('vehicle_table = "mytable.toml"\n' + text)
+    out = tmp_path / "elsewhere" / "new.toml"
+    out.parent.mkdir()
+    assert main(["import-trajectory", str(data), "--case", str(src / CASE.name), "--out", str(out), *ARGS]) == 0
+    said = capsys.readouterr().out
+    old = load_case(src / CASE.name).observations.trajectory
+    new = load_case(out).observations.trajectory
+    b_old, b_new = old.vehicle == "B", new.vehicle == "B"
+    assert b_old.sum() == b_new.sum() > 0 and f"B: {b_old.sum()} tracked samples kept from the case" in said, said
+    for k in ("t", "x", "y"):
+        assert np.allclose(getattr(new, k)[b_new], getattr(old, k)[b_old], atol=1e-6), k
+    assert np.allclose(np.degrees(new.yaw[b_new]), np.degrees(old.yaw[b_old]), atol=1e-5)
+    assert np.allclose(new.sigma_xy[b_new], old.sigma_xy[b_old])
+    assert (new.vehicle == "A").sum() == len(sims["A"]) - 1 or (new.vehicle == "A").sum() == len(sims["A"])

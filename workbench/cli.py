@@ -276,6 +276,7 @@ def _cmd_import_trajectory(args) -> int:
                                           else "too short a record to tell whether it stopped: no rest position"
                                           if imp.short.get(vid) else
                                           "still moving at the end of its data: no rest position"))
+    print("".join(f"{vid}: {n} tracked samples kept from the case (not in these data)\n" for vid, n in imp.carried.items()), end="")
     if imp.dropped_before_impact:
         print(f"dropped {imp.dropped_before_impact} samples before the impact (t < 0)")
     for w in imp.warnings:

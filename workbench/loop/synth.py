@@ -413,10 +413,13 @@ def case_toml(original_text: str, syn: Synthetic, name: str, trajectory_file: st
 
 
 def trajectory_csv(rows: list[dict]) -> str:
-    lines = ["vehicle,t,x,y,yaw_deg,sigma_xy,sigma_yaw_deg"]
+    """The case format's trajectory file; with point_x, point_y where a row tracks a point off the CG."""
+    points = any(r.get("point_x", 0.0) or r.get("point_y", 0.0) for r in rows)
+    lines = ["vehicle,t,x,y,yaw_deg,sigma_xy,sigma_yaw_deg" + (",point_x,point_y" if points else "")]
     for r in rows:
         lines.append(f"{r['vehicle']},{r['t']!r},{r['x']:.6f},{r['y']:.6f},{r['yaw_deg']:.5f},"
-                     f"{r['sigma_xy']!r},{r['sigma_yaw_deg']!r}")
+                     f"{r['sigma_xy']!r},{r['sigma_yaw_deg']!r}"
+                     + (f",{r.get('point_x', 0.0)!r},{r.get('point_y', 0.0)!r}" if points else ""))
     return "\n".join(lines) + "\n"
 
 

@@ -75,6 +75,7 @@ class Imported:
     dropped_before_impact: int
     warnings: list[str] = field(default_factory=list)
     short: dict[str, bool] = field(default_factory=dict)   # vehicle -> too short a record to tell a stop
+    carried: dict[str, int] = field(default_factory=dict)  # vehicle -> tracked samples kept from the case
 
 
 def first_sample_warnings(case, rows: list[dict]) -> list[str]:
@@ -422,8 +423,24 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
     obs["rest"] = rest
     if not rest:
         obs.pop("rest")
+    # the case's tracked samples of vehicles not in these data stay (session 30's probe: a second car's
+    # track, imported alone, deleted the first car's without a word; docs: other observations are kept)
+    tr = case.observations.trajectory if case.observations is not None else None
+    carried = [] if tr is None else [
+        {"vehicle": str(v), "t": float(t), "x": float(x), "y": float(y), "yaw_deg": math.degrees(w),
+         "sigma_xy": float(sx), "sigma_yaw_deg": math.degrees(sw), "point_x": float(px), "point_y": float(py)}
+        for v, t, x, y, w, sx, sw, px, py in zip(tr.vehicle, tr.t, tr.x, tr.y, tr.yaw, tr.sigma_xy, tr.sigma_yaw,
+                                                 tr.point_x, tr.point_y) if str(v) not in samples]
+    imp.carried = {v: sum(r["vehicle"] == v for r in carried) for v in dict.fromkeys(r["vehicle"] for r in carried)}
+    imp.rows = imp.rows + carried
     obs["trajectory"] = {"file": traj_name, "source": f"imported from {Path(data).name} by workbench "
-                         f"import-trajectory (columns {columns or 'as named'}, units {units or 'SI, yaw deg'})"}
+                         f"import-trajectory (columns {columns or 'as named'}, units {units or 'SI, yaw deg'})"
+                         + (f"; the tracked samples of {', '.join(imp.carried)} kept from {Path(case_path).name}"
+                            if imp.carried else "")}
+    if isinstance(d.get("vehicle_table"), str) and not Path(d["vehicle_table"]).is_absolute():
+        # relative to the input case's folder; the new case is checked from the staging folder and may be
+        # written elsewhere (exit 1 before: "vehicle table ... not found"), so it names the table absolutely
+        d["vehicle_table"] = str((Path(case_path).parent / d["vehicle_table"]).resolve())
     d["observations"] = obs
     moving = [v for v, r in imp.at_rest.items() if not r]
     head = [f"# Made by `workbench import-trajectory` from {Path(case_path).name} and {Path(data).name}: the",
