@@ -215,6 +215,26 @@ def test_profile_interval_contains_the_truth_on_artificial_data():
     assert p.low["68"] >= p.low["95"] and p.high["68"] <= p.high["95"]
 
 
+def test_a_walk_cut_short_by_max_steps_still_reaches_the_band_edge():
+    """Session 30's probe: with profile_steps = 2, validate walked RICSAC-7's car B over 14.5-24 km/h
+    only, reported [bound, bound] against bounds [5, 100] and counted the measured 50.7 km/h as inside
+    the 95 % interval. max_steps caps the walk's own steps; a side still inside the band then goes on
+    at the largest step until it leaves the band or meets the bound. Checked on the toy problem with a
+    1 km/h step: one step (which ends inside the band) gives the same determined 95 % interval as eight,
+    within the bisection's tolerance (0.25 % of the range, twice), and neither end is called a bound."""
+    case, problem = _toy_problem()
+    x = np.array([case.truth[n] for n in problem.names])
+    from workbench.fit.speed import BestFit
+    fit = BestFit(x=x, chi2=float(problem.objective(x[None, :])[0]), nfev=0, estimator="truth", message="")
+    full = profile(problem, "A.speed_kmh", fit, step=1.0, max_steps=8, refit_evals=300)
+    cut = profile(problem, "A.speed_kmh", fit, step=1.0, max_steps=1, refit_evals=300)
+    lo_b, hi_b = cut.bounds
+    tol = 2 * 0.0025 * (hi_b - lo_b)
+    assert cut.determined("95") and not cut.low_at_bound["95"] and not cut.high_at_bound["95"]
+    assert cut.low["95"] == pytest.approx(full.low["95"], abs=tol)
+    assert cut.high["95"] == pytest.approx(full.high["95"], abs=tol)
+
+
 def test_profile_crossings_are_bisected_on_data_made_with_other_tyres():
     """Data the fitted model did not make: the toy case's observations simulated with Gim tyres of
     about half the stiffness the fit assumes (cornering 60 kN, longitudinal 80 kN per axle against

@@ -128,7 +128,9 @@ def profile(problem: CaseProblem, name: str, fit: BestFit, *, step: float | None
     Each side walks from the estimate with a step that starts at ``step``
     (default 2 % of the range) and doubles while the profile rises by less
     than 0.5 per step (at most 16 x), until the profile exceeds chi2_min +
-    ``stop_delta``, the bound is reached, or ``max_steps`` points were made.
+    ``stop_delta``, the bound is reached, or ``max_steps`` points were made; a side
+    still inside the widest level then goes on at 16 x the step until it leaves it
+    or meets the bound (so the grid ends inside the band only at a bound).
     Points are then refitted from better neighbours' solutions (neighbour
     restarts), the crossings of the 68 % and 95 % thresholds are bisected down
     to ``xtol`` (default 0.25 % of the range; linear interpolation on the coarse
@@ -189,6 +191,18 @@ def profile(problem: CaseProblem, name: str, fit: BestFit, *, step: float | None
                 h = min(2 * h, 16 * step0)
             if chi2 - chi2_min <= stop_delta:
                 prev_free, prev_chi2 = xf, chi2
+        # ``max_steps`` caps the walk, not the band: a side still inside the widest level when the steps
+        # run out goes on at the largest step until it leaves the band or meets the bound (at most
+        # ~4 refits more at the default step). Why (session 30's probe): with profile_steps = 2 a walk
+        # that stopped at 24 km/h was reported as running to the bound 100, and a measured 50.7 km/h
+        # counted as inside the 95 % interval; so the grid's end is now the bound wherever the band is.
+        widest = max(t for t in levels.values() if t is not None)
+        while (points[v][0] - chi2_min <= widest and not ((direction < 0 and v <= lo_b) or (direction > 0 and v >= hi_b))):
+            v = float(np.clip(v + direction * 16 * step0, lo_b, hi_b))
+            chi2, xf = refit(v, (prev_free, free_best) + basin_frees)
+            points[v] = (chi2, xf)
+            chi2_min = min(chi2_min, chi2)
+            prev_free = xf if chi2 - chi2_min <= stop_delta else prev_free
     # neighbour restarts: a point refitted from a better neighbour's solution, both ways, repeated
     # while that lowers a point by more than 0.1 (a tenth of the 68 % level; at most 3 rounds), so
     # that a refit stuck in a local minimum neither cuts the interval short nor makes it jagged
