@@ -582,3 +582,22 @@ def test_a_second_valley_within_the_band_widens_the_profile_interval():
     assert not p0.low["95"] <= 50.0 <= p0.high["95"], (p0.low, p0.high)       # the probe's miss, reproduced
     assert p1.low["95"] <= 50.0 <= p1.high["95"], (p1.low, p1.high)
     assert p1.chi2_min <= p0.chi2_min + 1e-9
+
+
+def test_a_measured_speed_in_mph_is_read_in_the_parameters_unit():
+    """Session 30's probe: `[measured] "A.speed_mph" = 31.53` was ignored by `speed` and `posterior`
+    (no measured, error or measured_in_95) while `validate`'s table converted it. One lookup now
+    serves all three (Case.measured_value), converting by 1 mph = 0.44704 m/s = 1.609344 km/h exactly."""
+    import dataclasses
+
+    from workbench.cases.case import load_case
+
+    case = load_case(ROOT / "experiments" / "cases" / "measured" / "ricsac-7.toml")
+    kmh = case.measured_value("A.speed_kmh")
+    assert kmh == case.measured["A.speed_kmh"]
+    mph = dataclasses.replace(case, measured={"A.speed_mph": 31.53})
+    assert mph.measured_value("A.speed_kmh") == pytest.approx(31.53 * 1.609344, rel=1e-12)
+    assert mph.measured_value("A.speed_mph") == 31.53
+    assert dataclasses.replace(case, measured={"A.speed_kmh": 50.7}).measured_value("A.speed_mph") == \
+        pytest.approx(50.7 / 1.609344, rel=1e-12)
+    assert mph.measured_value("B.speed_kmh") is None

@@ -207,6 +207,20 @@ class Case:
         """A single car and no impact (docs/case-format.md, "One-vehicle cases")."""
         return self.impact is None
 
+    def measured_value(self, name: str) -> float | None:
+        """The ``[measured]`` value of parameter ``name`` in its own unit; a speed given in the other unit
+        (km/h or mph) converted (session 30's probe: a measured "A.speed_mph" was ignored by `speed`
+        and `posterior`, while `validate`'s table converted it)."""
+        if name in self.measured:
+            return float(self.measured[name])
+        from workbench.cases.addressing import KMH, MPH
+
+        for mine, other, f in (("_kmh", "_mph", MPH / KMH), ("_mph", "_kmh", KMH / MPH)):
+            twin = name[: -len(mine)] + other if name.endswith(".speed" + mine) else None
+            if twin in self.measured:
+                return float(self.measured[twin]) * f
+        return None
+
     @property
     def speed_is(self) -> str:
         """Which speed the estimated `<id>.speed_kmh` is, as `speed`, `posterior` and `coverage` say it."""

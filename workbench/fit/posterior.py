@@ -321,9 +321,9 @@ class PosteriorResult:
             vid, what = name.split(".", 1)
             key = "speeds_kmh" if what == "speed_kmh" else "delta_v_kmh"
             d = {**credible(s), "fixed": self.fixed[name]}
-            if name in case.measured:
-                d["measured"] = case.measured[name]
-                d["measured_in_95"] = bool(d["interval_95"][0] <= case.measured[name] <= d["interval_95"][1])
+            if (m := case.measured_value(name)) is not None:   # (km/h: a measured speed in mph converted)
+                d["measured"] = m
+                d["measured_in_95"] = bool(d["interval_95"][0] <= m <= d["interval_95"][1])
             if name in case.truth:
                 d["truth"] = case.truth[name]
             out[key][vid] = d

@@ -346,11 +346,12 @@ class SpeedResult:
         for name, p in self.profiles.items():
             d = p.as_dict()
             unit = "kmh" if name.endswith("_kmh") else "mph"
-            if name in case.measured:
-                d["measured"] = case.measured[name]
-                d["error"] = p.estimate - case.measured[name]
-                d["measured_in_95"] = bool((p.low["95"] is None or p.low["95"] <= case.measured[name])
-                                           and (p.high["95"] is None or case.measured[name] <= p.high["95"]))
+            m = case.measured_value(name)
+            if m is not None:
+                d["measured"] = m
+                d["error"] = p.estimate - m
+                d["measured_in_95"] = bool((p.low["95"] is None or p.low["95"] <= m)
+                                           and (p.high["95"] is None or m <= p.high["95"]))
             d["unit"] = unit
             # determined_95 says only that both ends lie inside the bounds; reliable_95 also asks that the
             # profile is smooth and settled and the model fits: RICSAC-3's [66.0, 66.5] was "determined"
@@ -547,8 +548,8 @@ def summary_lines(res: SpeedResult) -> tuple[list[str], list[str]]:
             if dof > 0 and not math.isclose(p.scale, max(1.0, res.chi2_min / dof), rel_tol=1e-9):
                 # unsettled: the last round's profile found a better fit than the one it was walked from
                 line += f" (the scale of chi2 {p.scale * dof:.2f}, the fit this profile was walked from)"
-        if name in res.case.measured:
-            line += f"   measured {res.case.measured[name]:.1f}"
+        if (m := res.case.measured_value(name)) is not None:
+            line += f"   measured {m:.1f}"
         lines.append(line)
         for a in p.alternatives:
             if a["profiled"] and a["delta"] <= LEVELS["95"]:

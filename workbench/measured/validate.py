@@ -216,9 +216,7 @@ def run_task(task: dict) -> dict:
     for v in case.vehicles:
         vid = v.id
         name = next((n for n in (f"{vid}.speed_kmh", f"{vid}.speed_mph") if n in case.parameters), None)
-        meas_name = next((n for n in (f"{vid}.speed_kmh", f"{vid}.speed_mph") if n in case.measured), None)
-        f = 1.609344 if (meas_name or "").endswith("_mph") else 1.0
-        measured = case.measured[meas_name] * f if meas_name else None
+        measured = case.measured_value(f"{vid}.speed_kmh")   # km/h, given in either unit
         row = {c: None for c in COLUMNS}
         row.update(case=case.name, tire_model=tire, vehicle=vid, estimator=task["estimator"],
                    speed_parameter=name or "", speed_measured_kmh=measured,
