@@ -20,7 +20,7 @@ PARAMS = (
     ParamSpec("e_n", "-", 0.2, (-1.0, 1.0), "normal restitution at the impact centre, g_n' = -e_n g_n (seed eq. 1)",
               quantity="restitution"),
     ParamSpec("e_t", "-", 0.0, (-1.0, 1.0), "tangential restitution, g_t' = -e_t g_t (seed eq. 2)",
-              quantity="restitution"),
+              quantity="tangential_restitution"),
 )
 
 

@@ -657,3 +657,17 @@ def test_the_yaw_inertia_limit_holds_for_set_values_and_bounds(tmp_path, capsys)
     assert not any("A.yaw_inertia" in w for w in plausibility.warnings(loaded, {"A.yaw_inertia": ok}))
     assert any(w.startswith("A.yaw_inertia: ") and "x the regression" in w
                for w in plausibility.warnings(loaded, {"A.yaw_inertia": 0.2 * ok}))
+
+
+def test_a_negative_tangential_restitution_is_not_warned_of():
+    """Session 30's probe: "e_t: -0.394508 is outside the plausible range [0, 1]" on every measured
+    fit, though e_t < 0 is physical (part of the tangential sliding kept, docs/physics.md) and the
+    shipped cases' own range: a warning on every sensible answer buries the ones that matter. e_t has
+    its own quantity, plausible over [-1, 1]; e_n keeps [0, 1] (a negative normal restitution would
+    have the cars pass through each other's contact)."""
+    from workbench.cases.case import load_case
+
+    case = load_case(ROOT / "experiments" / "cases" / "measured" / "ricsac-7.toml")
+    w = plausibility.warnings(case, {"e_t": -0.39, "e_n": 0.1})
+    assert not any(m.startswith("e_t:") for m in w), w
+    assert any(m.startswith("e_n:") for m in plausibility.warnings(case, {"e_t": 0.0, "e_n": -0.2}))

@@ -98,6 +98,7 @@ QUANTITIES = {
     "steer": Quantity("rad", (-90 * DEG, 90 * DEG), (-45 * DEG, 45 * DEG), "front-wheel steering angle"),
     "slip": Quantity("", (0.0, 1.0), (0.0, 1.0), "slip ratio, 0 free rolling .. 1 locked"),
     "restitution": Quantity("", (-1.0, 1.0), (0.0, 1.0), "coefficient of restitution"),
+    "tangential_restitution": Quantity("", (-1.0, 1.0), (-1.0, 1.0), "tangential restitution (< 0 keeps sliding)"),
     "gravity": Quantity("m/s^2", (9.7, 9.9), (9.78, 9.84), "gravity on the Earth's surface"),
     "dt": Quantity("s", (0.0, 0.1), (0.0, 0.02), "integration step", positive=True),
     "t_max": Quantity("s", (0.0, 3600.0), (1.0, 600.0), "simulated time after the impact", positive=True),
@@ -193,10 +194,8 @@ def check_value(case, name: str, value: float) -> str | None:
 
 
 def check_bounds(case, name: str, bounds: tuple[float, float]) -> str | None:
-    """Message when the bounds [lo, hi] of ``name`` reach outside its physical limit.
-
-    An estimator may try any value between the bounds, so both ends must be physical.
-    """
+    """Message when the bounds [lo, hi] of ``name`` reach outside its physical limit (an estimator
+    may try any value between them, so both ends must be physical)."""
     found = _spec(case, name)
     if found is None:
         return None
