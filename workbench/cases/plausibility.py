@@ -208,9 +208,10 @@ def check_bounds(case, name: str, bounds: tuple[float, float]) -> str | None:
 
 
 def inertia_limit_problem(v, mass: float, inertia: float) -> str | None:
-    """No mass lies beyond the body: I_z <= m (length^2 + width^2) (of the file, --set or bounds)."""
+    """No mass lies beyond the body: I_z <= m (length^2 + width^2) (of the file, --set or bounds; a NaN,
+    a refused key's placeholder, is not said again)."""
     i_max = mass * (v.length ** 2 + v.width ** 2)
-    return None if inertia <= i_max else (f"{inertia:g} kg m^2 exceeds the physical limit m (length^2 + width^2) = "
+    return None if not inertia > i_max else (f"{inertia:g} kg m^2 exceeds the physical limit m (length^2 + width^2) = "
                                           f"{i_max:.4g} kg m^2 at a mass of {mass:g} kg (no mass can lie beyond the body)")
 
 
