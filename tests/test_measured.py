@@ -115,6 +115,17 @@ def test_import_table_bad_table_exit_2_names_file_and_key(tmp_path, capsys):
     t5.write_text("\n".join([lines[0] + ",v1_impact_mph"] + [l + ",99" for l in lines[1:] if l]) + "\n")
     code, err = _bad(tmp_path, capsys, [t5, "--test", "RICSAC-3", "--vehicles", SPECS, "--out", out])
     assert code == 2 and "twice.csv: line 1: column(s) v1_impact_mph appear more than once" in err, err
+    # session 30's probe: 80 mph (128.7 km/h) against the estimated speed's bounds [5, 100] km/h was
+    # written with exit 0 (no interval could reach it); 0 mph without (parked) blamed the specification
+    t6 = tmp_path / "above.csv"
+    t6.write_text(text.replace("21.23,0,10", "80,0,10", 1))
+    code, err = _bad(tmp_path, capsys, [t6, "--test", "RICSAC-3", "--vehicles", SPECS, "--out", out])
+    assert code == 2 and "above.csv: line 2, column v1_impact_mph: the measured 128.7 km/h lies outside the " \
+                         "bounds [5, 100] km/h" in err, err
+    t7 = tmp_path / "zero.csv"
+    t7.write_text(text.replace("21.23,0,10", "0,0,10", 1))
+    code, err = _bad(tmp_path, capsys, [t7, "--test", "RICSAC-3", "--vehicles", SPECS, "--out", out])
+    assert code == 2 and "zero.csv: line 2, column v1_impact_mph" in err and "(parked)" in err, err
     assert not out.exists()
 
 

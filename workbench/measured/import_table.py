@@ -137,6 +137,18 @@ def import_test(table: str | Path, test: str, specs: str | Path, out: str | Path
         if p and row[f"v{i + 1}_impact_mph"] != 0:
             problems.append(Problem(str(table), f"line {row['_line']}, column v{i + 1}_impact_mph",
                                     "the vehicle is marked (parked) but its measured speed is not 0"))
+    for i, (vid, p) in enumerate(zip(d["ids"], parked)):
+        # the measured speed of an estimated car inside the bounds it is estimated over (session 30's probe:
+        # 80 mph against [5, 100] km/h was written with exit 0, an interval that can never reach it)
+        lo, hi = t.get("parameters", {}).get(f"{vid}.speed_kmh", d["speed_bounds_kmh"])
+        kmh = row[f"v{i + 1}_impact_mph"] * MPH_KMH
+        if not p and not lo <= kmh <= hi:
+            problems.append(Problem(str(table), f"line {row['_line']}, column v{i + 1}_impact_mph",
+                                    f"the measured {kmh:.4g} km/h lies outside the bounds [{lo:g}, {hi:g}] km/h the "
+                                    f"speed is estimated over ({specs.name}: defaults.speed_bounds_kmh, or "
+                                    f'tests."{test}".parameters); '
+                                    + ("mark a stationary vehicle (parked) in its name" if kmh == 0 else
+                                       "widen the bounds, or the interval could never reach it")))
     unknown_notes = [n for n in notes if n and n != "parked"]
     for n in unknown_notes:
         problems.append(Problem(str(table), f"line {row['_line']}",
