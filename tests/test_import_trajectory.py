@@ -502,3 +502,17 @@ def test_the_cases_tracked_samples_of_other_vehicles_are_kept(tmp_path, capsys):
     assert np.allclose(np.degrees(new.yaw[b_new]), np.degrees(old.yaw[b_old]), atol=1e-5)
     assert np.allclose(new.sigma_xy[b_new], old.sigma_xy[b_old])
     assert (new.vehicle == "A").sum() == len(sims["A"]) - 1 or (new.vehicle == "A").sum() == len(sims["A"])
+
+
+def test_a_yaw_column_named_in_degrees_gives_no_radians_warning(tmp_path, capsys):
+    """Session 30's probe: `simulate`'s own trajectory.csv of a nearly straight run (headings within
+    +-6.3 deg, the column `yaw_deg`) imported with the radians warning, which invites a user to
+    "mend" right data with --units yaw=rad. A column whose name says degrees says its unit; the same
+    numbers under a plain `yaw` header still warn (the warning's own test above)."""
+    rows = [(0.1 * k, 2.0 * k, 0.05 * k, 0.5 * k) for k in range(1, 11)]    # 5 m/s, heading 0.5 -> 5 deg
+    for header, warned in (("yaw_deg", False), ("yaw", True)):
+        data = tmp_path / f"{header}.csv"
+        data.write_text(f"vehicle,t,x,y,{header}\n" + "".join(f"A,{t:.1f},{x},{y},{w}\n" for t, x, y, w in rows))
+        assert main(["import-trajectory", str(data), "--case", str(SLIDE), "--out", str(tmp_path / f"{header}.toml"),
+                     "--force"]) == 0
+        assert ("every heading read lies within" in capsys.readouterr().err) == warned, header

@@ -114,11 +114,13 @@ def first_sample_warnings(case, rows: list[dict]) -> list[str]:
 RADIANS_AS_DEGREES_DEG = 2.0 * math.pi
 
 
-def radians_warnings(samples: dict[str, np.ndarray], units: dict[str, str]) -> list[str]:
+def radians_warnings(samples: dict[str, np.ndarray], units: dict[str, str], yaw_column: str = "yaw") -> list[str]:
     """A warning where every heading read (as degrees) lies within +-2 pi of zero while some car's
     heading changes by more than a degree: radians read as degrees makes headings 57 times smaller,
     which the sample-to-sample check cannot catch (it catches the opposite mistake)."""
-    if units.get("yaw", "deg") != "deg":
+    if units.get("yaw", "deg") != "deg" or "deg" in yaw_column.lower():
+        # a column named in degrees (yaw_deg: `simulate`'s own trajectory.csv) says its unit: a nearly
+        # straight slide in degrees was said to be radians (session 30's probe)
         return []
     yaw = np.concatenate([s[:, 3] for s in samples.values()])
     turn = max(float(np.ptp(s[:, 3])) for s in samples.values())
@@ -396,7 +398,9 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
     imp = import_samples(samples, sigma_xy, sigma_yaw_deg, rest_speed, rest_window, declared)
     if not imp.rows:
         raise InputError("no samples at or after the impact (t >= 0; see --impact-time)", file=str(data))
-    imp.warnings = radians_warnings(samples, unit) + first_sample_warnings(case, imp.rows)
+    head = data_header(Path(data))
+    yaw_column = cols.get("yaw") or ("yaw_deg" if "yaw" not in head and "yaw_deg" in head else "yaw")
+    imp.warnings = radians_warnings(samples, unit, yaw_column) + first_sample_warnings(case, imp.rows)
     text = Path(case_path).read_text(encoding="utf-8-sig")
     d = tomllib.loads(text)
     obs = dict(d.get("observations", {}))
@@ -408,7 +412,7 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
                 f"the case's rest position of {r['vehicle']} (x {r.get('x')}, y {r.get('y')}) is not carried "
                 "over: the car still moves at the end of its data, so the new case has no rest position for "
                 "it (add the surveyed one back by hand if it belongs to these data)")
-    header = data_header(Path(data))
+    header = head
     for names, what in ((("sigma_xy", "sigma_yaw_deg"), f"every sample gets --sigma-xy {sigma_xy:g} m and "
                                                         f"--sigma-yaw-deg {sigma_yaw_deg:g}"),
                         (("point_x", "point_y"), "every sample is taken as the CG's")):
