@@ -462,7 +462,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--tire", default="gim", help="tyre model (default gim; see `workbench plugins`)")
     sp.add_argument("--set", action="append", metavar="NAME=VALUE",
                     help="override a parameter, e.g. --set A.friction=0.7 (repeatable)")
-    sp.add_argument("--dt", type=float, default=None, help="integration step, s (default: the case's, 0.01)")
+    sp.add_argument("--dt", type=float, default=None, help="integration step, s (default: the case's [simulation] dt; 0.01 where it gives none)")
     _add_impact_model_option(sp)
     sp.add_argument("--out", default=None, help="output folder (default results/<case name>/simulate)")
     _add_safety_options(sp)
