@@ -440,7 +440,7 @@ def test_radians_read_as_degrees_warn_and_degrees_read_as_radians_name_the_optio
     err = capsys.readouterr().err
     assert "a heading in degrees read as radians (--units yaw=rad was given: is the column in degrees?)" in err, err
     shown = err.count("the heading turns")
-    assert shown == 10 and "more bad rows not listed" in err and "Traceback" not in err, err
+    assert shown == 10 and "more problems not listed" in err and "rows not shown)" in err and "Traceback" not in err, err
 
 
 def test_one_vehicle_data_not_starting_at_the_initial_state_warn(tmp_path, capsys):

@@ -215,12 +215,13 @@ def read_time_history(path: Path, columns: dict[str, str], units: dict[str, str]
                          key="--columns")
     index = {q: header.index(c) for q, c in names.items()}
     problems: list[Problem] = []
-    n_bad = 0
+    n_bad, bad_lines = 0, set()   # problems, and the lines they are on (a row of 4 bad cells is one bad row)
     samples: dict[str, list[tuple[float, float, float, float]]] = {}
 
     def bad(line: int, msg: str) -> None:
         nonlocal n_bad
         n_bad += 1
+        bad_lines.add(line)
         if n_bad <= MAX_ROW_PROBLEMS:
             problems.append(Problem(file, f"line {line}", msg))
 
@@ -265,7 +266,9 @@ def read_time_history(path: Path, columns: dict[str, str], units: dict[str, str]
                 continue
         samples.setdefault(vid, []).append(tuple(vals))
     if n_bad > MAX_ROW_PROBLEMS:
-        problems.append(Problem(file, "", f"{n_bad - MAX_ROW_PROBLEMS} more bad rows not listed ({n_bad} in all)"))
+        shown = {int(p.key.split()[1]) for p in problems if p.key.startswith("line ")}
+        problems.append(Problem(file, "", f"{n_bad - MAX_ROW_PROBLEMS} more problems not listed ({n_bad} in all, on "
+                                          f"{len(bad_lines)} rows; {len(bad_lines - shown)} rows not shown)"))
     if problems:
         raise InputError(problems)
     if not samples:
