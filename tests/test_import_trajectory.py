@@ -130,7 +130,7 @@ def test_bad_rows_exit_2_naming_line_and_column(tmp_path, capsys):
     code = main(["import-trajectory", str(data), "--case", str(CASE), "--out", str(out), *ARGS])
     err = capsys.readouterr().err
     assert code == 2 and "Traceback" not in err
-    assert "bad.csv: line 4: column 'X': '12z' is not a finite number" in err
+    assert "bad.csv: line 4: column 'X': '12z' is not a number" in err
     assert "line 6: column 'car': no vehicle of the case has id 'C'" in err
     assert "line 8: column 'time': time 0.0 is not after the previous sample of vehicle A" in err
     code = main(["import-trajectory", str(data), "--case", str(CASE), "--out", str(out), "--units", "x=furlong"])
@@ -516,3 +516,21 @@ def test_a_yaw_column_named_in_degrees_gives_no_radians_warning(tmp_path, capsys
         assert main(["import-trajectory", str(data), "--case", str(SLIDE), "--out", str(tmp_path / f"{header}.toml"),
                      "--force"]) == 0
         assert ("every heading read lies within" in capsys.readouterr().err) == warned, header
+
+
+def test_digit_separators_are_no_number_and_a_decimal_comma_is_named(tmp_path, capsys):
+    """Session 30's probe: `2_1.23` was read as 21.23 (Python's float() takes PEP 515 digit
+    separators), and a decimal comma `0,743` was refused with no hint. Both importers and the case
+    loader share one reader of numbers (schema.cell_number)."""
+    from workbench.cases.schema import cell_number
+
+    assert cell_number("21.23") == 21.23 and cell_number(" -1e3 ") == -1000.0
+    for cell, why in (("2_1.23", "underscores"), ("0,743", "a decimal comma")):
+        with pytest.raises(ValueError, match=why):
+            cell_number(cell)
+    data = tmp_path / "sep.csv"
+    data.write_text('vehicle,t,x,y,yaw\nA,0.1,2_1.23,0.0,1.0\nA,0.2,"0,743",0.0,1.0\n')
+    assert main(["import-trajectory", str(data), "--case", str(SLIDE), "--out", str(tmp_path / "s.toml")]) == 2
+    err = capsys.readouterr().err
+    assert "line 2: column 'x': '2_1.23' is not a number (underscores are no part of a number)" in err, err
+    assert "line 3: column 'x': '0,743' is not a number (a decimal comma? write a decimal point (0.743))" in err, err

@@ -142,6 +142,25 @@ SIGMA_LIMITS = {"m": (1e-4, 1e3), "deg": (1e-3, 180.0), "km/h or mph": (1e-2, 30
 SIGMA_PLAUSIBLE = {"m": 2.0, "deg": 20.0}
 
 
+def cell_number(cell: str) -> float:
+    """A data file's number: float() without Python's digit separators ("2_1.23" read as 21.23: session
+    30's probe); ValueError as float() gives, with a hint for a decimal comma ("0,743")."""
+    if "_" in cell:
+        raise ValueError("underscores are no part of a number")
+    try:
+        return float(cell)
+    except ValueError:
+        if re.fullmatch(r"\s*[-+]?\d+,\d+\s*", cell):
+            raise ValueError("a decimal comma? write a decimal point (0.743)") from None
+        raise
+
+
+def number_text(cell: str, exc: ValueError) -> str:
+    """" is not a number" for a cell cell_number refused, with its reason where it has one."""
+    why = str(exc)
+    return "is not a number" + (f" ({why})" if not why.startswith("could not convert") else "")
+
+
 def sigma_problem(v: float, unit: str) -> str | None:
     """What is wrong with ``v`` as a standard deviation in ``unit`` (SIGMA_LIMITS), or None."""
     lo, hi = SIGMA_LIMITS[unit]

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from .case import Trajectory
-from .schema import MAX_FILE_BYTES, Walker, near, read_limited, sigma_problem
+from .schema import MAX_FILE_BYTES, Walker, cell_number, near, number_text, read_limited, sigma_problem
 
 #: at most this many bad rows of a trajectory file are reported one by one
 MAX_ROW_PROBLEMS = 20
@@ -176,9 +176,9 @@ def read_trajectory(w: Walker, case_path: Path, d: dict, vehicle_ids: list[str],
                     ok = False
                 continue  # optional column left empty: its default
             try:
-                x = float(cell)
-            except ValueError:
-                bad(line, f"column {c!r}: {_shown(cell)} is not a number")
+                x = cell_number(cell)
+            except ValueError as exc:
+                bad(line, f"column {c!r}: {_shown(cell)} {number_text(cell, exc)}")
                 ok = False
                 continue
             if not math.isfinite(x):

@@ -30,7 +30,7 @@ import numpy as np
 
 from workbench import io
 from workbench.cases.case import load_case
-from workbench.cases.schema import read_limited, sigma_problem
+from workbench.cases.schema import cell_number, number_text, read_limited, sigma_problem
 from workbench.cases.trajectory_file import jump_problem
 from workbench.errors import InputError, Problem
 
@@ -241,9 +241,12 @@ def read_time_history(path: Path, columns: dict[str, str], units: dict[str, str]
         for q in ("t", "x", "y", "yaw"):
             cell = row[index[q]].strip()
             try:
-                v = float(cell)
-            except ValueError:
-                v = math.nan
+                v = cell_number(cell)
+            except ValueError as exc:
+                bad(line, f"column {names[q]!r}: {cell!r} {number_text(cell, exc)}")
+                ok = False
+                vals.append(math.nan)
+                continue
             if not math.isfinite(v):
                 bad(line, f"column {names[q]!r}: {cell!r} is not a finite number")
                 ok = False

@@ -19,7 +19,7 @@ from typing import Any
 
 from workbench.cases.addressing import MPH
 from workbench.cases.plausibility import QUANTITIES
-from workbench.cases.schema import read_toml, sigma_problem
+from workbench.cases.schema import cell_number, number_text, read_toml, sigma_problem
 from workbench.cases.vehicle_table import DEFAULT_TABLE, parse_vehicles, read_vehicle_table
 from workbench.errors import InputError, Problem
 
@@ -118,9 +118,9 @@ def read_table(path: Path) -> list[dict]:
                 d[c] = cell
                 continue
             try:
-                v = float(cell)
-            except ValueError:
-                problems.append(Problem(file, f"line {line}, column {c}", f"{cell!r} is not a number"))
+                v = cell_number(cell)
+            except ValueError as exc:
+                problems.append(Problem(file, f"line {line}, column {c}", f"{cell!r} {number_text(cell, exc)}"))
                 continue
             if not math.isfinite(v):
                 problems.append(Problem(file, f"line {line}, column {c}", f"{cell!r} is not a finite number"))
