@@ -241,6 +241,7 @@ def test_a_walk_cut_short_by_max_steps_still_reaches_the_band_edge():
     cut = profile(problem, "A.speed_kmh", fit, step=1.0, max_steps=1, refit_evals=300)
     lo_b, hi_b = cut.bounds
     tol = 2 * 0.0025 * (hi_b - lo_b)
+    assert full.low["95"] < 49.0 and full.high["95"] > 51.0    # so one 1 km/h step ends inside the band
     assert cut.determined("95") and not cut.low_at_bound["95"] and not cut.high_at_bound["95"]
     assert cut.low["95"] == pytest.approx(full.low["95"], abs=tol)
     assert cut.high["95"] == pytest.approx(full.high["95"], abs=tol)

@@ -650,7 +650,19 @@ def test_the_yaw_inertia_limit_holds_for_set_values_and_bounds(tmp_path, capsys)
     bad = tmp_path / "bounds.toml"
     bad.write_text(text.replace('"A.friction" = [0.0, 1.0]', '"A.friction" = [0.0, 1.0]\n"A.mass" = [0.5, 1.0]', 1))
     _exit_2_nothing_written(tmp_path, capsys, ["estimate", bad, "--max-evals", "20"],
-                            'parameters."A.mass": the bounds allow', "at a mass of 0.5 kg")
+                            'parameters."A.mass": the bounds allow a yaw inertia of 1900 kg m^2 exceeds',
+                            "at a mass of 0.5 kg")
+    # the review's cases: a bad mass bound keeps its own message (not an inertia limit of -112 kg m^2),
+    # and where the yaw inertia is bounded it is the key named (no mass bound could mend its upper one)
+    neg = tmp_path / "neg.toml"
+    neg.write_text(text.replace('"A.friction" = [0.0, 1.0]', '"A.friction" = [0.0, 1.0]\n"A.mass" = [-5.0, 2000.0]', 1))
+    err = _exit_2_nothing_written(tmp_path, capsys, ["estimate", neg, "--max-evals", "20"], 'parameters."A.mass"')
+    assert "the lower bound" in err and "exceeds the physical limit m (length" not in err, err
+    wide = tmp_path / "wide.toml"
+    wide.write_text(text.replace('"A.friction" = [0.0, 1.0]', '"A.friction" = [0.0, 1.0]\n"A.mass" = [1400.0, 1600.0]'
+                                 '\n"A.yaw_inertia" = [1000.0, 1e6]', 1))
+    _exit_2_nothing_written(tmp_path, capsys, ["estimate", wide, "--max-evals", "20"],
+                            'parameters."A.yaw_inertia": the bounds allow a yaw inertia of 1e+06 kg m^2')
     loaded = load_case(case)
     a = loaded.vehicles[0]
     ok = a.mass * a.cg_to_front_axle * a.cg_to_rear_axle     # ratio 1: plausible

@@ -81,4 +81,4 @@ def test_the_terminal_says_when_the_polish_made_most_of_the_answer(tmp_path, cap
         out = capsys.readouterr().out
         p = json.loads((tmp_path / evals / "result.json").read_text())["polish"]
         assert ("the polish made most of this answer" in out) == said, (out, p)
-        assert said == (p["nfev_polish"] > p["nfev_before"] and p["fun_before"] != p["fun_after"])
+        assert said == (p["nfev_polish"] > p["nfev_before"] and p["fun_before"] - p["fun_after"] > 0.01 * p["fun_before"])

@@ -261,9 +261,12 @@ def test_a_file_that_may_not_be_written_mid_command_is_exit_2_naming_it(tmp_path
     for code_no, exit_code, said in ((errno.EPERM, 2, f"error: {target}: operation not permitted: this command must"),
                                      (errno.EACCES, 2, f"error: {target}: permission denied"),
                                      (errno.EROFS, 2, "read-only file system"),
-                                     (errno.ENOSPC, 1, "failed: OSError")):
-        def boom(args, code_no=code_no):
-            raise OSError(code_no, os.strerror(code_no), target)
+                                     (errno.ENOSPC, 1, "failed: OSError"),
+                                     (errno.EPERM, 1, "failed: PermissionError")):   # no file: not the user's
+        def boom(args, code_no=code_no, exit_code=exit_code):
+            if code_no == errno.EPERM and exit_code == 1:
+                raise PermissionError(code_no, os.strerror(code_no))
+            raise OSError(code_no, os.strerror(code_no), target + ".staged", None, target)   # a rename: the target
 
         monkeypatch.setattr(cli_module, "_cmd_simulate", boom)   # build_parser takes it when main runs
         assert cli_module.main(["simulate", str(CASE), "--out", str(tmp_path / "o")]) == exit_code

@@ -569,12 +569,12 @@ def _main(argv: list[str] | None) -> int:
         print(("terminated (SIGTERM)" if term else "interrupted") + how, file=sys.stderr)
         return 143 if term else 130
     except OSError as exc:
-        if exc.errno not in (errno.EACCES, errno.EPERM, errno.EROFS):
+        where = exc.filename2 or exc.filename   # (a rename's target: the user's file, not the staged copy)
+        if exc.errno not in (errno.EACCES, errno.EPERM, errno.EROFS) or not where:
             return _failed(args, exc)
-        # a folder or file the user named that may not be written (an immutable runs.csv, a
-        # read-only --out): their setting, not our fault, so exit 2 like bad input (was exit 1)
-        print(f"workbench {args.command}: error: {exc.filename or '?'}: {exc.strerror.lower()}: this command "
-              "must read or write it; change its permissions or choose another --out", file=sys.stderr)
+        # a file the user's setting denies (an immutable runs.csv, a read-only --out): exit 2, not 1
+        print(f"workbench {args.command}: error: {where}: {exc.strerror.lower()}: this command must read or "
+              "write it; change its permissions or choose another --out", file=sys.stderr)
         return 2
     except Exception as exc:  # noqa: BLE001 - the contract is exit 1 with a message
         if isinstance(exc, RuntimeError) and str(exc).startswith("Symlink loop"):

@@ -72,7 +72,9 @@ def estimate_lines(out: Path) -> tuple[list[str], list[str]]:
     lines = [f"estimate {r['case']} ({r['estimator']}, {r['tire_model']} tyre model, {r['objective']} objective): "
              f"objective {_num(r['fun'], '.4g')} after {r['nfev']} evaluations{split}, {r['wall_time_s']:.1f} s",
              f"  success: {'yes' if r['success'] else 'NO'} ({r['message']})"]
-    if pol.get("nfev_polish", 0) > pol.get("nfev_before", 0) and pol.get("fun_before") not in (None, pol.get("fun_after")):
+    before, after = pol.get("fun_before"), pol.get("fun_after")
+    if pol.get("nfev_polish", 0) > pol.get("nfev_before", 0) and None not in (before, after) \
+            and before - after > 0.01 * abs(before):   # (it lowered the objective by over 1 %)
         # session 30's probe: --max-evals 1 with box_complex reported a near-perfect fit, the polish's
         lines.append(f"  the polish made most of this answer (objective {_num(pol['fun_before'], '.4g')} before it, "
                      f"{pol['nfev_polish']} of the {r['nfev']} evaluations): compare estimators with --no-polish")

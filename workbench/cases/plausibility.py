@@ -208,8 +208,7 @@ def check_bounds(case, name: str, bounds: tuple[float, float]) -> str | None:
 
 
 def inertia_limit_problem(v, mass: float, inertia: float) -> str | None:
-    """No mass lies beyond the body: I_z <= m (length^2 + width^2) (of the file, --set or bounds; a NaN,
-    a refused key's placeholder, is not said again)."""
+    """No mass lies beyond the body: I_z <= m (length^2 + width^2) (file, --set, bounds; NaN: a refused key)."""
     i_max = mass * (v.length ** 2 + v.width ** 2)
     return None if not inertia > i_max else (f"{inertia:g} kg m^2 exceeds the physical limit m (length^2 + width^2) = "
                                           f"{i_max:.4g} kg m^2 at a mass of {mass:g} kg (no mass can lie beyond the body)")
@@ -225,13 +224,14 @@ def check_case(case, parameters: dict | None = None) -> list[tuple[str, str]]:
             out.append((f"{where}.cg_to_rear_axle", f"the rear axle lies {reach - v.length:.3g} m behind the body: "
                         f"front overhang + wheelbase = {reach:g} m exceeds the length {v.length:g} m"))
         # no mass lies farther from the CG than the diagonal of the body; at the bounds' worst corner too
-        b = parameters or {}
-        m_lo, i_hi = b.get(f"{v.id}.mass", (v.mass,))[0], b.get(f"{v.id}.yaw_inertia", (0.0, v.yaw_inertia))[1]
+        m_lo, i_hi = (b := parameters or {}).get(f"{v.id}.mass", (v.mass,))[0], b.get(f"{v.id}.yaw_inertia", (0, v.yaw_inertia))[1]
+        key = f'parameters."{v.id}.{"yaw_inertia" if f"{v.id}.yaw_inertia" in b else "mass"}"'   # the one to widen
         if msg := inertia_limit_problem(v, v.mass, v.yaw_inertia):
             out.append((f"{where}.yaw_inertia", msg))
-        elif all(isinstance(x, (int, float)) for x in (m_lo, i_hi)) and (msg := inertia_limit_problem(v, m_lo, i_hi)):
-            out.append((f'parameters."{v.id}.{"mass" if m_lo != v.mass else "yaw_inertia"}"',
-                        f"the bounds allow {msg}; an estimator would try values that describe no car"))
+        elif (all(isinstance(x, (int, float)) for x in (m_lo, i_hi)) and not QUANTITIES["mass"].hard_problem(m_lo)
+              and (msg := inertia_limit_problem(v, m_lo, i_hi))):   # (a bad mass bound: its own message)
+            out.append((key, f"the bounds allow a yaw inertia of {msg} with the lowest mass; an estimator would try "
+                             "values that describe no car"))
         speed = QUANTITIES["speed"].hard_problem(v.impact_state.speed, KMH, "km/h")
         if speed and math.isfinite(v.impact_state.speed):
             out.append((f"{where}.{case.state_table}.speed_kmh", speed))

@@ -242,3 +242,12 @@ def drop_what_a_bad_spec_left_missing(w) -> None:
     if bad:
         w.problems[:] = [p for p in w.problems if not (p.message.startswith("missing required key")
                                                        and any(p.key.startswith(b + ".") for b in bad))]
+
+
+def absolute_vehicle_table(data: dict, case_path: Path) -> None:
+    """In a case's parsed TOML ``data`` written anew elsewhere (synth, import-trajectory), a relative
+    ``vehicle_table`` (relative to ``case_path``'s folder) made absolute: the new case is checked
+    from a staging folder and may live in another folder (both failed with exit 1 in session 30)."""
+    given = data.get("vehicle_table")
+    if isinstance(given, str) and not Path(given).is_absolute():
+        data["vehicle_table"] = str((Path(case_path).parent / given).resolve())

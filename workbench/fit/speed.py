@@ -191,18 +191,24 @@ def profile(problem: CaseProblem, name: str, fit: BestFit, *, step: float | None
                 h = min(2 * h, 16 * step0)
             if chi2 - chi2_min <= stop_delta:
                 prev_free, prev_chi2 = xf, chi2
-        # ``max_steps`` caps the walk, not the band: a side still inside the widest level when the steps
-        # run out goes on at the largest step until it leaves the band or meets the bound (at most
-        # ~4 refits more at the default step). Why (session 30's probe): with profile_steps = 2 a walk
-        # that stopped at 24 km/h was reported as running to the bound 100, and a measured 50.7 km/h
-        # counted as inside the 95 % interval; so the grid's end is now the bound wherever the band is.
-        widest = max(t for t in levels.values() if t is not None)
-        while (points[v][0] - chi2_min <= widest and not ((direction < 0 and v <= lo_b) or (direction > 0 and v >= hi_b))):
-            v = float(np.clip(v + direction * 16 * step0, lo_b, hi_b))
-            chi2, xf = refit(v, (prev_free, free_best) + basin_frees)
-            points[v] = (chi2, xf)
-            chi2_min = min(chi2_min, chi2)
-            prev_free = xf if chi2 - chi2_min <= stop_delta else prev_free
+    widest = max(t for t in levels.values() if t is not None)
+
+    def to_the_band_edge():
+        """``max_steps`` caps the walk, not the band: a side whose outermost point is still inside the
+        widest level goes on at the largest step until it leaves the band or meets the bound (at most
+        ~4 refits more at the default step). Why (session 30's probe): with profile_steps = 2 a walk
+        that stopped at 24 km/h was reported as running to the bound 100, and a measured 50.7 km/h
+        counted as inside the 95 % interval; so the grid ends inside the band only at a bound."""
+        nonlocal chi2_min
+        for direction in (-1.0, 1.0):
+            v = min(points) if direction < 0 else max(points)
+            while points[v][0] - chi2_min <= widest and not (v <= lo_b if direction < 0 else v >= hi_b):
+                start = points[v][1]
+                v = float(np.clip(v + direction * 16 * step0, lo_b, hi_b))
+                points[v] = refit(v, (start, free_best) + basin_frees)
+                chi2_min = min(chi2_min, points[v][0])
+
+    to_the_band_edge()
     # neighbour restarts: a point refitted from a better neighbour's solution, both ways, repeated
     # while that lowers a point by more than 0.1 (a tenth of the 68 % level; at most 3 rounds), so
     # that a refit stuck in a local minimum neither cuts the interval short nor makes it jagged
@@ -220,6 +226,7 @@ def profile(problem: CaseProblem, name: str, fit: BestFit, *, step: float | None
                         changed = changed or c < cb - 0.1
         if not changed:
             break
+    to_the_band_edge()   # (a restart can bring the outermost point back inside the band)
     # the crossings of each level, refined by bisection between the outermost point inside the
     # band and the next one outside, down to ``xtol``; each midpoint refitted from both ends
     xtol = xtol if xtol is not None else 0.0025 * (hi_b - lo_b)

@@ -249,7 +249,8 @@ def make_synthetic(case: Case, effects: list[EffectSpec], sigma_xy: float, sigma
     which keeps the case's own, does not share, so that the data are not the fit's own numbers.
 
     Trajectory: CG x, y and yaw of each vehicle at t = k / rate, k = 1, 2, ... while
-    t <= that vehicle's rest time (t_max where it does not rest), rows in time order.
+    t <= that vehicle's rest time (t_max where it does not rest), rows in time order; where the case
+    estimates ``trajectory.time_offset`` the rows carry video times t - offset, those outside [0, t_max] left out.
     Rest: the simulated rest of each vehicle that comes to rest before t_max (one still
     moving then has no rest position to observe). Delta-v observations the case has are remade with their own
     sigmas. Noise: one ``numpy.random.default_rng(seed)`` stream, trajectory first.
@@ -376,11 +377,10 @@ def case_toml(original_text: str, syn: Synthetic, name: str, trajectory_file: st
     """The new case file's text: the original's parsed content, observations replaced, with a header."""
     import tomli_w
 
+    from workbench.cases.vehicle_table import absolute_vehicle_table
+
     d = tomllib.loads(original_text)
-    if isinstance(d.get("vehicle_table"), str) and not Path(d["vehicle_table"]).is_absolute():
-        # relative to the source case's folder; the new case may be written elsewhere, and is loaded
-        # once from the staging folder (session 30's probe: exit 1), so it names the table absolutely
-        d["vehicle_table"] = str((source.parent / d["vehicle_table"]).resolve())
+    absolute_vehicle_table(d, source)
     c = syn.case
     d["name"] = name
     title = d.get("title", d.get("name", ""))

@@ -447,10 +447,9 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
                          f"import-trajectory (columns {columns or 'as named'}, units {units or 'SI, yaw deg'})"
                          + (f"; the tracked samples of {', '.join(imp.carried)} kept from {Path(case_path).name}"
                             if imp.carried else "")}
-    if isinstance(d.get("vehicle_table"), str) and not Path(d["vehicle_table"]).is_absolute():
-        # relative to the input case's folder; the new case is checked from the staging folder and may be
-        # written elsewhere (exit 1 before: "vehicle table ... not found"), so it names the table absolutely
-        d["vehicle_table"] = str((Path(case_path).parent / d["vehicle_table"]).resolve())
+    from workbench.cases.vehicle_table import absolute_vehicle_table
+
+    absolute_vehicle_table(d, Path(case_path))
     d["observations"] = obs
     moving = [v for v, r in imp.at_rest.items() if not r]
     head = [f"# Made by `workbench import-trajectory` from {Path(case_path).name} and {Path(data).name}: the",

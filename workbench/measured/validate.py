@@ -23,7 +23,7 @@ File format::
     starts = 8                     # extra Latin-hypercube starts for least squares
     speed_scan = 8                 # each speed held at this many values across its range, the rest
                                    # refitted: starts in every speed basin (0: no scan)
-    profile_steps = 24             # grid points per side of each speed profile (at most)
+    profile_steps = 24             # grid points per side of each speed profile (then on to the band's edge)
     refit_evals = 1500             # budget of each refit on the profile
     diagnose = true                # run the diagnosis where workbench.loop.diagnosis exists
     diagnosis_max_evals = 3000
