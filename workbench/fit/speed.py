@@ -47,9 +47,9 @@ and basins in the speed itself).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
-import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -365,7 +365,6 @@ class SpeedResult:
             # with its low end on a jump of chi2 from 752 to 0 (session 28's posterior probe)
             d["reliable_95"] = bool(p.determined("95") and not p.jagged and not self.unsettled
                                     and self.model_adequate)
-            dof = self.n_residuals - self.n_parameters
             d["scale_of_chi2"] = p.scale_chi2   # the fit it was walked from
             out["speeds"][name] = d
         out["settled"] = not self.unsettled

@@ -159,6 +159,15 @@ def unit_factors(units: dict[str, str]) -> dict[str, float]:
     return out
 
 
+def column_names(columns: dict[str, str], header: list[str]) -> dict[str, str]:
+    """Quantity -> the data's column read for it: ``--columns``' mapping, else the quantity's own name;
+    yaw from ``yaw_deg`` where the file has no ``yaw`` (this workbench's own trajectory.csv, degrees)."""
+    names = {q: columns.get(q, q) for q in QUANTITIES}
+    if "yaw" not in columns and "yaw" not in header and "yaw_deg" in header:
+        names["yaw"] = "yaw_deg"
+    return names
+
+
 def data_header(path: Path) -> list[str]:
     """The column names of a time history (its first line; already read and checked in full)."""
     with open(path, encoding="utf-8-sig", newline="") as fh:
@@ -188,9 +197,7 @@ def read_time_history(path: Path, columns: dict[str, str], units: dict[str, str]
         raise InputError(f"line 1: one column {header[0]!r}: the values are separated by "
                          f"{'semicolons' if ';' in header[0] else 'tabs'}; this importer reads comma-separated "
                          "values (convert the file, e.g. save it as CSV with commas)", file=file)
-    names = {q: columns.get(q, q) for q in QUANTITIES}
-    if "yaw" not in columns and "yaw" not in header and "yaw_deg" in header:
-        names["yaw"] = "yaw_deg"   # the column of this workbench's own trajectory.csv (degrees, the default unit)
+    names = column_names(columns, header)
     if vehicle is not None:
         names.pop("vehicle")
         if columns.get("vehicle", "vehicle") in header:   # its other cars' rows were all read as this one's
@@ -405,8 +412,8 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
     if not imp.rows:
         raise InputError("no samples at or after the impact (t >= 0; see --impact-time)", file=str(data))
     head = data_header(Path(data))
-    yaw_column = cols.get("yaw") or ("yaw_deg" if "yaw" not in head and "yaw_deg" in head else "yaw")
-    imp.warnings = radians_warnings(samples, unit, yaw_column) + first_sample_warnings(case, imp.rows)
+    imp.warnings = (radians_warnings(samples, unit, column_names(cols, head)["yaw"])
+                    + first_sample_warnings(case, imp.rows))
     text = Path(case_path).read_text(encoding="utf-8-sig")
     d = tomllib.loads(text)
     obs = dict(d.get("observations", {}))

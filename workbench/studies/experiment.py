@@ -518,10 +518,11 @@ def drop_fault_rows(runs_csv: Path, columns: list[str]) -> set[tuple]:
     with open(runs_csv, encoding="utf-8", newline="") as fh:
         rows = list(csv.reader(fh))
     k = columns.index("message")
-    keep = [r for r in rows[1:] if not (len(r) > k and r[k].startswith(FAULT))]
-    if len(keep) == len(rows) - 1:
+    faulty = [len(r) > k and r[k].startswith(FAULT) for r in rows[1:]]
+    if not any(faulty):
         return set()
-    dropped = {task_key(dict(zip(columns, r))) for r in rows[1:] if len(r) > k and r[k].startswith(FAULT)}
+    keep = [r for r, f in zip(rows[1:], faulty) if not f]
+    dropped = {task_key(dict(zip(columns, r))) for r, f in zip(rows[1:], faulty) if f}
     buf = _io.StringIO()
     csv.writer(buf, lineterminator="\n").writerows([rows[0]] + keep)
     io.write_text(runs_csv, buf.getvalue())
