@@ -503,6 +503,10 @@ def test_keys_that_would_change_nothing_are_refused(tmp_path):
             load_experiment(write_experiment(tmp_path, body, **over))
         assert any(p.key == key and said in p.message and p.file.endswith("exp.toml") for p in exc.value.problems), \
             exc.value.problems
+    # a noise the walker refused is said once, not again as "noise is added to synthetic observations"
+    with pytest.raises(InputError) as exc:
+        load_experiment(write_experiment(tmp_path, "[noise]\nxy = -1.0\n", **observed))
+    assert not any("synthetic observations only" in p.message for p in exc.value.problems), exc.value.problems
     # the same keys where they apply load (their own rules aside)
     load_experiment(write_experiment(tmp_path, "[noise]\nxy = 0.05\n", cross='"full"'))
     load_experiment(write_experiment(tmp_path, "", **observed))

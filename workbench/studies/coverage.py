@@ -142,10 +142,9 @@ def load_study(path: str | Path) -> tuple[Study, object]:
         from workbench.cases.plausibility import QUANTITIES, budget_problems
 
         dd = d["data_dt"]
-        said = {p.key for p in problems}   # a key the walker refused holds a placeholder (NaN): not again
-        msg = None if "data_dt" in said else (QUANTITIES["dt"].hard_problem(dd)
-                                              or "; ".join(m for _, m in budget_problems(case, dd)))
-        if "data_dt" not in said and (msg or dd > case.dt):
+        ok = w.clean("data_dt")   # a key the walker refused holds a placeholder (NaN): not said again
+        msg = None if not ok else (QUANTITIES["dt"].hard_problem(dd) or "; ".join(m for _, m in budget_problems(case, dd)))
+        if ok and (msg or dd > case.dt):
             problems.append(Problem(file, "data_dt", msg or f"{dd:g} s is coarser than the fit's own step, the case's "
                                     f"dt = {case.dt:g} s: the data must be made finer than the fit"))
         if len(set(d["held"] or [])) != len(d["held"] or []):
@@ -159,8 +158,8 @@ def load_study(path: str | Path) -> tuple[Study, object]:
             elif name.endswith((".speed_kmh", ".speed_mph")):
                 problems.append(Problem(file, "held", f"{name!r}: the speeds are what the study measures"))
         try:
-            if d["steps"] is not None and d["burn"] is not None and not said & {"walkers", "steps", "burn", "moves",
-                                                                                  "coords"}:
+            if d["steps"] is not None and d["burn"] is not None and w.clean("walkers", "steps", "burn", "moves",
+                                                                                     "coords"):
                 n_fit = len(case.parameters) - len(set(d["held"] or []) & set(case.parameters))
                 check_options(n_fit, d["walkers"], d["steps"], d["burn"], d["moves"], d["coords"],
                               [n for n in case.parameters if n not in (d["held"] or [])])

@@ -248,15 +248,14 @@ def load_experiment(path: str | Path) -> Experiment:
         loaded[str(p)] = by_index[i] = case
         path_of[i] = str(p)
     problems += impact_cross.check_keys(d, file, by_index)
-    said = {p.key.split(".")[0] for p in problems}   # a refused key holds a placeholder: not said again
-    if not d["truth_tire_models"]:
+    if not d["truth_tire_models"]:   # (w.clean: a key the walker refused holds a placeholder, not said again)
         # the cases' own observations are fitted as they are: noise and cross would change nothing, yet
         # settings.json recorded them and a --resume was refused over them (session 30's probe)
-        if "noise" not in said and any(v for k, v in d["noise"].items() if not k.startswith("_")):
+        if w.clean("noise") and any(v for k, v in d["noise"].items() if not k.startswith("_")):
             problems.append(Problem(file, "noise", "noise is added to synthetic observations only, made with "
                                     "truth_tire_models; without them the cases' own observations are fitted as "
                                     "they are: remove [noise] or give truth_tire_models"))
-        if "cross" not in said and d["cross"] != "same":
+        if w.clean("cross") and d["cross"] != "same":
             problems.append(Problem(file, "cross", "pairs truth and estimating models: it needs truth_tire_models"))
     if d["physical_only"] and by_index and len(by_index) == len(d["cases"] or []) and \
             all(c.impact is None for c in by_index.values()):
