@@ -75,7 +75,13 @@ class Imported:
     dropped_before_impact: int
     warnings: list[str] = field(default_factory=list)
     short: dict[str, bool] = field(default_factory=dict)   # vehicle -> too short a record to tell a stop
-    carried: dict[str, int] = field(default_factory=dict)  # vehicle -> tracked samples kept from the case
+
+    @property
+    def carried(self) -> dict[str, int]:
+        """Vehicle -> its tracked samples kept from the case (rows of a vehicle not in the data)."""
+        from collections import Counter
+
+        return dict(Counter(r["vehicle"] for r in self.rows if r["vehicle"] not in self.at_rest))
 
 
 def first_sample_warnings(case, rows: list[dict]) -> list[str]:
@@ -448,7 +454,6 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
          "sigma_xy": float(sx), "sigma_yaw_deg": math.degrees(sw), "point_x": float(px), "point_y": float(py)}
         for v, t, x, y, w, sx, sw, px, py in zip(tr.vehicle, tr.t, tr.x, tr.y, tr.yaw, tr.sigma_xy, tr.sigma_yaw,
                                                  tr.point_x, tr.point_y) if str(v) not in samples]
-    imp.carried = {v: sum(r["vehicle"] == v for r in carried) for v in dict.fromkeys(r["vehicle"] for r in carried)}
     imp.rows = imp.rows + carried
     obs["trajectory"] = {"file": traj_name, "source": f"imported from {Path(data).name} by workbench "
                          f"import-trajectory (columns {columns or 'as named'}, units {units or 'SI, yaw deg'})"
