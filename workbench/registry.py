@@ -80,7 +80,8 @@ CONTRACT = {
                 "n_packed": (lambda n: isinstance(n, int) and not isinstance(n, bool) and n >= 0,
                              "a whole number >= 0 (the SI values pack returns per candidate)")},
     "impact_models": {"kernel": (_compiled, "a @numba.njit batched kernel"),
-                      "params": (_specs, "a tuple of workbench.params.ParamSpec")},
+                      "params": (_specs, "a tuple of workbench.params.ParamSpec"),
+                      "pack": (callable, "a function pack(vehicles) returning the kernel's vehicle data")},
 }
 
 
@@ -155,8 +156,6 @@ def contract_problems(kind: str, obj) -> list[str]:
         out += _hook_signature_problems(obj.hook)
         out += _requires_problems(getattr(obj, "requires", ()))
     if kind == "impact_models" and not out:
-        if not callable(getattr(obj, "pack", None)):
-            out.append("its pack is not a function pack(vehicles) returning the kernel's vehicle data")
         out += _requires_problems(getattr(obj, "requires", ()))
     if kind == "impact_models" and _specs(getattr(obj, "params", None)):
         # the case addresses an impact parameter by its bare name: a dotted one would be a vehicle's
