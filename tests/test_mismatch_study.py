@@ -9,6 +9,7 @@ one-row-per-task file, ``--resume`` after an interrupted run and the summary fro
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pandas as pd
@@ -126,6 +127,22 @@ def test_mismatch_study_seeds_option_keeps_the_first_seeds():
     full = [ms.task_row_key(t) for t in ms.tasks(full_cfg)]
     one = [ms.task_row_key(t) for t in ms.tasks(ms.load_config(CONFIG, seeds=1))]
     assert one == [k for k in full if k[4] == first] and 0 < len(one) < len(full)
+
+
+def test_the_three_part_studies_make_up_the_whole_study():
+    """The clean, one-car and both-cars configs are run on their own (README, issue 11) and quoted as
+    parts of the whole study: together they hold exactly its tasks, each once, with its settings
+    (reference: the whole study's task list; a part that drifted from it, a mismatch relabelled or an
+    effect's parameters changed, fails here)."""
+    def keys(cfg):
+        return [json.dumps([ms.task_row_key(t), {k: v for k, v in t.items() if k != "scenario"}], sort_keys=True,
+                           default=str) for t in ms.tasks(cfg)]
+
+    whole = sorted(keys(ms.load_config(CONFIG)))
+    parts = []
+    for name in ("clean", "one-car", "both-cars"):
+        parts += keys(ms.load_config(str(ROOT / "experiments" / f"undeclared-effects-mismatch-{name}.toml")))
+    assert sorted(parts) == whole and len(set(parts)) == len(parts)
 
 
 def test_mass_nuisances_at_their_prior_means_leave_the_residual_unchanged():
