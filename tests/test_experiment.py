@@ -143,14 +143,22 @@ BAD = {
     "missing case": ({"cases": '["nope.toml"]'}, "nope.toml"),
     "no name": ({"name": None}, "missing required key 'name'"),
     "bad option": ({}, "estimator_options.box_complex.alfa: unknown option"),
+    # session 31's probe: a string passed the load and failed at its estimator's first run, after the
+    # earlier estimators' rows were written (settings.json holding the string)
+    "string option": ({}, "estimator_options.box_complex.f_tol: must be a number, not 'x'"),
+    "fraction for a count": ({"estimators": '["scipy.differential_evolution"]'},
+                             "estimator_options.scipy.differential_evolution.popsize: must be a whole number"),
 }
+BODIES = {"bad option": "[estimator_options.box_complex]\nalfa = 1.3\n",
+          "string option": '[estimator_options.box_complex]\nf_tol = "x"\n',
+          "fraction for a count": '[estimator_options."scipy.differential_evolution"]\npopsize = 2.5\n'}
 
 
 @pytest.mark.parametrize("kind", list(BAD))
 def test_bad_experiment_files_exit_2(kind, tmp_path):
     """Bad experiment files: exit 2, the file and key named, nothing written, no traceback."""
     over, message = BAD[kind]
-    body = "[estimator_options.box_complex]\nalfa = 1.3\n" if kind == "bad option" else ""
+    body = BODIES.get(kind, "")
     exp = write_experiment(tmp_path, body, **over)
     out = tmp_path / "out"
     out.mkdir()

@@ -220,13 +220,13 @@ def load_experiment(path: str | Path) -> Experiment:
         elif not isinstance(opts, dict):
             problems.append(Problem(file, f"estimator_options.{name}", "must be a table of option = value"))
         elif name in registry.names("estimators"):
-            specs = {o.name: o for o in registry.load("estimators", name).options}
-            for k, v in opts.items():
-                if k not in specs:
-                    problems.append(Problem(file, f"estimator_options.{name}.{k}", "unknown option"
-                                            + registry.suggest(k, list(specs))))
-                elif not isinstance(v, str) and (msg := specs[k].check(v)):
-                    problems.append(Problem(file, f"estimator_options.{name}.{k}", msg))
+            # the estimators' own check before any run (a string failed only after earlier estimators'
+            # rows were written, settings.json holding it: session 31's probe)
+            from estimators._common import resolve_options
+            try:
+                resolve_options(name, registry.load("estimators", name).options, opts)
+            except InputError as exc:
+                problems.extend(Problem(file, f"estimator_options.{q.key}", q.message) for q in exc.problems)
     cases, loaded, by_index, path_of = [], {}, {}, {}
     for i, rel in enumerate(d["cases"] or []):
         p = (path.parent / rel).resolve()
