@@ -148,6 +148,12 @@ BAD = {
     "string option": ({}, "estimator_options.box_complex.f_tol: must be a number, not 'x'"),
     "fraction for a count": ({"estimators": '["scipy.differential_evolution"]'},
                              "estimator_options.scipy.differential_evolution.popsize: must be a whole number"),
+    # session 31's probe: cross = "same" paired truth gim with nothing (estimated with sakai): 0 runs, exit 0
+    "cross same, no pair": ({"tire_models": '["sakai"]'}, "truth_tire_models: 'gim' not in tire_models"),
+    "cross same, an estimating model unpaired": ({"tire_models": '["gim", "sakai"]'},
+                                                 "tire_models: 'sakai' not in truth_tire_models"),
+    "cross same, impact models unpaired": ({"truth_impact_models": '["ishikawa"]', "impact_models": '["impulse"]'},
+                                           "truth_impact_models: 'ishikawa' not in impact_models"),
 }
 BODIES = {"bad option": "[estimator_options.box_complex]\nalfa = 1.3\n",
           "string option": '[estimator_options.box_complex]\nf_tol = "x"\n',

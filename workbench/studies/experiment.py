@@ -248,6 +248,7 @@ def load_experiment(path: str | Path) -> Experiment:
         loaded[str(p)] = by_index[i] = case
         path_of[i] = str(p)
     problems += impact_cross.check_keys(d, file, by_index)
+    problems += impact_cross.unpaired(d, file, w)
     if not d["truth_tire_models"]:   # (w.clean: a key the walker refused holds a placeholder, not said again)
         # the cases' own observations are fitted as they are: noise and cross would change nothing, yet
         # settings.json recorded them and a --resume was refused over them (session 30's probe)

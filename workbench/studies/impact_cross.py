@@ -255,3 +255,31 @@ def check_keys(d: dict, file: str, cases: dict[str, Case]) -> list:
                                         f"[vehicles.{model.requires[0]}] table; in {case.path.name} "
                                         f"{', '.join(lacking)} has none"))
     return problems
+
+
+def unpaired(d: dict, file: str, walker=None) -> list:
+    """Models an experiment lists that ``cross = "same"`` pairs with nothing: a truth tyre (impact)
+    model not among the estimating ones, or an estimating one not among the truth models, gives no run.
+    Why: truth gim estimated with sakai alone made 0 runs and exit 0, a folder written (session 31's
+    probe); a partial overlap dropped the unpaired models without a word. ``walker``: keys it refused
+    hold placeholders and are not judged again."""
+    from workbench import registry
+    from workbench.errors import Problem
+
+    if d.get("cross") != "same" or (walker is not None and not walker.clean("cross")):
+        return []
+    problems = []
+    for truth_key, fit_key, what in (("truth_tire_models", "tire_models", "tyre"),
+                                     ("truth_impact_models", "impact_models", "impact")):
+        known = registry.names(f"{'tire' if what == 'tyre' else 'impact'}_models")   # unknown ones: said elsewhere
+        truth, fit = [n for n in d.get(truth_key) or [] if n in known], [n for n in d.get(fit_key) or [] if n in known]
+        if not truth or not fit or (walker is not None and not (walker.clean(truth_key) and walker.clean(fit_key))):
+            continue   # no truth models: the cases' own data; no estimating impact models: the case's own
+        for key, names, other, others in ((truth_key, truth, fit_key, fit), (fit_key, fit, truth_key, truth)):
+            lone = [n for n in dict.fromkeys(names) if n not in others]
+            if lone:
+                problems.append(Problem(file, key, f"{', '.join(map(repr, lone))} not in {other}: with cross = "
+                                        f"\"same\" each {what} model is paired with itself only, so "
+                                        f"{'it gives' if len(lone) == 1 else 'they give'} no run; add "
+                                        f"{'it' if len(lone) == 1 else 'them'} to {other} or set cross = \"full\""))
+    return problems
