@@ -711,6 +711,16 @@ def test_scheduler_addresses_need_tls_and_credentials(extra, message, tmp_path, 
     assert code == 2 and message in err
 
 
+@pytest.mark.parametrize("extra", [["--scheduler", "tls://127.0.0.1:8786"], ["--security", "x.toml"]])
+def test_scheduler_options_without_the_dask_executor_exit_2(extra, tmp_path, capsys):
+    """Session 31's probe: without --executor dask, --scheduler and --security were ignored and every
+    run made locally (exit 0), the user believing they went to the cluster. Exit 2 naming the option,
+    no folder made."""
+    code, err = cli(capsys, "run", _experiment(tmp_path), "--out", tmp_path / "o", "--no-progress", *extra)
+    assert code == 2 and f"{extra[0]}: goes with --executor dask" in err, err
+    assert not (tmp_path / "o").exists()
+
+
 def test_effects_study_checks_its_output_folder_before_any_run(tmp_path, capsys):
     """Probe (issue 10, "Paths"): `--out /` or a file was taken by effects-study, which then ran for
     minutes before failing. The folder is now checked when the study starts, like every command's

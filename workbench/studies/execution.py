@@ -95,6 +95,18 @@ def die_with_parent(parent: int | None = None) -> None:
         os._exit(1)
 
 
+def check_executor(executor: str, scheduler: str | None, security: str | None) -> None:
+    """``--executor`` one of local and dask, and ``--scheduler`` and ``--security`` only with dask. Why:
+    without ``--executor dask`` both were ignored and the runs made here, while the user believed they
+    went to the cluster named (session 31's probe)."""
+    if executor not in ("local", "dask"):
+        raise InputError(f"must be 'local' or 'dask', not {executor!r}", key="--executor")
+    for option, value in (("--scheduler", scheduler), ("--security", security)):
+        if value is not None and executor != "dask":
+            raise InputError(f"goes with --executor dask (the runs would be made here, on this machine's "
+                             f"workers, and {option} ignored)", key=option)
+
+
 def dask_security(scheduler: str | None, security: str | None):
     """The TLS credentials of a Dask run: generated for a local cluster, read from ``--security`` for a scheduler.
 

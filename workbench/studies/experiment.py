@@ -33,7 +33,7 @@ from workbench.cases.schema import Key, Walker, listed_once, near, read_toml
 from workbench.errors import InputError, Problem
 from workbench.fit.objective import OBJECTIVES, wrap_angle
 from workbench.studies import impact_cross
-from workbench.studies.execution import dask_security, die_with_parent, execute, local_workers
+from workbench.studies.execution import check_executor, dask_security, die_with_parent, execute, local_workers
 
 KEY_COLUMNS = ["case", "truth_tire_model", "tire_model", "estimator", "seed", "max_evals", "objective"]
 #: key columns an experiment that crosses impact models adds after tire_model (workbench.studies.impact_cross)
@@ -533,8 +533,7 @@ def run_experiment(path: str | Path, out: str | Path | None = None, *, resume: b
                    executor: str = "local", scheduler: str | None = None, progress: bool = True,
                    security: str | None = None, force: bool = False, plots: bool = True) -> Path:
     """Run (or resume) an experiment; returns the output folder. ``plots`` False: tables only (--no-plots)."""
-    if executor not in ("local", "dask"):
-        raise InputError(f"must be 'local' or 'dask', not {executor!r}", key="--executor")
+    check_executor(executor, scheduler, security)
     workers = local_workers(workers, local=not (executor == "dask" and scheduler))
     exp = load_experiment(path)
     sec = dask_security(scheduler, security) if executor == "dask" else None
