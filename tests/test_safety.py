@@ -842,7 +842,8 @@ def test_a_pipe_as_a_case_file_exits_2_instead_of_waiting(tmp_path, capsys):
 
 def test_an_interrupted_study_says_resume_goes_on(tmp_path, monkeypatch, capsys):
     """Ctrl-C in a command that keeps its finished tasks (here mismatch-study, its task stubbed to be
-    interrupted at once): exit 130 and the message names --resume (it said "interrupted" alone)."""
+    interrupted at once): exit 130 and the message names --resume (it said "interrupted" alone), after
+    the command's prefix like every stderr line (docs/interface.md; session 31's probe: without it)."""
     from workbench.loop import mismatch_study as ms
 
     def stop(task):
@@ -851,7 +852,7 @@ def test_an_interrupted_study_says_resume_goes_on(tmp_path, monkeypatch, capsys)
     monkeypatch.setattr(ms, "run_one", stop)
     config = ROOT / "experiments" / "undeclared-effects-mismatch.toml"
     assert main(["mismatch-study", str(config), "--smoke", "--out", str(tmp_path / "o"), "--quiet"]) == 130
-    assert "interrupted; run the same command with --resume" in capsys.readouterr().err
+    assert "workbench mismatch-study: interrupted; run the same command with --resume" in capsys.readouterr().err
     # probe (session 29): SIGTERM (a batch system's kill) ended the command with exit 143 and nothing
     # said; now as Ctrl-C is, with its own word. The task sends this process SIGTERM.
     import signal
@@ -859,7 +860,7 @@ def test_an_interrupted_study_says_resume_goes_on(tmp_path, monkeypatch, capsys)
     monkeypatch.setattr(ms, "run_one", lambda task: os.kill(os.getpid(), signal.SIGTERM))
     before = signal.getsignal(signal.SIGTERM)
     assert main(["mismatch-study", str(config), "--smoke", "--out", str(tmp_path / "o2"), "--quiet"]) == 143
-    assert "terminated (SIGTERM); run the same command with --resume" in capsys.readouterr().err
+    assert "workbench mismatch-study: terminated (SIGTERM); run the same command with --resume" in capsys.readouterr().err
     assert signal.getsignal(signal.SIGTERM) is before        # the caller's handler is back
     # effects-study has no --resume: running it again goes on from its runs.csv
     from workbench.loop import effects_study as es
@@ -868,7 +869,7 @@ def test_an_interrupted_study_says_resume_goes_on(tmp_path, monkeypatch, capsys)
     study = ROOT / "experiments" / "undeclared-effects.toml"
     assert main(["effects-study", str(study), "--smoke", "--only", "clean", "--no-progress", "--out",
                  str(tmp_path / "o3")]) == 130
-    assert "interrupted; run the same command again to go on from the finished runs" in capsys.readouterr().err
+    assert "workbench effects-study: interrupted; run the same command again to go on from the finished runs" in capsys.readouterr().err
 
 
 def test_a_non_ascii_name_on_an_ascii_terminal_is_printed_escaped(tmp_path):

@@ -566,7 +566,7 @@ def _main(argv: list[str] | None) -> int:
                else "; run the same command again to go on from the finished runs" if args.command == "effects-study"
                else "")
         term = isinstance(exc, errors.Terminated)
-        print(("terminated (SIGTERM)" if term else "interrupted") + how, file=sys.stderr)
+        print(f"workbench {args.command}: " + ("terminated (SIGTERM)" if term else "interrupted") + how, file=sys.stderr)
         return 143 if term else 130
     except OSError as exc:
         where = exc.filename2 or exc.filename   # (a rename's target: the user's file, not the staged copy)
