@@ -96,6 +96,9 @@ def test_run_lines_count_rows_and_point_at_tables_and_plots(tmp_path):
     text = "\n".join(summary.run_lines(tmp_path)[0])
     assert "run: 3 rows" in text and "2 successful" in text
     assert "summary.csv" in text and "ecdf.png" in text
+    # --no-plots: the earlier report's figures are not listed as this run's (session 31's probe)
+    text = "\n".join(summary.run_lines(tmp_path, plots_drawn=False)[0])
+    assert "plots: none drawn (--no-plots)" in text and "ecdf.png" not in text and "an earlier report's" in text
 
 
 def test_synth_prints_samples_effects_and_files(tmp_path, capsys):

@@ -78,7 +78,7 @@ def _cmd_run(args) -> int:
     out = run_experiment(args.experiment, args.out, resume=args.resume, workers=args.workers,
                          executor=args.executor, scheduler=args.scheduler, progress=not args.no_progress,
                          security=args.security, force=args.force, plots=not args.no_plots)
-    lines, faults = summary.run_lines(out)   # its only warnings: runs that ended in an estimator's fault
+    lines, faults = summary.run_lines(out, not args.no_plots)   # its only warnings: runs ended in a fault
     _print_summary((lines, faults))
     return 1 if faults else 0
 

@@ -154,9 +154,11 @@ def diagnose_lines(out: Path) -> tuple[list[str], list[str]]:
     return lines, warning_lines("diagnose", d)
 
 
-def run_lines(out: Path) -> tuple[list[str], list[str]]:
-    """How many runs the table holds (and how many succeeded); where the tables and plots are; and,
-    as the warnings, one line per estimator whose runs ended in a fault of the plugin (exit 1)."""
+def run_lines(out: Path, plots_drawn: bool = True) -> tuple[list[str], list[str]]:
+    """How many runs the table holds (and how many succeeded); where the tables and plots are (with
+    ``plots_drawn`` False, ``--no-plots``: that none were drawn; the figures of an earlier report were listed
+    as this run's, session 31's probe); and, as the warnings, one line per estimator whose runs ended in
+    a fault of the plugin (exit 1)."""
     import pandas as pd
 
     out = Path(out)
@@ -168,7 +170,8 @@ def run_lines(out: Path) -> tuple[list[str], list[str]]:
     tables = sorted(p.name for p in (out / "tables").glob("*")) if (out / "tables").is_dir() else []
     plots = sorted(p.name for p in (out / "plots").glob("*")) if (out / "plots").is_dir() else []
     lines.append(f"  tables in {out}/tables/: {', '.join(tables) or 'none'}")
-    lines.append(f"  plots in {out}/plots/: {', '.join(plots) or 'none'}")
+    lines.append(f"  plots in {out}/plots/: {', '.join(plots) or 'none'}" if plots_drawn else
+                 f"  plots: none drawn (--no-plots)" + (f"; {out}/plots/ holds an earlier report's" if plots else ""))
     from workbench.studies.experiment import FAULT
 
     if not {"message", "estimator"} <= set(runs.columns):
