@@ -931,3 +931,45 @@ def test_provenance_says_when_the_source_tree_is_edited(monkeypatch):
         monkeypatch.setattr(subprocess, "run", fake(status))
         assert wio.git_commit() == expect
     wio.git_commit.cache_clear()
+
+
+def test_a_refused_effects_study_leaves_runs_csv_byte_for_byte(tmp_path, monkeypatch, capsys):
+    """Session 31's probe: effects-study cut a last line without a newline off runs.csv (and turned its
+    CRLF into LF) BEFORE checking that the file was its own and its settings the same, so a refused
+    command (exit 2, "left as it is") had dropped a finished row. Now: a foreign file and a refused
+    resume keep every byte; an accepted run cuts only the torn line and makes that run again. The
+    diagnosis is stubbed (the rows' content is not what this checks), and so are the tables."""
+    from workbench.loop import effects_study as es
+
+    def fake(task):
+        return {"role": task["role"], "scenario": Path(task["scenario"]).stem, "effect": task["effect"],
+                "size": task["size"], "params": "{}", "noise_xy": task["noise_xy"],
+                "noise_yaw_deg": task["noise_yaw_deg"], "seed": task["seed"], "wall_time_s": 1.0}
+
+    monkeypatch.setattr(es, "run_one", fake)
+    monkeypatch.setattr(es, "write_tables", lambda *a, **k: None)
+    spin = ROOT / "experiments" / "cases" / "diagnosis" / "intersection-spin.toml"
+
+    def study(max_evals):
+        p = tmp_path / f"study{max_evals}.toml"
+        p.write_text(f'format = 1\nname = "s"\nmax_evals = {max_evals}\nnoise_levels = [[0.03, 0.5]]\n'
+                     f'[clean]\nscenarios = ["{spin}"]\nfirst_seed = 1\ncount = 2\n')
+        return str(p)
+
+    out = tmp_path / "o"
+    assert main(["effects-study", study(300), "--out", str(out), "--no-progress"]) == 0
+    runs = out / "runs.csv"
+    whole = runs.read_bytes()
+    assert whole.count(b"\r\n") == 3                      # the header and two rows, csv's line ends
+    runs.write_bytes(whole[:-2])                          # the last row without its line end
+    torn = runs.read_bytes()
+    assert main(["effects-study", study(400), "--out", str(out), "--no-progress"]) == 2
+    assert "other settings" in capsys.readouterr().err and runs.read_bytes() == torn
+    foreign = tmp_path / "f"
+    foreign.mkdir()
+    (foreign / "runs.csv").write_bytes(b"case,speed\nA,50\nB,60")
+    assert main(["effects-study", study(300), "--out", str(foreign), "--no-progress"]) == 2
+    assert "not written by effects-study" in capsys.readouterr().err
+    assert (foreign / "runs.csv").read_bytes() == b"case,speed\nA,50\nB,60"
+    assert main(["effects-study", study(300), "--out", str(out), "--no-progress"]) == 0
+    assert runs.read_bytes() == whole                     # the torn row cut and made again, CRLF kept

@@ -376,24 +376,51 @@ def run_one(task: dict) -> dict:
 
 # --------------------------------------------------------------------------- running
 
+#: how every runs.csv of this command begins (run_one's first columns): a file without one newline is
+#: our header torn by a kill only where it agrees with this as far as it goes
+HEADER_START = "role,scenario,effect,size,params,noise_xy,noise_yaw_deg,seed"
+
+
 def _read_rows(path: Path) -> list[dict]:
+    """The whole rows of runs.csv (a torn last line, after the last newline, left out); the file is
+    never changed here (:func:`_cut_torn` does that once every check has passed). Why: the torn line
+    was cut before the checks, so a refused command (a foreign runs.csv, other settings) had already
+    dropped a row and turned CRLF into LF (session 31's probe)."""
     if not path.exists():
         return []
-    text = path.read_text(encoding="utf-8")
-    if text and not text.endswith("\n"):  # a torn last line: drop it
-        text = text[: text.rfind("\n") + 1]
-        path.write_text(text, encoding="utf-8")
-    reader = csv.DictReader(_io.StringIO(text))
-    if text and not set(KEY_COLUMNS) <= set(reader.fieldnames or ()):
-        # (a `workbench run` folder's runs.csv ended in KeyError: 'role', exit 1)
-        raise InputError(f"{path} was not written by effects-study (its columns differ); left as it is: move "
+    raw = path.read_bytes()
+    whole = raw[: raw.rfind(b"\n") + 1]
+    foreign = InputError(f"{path} was not written by effects-study (its columns differ); left as it is: move "
                          "it away or choose another --out", key="--out")
+    if not whole:
+        if raw and not (HEADER_START.startswith(raw.decode("utf-8", "replace")) or
+                        raw.decode("utf-8", "replace").startswith(HEADER_START)):
+            raise foreign
+        return []
+    try:
+        reader = csv.DictReader(_io.StringIO(whole.decode("utf-8"), newline=""))
+        fields = reader.fieldnames or ()
+    except (UnicodeDecodeError, csv.Error):
+        raise foreign from None
+    if not set(KEY_COLUMNS) <= set(fields):
+        # (a `workbench run` folder's runs.csv ended in KeyError: 'role', exit 1)
+        raise foreign
     rows = list(reader)
     for n, row in enumerate(rows, 2):   # only a torn last line is a kill's; a short row inside, an edit
         if None in row or None in row.values():
             raise InputError(f"{path} line {n} does not have the header's {len(reader.fieldnames)} values: "
                              "the file was edited or damaged; mend or remove that line", key="--out")
     return rows
+
+
+def _cut_torn(path: Path) -> None:
+    """Cut what follows runs.csv's last newline (a line torn by a kill), bytes as they are."""
+    if path.exists():
+        raw = path.read_bytes()
+        whole = len(raw[: raw.rfind(b"\n") + 1])
+        if whole != len(raw):
+            with open(path, "r+b") as fh:
+                fh.truncate(whole)
 
 
 def run_study(config: str, out: str | None = None, workers: int = 1, only: list[str] | None = None,
@@ -420,6 +447,7 @@ def _run_study(study: dict, out_dir: Path, workers: int, only, progress: bool, s
     done = {task_key(r) for r in _read_rows(runs_csv)}
     check_and_record(out_dir, "effects-study" + (" --smoke" if smoke else ""), effects_study_settings(study),
                      list(study["cases"]), Path(study["path"]).parent, rows=bool(done), growth=EFFECTS_STUDY_GROWTH)
+    _cut_torn(runs_csv)   # the checks passed: now the torn line may go
     todo = [t for t in (smoke_tasks if smoke else tasks)(study, only) if task_key(t) not in done]
     header = None
     if runs_csv.exists() and runs_csv.stat().st_size:
