@@ -385,6 +385,40 @@ def test_effects_study_file_is_checked(tmp_path):
     assert "study.toml: wokers: unknown key" in text and "unknown parameter 'grade'" in text
 
 
+@pytest.mark.parametrize("drop", ["name", "scenario", "seeds", "sizes"])
+def test_an_effects_study_entry_without_a_required_key_is_refused(drop, tmp_path):
+    """Session 31's probe: an [[effects]] entry without scenario or sizes was skipped (the effect never
+    studied, exit 0), one without seeds ran at seed 0, documented nowhere. Each is now 'missing',
+    named by its key; a name the registry lacks is said once, at the name."""
+    from workbench.errors import InputError
+    from workbench.loop.effects_study import load_study
+
+    keys = {"name": '"curb_strike"', "scenario": f'"{SPIN}"', "seeds": "[1]", "sizes": "[{ delta_v_kmh = 5.0 }]"}
+    p = tmp_path / "study.toml"
+    p.write_text('format = 1\nname = "s"\n[[effects]]\n' + "".join(f"{k} = {v}\n" for k, v in keys.items()
+                                                                    if k != drop))
+    with pytest.raises(InputError) as err:
+        load_study(p)
+    assert [str(q) for q in err.value.problems] == [f"{p}: effects[0].{drop}: missing"]
+    p.write_text(p.read_text().replace("curb_strike", "curbstrike") if drop != "name" else p.read_text())
+    if drop != "name":
+        with pytest.raises(InputError) as err:
+            load_study(p)
+        assert any("effects[0].name: unknown effect 'curbstrike'" in str(q) for q in err.value.problems)
+
+
+def test_the_default_threshold_written_out_is_the_same_setting_as_left_out():
+    """Session 31's probe: `threshold = 2.0` (the default) was refused as other settings than no
+    threshold (settings.json held null). Both are recorded as null; another value is itself."""
+    from workbench.loop.verdict import DELTA_BIC_THRESHOLD
+    from workbench.studies.settings import effects_study_settings
+
+    def fit(t):
+        return effects_study_settings({"threshold": t, "effects": []})["fit"]["threshold"]
+
+    assert fit(None) is None and fit(DELTA_BIC_THRESHOLD) is None and fit(5.0) == 5.0
+
+
 def test_effects_study_smoke_subset_covers_every_kind_and_is_small():
     """`effects-study --smoke` on the shipped study: at least one run of every role and of every effect
     the study names, one run each and no more, at the study's first noise level, with the base budget

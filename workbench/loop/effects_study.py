@@ -48,7 +48,7 @@ ROLES = ("calibration", "clean", "effect")
 def load_study(path: str | Path) -> dict:
     """Read and check a study file; InputError names the file and key of every problem."""
     from workbench.cases.case import load_case
-    from workbench.loop.synth import check_effect_params
+    from workbench.loop.synth import check_effect_params, load_effect
 
     path = Path(path)
     file = str(path)
@@ -165,9 +165,12 @@ def load_study(path: str | Path) -> dict:
     for i, e in enumerate(entries):
         where = f"effects[{i}]."
         unknown_keys(e, ("name", "scenario", "seeds", "sizes"), where)
-        name = need(e, "name", str, where, "")
-        scen = need(e, "scenario", str, where, "")
-        seeds = need(e, "seeds", list, where, [0])
+        # each required: an entry without name, scenario, seeds or sizes was skipped (or run at seed 0)
+        # without a word (session 31's probe)
+        name = need(e, "name", str, where, None) or ""
+        scen = need(e, "scenario", str, where, None) or ""
+        seeds = need(e, "seeds", list, where, None)
+        seeds = [0] if seeds is None else seeds   # (missing: said above; [0] keeps the checks below quiet)
         if not seeds:   # (the effect got no runs, and its detection table was missing, without a word)
             problems.append(Problem(file, f"{where}seeds", "must not be empty: an effect without seeds has no runs"))
         elif not all(isinstance(x, int) and not isinstance(x, bool) and 0 <= x < SEED_LIMIT for x in seeds):
@@ -175,10 +178,17 @@ def load_study(path: str | Path) -> dict:
             seeds = []
         elif len(set(seeds)) != len(seeds):
             problems.append(Problem(file, f"{where}seeds", "a seed is listed twice (its runs would count twice)"))
-        sizes = need(e, "sizes", list, where, [])
+        sizes = need(e, "sizes", list, where, None) or []
         if "sizes" in e and not sizes:
             problems.append(Problem(file, f"{where}sizes", "must not be empty: an effect without sizes has no runs"))
         p = case_at(scen, f"{where}scenario") if scen else None
+        known_name = bool(name)
+        try:
+            if name:
+                load_effect(name, f"{where}name")
+        except InputError as exc:
+            problems.extend(Problem(file, q.key, q.message) for q in exc.problems)
+            known_name = False
         checked = []
         for j, size in enumerate(sizes):
             if not isinstance(size, dict):
@@ -190,6 +200,8 @@ def load_study(path: str | Path) -> dict:
                                                    for c in e["sizes"]]:
                 problems.append(Problem(file, f"{where}sizes[{j}].label", f"{label!r} is used twice for this effect "
                                         "and scenario (runs.csv keys runs by it)"))
+            if not known_name:
+                continue   # (no name or an unknown one: said once at effects[i].name, not at each size)
             try:
                 spec = check_effect_params(name, size, key=f"{where}sizes[{j}]")
                 checked.append((label, spec.params))

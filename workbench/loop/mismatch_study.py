@@ -467,7 +467,8 @@ def run_study(config: str, out: str | None = None, workers: int = 1, smoke: bool
                 if runs_csv.exists() else set())
         check_and_record(out_dir, "mismatch-study", row_settings(cfg),
                          [cfg["_root"] / sc for sc in cfg["scenarios"]], cfg["_root"], rows=bool(done),
-                         growth=(("mismatch",), ("effects",), ("foreign",)))   # another label, effect: new rows
+                         growth=(("mismatch",), ("effects",), ("foreign",)),   # another label, effect: new rows
+                         force_starts_over=True)
         todo = [t for t in todo if task_row_key(t) not in done]
         t0, n_done = time.perf_counter(), 0
         with open(runs_csv, "a", encoding="utf-8", newline="") as fh:

@@ -355,7 +355,8 @@ def _run(study: Study, case, outs, force: bool, progress, resume: bool) -> tuple
     # every setting but the number of cases (more cases: the study grows); the files by their hashes
     settings = {k: v for k, v in dataclasses.asdict(study).items() if k not in ("cases", "path")}
     check_and_record(outs.out_dir, "coverage", settings, [study.path, study.case_path], Path(study.path).parent,
-                     rows=bool(done), restart=force, rows_file=FINISHED)
+                     rows=bool(done), restart=force, rows_file=FINISHED,
+                     force_starts_over=True)
     if force and kept.exists():
         kept.unlink()
     if kept.exists():   # a line torn by a kill is cut, so the next case's line starts a line of its own

@@ -87,14 +87,15 @@ def differences(old: dict, new: dict, prefix: str = "", growth=GROWTH, path: tup
 
 def check_and_record(out_dir: Path, command: str, settings: dict, files=(), base: Path = Path("."), *, rows: bool,
                      restart: bool = False, key: str = "--out", rows_file: str = "runs.csv",
-                     growth: tuple[tuple[str, ...], ...] = ()) -> None:
+                     growth: tuple[tuple[str, ...], ...] = (), force_starts_over: bool = False) -> None:
     """Before a study adds rows to ``out_dir/runs.csv``: InputError if the rows there (``rows``: it
     holds any) were made with other ``settings`` (each study's own: every value that changes a row
     without being part of its identity, labelled entries as dicts by label) or other contents of
     ``files`` (case files, by their path from ``base``, the study file's folder; ``growth``: the
     study's tables, as paths of keys under ``settings``, where a new key is new rows); then
     ``settings.json`` records these. ``restart``: runs.csv is being replaced (``--force``), so nothing
-    is compared. Rows with no settings.json (made before it
+    is compared (``force_starts_over``: the command's ``--force`` does that, and the refusal says so;
+    elsewhere it says to move the rows away). Rows with no settings.json (made before it
     was written) are compared with nothing, and recorded from now on. The code that made the rows
     (version and git commit) is recorded too; a resume by other code is a warning, not a refusal."""
     new = json.loads(json.dumps({"command": command, "settings": settings, "files": file_hashes(files, base)},
@@ -120,7 +121,7 @@ def check_and_record(out_dir: Path, command: str, settings: dict, files=(), base
             verb = "differs" if len(changed) == 1 else "differ"
             raise InputError(f"{out_dir / rows_file} holds rows made with other settings ({shown} {verb} from "
                              f"{path.name}); adding to them would mix the two in one table: choose another "
-                             f"--out, or start over (--force where the command has it, else move {rows_file} away)",
+                             f"--out, or start over ({'--force' if force_starts_over else f'move {rows_file} away'})",
                              key=key)
     code = {"workbench_version": __version__, "git_commit": io.git_commit()}
     if rows and not restart and old is not None and old.get("code") not in (None, code):
@@ -148,7 +149,12 @@ def _merged(old: dict, new: dict) -> dict:
 def effects_study_settings(study: dict) -> dict:
     """``effects-study``'s row settings (workbench/loop/effects_study.py): the fit's settings and each
     effect size's parameters, by effect, scenario and label."""
-    return {"fit": {k: study.get(k) for k in ("tire_model", "estimator", "max_evals", "rate_hz", "threshold")},
+    from workbench.loop.verdict import DELTA_BIC_THRESHOLD
+
+    # the default threshold written out is the default left out (both recorded as null, as before)
+    fit = {k: study.get(k) for k in ("tire_model", "estimator", "max_evals", "rate_hz", "threshold")}
+    fit["threshold"] = None if fit["threshold"] in (None, DELTA_BIC_THRESHOLD) else fit["threshold"]
+    return {"fit": fit,
             "sizes": {f"{e['name']} @ {e['scenario']}": dict(e["sizes"]) for e in study["effects"]}}
 
 
