@@ -224,6 +224,13 @@ def test_diagnose_clean_slide_finds_nothing(tmp_path):
     d = json.loads((out / "diagnosis.json").read_text())
     assert d["residual_verdict"] == "none", d["residual_verdict"]
     assert d["selected"] == []
+    # the base-model step did not run (the base fit at the noise): its record still has every key of
+    # docs/interface.md, nothing chosen (session 31's probe: {"tried": [], "chosen": null} alone)
+    bm = d["base_model"]
+    assert set(bm) == {"tire_model_before", "chi2_before", "tried", "chosen", "tire_model", "parameters_freed",
+                       "chi2_after", "rule"}, bm
+    assert bm["tried"] == [] and bm["chosen"] is None and bm["tire_model"] == bm["tire_model_before"] == "gim"
+    assert bm["chi2_before"] == bm["chi2_after"] == d["before"]["chi2"]
 
 
 def test_validate_gives_no_delta_v_for_a_one_vehicle_case():

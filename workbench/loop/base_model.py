@@ -169,10 +169,7 @@ def adequate_base(base: ModelFit, seed: int, threshold: float, log=None) -> tupl
         # critical 198, and no effect was tried)
         if db > threshold and is_the_noise(fit) and (best is None or db > best[2]):
             best = (fit, rec, db)
-    record = {"tire_model_before": tire, "chi2_before": base.chi2, "tried": tried, "chosen": None,
-              "tire_model": tire, "parameters_freed": [], "chi2_after": base.chi2,
-              "rule": f"delta-BIC (effective sample sizes) > {threshold:g}, a stiffness scale costing ln n_eff, "
-                      "masses and yaw inertias costing ln n_eff each, and the refitted base model consistent with the noise"}
+    record = base_record(base, threshold, tried)
     if best is None:
         return base, record
     fit, rec, _ = best
@@ -180,6 +177,18 @@ def adequate_base(base: ModelFit, seed: int, threshold: float, log=None) -> tupl
     record.update(chosen={**rec, "change": change}, tire_model=rec["tire_model"],
                   parameters_freed=rec["parameters_freed"], chi2_after=fit.chi2)
     return fit, record
+
+
+def base_record(base: ModelFit, threshold: float, tried: list | None = None) -> dict:
+    """diagnosis.json's ``base_model`` with nothing chosen: every key of docs/interface.md, ``tried``
+    empty where the step did not run (the base fit at the noise, nothing detectable). Why one place:
+    that case wrote ``{"tried": [], "chosen": null}`` alone, and a script reading ``tire_model`` or
+    ``chi2_before`` failed (session 31's probe)."""
+    tire = base.problem.model.tire.name
+    return {"tire_model_before": tire, "chi2_before": base.chi2, "tried": list(tried or []), "chosen": None,
+            "tire_model": tire, "parameters_freed": [], "chi2_after": base.chi2,
+            "rule": f"delta-BIC (effective sample sizes) > {threshold:g}, a stiffness scale costing ln n_eff, "
+                    "masses and yaw inertias costing ln n_eff each, and the refitted base model consistent with the noise"}
 
 
 def judge_joint(current: ModelFit, alone: ModelFit, joint: ModelFit, k_extra: int,

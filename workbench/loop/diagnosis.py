@@ -60,7 +60,7 @@ from workbench import io, registry
 from workbench.cases.case import Case, load_case
 from workbench.errors import InputError
 from workbench.fit.estimate import check_estimate_options
-from workbench.loop.base_model import adequate_base
+from workbench.loop.base_model import adequate_base, base_record
 from workbench.loop.candidates import Candidate, best_variants, candidate_effects, path_anchors, rank_key, \
     restart_from_bases, score_candidates, situational_starts, variant_key, variants
 from workbench.loop.evidence import delta_bic, is_the_noise, residual_location
@@ -160,7 +160,7 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
     if detectable and before["consistent_with_noise"]:
         notes.append("the base fit is consistent with the noise (correlation-corrected chi-square test): "
                      "there is nothing to explain, so no effect was tried")
-    base_model = {"tried": [], "chosen": None}
+    base_model = base_record(base, threshold)
     if detectable and not before["consistent_with_noise"]:
         base, base_model = adequate_base(base, seed, threshold, log=say)
     current = base
