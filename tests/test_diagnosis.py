@@ -225,6 +225,10 @@ def test_an_exact_fit_of_too_few_data_locates_no_residual(diagnoses, tmp_path):
     data = diagnoses["rest-only"]["data"]
     assert data["residual_location"]["after"]["text"]   # computed (in diagnosis.json) ...
     assert "Where the base fit's residual is" not in diagnoses["rest-only"]["report"]   # ... not shown
+    assert "Residual left after the diagnosis" not in diagnoses["rest-only"]["report"]   # (session 31's probe)
+    # nothing was refitted, so the report says nothing of refits (it said "whatever the refits say" and
+    # "Every registered effect ... was tried ... then each was refitted" with no round at all)
+    assert "refit" not in diagnoses["rest-only"]["report"].split("## Effects tried")[1].split("##")[0]
     (tmp_path / "diagnosis.json").write_text(json.dumps(data), encoding="utf-8")
     lines, _ = diagnose_lines(tmp_path)
     assert not any("residual left" in line or "residual of the base fit" in line for line in lines), lines
@@ -282,6 +286,15 @@ def test_trajectory_rows_in_vehicle_order_give_the_same_residuals():
     fixed = CaseProblem(time_ordered(shuffled), "gim", "wls").objective(x)[0]
     assert fixed == pytest.approx(good, rel=1e-12)
     assert good < 1.5 * problem.n_residuals    # pure noise at the truth: chi2 about n (sd sqrt(2n))
+    # B listed before A (session 31's probe: at each time B's row stayed first, and the diagnosis's
+    # numbers moved in their sixth digit): the same rows in the same order as the file in time order
+    b_first = np.lexsort((tr.vehicle != "B", tr.t))
+    flipped = dataclasses.replace(syn.case, observations=dataclasses.replace(syn.case.observations, trajectory=
+                                  dataclasses.replace(tr, **{f: getattr(tr, f)[b_first] for f in fields})))
+    canon = time_ordered(syn.case).observations.trajectory
+    for one in (flipped, shuffled):
+        got = time_ordered(one).observations.trajectory
+        assert all(np.array_equal(getattr(got, f), getattr(canon, f)) for f in fields)
 
 
 def test_cli_diagnose_writes_the_contract_files(tmp_path, monkeypatch, capsys):
@@ -405,6 +418,20 @@ def test_an_effects_study_entry_without_a_required_key_is_refused(drop, tmp_path
         with pytest.raises(InputError) as err:
             load_study(p)
         assert any("effects[0].name: unknown effect 'curbstrike'" in str(q) for q in err.value.problems)
+
+
+def test_an_effects_study_noise_level_or_title_of_the_wrong_type_is_refused(tmp_path):
+    """Session 31's probe: noise_levels = [[true, 0.5]] ran at sigma_xy 1.0 m (a bool is an int to
+    Python), and title = 5 was taken. Each is exit 2 naming its key."""
+    from workbench.errors import InputError
+    from workbench.loop.effects_study import load_study
+
+    for body, key in (("noise_levels = [[true, 0.5]]\n", "noise_levels"), ("title = 5\n", "title")):
+        p = tmp_path / "study.toml"
+        p.write_text(f'format = 1\nname = "s"\n{body}[clean]\nscenarios = ["{SPIN}"]\nfirst_seed = 1\ncount = 1\n')
+        with pytest.raises(InputError) as err:
+            load_study(p)
+        assert [q.key for q in err.value.problems] == [key], err.value.problems
 
 
 def test_the_default_threshold_written_out_is_the_same_setting_as_left_out():

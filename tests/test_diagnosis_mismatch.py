@@ -882,7 +882,7 @@ def test_the_joint_step_prefers_an_unflagged_joint_variant(monkeypatch):
 
     wheel4, wheel2 = variant("on A, wheel=4", 259.6), variant("on A, wheel=2", 261.2)
     wheel4.variant_cands = [wheel2]
-    after = {"on A, wheel=4": (508.2, ["friction_ratio = 1.5 1 is at its bound [0, 1.5]"], 114.6),
+    after = {"on A, wheel=4": (508.2, ["friction_ratio = 1.5 is at its bound [0, 1.5]"], 114.6),
              "on A, wheel=2": (507.4, [], 115.5)}
 
     def joint(current, v, seed, threshold, only):

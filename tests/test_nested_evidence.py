@@ -58,3 +58,23 @@ def test_log_evidence_is_deterministic_and_charges_a_wider_prior():
 def test_log_evidence_refuses_an_empty_prior_range():
     with pytest.raises(ValueError):
         log_evidence(residuals, np.array([[0.0, 1.0], [1.0, 1.0], [0.0, 1.0]]), None, seed=0)
+
+
+def test_nested_evidence_with_nothing_to_compare_says_so(tmp_path, capsys):
+    """Session 31's probe: `--evidence nested` on a case whose base fit is at the noise wrote
+    `nested_evidence: {}` and said nothing on the terminal. No candidate is refitted there, so no
+    ln Z is computed (a Bayes factor needs a second model); diagnosis.json and the terminal say why."""
+    import json
+    from pathlib import Path
+
+    from workbench.cli import main
+
+    case = Path(__file__).resolve().parents[1] / "experiments" / "cases" / "one-vehicle" / "single-car-slide.toml"
+    out = tmp_path / "d"
+    assert main(["diagnose", str(case), "--max-evals", "600", "--quiet", "--evidence", "nested",
+                 "--candidates", "road_grade", "--out", str(out)]) == 0
+    d = json.loads((out / "diagnosis.json").read_text())
+    assert d["residual_verdict"] == "none"
+    assert d["nested_evidence"] == {"models": [], "skipped": "no refitted, unflagged candidate to compare with "
+                                                             "the base model"}
+    assert "nested evidence: not computed (no refitted, unflagged candidate" in capsys.readouterr().out

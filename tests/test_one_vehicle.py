@@ -231,6 +231,11 @@ def test_diagnose_clean_slide_finds_nothing(tmp_path):
                        "chi2_after", "rule"}, bm
     assert bm["tried"] == [] and bm["chosen"] is None and bm["tire_model"] == bm["tire_model_before"] == "gim"
     assert bm["chi2_before"] == bm["chi2_after"] == d["before"]["chi2"]
+    # report.md says what was done: nothing refitted, one vehicle (it said "then each was refitted"
+    # and "both vehicles", session 31's probe)
+    report = (out / "report.md").read_text()
+    assert "None was refitted" in report and "Then each was refitted" not in report
+    assert "both vehicles" not in report and "still good for prediction" in report
 
 
 def test_validate_gives_no_delta_v_for_a_one_vehicle_case():

@@ -179,7 +179,7 @@ def names(kind: str) -> list[str]:
 
 
 def suggest(name: str, choices: list[str]) -> str:
-    close = difflib.get_close_matches(name, choices, n=3, cutoff=0.5)
+    close = difflib.get_close_matches(name, choices, n=3, cutoff=0.6)   # (0.5 offered nlopt.gn_esch for "nosuch"; near() uses 0.6 too)
     hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
     return f"{hint} (registered: {', '.join(choices) or 'none'})"
 

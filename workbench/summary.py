@@ -111,7 +111,8 @@ def diagnose_lines(out: Path) -> tuple[list[str], list[str]]:
         lines.append(f"  base model: {len(bm['tried'])} tyre model / stiffness / mass changes tried; "
                      + (f"chosen {ch['change']} (chi2 {bm['chi2_before']:.1f} -> {bm['chi2_after']:.1f})" if ch
                         else f"{bm['set_aside']['change']} set aside for an effect that does better" if bm.get("set_aside")
-                        else f"none better by the evidence rule (chi2 {bm['chi2_before']:.1f} stays)"))
+                        else f"none adopted (a change must pass the evidence rule AND bring the fit to the noise "
+                             f"alone; chi2 {bm['chi2_before']:.1f} stays)"))
         co = bm.get("contest")
         if co and co.get("effect"):
             lines.append(f"  weighed against the best effect on the written base model, {co['effect']}: delta BIC "
@@ -145,6 +146,8 @@ def diagnose_lines(out: Path) -> tuple[list[str], list[str]]:
         lines.append("  residual left: " + ("the same (nothing kept)" if same else loc["text"]))
     for a in d.get("ambiguous", []):
         lines.append(f"  ambiguous: {' or '.join(a['effects'])} (delta BIC gap {a['delta_bic_gap']:.1f})")
+    if (d.get("nested_evidence") or {}).get("skipped"):
+        lines.append(f"  nested evidence: not computed ({d['nested_evidence']['skipped']})")
     for r in (d.get("nested_evidence") or {}).get("models", []):
         lines.append(f"  nested evidence: {r['model']}{' (' + r['variant'] + ')' if r.get('variant') else ''} "
                      f"ln Z {r['ln_z']:.1f} +- {r['ln_z_err']:.1f}"

@@ -159,7 +159,7 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
     before = fit_summary(base)
     if detectable and before["consistent_with_noise"]:
         notes.append("the base fit is consistent with the noise (correlation-corrected chi-square test): "
-                     "there is nothing to explain, so no effect was tried")
+                     "there is nothing to explain, so no effect was refitted (their signatures are only scored)")
     base_model = base_record(base, threshold)
     if detectable and not before["consistent_with_noise"]:
         base, base_model = adequate_base(base, seed, threshold, log=say)
@@ -324,8 +324,10 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
                 say(f"  {r['model']}{' (' + r['variant'] + ')' if r.get('variant') else ''}: ln Z "
                     f"{r['ln_z']:.1f} +- {r['ln_z_err']:.1f} ({r['calls']} calls"
                     + ("" if r["converged"] else ", NOT converged") + ")")
-        else:
-            notes.append("nested evidence: no refitted, unflagged candidate to compare with the base model")
+        else:   # said in diagnosis.json and on the terminal too (session 31's probe: an empty {} alone)
+            why = "no refitted, unflagged candidate to compare with the base model"
+            nested = {"models": [], "skipped": why}
+            notes.append(f"nested evidence: {why}")
     return Diagnosis(case=case, tire=tire, estimator=estimator, seed=seed, base=base, final=final, base_info=info,
                      rounds=rounds, selected=selected, verdict=verdict, notes=notes, ambiguous=ambiguous,
                      detectable=detectable, wall_time_s=time.perf_counter() - t0, threshold=threshold,

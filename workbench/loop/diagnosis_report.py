@@ -215,8 +215,11 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
     if bm.get("tried"):
         lines += ["## The base model itself", "",
                   "Before any effect, what the base model may have wrong: every registered tyre model, a "
-                  "tyre-stiffness scale (every stiffness of the tyre model, both vehicles; a grid, not an "
-                  "addressable parameter) and the vehicles' masses and yaw inertias (freed as nuisances with "
+                  "tyre-stiffness scale (every stiffness of the tyre model, "
+                  + ("both vehicles" if len(case.vehicle_ids) > 1 else "the one vehicle") + "; a grid, not an "
+                  "addressable parameter) and the " + ("vehicles' masses and yaw inertias" if len(case.vehicle_ids) > 1
+                                                       else "vehicle's mass and yaw inertia")
+                  + " (freed as nuisances with "
                   f"priors around the written values), each refitted by least squares; rule: {bm['rule']}.", "",
                   "| tyre model | stiffness scale | masses, yaw inertias | chi2 | chi2/dof | delta-BIC |",
                   "| --- | --- | --- | --- | --- | --- |"]
@@ -278,16 +281,22 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
         lines += ["None: " + ("with no more observed numbers than unknowns there is nothing to test an effect "
                               "against." if not d.detectable else "no registered effect could be tried.")
                   + "", ""]
-    lines += [("Every registered effect the case does not declare was tried." if not d.restricted else
+    # what was done, said only where it was (session 31's probe: a rest-only case, with no round, and a
+    # base fit at the noise, with nothing refitted, were told every effect "was tried ... then refitted")
+    refitted = any(c.get("chi2") is not None for rd in data["rounds"] for c in rd)
+    lines += [] if not data["rounds"] else [
+              ("Every registered effect the case does not declare was tried." if not d.restricted else
                "The effects named by --candidates were tried (the others were not).") + " *Score*: the chi2 drop that one "
               "linearised step in the base and effect parameters together predicts, from the effect's best start "
               "(what the base parameters can mimic is no evidence for an effect; negative where even that step "
               "leaves more than the base fit: the starts lie far from any improvement). *L1*: the candidate's weight in a sparse "
               "non-negative fit of the residual over all candidates' projected signatures at once "
               "(sigma units; 0: not needed). *Absorbed*: the share of the effect's signature (at its start "
-              "values) that the base parameters can mimic. Then each was refitted (least squares from "
-              f"several starts) and judged by delta-BIC = BIC(without) - BIC(with), BIC = chi2 + k ln n; "
-              f"selection needs delta-BIC > {d.threshold:g} (calibrated on clean data, docs/diagnosis.md).", ""]
+              "values) that the base parameters can mimic. " + (
+                  "Then each was refitted (least squares from "
+                  f"several starts) and judged by delta-BIC = BIC(without) - BIC(with), BIC = chi2 + k ln n; "
+                  f"selection needs delta-BIC > {d.threshold:g} (calibrated on clean data, docs/diagnosis.md)."
+                  if refitted else "None was refitted (below: the base fit is at the noise level)."), ""]
     per_vehicle = sorted({c["effect"] for rd in data["rounds"] for c in rd if c.get("vehicle") is not None
                           or any(v.get("vehicle") is not None for v in c.get("other_variants", []))})
     if per_vehicle:
@@ -343,11 +352,11 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
                       + ", ".join(f"{v['variant']} (delta-BIC {v['delta_bic']:.1f})" for v in close)
                       + f" come within {AMBIGUITY_GAP:g} of {s['variant']} (delta-BIC {s['delta_bic']:.1f}).", ""]
     if not d.detectable:
-        lines += ["**Nothing can be detected here.** " + " ".join(n for n in d.notes if "observed numbers" in n)
-                  + " The verdict therefore claims no effect, whatever the refits say.", ""]
+        said = " ".join(n for n in d.notes if "observed numbers" in n)
+        lines += ["**Nothing can be detected here.** " + said[:1].upper() + said[1:].rstrip(".") + "."
+                  + " The verdict therefore claims no effect.", ""]
     elif not data["selected"] and not d.ambiguous and data["rounds"]:
         best = data["rounds"][0][0] if data["rounds"][0] else None
-        refitted = any(c.get("chi2") is not None for rd in data["rounds"] for c in rd)
         if d.verdict == "none" and not refitted:
             lines += ["The base fit is at the noise level, so no candidate was refitted; the signatures above "
                       "say what these data could hide.", ""]
@@ -371,7 +380,8 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
             lines += ["What these data could hide: effects whose signature the base parameters mimic almost "
                       "entirely (largest share absorbed) -- " + ", ".join(hidden) + ". An effect of that kind "
                       "would be absorbed into the fitted friction, steering and slips rather than show in the "
-                      "residual; the fit is then still good for prediction, but those parameters carry it.", ""]
+                      "residual" + ("; the fit is then still good for prediction, but those parameters carry it."
+                                    if d.verdict == "none" else "."), ""]
     if data.get("suggestions"):
         lines += ["## Suggestions (not kept)", "",
                   "Nothing is kept unless it brings the residual to the noise level. What came closest, and "
@@ -423,7 +433,7 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
     lines += ["", "Parameters:", "", "| parameter | before | after |", "| --- | --- | --- |"]
     for n in a["x"]:
         lines.append(f"| `{n}` | {_fmt(b['x'].get(n), '.4g')} | {_fmt(a['x'][n], '.4g')} |")
-    if loc.get("after", {}).get("text") and d.verdict != "none":
+    if loc.get("after", {}).get("text") and d.verdict != "none" and d.detectable:   # (shares of an exact fit's nothing)
         lines += ["", f"Residual left after the diagnosis: {loc['after']['text']}."]
     lines += ["", "![residual after](residual_after.png)", "",
               f"Diagnosis time {d.wall_time_s:.1f} s. Files: `diagnosis.json`, `residual_before.png`, "

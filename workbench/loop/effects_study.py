@@ -75,7 +75,8 @@ def load_study(path: str | Path) -> dict:
         if k not in known:
             problems.append(Problem(file, k, "unknown key" + near(k, sorted(known))))
     study = {
-        "path": path, "name": need(data, "name", str, "", ""), "title": data.get("title", data.get("name", "")),
+        "path": path, "name": need(data, "name", str, "", ""),
+        "title": need(data, "title", str, "", str(data.get("name", ""))),   # (a number was taken as a title)
         "tire_model": need(data, "tire_model", str, "", "gim"), "estimator": need(data, "estimator", str, "",
                                                                                 "box_complex"),
         "max_evals": need(data, "max_evals", int, "", 3000), "rate_hz": need(data, "rate_hz", float, "", 10.0),
@@ -104,7 +105,8 @@ def load_study(path: str | Path) -> dict:
         problems.append(Problem(file, "threshold", f"must be a delta-BIC, a number >= 0, not {t!r}"))
     levels = data.get("noise_levels", [[0.03, 0.5]])
     if not (isinstance(levels, list) and levels and all(isinstance(x, list) and len(x) == 2 and
-                                                       all(isinstance(y, (int, float)) and y > 0 for y in x)
+                                                       all(isinstance(y, (int, float)) and not isinstance(y, bool)
+                                                           and y > 0 for y in x)
                                                        for x in levels)):
         problems.append(Problem(file, "noise_levels", "must be a list of [sigma_xy_m, sigma_yaw_deg] pairs, "
                                 "both positive"))

@@ -37,7 +37,7 @@ def _write_tables(runs_csv: Path, outs) -> None:
     # summed in the order of the runs' keys, so one study gives one set of tables to the last digit
     df = df.sort_values(["role", "scenario", "effect", "size", "noise_xy", "noise_yaw_deg", "seed"], kind="mergesort",
                         na_position="first").reset_index(drop=True)
-    df["selected"] = df["selected"].fillna("")
+    df["selected"] = df["selected"].astype(object).fillna("")   # (all empty: read as float, and pandas 4 refuses "")
     df["n_selected"] = df["n_selected"].fillna(0).astype(int)
     clean = df[df.role.isin(["clean", "calibration"])]
     eff = df[df.role == "effect"].copy()

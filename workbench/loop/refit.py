@@ -217,7 +217,7 @@ def parameter_sd(jac: np.ndarray) -> np.ndarray:
 
 
 def time_ordered(case: Case) -> Case:
-    """The case with its trajectory rows in time order (stable).
+    """The case with its trajectory rows in time order, rows at one time in the case's vehicle order.
 
     CaseProblem samples the simulation at the rows' times in row order, and the
     kernel's sampler needs them non-decreasing: a file listed vehicle by vehicle
@@ -227,9 +227,14 @@ def time_ordered(case: Case) -> Case:
     """
     obs = case.observations
     tr = None if obs is None else obs.trajectory
-    if tr is None or np.all(np.diff(tr.t) >= 0):
+    if tr is None:
         return case
-    order = np.argsort(tr.t, kind="stable")
+    # rows at one time in the case's vehicle order too: a file listed B before A kept B's row first at
+    # each time, and the diagnosis's numbers moved in their sixth digit (session 31's probe)
+    rank = {v: i for i, v in enumerate(case.vehicle_ids)}
+    order = np.lexsort((np.array([rank.get(v, len(rank)) for v in tr.vehicle]), tr.t))
+    if np.array_equal(order, np.arange(len(order))):
+        return case
     fields = {f: getattr(tr, f)[order] for f in ("vehicle", "t", "x", "y", "yaw", "sigma_xy", "sigma_yaw",
                                                  "point_x", "point_y")}
     return dataclasses.replace(case, observations=dataclasses.replace(obs, trajectory=dataclasses.replace(tr, **fields)))
