@@ -49,18 +49,28 @@ def residual_figure(fit: ModelFit, title: str):
             ax.fill_between(t, -100 * tr.sigma_xy[m], 100 * tr.sigma_xy[m], color="0.85", label="+-1 sigma")
             ax.plot(t, 100 * parts["traj_dx"][m], ".-", color="tab:red", ms=3, lw=0.8, label="x (east)")
             ax.plot(t, 100 * parts["traj_dy"][m], ".-", color="tab:green", ms=3, lw=0.8, label="y (north)")
+        # the yaw residual on a right-hand axis of its own: the report names yaw among the channels
+        # that hold the residual, and the figure showed only positions (session 31's probe)
+        yaw_ax = ax.twinx()
+        handles = []
+        if tr is not None and np.any(tr.vehicle == v.id):
+            handles += yaw_ax.plot(t, parts["traj_dyaw"][m], "--", color="0.35", lw=0.8, label="yaw (deg, right axis)")
         for j, ro in enumerate(obs.rest):
             if ro.vehicle == v.id:
                 tr_i = t_rest[i]
-                ax.plot([tr_i], [100 * parts["rest"][j, 0]], "s", color="tab:red", mfc="none", ms=7)
-                ax.plot([tr_i], [100 * parts["rest"][j, 1]], "s", color="tab:green", mfc="none", ms=7,
-                        label="rest (squares)")
+                ax.plot([tr_i], [100 * parts["rest"][j, 0]], "s", color="tab:red", mfc="none", ms=7, label="rest x")
+                ax.plot([tr_i], [100 * parts["rest"][j, 1]], "s", color="tab:green", mfc="none", ms=7, label="rest y")
+                handles += yaw_ax.plot([tr_i], [parts["rest"][j, 2]], "D", color="0.35", mfc="none", ms=6,
+                                       label="rest yaw (deg, right axis)")
+        yaw_ax.set_ylabel("yaw, fitted - observed (deg)", fontsize=8)
+        yaw_ax.tick_params(labelsize=7)
         ax.axhline(0.0, color="0.3", lw=0.6)
         ax.set_xlabel("t from the initial state (s)" if case.one_vehicle else "t after impact (s)")
-        ax.set_ylabel("fitted - observed (cm)")
-        ax.set_title(f"vehicle {v.id}: position residual", fontsize=10)
+        ax.set_ylabel("position, fitted - observed (cm)")
+        ax.set_title(f"vehicle {v.id}: residual", fontsize=10)
         ax.grid(True, alpha=0.4)
-        ax.legend(fontsize=7, loc="best")
+        h, lab = ax.get_legend_handles_labels()
+        ax.legend(h + handles, lab + [x.get_label() for x in handles], fontsize=6.5, loc="best", ncol=2)
     ax = fig.add_subplot(gs[1, :])
     ax.set_facecolor("#f2f2f2")
     for i, (v, colour) in enumerate(zip(case.vehicles, COLOURS)):
@@ -89,6 +99,7 @@ def residual_figure(fit: ModelFit, title: str):
     ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x, east (m)")
     ax.set_ylabel("y, north (m)")
+    ax.set_title("plan view: fitted paths and rest positions against the observations", fontsize=10)
     ax.grid(True, color="white")
     ax.legend(fontsize=7, loc="best", framealpha=0.85)
     s = fit_summary(fit)
