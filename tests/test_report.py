@@ -424,3 +424,17 @@ def test_ecdf_pools_the_paper_objective_problems_only_and_says_so():
     assert "1 with another objective left out" in mixed.axes[0].get_title()
     assert "left out" not in alone.axes[0].get_title()
     assert ecdf_runtime_figure(pd.DataFrame(wls), "t") is None
+
+
+def test_beyond_ten_series_the_paired_shades_differ_in_line_style():
+    """Session 31's probe: in the 20-estimator benchmark's ECDF the dark and light shade of one tab20
+    hue could not be told apart. Each pair (2k, 2k + 1) now differs in colour AND line style; ten or
+    fewer series stay solid, their tab10 colours distinct."""
+    from workbench.studies.figures import _series_colours, _series_dashes
+
+    many = [f"e{i}" for i in range(20)]
+    colours, dashes = _series_colours(many), _series_dashes(many)
+    assert all(dashes[many[2 * k]] != dashes[many[2 * k + 1]] for k in range(10))
+    assert len({(colours[n], str(dashes[n])) for n in many}) == 20
+    few = ["a", "b", "c"]
+    assert set(_series_dashes(few).values()) == {"-"} and len(set(_series_colours(few).values())) == 3

@@ -76,6 +76,14 @@ def _series_colours(names: Sequence) -> dict:
     return {n: cmap(i % cmap.N) for i, n in enumerate(names)}
 
 
+def _series_dashes(names: Sequence) -> dict:
+    """A line style per series to go with :func:`_series_colours`: beyond ten series tab20 pairs a dark
+    and a light shade of one hue, told apart here by solid against dashed (and curves that coincide,
+    two estimators alike, still show both: session 31's probe)."""
+    names = list(names)
+    return {n: "-" if len(names) <= 10 or i % 2 == 0 else (0, (4, 2)) for i, n in enumerate(names)}
+
+
 def _legend(ax) -> None:
     handles, labels = ax.get_legend_handles_labels()
     if len(labels) > 1:
@@ -326,6 +334,7 @@ def ecdf_runtime_figure(runs: pd.DataFrame, title: str, targets: Sequence[float]
         return None
     keys, groups = _line_groups(df)
     colours = _series_colours([_line_label(kv) for kv, _ in groups])
+    dashes = _series_dashes([_line_label(kv) for kv, _ in groups])
     fig = Figure(figsize=(8.4 if len(groups) > 16 else 7.4, 4.6), layout="constrained")
     ax = fig.subplots()
     upper_bound = False
@@ -344,7 +353,7 @@ def ecdf_runtime_figure(runs: pd.DataFrame, title: str, targets: Sequence[float]
         x = np.concatenate([[1.0], hit, [budget]])
         y = np.concatenate([[0.0], np.arange(1, len(hit) + 1) / pairs, [len(hit) / pairs]])
         lab = _line_label(kv)
-        ax.step(x, y, where="post", color=colours[lab], label=lab)
+        ax.step(x, y, where="post", color=colours[lab], linestyle=dashes[lab], label=lab)
         ax.plot([budget], [len(hit) / pairs], "x", color=colours[lab], ms=7)
         xmax = max(xmax, budget)
     ax.set_xscale("log")
@@ -383,6 +392,7 @@ def convergence_figure(runs: pd.DataFrame, title: str) -> Figure | None:
     problems = sorted_groups(df, panel_keys)
     _, all_lines = _line_groups(df)
     colours = _series_colours([_line_label(kv) for kv, _ in all_lines])
+    dashes = _series_dashes([_line_label(kv) for kv, _ in all_lines])
     fig, axes = _grid(len(problems), 3, size=(4.6, 3.4))
     varying = _varying(df, panel_keys, always=("tire_model",))
     for ax, (kv, g) in zip(axes, problems):
@@ -403,7 +413,7 @@ def convergence_figure(runs: pd.DataFrame, title: str) -> Figure | None:
                 q25, q50, q75 = np.percentile(best, [25, 50, 75], axis=0)
             lab = _line_label(lkv)
             show = np.isfinite(q50) & (q50 > 0)
-            ax.plot(grid[show], q50[show], color=colours[lab], label=lab)
+            ax.plot(grid[show], q50[show], color=colours[lab], linestyle=dashes[lab], label=lab)
             band = np.isfinite(q75) & (q25 > 0)
             ax.fill_between(grid[band], q25[band], q75[band], color=colours[lab], alpha=0.15, lw=0)
         ax.set_xscale("log")
