@@ -112,16 +112,19 @@ def _plots(df, eff, clean, conf, outs) -> None:
     import matplotlib.pyplot as plt
 
     if not eff.empty:
-        labels, rates, colours = [], [], []
+        labels, rates, colours, counts = [], [], [], []
         for (e, size, nxy), x in eff.groupby(["effect", "size", "noise_xy"]):
             labels.append(f"{e} {size} @{nxy:g} m")
             rates.append(x.correct_b.mean())
+            counts.append((int(x.correct_b.sum()), len(x)))
             colours.append("tab:blue" if nxy == eff.noise_xy.min() else "tab:orange")
         fig, ax = plt.subplots(figsize=(8, 0.3 * len(labels) + 1.5))
         ax.barh(range(len(labels)), rates, color=colours)
+        for k, (hit, n) in enumerate(counts):   # the runs behind each bar (a rate of 1 run reads like one of 20)
+            ax.text(1.01, k, f"{hit}/{n}", va="center", fontsize=7, clip_on=False)
         ax.set_yticks(range(len(labels)), labels, fontsize=7)
         ax.set_xlim(0, 1)
-        ax.set_xlabel("rate: the true effect, and only it, selected")
+        ax.set_xlabel("rate: the true effect, and only it, selected (right of each bar: found / runs)")
         ax.set_title("Detection of an undeclared effect (per effect, size, noise)")
         ax.grid(True, axis="x", alpha=0.4)
         outs.save_figure("plots/detection_rate.png", fig)
@@ -132,8 +135,14 @@ def _plots(df, eff, clean, conf, outs) -> None:
         lim = [min(eff.rms_after_m.min(), eff.noise_rms_m.min()) * 0.8, eff.rms_before_m.max() * 1.2]
         ax.plot(lim, lim, "k:", lw=0.8, label="no change")
         ax.axhline(eff.noise_rms_m.min(), color="0.5", lw=0.8, ls="--", label="noise level (smallest)")
-        ax.set_xlabel("RMS position error before (m)")
-        ax.set_ylabel("after (m)")
+        ax.set_xlabel("RMS position error before the diagnosis (m)")
+        ax.set_ylabel("RMS position error after the diagnosis (m)")
+        from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
+
+        for axis in (ax.xaxis, ax.yaxis):   # labels at 1, 2, 5 per decade, plain: the minor ones overlapped
+            axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+            axis.set_major_formatter(FormatStrFormatter("%g"))
+            axis.set_minor_formatter(NullFormatter())
         ax.set_title("Error before and after the diagnosis")
         ax.legend(fontsize=7)
         outs.save_figure("plots/rms_before_after.png", fig)
