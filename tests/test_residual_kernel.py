@@ -131,3 +131,28 @@ def test_several_chunks_with_penalised_candidates_equal_numpy_path():
     assert (reference == PENALTY_RESIDUAL).all(axis=1).any()
     np.testing.assert_allclose(problem.residuals(X)[-5:], np.vstack([problem.residuals(x) for x in X[-5:]]),
                                rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("effect", [None, "curb_strike"])
+def test_a_jacobians_batch_reuses_the_runs_it_repeats_and_gives_the_rows_of_single_calls(effect):
+    """A forward-difference Jacobian's batch (the point and one step of each parameter, as least
+    squares asks): a step of one vehicle's parameter leaves the other vehicle's slide as it was, so
+    the kernel copies that run from the first candidate of the chunk that has its inputs instead
+    of making it again (_same_run). Reference: each candidate alone in its own call, where no run
+    can be copied (one run per vehicle), tolerance 0 (a copy of a run is that run); and the numpy
+    path within TOL. With a curb strike on one car its runs carry a hook (the scalar path), the
+    other car's go through the lanes."""
+    case = load_case(CASES + "front-to-rear-tracked.toml")
+    if effect:
+        case, _ = with_effect(case, registry.load("effects", effect), vehicle=case.vehicle_ids[0])
+    problem = CaseProblem(case, "gim", "wls")
+    b = problem.model.bounds()
+    x0 = np.clip(problem.model.x0, b[:, 0], b[:, 1])
+    h = 1e-3 * (b[:, 1] - b[:, 0])
+    X = np.vstack([x0, x0 + np.diag(np.where(x0 + h <= b[:, 1], h, -h))])
+    batch = problem.residuals(X)
+    np.testing.assert_array_equal(batch, np.vstack([problem.residuals(x) for x in X]))
+    np.testing.assert_allclose(batch, problem.residuals_reference(X), rtol=0, atol=TOL)
+    # the same candidate twice in one batch: the second's runs are copies, its row the first's
+    twice = problem.residuals(np.vstack([X[3], X[1], X[3]]))
+    np.testing.assert_array_equal(twice[0], twice[2])

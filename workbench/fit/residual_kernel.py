@@ -55,6 +55,41 @@ def _wrap(a):
     return math.pi - (math.pi - a) % (2.0 * math.pi)
 
 
+@nb.njit(cache=True, inline="always")
+def _same_run(r, r2, g0, state0s, inps, vcs, fzcs, tpcs, eff_p, eff_on):
+    """Whether runs r and r2 of a chunk (whose first run is run g0 of the batch) have the same inputs
+    bit for bit: state after the impact, driver inputs, vehicle constants, axle loads, tyre and effect
+    parameters, switches. The post-impact velocities first: they differ between most candidates."""
+    for q in range(5, -1, -1):
+        if state0s[r, q] != state0s[r2, q]:
+            return False
+    for q in range(inps.shape[1]):
+        if inps[r, q] != inps[r2, q]:
+            return False
+    for q in range(vcs.shape[1]):
+        if vcs[r, q] != vcs[r2, q]:
+            return False
+    for q in range(fzcs.shape[1]):
+        if fzcs[r, q] != fzcs[r2, q]:
+            return False
+    a, b = tpcs[r].ravel(), tpcs[r2].ravel()
+    for q in range(a.shape[0]):
+        if a[q] != b[q]:
+            return False
+    n_ep, n_eon = eff_p.shape[0], eff_on.shape[0]
+    e, e2 = (g0 + r) % n_ep, (g0 + r2) % n_ep
+    if e != e2:
+        for q in range(eff_p.shape[1]):
+            if eff_p[e, q] != eff_p[e2, q]:
+                return False
+    e, e2 = (g0 + r) % n_eon, (g0 + r2) % n_eon
+    if e != e2:
+        for q in range(eff_on.shape[1]):
+            if eff_on[e, q] != eff_on[e2, q]:
+                return False
+    return True
+
+
 def _evaluate(X, base_si, param_cols, si, cols, has_impact, imp_cols, imp_data, n_info, inp_cols, cg, yaw0, veh, fz,
               tire_p, tire_dp, eff_p, eff_on, eff_off,
               dt, t_max, gravity, sample_times, rest_index, rest_obs, rest_scale, dv_vehicle, dv_value, dv_sigma,
@@ -94,6 +129,7 @@ def _evaluate(X, base_si, param_cols, si, cols, has_impact, imp_cols, imp_data, 
     t_rest = np.empty(nv * n_w)
     runs = np.empty(nv * n_w, dtype=np.int64)
     plain_runs = np.empty(nv * n_w, dtype=np.int64)
+    copy_of = np.empty(nv * n_w, dtype=np.int64)   # a run whose inputs an earlier one of the chunk has: that run
     n_steps = n_steps_for(t_max, dt)
     n_ep = eff_p.shape[0]
     n_eon = eff_on.shape[0]
@@ -149,8 +185,19 @@ def _evaluate(X, base_si, param_cols, si, cols, has_impact, imp_cols, imp_data, 
                 state0s[r, 3], state0s[r, 4], state0s[r, 5] = post[3 * i], post[3 * i + 1], post[3 * i + 2]
                 for q in range(4):
                     inps[r, q] = row[inp_cols[i, q]]
-                runs[n_runs] = r
-                n_runs += 1
+                # a vehicle's slide depends on its own inputs alone: in a Jacobian's batch every candidate
+                # that steps another vehicle's parameter gives this vehicle the inputs of the others, and
+                # its run is copied from the first, not made again (the same numbers: a run is a function
+                # of its inputs; tests/test_residual_kernel.py)
+                copy_of[r] = -1
+                for o in range(n_runs):
+                    if runs[o] % nv == i and _same_run(r, runs[o], nv * c0, state0s, inps, vcs, fzcs, tpcs,
+                                                       eff_p, eff_on):
+                        copy_of[r] = runs[o]
+                        break
+                if copy_of[r] < 0:
+                    runs[n_runs] = r
+                    n_runs += 1
         # the runs no hook acts on (every run without effects; with them, e.g. the other vehicle's runs of
         # an effect declared for one) go through the lanes where there are enough of them, the rest one by one
         n_plain = 0
@@ -169,6 +216,14 @@ def _evaluate(X, base_si, param_cols, si, cols, has_impact, imp_cols, imp_data, 
                 continue  # done in the lanes
             _RUN(state0s[r], vcs[r], inps[r], fzcs[r], tpcs[r, 0], tpcs[r, 1], eff_p[g % n_ep],
                  eff_on[g % n_eon], eff_off, dt, n_steps, gravity, sample_times, all_samples[r], finals[r])
+        for cc in range(n_c):  # the copied runs
+            if simulated[cc]:
+                for i in range(nv):
+                    r = nv * cc + i
+                    if copy_of[r] >= 0:
+                        all_samples[r] = all_samples[copy_of[r]]
+                        finals[r] = finals[copy_of[r]]
+                        t_rest[r] = t_rest[copy_of[r]]
         for cc in range(n_c):  # residuals
             if not simulated[cc]:
                 continue
