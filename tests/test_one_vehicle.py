@@ -250,3 +250,26 @@ def test_validate_gives_no_delta_v_for_a_one_vehicle_case():
     two = CaseProblem(load_case(ROOT / "experiments" / "cases" / "front-to-rear.toml"), "gim", "wls")
     dv = _delta_v(two, two.model.x0)
     assert sorted(dv) == sorted(two.case.vehicle_ids) and all(v > 0 for v in dv.values())
+
+
+def test_a_narrow_interval_equals_that_of_a_finer_grid(tmp_path):
+    """Session 31's probe: the speed is pinned to a few hundredths of a km/h here, and the crossings
+    were bisected only to 0.25 % of the range (0.225 km/h), then interpolated linearly in delta chi2
+    from the minimum itself: 68 % [90.017, 90.072], 3 x too narrow, the truth outside. Reference: the
+    same case with the speed's range cut from [40, 130] to [89, 91], so every step and tolerance of
+    the walk is 45 x finer (an independent grid of the same profile); the intervals must agree within
+    that run's own bisection tolerance, 0.25 % of 2 km/h each side (0.005)."""
+    text = EXAMPLE.read_text()
+    assert '"A.speed_kmh" = [\n    40.0,\n    130.0,\n]' in text
+    narrow = tmp_path / EXAMPLE.name
+    narrow.write_text(text.replace('"A.speed_kmh" = [\n    40.0,\n    130.0,\n]', '"A.speed_kmh" = [89.0, 91.0]'))
+    (tmp_path / "single-car-slide.trajectory.csv").write_bytes(EXAMPLE.with_name(
+        "single-car-slide.trajectory.csv").read_bytes())
+    got = {}
+    for name, case in (("wide", EXAMPLE), ("narrow", narrow)):
+        assert main(["speed", str(case), "--max-evals", "200", "--out", str(tmp_path / name)]) == 0
+        got[name] = json.loads((tmp_path / name / "speed.json").read_text())["speeds"]["A.speed_kmh"]
+    for level in ("interval_68", "interval_95"):
+        np.testing.assert_allclose(got["wide"][level], got["narrow"][level], rtol=0, atol=0.005)
+    lo, hi = got["wide"]["interval_68"]
+    assert hi - lo > 0.1   # (it was 0.055)

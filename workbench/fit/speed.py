@@ -11,7 +11,8 @@ the neighbouring grid point's solution and the best fit's), giving
 chi2_p(v). With Gaussian errors and an adequate model, the set
 {v : chi2_p(v) - chi2_min <= 1} is a 68 % interval and <= 3.84 a 95 %
 interval (Wilks; one parameter of interest). The reported interval is the hull
-of that set on the grid (crossings bisected to 0.25 % of the range): where refits stop
+of that set on the grid (crossings bisected to 0.25 % of the range and to a tenth of their
+distance from the estimate, then interpolated in sqrt(delta chi2)): where refits stop
 in local minima the profile is bumpy and the set can have gaps. Both are reported; the
 ``speed_low_kmh`` / ``speed_high_kmh`` of the validation table are the 95 %
 ones.
@@ -133,8 +134,9 @@ def profile(problem: CaseProblem, name: str, fit: BestFit, *, step: float | None
     or meets the bound (so the grid ends inside the band only at a bound).
     Points are then refitted from better neighbours' solutions (neighbour
     restarts), the crossings of the 68 % and 95 % thresholds are bisected down
-    to ``xtol`` (default 0.25 % of the range; linear interpolation on the coarse
-    grid is far off where the profile is steep or curved), and the profile is
+    to ``xtol`` (default 0.25 % of the range) and to :data:`BRACKET_FRACTION` of their
+    distance from the minimum (interpolation on the coarse grid is far off where the
+    profile is steep or curved; :func:`hull` interpolates in sqrt(delta chi2)), and the profile is
     flagged ``jagged`` where it still falls by more than ``jag_tol`` walking
     away from its minimum on either side. ``extra_levels`` (name -> delta chi-square) are further
     thresholds to bisect and report (the shifted levels of a discrete alternative,
@@ -234,15 +236,20 @@ def profile(problem: CaseProblem, name: str, fit: BestFit, *, step: float | None
         if thr is None:
             continue
         for side in (-1, 1):
-            for _ in range(12):
+            for _ in range(BISECTIONS):
                 vs = sorted(points)
                 c0 = min(c for c, _ in points.values())
+                v_min = min(points, key=lambda v: points[v][0])
                 inside = [k for k, v in enumerate(vs) if points[v][0] - c0 <= thr]
                 k = inside[0] if side < 0 else inside[-1]
                 if not 0 <= k + side < len(vs):
                     break
                 v_in, v_out = vs[k], vs[k + side]
-                if abs(v_out - v_in) <= xtol:
+                # down to xtol, and to a tenth of the crossing's distance from the minimum: a speed
+                # pinned to a few hundredths of a km/h had its 68 % interval drawn from the minimum
+                # itself to a point 0.225 km/h out (xtol), 3 x too narrow (session 31's probe)
+                if abs(v_out - v_in) <= max(min(xtol, BRACKET_FRACTION * abs(v_out - v_min)),
+                                            1e-9 * (hi_b - lo_b)):
                     break
                 mid = 0.5 * (v_in + v_out)
                 points[mid] = refit(mid, (points[v_in][1], points[v_out][1]))
@@ -267,6 +274,12 @@ def profile(problem: CaseProblem, name: str, fit: BestFit, *, step: float | None
                         jagged=jagged)
 
 
+#: a crossing's bracket is bisected down to xtol and to this fraction of its distance from the minimum
+BRACKET_FRACTION = 0.1
+#: ... in at most this many bisections per level and side
+BISECTIONS = 24
+
+
 def hull(values: np.ndarray, delta: np.ndarray, thr: float) -> tuple[float | None, float | None, bool, bool]:
     """The hull of {v : delta(v) <= thr} on a profile grid (``delta`` = profile minus its minimum):
     from the outermost points inside the band, interpolated to the next point outside (which the
@@ -275,14 +288,19 @@ def hull(values: np.ndarray, delta: np.ndarray, thr: float) -> tuple[float | Non
     high are None where the band reaches the end of the grid (the parameter's bound)."""
     inside = np.flatnonzero(delta <= thr)
     k_lo, k_hi = int(inside[0]), int(inside[-1])
+    # interpolated in sqrt(delta), which a profile quadratic about its minimum makes linear on each side
+    # (so such a profile's crossing is exact on any grid; in delta itself a bracket from the minimum
+    # put it at thr / delta_out of the way instead of sqrt(thr / delta_out))
+    root = np.sqrt(np.maximum(delta, 0.0))
+    r_thr = math.sqrt(thr)
     lo_val, lo_bound = None, True
     if k_lo > 0:
-        a, b = delta[k_lo - 1], delta[k_lo]
-        lo_val, lo_bound = float(values[k_lo] + (values[k_lo - 1] - values[k_lo]) * (thr - b) / (a - b)), False
+        a, b = root[k_lo - 1], root[k_lo]
+        lo_val, lo_bound = float(values[k_lo] + (values[k_lo - 1] - values[k_lo]) * (r_thr - b) / (a - b)), False
     hi_val, hi_bound = None, True
     if k_hi < len(values) - 1:
-        a, b = delta[k_hi + 1], delta[k_hi]
-        hi_val, hi_bound = float(values[k_hi] + (values[k_hi + 1] - values[k_hi]) * (thr - b) / (a - b)), False
+        a, b = root[k_hi + 1], root[k_hi]
+        hi_val, hi_bound = float(values[k_hi] + (values[k_hi + 1] - values[k_hi]) * (r_thr - b) / (a - b)), False
     return lo_val, hi_val, lo_bound, hi_bound
 
 
