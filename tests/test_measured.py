@@ -298,6 +298,22 @@ def test_jagged_flag_marks_a_profile_that_falls_again():
     assert not _jagged(v, d, 5, 0.5)
 
 
+def test_the_validation_tables_status_says_a_profile_is_jagged_or_unsettled():
+    """Session 31's probe: the validation CSV said "determined" for a jagged profile of fits that did
+    not settle, while speed.json's reliable_95 was false and the terminal warned: the status text,
+    all the table has, now says both (and nothing more for a clean profile)."""
+    from types import SimpleNamespace
+
+    from workbench.measured.validate import _status
+
+    clean = SimpleNamespace(low_at_bound={"95": False}, high_at_bound={"95": False}, jagged=False)
+    assert _status(clean, "95") == "determined"
+    rough = SimpleNamespace(low_at_bound={"95": False}, high_at_bound={"95": True}, jagged=True)
+    text = _status(rough, "95", unsettled=True)
+    assert text.startswith("not determined: runs to the high bound") and "jagged profile" in text
+    assert "did not settle" in text
+
+
 def test_profile_flags_an_interval_that_runs_to_a_bound():
     """Where the objective cannot tell speeds apart (no observation depends on the speed: the
     speed's bounds are 49.9-50.1 km/h, inside the flat part), the interval runs to the bounds and

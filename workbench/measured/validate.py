@@ -172,9 +172,18 @@ def _rest_errors(problem, x: np.ndarray) -> dict[str, tuple[float, float]]:
     return out
 
 
-def _status(p, level: str) -> str:
+def _status(p, level: str, unsettled: bool = False) -> str:
+    """An interval's status as the table says it: determined or run to a bound, and (what speed.json's
+    reliable_95 also asks) where the profile is jagged or the profiles did not settle. Why: a jagged,
+    unsettled profile was "determined" in the CSV, the table people read, while the terminal said
+    its intervals were not to be read as such (session 31's probe)."""
     sides = [s for s, b in (("low", p.low_at_bound[level]), ("high", p.high_at_bound[level])) if b]
-    return "determined" if not sides else "not determined: runs to the " + " and ".join(sides) + " bound"
+    out = "determined" if not sides else "not determined: runs to the " + " and ".join(sides) + " bound"
+    if p.jagged:
+        out += "; jagged profile (refits in other minima: not one clean interval)"
+    if unsettled:
+        out += "; the profiles did not settle (refits kept finding better fits)"
+    return out
 
 
 def run_task(task: dict) -> dict:
@@ -230,7 +239,7 @@ def run_task(task: dict) -> dict:
                        speed_high_kmh=None if p.high["95"] is None else p.high["95"] * pf,
                        speed_low68_kmh=None if p.low["68"] is None else p.low["68"] * pf,
                        speed_high68_kmh=None if p.high["68"] is None else p.high["68"] * pf)
-            row["speed_status"] = _status(p, "95")
+            row["speed_status"] = _status(p, "95", res.unsettled)
             row["speed_jagged"] = p.jagged
             if not res.model_adequate:
                 row["speed_status"] += (f"; model does not fit (chi2 {res.chi2_min:.0f} for {res.n_residuals} "
@@ -239,7 +248,7 @@ def run_task(task: dict) -> dict:
                 row.update(speed_scale=p.scale,
                            speed_low_scaled_kmh=None if p.low["95s"] is None else p.low["95s"] * pf,
                            speed_high_scaled_kmh=None if p.high["95s"] is None else p.high["95s"] * pf,
-                           speed_status_scaled=_status(p, "95s"))
+                           speed_status_scaled=_status(p, "95s", res.unsettled))
             else:
                 row["speed_status_scaled"] = ("n/a: discrete alternatives profiled (no common scale)" if res.alternatives
                                               else "n/a: no degrees of freedom (as many unknowns as numbers)")
@@ -341,6 +350,10 @@ def tyre_envelope_rows(results: list[dict]) -> list[dict]:
                        speed_after_diagnosis_kmh=None, speed_error_after_diagnosis_kmh=None,
                        note=f"tyre model profiled out over {', '.join(tyres)} (the others' lowest profile point "
                             f"above this one: {others}): the envelope of their profiles, no refit")
+            if env["speed_jagged"]:
+                env["speed_status"] += "; a tyre model's profile is jagged (not one clean interval)"
+            if not all(rec["speed"].get("settled", True) for rec, _ in recs):
+                env["speed_status"] += "; a tyre model's profiles did not settle"
             if not row["model_adequate"]:
                 env["speed_status"] += (f"; the best model does not fit (chi2 {row['chi2_min']:.0f} for "
                                         f"{row['n_residuals']} residuals): the interval is too narrow, and the "
