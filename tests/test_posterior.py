@@ -113,6 +113,29 @@ def test_same_seed_same_chain_and_one_batch_per_half_step(tiny, monkeypatch):
     assert all(kernel <= 1 for _, kernel in sampling)
 
 
+def test_ctrl_c_inside_the_sampler_prints_no_traceback(tiny, monkeypatch, capfd):
+    """Session 31's probe: a coverage run interrupted while the kernel ran printed emcee's traceback and
+    the walkers' array (emcee reports any exception from inside its target before re-raising it). The
+    interrupt now ends the step and is raised from our loop: KeyboardInterrupt, and nothing printed."""
+    problem, fit = tiny
+    calls = []
+    original = LogPosterior.__call__
+
+    def stopping(self, X):
+        calls.append(len(X))
+        if len(calls) == 6:
+            raise KeyboardInterrupt
+        return original(self, X)
+
+    monkeypatch.setattr(LogPosterior, "__call__", stopping)
+    capfd.readouterr()
+    with pytest.raises(KeyboardInterrupt):
+        sample(problem, walkers=16, steps=30, burn=10, seed=3, fit=fit)
+    out, err = capfd.readouterr()
+    assert "emcee" not in out + err and "Traceback" not in out + err, (out, err)
+    assert len(calls) <= 8   # it stopped within the step (two calls a step), not at the chain's end
+
+
 def test_log_posterior_is_minus_half_chi2_inside_the_bounds(tiny):
     """The log posterior is -chi2/2 of the problem's objective inside the bounds (the same numbers,
     to round-off) and -inf outside them."""

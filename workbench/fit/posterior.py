@@ -386,6 +386,23 @@ def check_options(n_params: int, walkers: int | None, steps: int, burn: int, mov
     return w
 
 
+class _Interruptible:
+    """The sampler's target, with Ctrl-C (or SIGTERM) inside it held until the step ends. Why: emcee
+    wraps the target, and on any exception there prints a traceback and the walkers' array before it
+    re-raises (session 31's probe: a coverage run interrupted inside the kernel printed both, where the
+    contract is one line); here the step ends with -inf and the loop in :func:`sample` raises it."""
+
+    def __init__(self, target):
+        self.target, self.stopped = target, None
+
+    def __call__(self, x):
+        try:
+            return self.target(x)
+        except KeyboardInterrupt as exc:   # (errors.Terminated is one too)
+            self.stopped = exc
+            return np.full(len(np.atleast_2d(x)), -np.inf)
+
+
 def sample(problem: CaseProblem, *, walkers: int | None = None, steps: int = STEPS, burn: int = BURN, seed: int = 0,
            estimator: str = "box_complex", max_evals: int = 3000, fit: BestFit | None = None, n_starts: int = 16,
            scan_values: int = 8, progress: bool = False, moves: str = DEFAULT_MOVES,
@@ -416,10 +433,13 @@ def sample(problem: CaseProblem, *, walkers: int | None = None, steps: int = STE
     if coords == "separation":
         transform = SeparationCoords(problem)
         target, p0 = CoordsPosterior(log_post, transform), transform.from_params(p0)
+    target = _Interruptible(target)
     sampler = emcee.EnsembleSampler(walkers, len(problem.names), target, vectorize=True,
                                     moves=emcee_moves(moves))
     sampler.random_state = np.random.RandomState(rng.integers(2 ** 31)).get_state()   # same seed, same chain
-    sampler.run_mcmc(p0, steps, progress=progress)
+    for _ in sampler.sample(p0, iterations=steps, progress=progress):   # (what run_mcmc does, step by step)
+        if target.stopped is not None:
+            raise target.stopped
     chain = sampler.get_chain()
     log_prob = sampler.get_log_prob()
     if transform is not None:   # back to the parameters' own units, and their log posterior
