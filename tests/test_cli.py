@@ -78,7 +78,11 @@ def test_simulate_set_overrides_a_parameter(tmp_path):
 
 
 BAD_OPTIONS = [
-    (["--tire", "gimm"], "unknown tire model 'gimm'; did you mean 'gim'"),
+    (["--tire", "gimm"], "--tire: unknown tire model 'gimm'; did you mean 'gim'"),
+    # session 31's probe: the option was not named; a mistyped --data-root was taken without a word
+    (["--impact-model", "nope"], "--impact-model: unknown impact model 'nope'"),
+    (["--tire", "gim,sakai"], "--tire: unknown tire model 'gim,sakai'; this command takes one tyre model"),
+    (["--data-root", "/no/such/folder"], "--data-root: /no/such/folder: no such folder"),
     (["--set", "A.frictoin=0.3"], "A.frictoin: unknown parameter"),
     (["--set", "A.friction=abc"], "not a number"),
     (["--dt", "-1"], "--dt"),
@@ -97,6 +101,15 @@ def test_bad_options_exit_2_and_leave_output_untouched(extra, message, tmp_path)
     assert "Traceback" not in r.stderr
     assert [p.name for p in out.iterdir()] == ["summary.json"]
     assert (out / "summary.json").read_text() == "previous"
+
+
+def test_an_unknown_estimator_is_named_by_its_option_on_every_command(tmp_path):
+    """Session 31's probe: `speed --estimator nosuch` said "unknown estimator" without naming the
+    option. Each command that takes one names it (exit 2, nothing made)."""
+    for command in ("estimate", "speed", "posterior", "diagnose"):
+        r = run_cli(command, CASES / "front-to-rear.toml", "--estimator", "nosuch", "--out", tmp_path / command)
+        assert r.returncode == 2 and "--estimator: unknown estimator 'nosuch'" in r.stderr, (command, r.stderr)
+        assert not (tmp_path / command).exists()
 
 
 def _broken(tmp_path, name, text):

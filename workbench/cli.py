@@ -544,16 +544,16 @@ def _main(argv: list[str] | None) -> int:
     logged.setLevel(logging.WARNING)
     logging.getLogger().addHandler(logged)
     from workbench import errors
-
-    errors.COMMAND = args.command
     from workbench.cases import schema
 
+    errors.COMMAND = args.command
     schema.INPUTS_READ.clear()   # the files this command reads: never replaced by its outputs
     try:
         for option in ("out", "data_root", "scheduler", "security"):
             # an empty value fell back to the default without a word (`--out ""` from an unset shell variable)
             if getattr(args, option, None) == "":
                 raise InputError("is empty; give a value or leave the option out", key="--" + option.replace("_", "-"))
+        registry.check_command_options(args)   # --estimator, --impact-model, --tire, --data-root
         return args.func(args)
     except InputError as exc:
         for problem in exc.problems:

@@ -225,3 +225,30 @@ def describe(kind: str) -> list[dict[str, str]]:
             continue
         out.append({"name": name, "description": (str(obj.description).strip().splitlines() or [""])[0]})
     return out
+
+
+#: the commands whose --tire takes a list (or "all") and checks it itself
+LIST_TIRE_COMMANDS = ("speed",)
+
+
+def check_command_options(args) -> None:
+    """An unknown ``--estimator``, ``--impact-model`` or single ``--tire`` on the command line, or a
+    ``--data-root`` that is no folder: InputError naming the option. Why: the plugin loader's message
+    named the model but not where it came from (``speed --estimator nosuch``; ``posterior --tire
+    gim,sakai`` did not say it takes one model), and a mistyped ``--data-root`` was taken without a
+    word (session 31's probe). A repeatable ``--tire`` (a list) is the command's own to check."""
+    from pathlib import Path
+
+    root = getattr(args, "data_root", None)
+    if root and not Path(root).is_dir():
+        raise InputError(f"{root}: no such folder (the folder a case's data files may lie in)", key="--data-root")
+    for option, kind in (("estimator", "estimators"), ("impact_model", "impact_models"), ("tire", "tire_models")):
+        value = getattr(args, option, None)
+        if not isinstance(value, str) or (option == "tire" and args.command in LIST_TIRE_COMMANDS):
+            continue
+        known = names(kind)
+        if value not in known:
+            one = ("; this command takes one tyre model (`workbench speed` profiles a list)"
+                   if option == "tire" and ("," in value or value == "all") else "")
+            raise InputError(f"unknown {SINGULAR[kind]} {value!r}{one}" + suggest(value, known),
+                             key="--" + option.replace("_", "-"))
