@@ -314,6 +314,23 @@ def test_the_validation_tables_status_says_a_profile_is_jagged_or_unsettled():
     assert "did not settle" in text
 
 
+def test_a_fit_far_better_than_its_sigmas_is_warned_of():
+    """Session 31's probe: noise-free tracked data fitted to chi2 0.0047 for 93 residuals, 15 parameters,
+    were reported as an ordinary fit. Reference: the chi-square distribution with 78 degrees of
+    freedom, whose 1 % point is 51.9 (scipy): 0.0047 and 50 lie below it (warned), 52.0 and 78 (its
+    mean) do not; an inadequate fit still gets its own warning alone."""
+    from scipy.stats import chi2 as chi2_dist
+
+    from workbench.fit.adequacy import fit_adequacy_warnings
+
+    assert chi2_dist.ppf(0.01, 78) == pytest.approx(51.9, abs=0.05)
+    for chi2, warned in ((0.0047, True), (50.0, True), (52.0, False), (78.0, False)):
+        w = fit_adequacy_warnings(chi2, 93, 15, "x")
+        assert any("below the 1 % point" in m for m in w) == warned, (chi2, w)
+    w = fit_adequacy_warnings(500.0, 93, 15, "the intervals are too narrow")
+    assert len(w) == 1 and w[0].startswith("model inadequate")
+
+
 def test_profile_flags_an_interval_that_runs_to_a_bound():
     """Where the objective cannot tell speeds apart (no observation depends on the speed: the
     speed's bounds are 49.9-50.1 km/h, inside the flat part), the interval runs to the bounds and

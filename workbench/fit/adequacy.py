@@ -42,13 +42,34 @@ def inadequacy_warning(chi2: float, n_residuals: int, n_parameters: int,
 
 def fit_adequacy_warnings(chi2: float, n_residuals: int, n_parameters: int, consequence: str) -> list[str]:
     """What `speed` and `posterior` say of a best fit before its intervals: no degrees of freedom
-    left (chi2 then tests nothing), or :func:`inadequacy_warning` (saying ``consequence``)."""
+    left (chi2 then tests nothing), :func:`inadequacy_warning` (saying ``consequence``), or a chi2
+    too small for its sigmas (:func:`too_good_warning`)."""
     out = []
     if n_residuals - n_parameters <= 0:   # session 28's probe: RICSAC-7, 12 parameters for 12 residuals
         out.append(f"{n_parameters} parameters for {n_residuals} residuals (priors counted): no degrees of "
                    "freedom are left, so chi2 cannot test the model and the intervals rest on the priors")
     bad = inadequacy_warning(chi2, n_residuals, n_parameters, consequence)
-    return out + ([bad] if bad else [])
+    return out + ([bad] if bad else []) + ([low] if (low := too_good_warning(chi2, n_residuals, n_parameters)) else [])
+
+
+#: a fit whose chi2 is below this quantile for its degrees of freedom fits better than its sigmas allow
+TOO_GOOD_LEVEL = 0.01
+
+
+def too_good_warning(chi2: float, n_residuals: int, n_parameters: int) -> str | None:
+    """A warning where chi2 lies below the :data:`TOO_GOOD_LEVEL` point of the chi-square distribution
+    with n - p degrees of freedom. Why: noise-free data (or sigmas far above the scatter) fitted to
+    chi2 0.005 for 93 residuals was reported as an ordinary fit (session 31's probe), while its
+    intervals, which scale with the stated sigmas, are then wider than the data's scatter supports."""
+    from scipy.stats import chi2 as chi2_dist
+
+    dof = n_residuals - n_parameters
+    if dof <= 0 or chi2 >= chi2_dist.ppf(TOO_GOOD_LEVEL, dof):
+        return None
+    return (f"chi2 {chi2:.3g} for {dof} degrees of freedom is below the {100 * TOO_GOOD_LEVEL:g} % point "
+            f"({chi2_dist.ppf(TOO_GOOD_LEVEL, dof):.1f}): the data scatter far less than their stated sigmas "
+            "(noise-free data, or sigmas overstated), so the intervals, which scale with the sigmas, are wider "
+            "than the data support")
 
 
 def bound_warnings(names, x, bounds, case=None) -> list[str]:
