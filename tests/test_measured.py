@@ -646,3 +646,20 @@ def test_a_measured_speed_in_mph_is_read_in_the_parameters_unit():
     assert dataclasses.replace(case, measured={"A.speed_kmh": 50.7}).measured_value("A.speed_mph") == \
         pytest.approx(50.7 / 1.609344, rel=1e-12)
     assert mph.measured_value("B.speed_kmh") is None
+
+
+def test_the_profile_figure_names_its_levels_and_the_parameters_unit():
+    """Session 31's probe: the 1 and 3.84 lines of speed_profiles.png were not in the legend, and the axis
+    said km/h for a speed estimated in mph. A record of each (its profile a parabola)."""
+    from workbench.measured.validate import profile_figure
+
+    def record(name):
+        v = np.linspace(20.0, 40.0, 21)
+        return {"case": "c", "tire_model": "gim", "speed": {"speeds": {name: {
+            "profile": [{"value": float(a), "chi2": float((a - 30.0) ** 2 / 4)} for a in v], "measured": 31.0}}}}
+
+    fig = profile_figure([record("A.speed_mph"), record("B.speed_kmh")])
+    a, b = fig.axes
+    assert a.get_xlabel() == "A.speed_mph (mph)" and b.get_xlabel() == "B.speed_kmh (km/h)"
+    labels = [t.get_text() for t in a.get_legend().get_texts()]
+    assert {"gim", "68 % level (1)", "95 % level (3.84)", "measured"} <= set(labels), labels
