@@ -386,6 +386,15 @@ diagnose = false
     printed = capsys.readouterr().out
     assert sum(line.startswith("ricsac-7") for line in printed.splitlines()) == 2
     assert "warning: ricsac-7 gim: model inadequate" in printed
+    # the scaled interval beside the plain one (the one to quote where the model does not fit: session
+    # 31's probe found the table showed the plain one alone), or n/a where there is no scale
+    assert "95 % scaled" in printed
+    for r in table.itertuples():
+        line = next(x for x in printed.splitlines() if x.startswith("ricsac-7") and f" {r.vehicle} " in x)
+        if pd.notna(r.speed_scale) and pd.notna(r.speed_low_scaled_kmh) and pd.notna(r.speed_high_scaled_kmh):
+            assert f"[{r.speed_low_scaled_kmh:.1f}, {r.speed_high_scaled_kmh:.1f}]" in line, line
+        else:
+            assert " n/a " in line or "bound" in line, line
     csv_before = (out / "tables" / "validation.csv").read_bytes()
     assert main(["validate", str(cfg), "--out", str(out), "--resume"]) == 0
     assert "resuming: 1 of 1 tasks already done" in capsys.readouterr().err

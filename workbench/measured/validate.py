@@ -422,8 +422,10 @@ def summary_lines(rows: list[dict], records: list[dict]) -> list[str]:
     """The terminal table of ``workbench validate``: one line per estimated speed, then warnings
     (model inadequate, no degrees of freedom, a best-fit parameter on a bound, an interval that
     runs to a bound, a jagged profile)."""
+    # the scaled interval beside the plain one: where the model does not fit it is the one to quote
+    # (docs/interface.md), and the table showed the plain one alone (session 31's probe)
     head = f"{'case':<12} {'tyre':<24} {'car':<3} {'measured':>8} {'estimate':>8} {'95 % interval':>16} " \
-           f"{'error':>7} {'in 95':>5} {'chi2/n':>10}"
+           f"{'95 % scaled':>16} {'error':>7} {'in 95':>5} {'chi2/n':>10}"
     lines = [head, "-" * len(head)]
     warnings = []
     fmt = (lambda v: "bound" if v is None else f"{v:.1f}")
@@ -434,8 +436,10 @@ def summary_lines(rows: list[dict], records: list[dict]) -> list[str]:
         meas = "" if r["speed_measured_kmh"] is None else f"{r['speed_measured_kmh']:.1f}"
         err = "" if r["speed_error_kmh"] is None else f"{r['speed_error_kmh']:+.1f}"
         inside = {True: "yes", False: "no", None: ""}[r["measured_in_95"]]
+        scaled = "n/a" if r.get("speed_scale") is None else \
+            f"[{fmt(r['speed_low_scaled_kmh'])}, {fmt(r['speed_high_scaled_kmh'])}]"
         lines.append(f"{r['case']:<12} {r['tire_model']:<24} {r['vehicle']:<3} {meas:>8} "
-                     f"{r['speed_estimated_kmh']:>8.1f} {interval:>16} {err:>7} {inside:>5} "
+                     f"{r['speed_estimated_kmh']:>8.1f} {interval:>16} {scaled:>16} {err:>7} {inside:>5} "
                      f"{r['chi2_min']:>6.0f}/{r['n_residuals']:<3}")
         what = f"{r['case']} {r['tire_model']} {r['vehicle']}"
         if r["speed_low_kmh"] is None or r["speed_high_kmh"] is None:
