@@ -307,8 +307,8 @@ def test_speed_reports_progress_per_fit_and_profile_and_quiet_silences_it(tmp_pa
     """`speed` said nothing for the 12.5 minutes RICSAC-7's 24 members take. Now a line on stderr
     as each best fit and each profile ends: one tyre model, a fit line and one profile line per
     speed; two tyre models, a line per member ("member k/2") and per profiled member (both are:
-    Sakai fits the Gim-made rest positions too, the test above). `--quiet`: nothing on stderr,
-    the same summary on stdout."""
+    Sakai fits the Gim-made rest positions too, the test above). `--quiet`: nothing on stderr but
+    warnings, the same summary on stdout."""
     _write_cases(tmp_path, [])
     case = load_case(tmp_path / "plain.toml")
     lines = []
@@ -324,7 +324,9 @@ def test_speed_reports_progress_per_fit_and_profile_and_quiet_silences_it(tmp_pa
         assert main(["speed", str(tmp_path / "plain.toml"), "--max-evals", "400", "--out", str(out / str(quiet)),
                      *(["--quiet"] if quiet else [])]) == 0
         cap = capsys.readouterr()
-        assert ("best fit chi2" in cap.err) is not quiet and (cap.err == "") is quiet, cap.err
+        # --quiet leaves the warnings (these data are noise-free: chi2 far below its dof, warned of)
+        progress = [ln for ln in cap.err.splitlines() if not ln.startswith("workbench speed: warning:")]
+        assert ("best fit chi2" in cap.err) is not quiet and (progress == []) is quiet, cap.err
         assert "A.speed_kmh" in cap.out
 
 

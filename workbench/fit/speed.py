@@ -370,7 +370,7 @@ class SpeedResult:
         }
         for name, p in self.profiles.items():
             d = p.as_dict()
-            unit = "kmh" if name.endswith("_kmh") else "mph"
+            unit = "km/h" if name.endswith("_kmh") else "mph"   # (as posterior.json writes it)
             m = case.measured_value(name)
             if m is not None:
                 d["measured"] = m
