@@ -307,7 +307,7 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
                   "Then each was refitted (least squares from "
                   f"several starts) and judged by delta-BIC = BIC(without) - BIC(with), BIC = chi2 + k ln n; "
                   f"selection needs delta-BIC > {d.threshold:g} (calibrated on clean data, docs/diagnosis.md)."
-                  if refitted else "None was refitted (below: the base fit is at the noise level)."), ""]
+                  if refitted else "None was refitted (the table says why for each)."), ""]
     per_vehicle = sorted({c["effect"] for rd in data["rounds"] for c in rd if c.get("vehicle") is not None
                           or any(v.get("vehicle") is not None for v in c.get("other_variants", []))})
     if per_vehicle:
