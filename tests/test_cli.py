@@ -81,7 +81,7 @@ BAD_OPTIONS = [
     (["--tire", "gimm"], "--tire: unknown tire model 'gimm'; did you mean 'gim'"),
     # session 31's probe: the option was not named; a mistyped --data-root was taken without a word
     (["--impact-model", "nope"], "--impact-model: unknown impact model 'nope'"),
-    (["--tire", "gim,sakai"], "--tire: unknown tire model 'gim,sakai'; this command takes one tyre model"),
+    (["--tire", "gim,sakai"], "--tire: unknown tire model 'gim,sakai'; this command takes one"),
     (["--data-root", "/no/such/folder"], "--data-root: /no/such/folder: no such folder"),
     (["--set", "A.frictoin=0.3"], "A.frictoin: unknown parameter"),
     (["--set", "A.friction=abc"], "not a number"),

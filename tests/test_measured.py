@@ -298,6 +298,23 @@ def test_jagged_flag_marks_a_profile_that_falls_again():
     assert not _jagged(v, d, 5, 0.5)
 
 
+@pytest.mark.parametrize("offset", [0.0, 1.5])
+def test_the_hull_of_a_quadratic_profile_is_exact_on_a_coarse_grid(offset):
+    """hull interpolates in sqrt(delta - its lowest point): a profile delta = offset + ((v - 30) / 0.05)^2
+    crosses thr at 30 +- 0.05 sqrt(thr - offset), whatever the grid (here 0.2 km/h apart, four times
+    the interval's half-width, and off-centre). offset > 0: a worse tyre model's profile in an
+    envelope (validate.union_of_bands). Reference: that closed form, to rounding."""
+    from workbench.fit.speed import hull
+
+    v = np.array([29.63, 29.83, 30.0, 30.23, 30.43])
+    delta = offset + ((v - 30.0) / 0.05) ** 2
+    for thr in (LEVELS["68"] + offset, LEVELS["95"] + offset):
+        lo, hi, lo_b, hi_b = hull(v, delta, thr)
+        half = 0.05 * math.sqrt(thr - offset)
+        assert lo == pytest.approx(30.0 - half, abs=1e-9) and hi == pytest.approx(30.0 + half, abs=1e-9)
+        assert not lo_b and not hi_b
+
+
 def test_the_validation_tables_status_says_a_profile_is_jagged_or_unsettled():
     """Session 31's probe: the validation CSV said "determined" for a jagged profile of fits that did
     not settle, while speed.json's reliable_95 was false and the terminal warned: the status text,

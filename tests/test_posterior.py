@@ -121,9 +121,9 @@ def test_ctrl_c_inside_the_sampler_prints_no_traceback(tiny, monkeypatch, capfd)
     calls = []
     original = LogPosterior.__call__
 
-    def stopping(self, X):
+    def stopping(self, X):   # the third half-ensemble of 8 walkers: inside emcee's stretch move
         calls.append(len(X))
-        if len(calls) == 6:
+        if calls.count(8) == 3:
             raise KeyboardInterrupt
         return original(self, X)
 
@@ -133,7 +133,7 @@ def test_ctrl_c_inside_the_sampler_prints_no_traceback(tiny, monkeypatch, capfd)
         sample(problem, walkers=16, steps=30, burn=10, seed=3, fit=fit)
     out, err = capfd.readouterr()
     assert "emcee" not in out + err and "Traceback" not in out + err, (out, err)
-    assert len(calls) <= 8   # it stopped within the step (two calls a step), not at the chain's end
+    assert calls.count(8) <= 4   # it stopped at the end of that step (two calls a step), not at the chain's end
 
 
 def test_log_posterior_is_minus_half_chi2_inside_the_bounds(tiny):

@@ -138,10 +138,13 @@ def test_a_jacobians_batch_reuses_the_runs_it_repeats_and_gives_the_rows_of_sing
     """A forward-difference Jacobian's batch (the point and one step of each parameter, as least
     squares asks): a step of one vehicle's parameter leaves the other vehicle's slide as it was, so
     the kernel copies that run from the first candidate of the chunk that has its inputs instead
-    of making it again (_same_run). Reference: each candidate alone in its own call, where no run
-    can be copied (one run per vehicle), tolerance 0 (a copy of a run is that run); and the numpy
-    path within TOL. With a curb strike on one car its runs carry a hook (the scalar path), the
-    other car's go through the lanes."""
+    of making it again (_same_run). What this checks is that every copy is right: each candidate
+    alone in its own call, where no run can be copied (one run per vehicle), gives the batch's rows,
+    tolerance 0 (a copy of a run is that run), and the numpy path agrees within TOL; a copy from the
+    wrong run, or of too little, fails here. That copies are made at all is what the saving measured
+    by benchmarks/bench_jacobian.py shows (a kernel's run count is not observable from Python). With
+    a curb strike on one car its runs carry a hook (the scalar path), the other car's go through
+    the lanes."""
     case = load_case(CASES + "front-to-rear-tracked.toml")
     if effect:
         case, _ = with_effect(case, registry.load("effects", effect), vehicle=case.vehicle_ids[0])

@@ -973,3 +973,41 @@ def test_a_refused_effects_study_leaves_runs_csv_byte_for_byte(tmp_path, monkeyp
     assert (foreign / "runs.csv").read_bytes() == b"case,speed\nA,50\nB,60"
     assert main(["effects-study", study(300), "--out", str(out), "--no-progress"]) == 0
     assert runs.read_bytes() == whole                     # the torn row cut and made again, CRLF kept
+
+
+def test_an_effects_study_folder_resumes_whether_the_default_threshold_is_written_or_not(tmp_path, monkeypatch,
+                                                                                           capsys):
+    """Session 31: `threshold = 2.0` (the default) was refused as other settings than no threshold; and a
+    folder an earlier version made from a file that wrote it (settings.json: 2.0) must still resume.
+    Both forms are one setting (settings.effects_study_canonical); another threshold is refused.
+    The diagnosis and the tables are stubbed."""
+    from workbench.loop import effects_study as es
+
+    def fake(task):
+        return {"role": task["role"], "scenario": Path(task["scenario"]).stem, "effect": task["effect"],
+                "size": task["size"], "params": "{}", "noise_xy": task["noise_xy"],
+                "noise_yaw_deg": task["noise_yaw_deg"], "seed": task["seed"], "wall_time_s": 1.0}
+
+    monkeypatch.setattr(es, "run_one", fake)
+    monkeypatch.setattr(es, "write_tables", lambda *a, **k: None)
+    spin = ROOT / "experiments" / "cases" / "diagnosis" / "intersection-spin.toml"
+
+    def study(threshold, count):
+        p = tmp_path / f"study-{threshold}-{count}.toml"
+        p.write_text(f'format = 1\nname = "s"\n' + ("" if threshold is None else f"threshold = {threshold}\n")
+                     + f'noise_levels = [[0.03, 0.5]]\n[clean]\nscenarios = ["{spin}"]\nfirst_seed = 1\n'
+                       f'count = {count}\n')
+        return str(p)
+
+    out = tmp_path / "o"
+    assert main(["effects-study", study(None, 1), "--out", str(out), "--no-progress"]) == 0
+    record = out / "settings.json"
+    data = json.loads(record.read_text())
+    assert data["settings"]["fit"]["threshold"] is None
+    data["settings"]["fit"]["threshold"] = 2.0          # as the earlier version recorded `threshold = 2.0`
+    record.write_text(json.dumps(data))
+    assert main(["effects-study", study(2.0, 2), "--out", str(out), "--no-progress"]) == 0
+    assert main(["effects-study", study(None, 3), "--out", str(out), "--no-progress"]) == 0
+    assert len((out / "runs.csv").read_text().splitlines()) == 1 + 3
+    assert main(["effects-study", study(5.0, 4), "--out", str(out), "--no-progress"]) == 2
+    assert "fit.threshold differs" in capsys.readouterr().err

@@ -248,7 +248,7 @@ def check_command_options(args) -> None:
             continue
         known = names(kind)
         if value not in known:
-            one = ("; this command takes one tyre model (`workbench speed` profiles a list)"
+            one = ("; this command takes one (`workbench speed` profiles a list)"
                    if option == "tire" and ("," in value or value == "all") else "")
             raise InputError(f"unknown {SINGULAR[kind]} {value!r}{one}" + suggest(value, known),
                              key="--" + option.replace("_", "-"))

@@ -56,36 +56,44 @@ def _wrap(a):
 
 
 @nb.njit(cache=True, inline="always")
+def _differ(a, b):
+    """Two inputs that can give a run other numbers: unequal, or zeros of opposite sign (atan2 tells
+    them apart), so that a copied run is the run bit for bit. NaN differs from itself: never copied."""
+    return a != b or (a == 0.0 and math.copysign(1.0, a) != math.copysign(1.0, b))
+
+
+@nb.njit(cache=True, inline="always")
 def _same_run(r, r2, g0, state0s, inps, vcs, fzcs, tpcs, eff_p, eff_on):
     """Whether runs r and r2 of a chunk (whose first run is run g0 of the batch) have the same inputs
-    bit for bit: state after the impact, driver inputs, vehicle constants, axle loads, tyre and effect
-    parameters, switches. The post-impact velocities first: they differ between most candidates."""
+    bit for bit (:func:`_differ`): state after the impact, driver inputs, vehicle constants, axle loads,
+    tyre and effect parameters, switches. The post-impact velocities first: they differ between most
+    candidates."""
     for q in range(5, -1, -1):
-        if state0s[r, q] != state0s[r2, q]:
+        if _differ(state0s[r, q], state0s[r2, q]):
             return False
     for q in range(inps.shape[1]):
-        if inps[r, q] != inps[r2, q]:
+        if _differ(inps[r, q], inps[r2, q]):
             return False
     for q in range(vcs.shape[1]):
-        if vcs[r, q] != vcs[r2, q]:
+        if _differ(vcs[r, q], vcs[r2, q]):
             return False
     for q in range(fzcs.shape[1]):
-        if fzcs[r, q] != fzcs[r2, q]:
+        if _differ(fzcs[r, q], fzcs[r2, q]):
             return False
     a, b = tpcs[r].ravel(), tpcs[r2].ravel()
     for q in range(a.shape[0]):
-        if a[q] != b[q]:
+        if _differ(a[q], b[q]):
             return False
     n_ep, n_eon = eff_p.shape[0], eff_on.shape[0]
     e, e2 = (g0 + r) % n_ep, (g0 + r2) % n_ep
     if e != e2:
         for q in range(eff_p.shape[1]):
-            if eff_p[e, q] != eff_p[e2, q]:
+            if _differ(eff_p[e, q], eff_p[e2, q]):
                 return False
     e, e2 = (g0 + r) % n_eon, (g0 + r2) % n_eon
     if e != e2:
         for q in range(eff_on.shape[1]):
-            if eff_on[e, q] != eff_on[e2, q]:
+            if _differ(eff_on[e, q], eff_on[e2, q]):
                 return False
     return True
 

@@ -248,8 +248,9 @@ def profile(problem: CaseProblem, name: str, fit: BestFit, *, step: float | None
                 # down to xtol, and to a tenth of the crossing's distance from the minimum: a speed
                 # pinned to a few hundredths of a km/h had its 68 % interval drawn from the minimum
                 # itself to a point 0.225 km/h out (xtol), 3 x too narrow (session 31's probe)
-                if abs(v_out - v_in) <= max(min(xtol, BRACKET_FRACTION * abs(v_out - v_min)),
-                                            1e-9 * (hi_b - lo_b)):
+                # (the floor, a hundredth of xtol: beside a cliff next to the minimum every midpoint
+                # lies outside and the relative rule alone would bisect to the last digit)
+                if abs(v_out - v_in) <= max(min(xtol, BRACKET_FRACTION * abs(v_out - v_min)), 0.01 * xtol):
                     break
                 mid = 0.5 * (v_in + v_out)
                 points[mid] = refit(mid, (points[v_in][1], points[v_out][1]))
@@ -291,16 +292,23 @@ def hull(values: np.ndarray, delta: np.ndarray, thr: float) -> tuple[float | Non
     # interpolated in sqrt(delta), which a profile quadratic about its minimum makes linear on each side
     # (so such a profile's crossing is exact on any grid; in delta itself a bracket from the minimum
     # put it at thr / delta_out of the way instead of sqrt(thr / delta_out))
-    root = np.sqrt(np.maximum(delta, 0.0))
-    r_thr = math.sqrt(thr)
+    # (measured from the grid's own lowest point: a tyre model's profile in an envelope lies above the best
+    # model's minimum, validate.union_of_bands, and is quadratic about its own)
+    base = float(delta.min())
+    root = np.sqrt(np.maximum(delta - base, 0.0))
+    r_thr = math.sqrt(thr - base)
+
+    def cross(k_in: int, k_out: int) -> float:
+        a, b = root[k_out], root[k_in]
+        frac = (r_thr - b) / (a - b) if a > b else 0.0   # (equal roots: rounding, at the inside point)
+        return float(values[k_in] + (values[k_out] - values[k_in]) * frac)
+
     lo_val, lo_bound = None, True
     if k_lo > 0:
-        a, b = root[k_lo - 1], root[k_lo]
-        lo_val, lo_bound = float(values[k_lo] + (values[k_lo - 1] - values[k_lo]) * (r_thr - b) / (a - b)), False
+        lo_val, lo_bound = cross(k_lo, k_lo - 1), False
     hi_val, hi_bound = None, True
     if k_hi < len(values) - 1:
-        a, b = root[k_hi + 1], root[k_hi]
-        hi_val, hi_bound = float(values[k_hi] + (values[k_hi + 1] - values[k_hi]) * (r_thr - b) / (a - b)), False
+        hi_val, hi_bound = cross(k_hi, k_hi + 1), False
     return lo_val, hi_val, lo_bound, hi_bound
 
 

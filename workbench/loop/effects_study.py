@@ -455,12 +455,14 @@ def run_study(config: str, out: str | None = None, workers: int = 1, only: list[
 
 
 def _run_study(study: dict, out_dir: Path, workers: int, only, progress: bool, smoke: bool, force: bool) -> Path:
-    from workbench.studies.settings import EFFECTS_STUDY_GROWTH, check_and_record, effects_study_settings
+    from workbench.studies.settings import (EFFECTS_STUDY_GROWTH, check_and_record, effects_study_canonical,
+                                            effects_study_settings)
 
     runs_csv = out_dir / "runs.csv"
     done = {task_key(r) for r in _read_rows(runs_csv)}
     check_and_record(out_dir, "effects-study" + (" --smoke" if smoke else ""), effects_study_settings(study),
-                     list(study["cases"]), Path(study["path"]).parent, rows=bool(done), growth=EFFECTS_STUDY_GROWTH)
+                     list(study["cases"]), Path(study["path"]).parent, rows=bool(done), growth=EFFECTS_STUDY_GROWTH,
+                     canonical=effects_study_canonical)
     _cut_torn(runs_csv)   # the checks passed: now the torn line may go
     todo = [t for t in (smoke_tasks if smoke else tasks)(study, only) if task_key(t) not in done]
     header = None

@@ -139,8 +139,10 @@ def _plots(df, eff, clean, conf, outs) -> None:
         ax.set_ylabel("RMS position error after the diagnosis (m)")
         from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 
-        for axis in (ax.xaxis, ax.yaxis):   # labels at 1, 2, 5 per decade, plain: the minor ones overlapped
-            axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+        span = max(float(eff.rms_before_m.max()), float(eff.noise_rms_m.max())) / max(lim[0], 1e-12)
+        subs = (1.0, 2.0, 5.0) if span > 10.0 else (1.0, 1.5, 2.0, 3.0, 5.0, 7.0)   # (under a decade: more labels)
+        for axis in (ax.xaxis, ax.yaxis):   # labels at a few plain values per decade: the minor ones overlapped
+            axis.set_major_locator(LogLocator(base=10.0, subs=subs))
             axis.set_major_formatter(FormatStrFormatter("%g"))
             axis.set_minor_formatter(NullFormatter())
         ax.set_title("Error before and after the diagnosis")

@@ -87,7 +87,8 @@ def differences(old: dict, new: dict, prefix: str = "", growth=GROWTH, path: tup
 
 def check_and_record(out_dir: Path, command: str, settings: dict, files=(), base: Path = Path("."), *, rows: bool,
                      restart: bool = False, key: str = "--out", rows_file: str = "runs.csv",
-                     growth: tuple[tuple[str, ...], ...] = (), force_starts_over: bool = False) -> None:
+                     growth: tuple[tuple[str, ...], ...] = (), force_starts_over: bool = False,
+                     canonical=None) -> None:
     """Before a study adds rows to ``out_dir/runs.csv``: InputError if the rows there (``rows``: it
     holds any) were made with other ``settings`` (each study's own: every value that changes a row
     without being part of its identity, labelled entries as dicts by label) or other contents of
@@ -95,7 +96,8 @@ def check_and_record(out_dir: Path, command: str, settings: dict, files=(), base
     study's tables, as paths of keys under ``settings``, where a new key is new rows); then
     ``settings.json`` records these. ``restart``: runs.csv is being replaced (``--force``), so nothing
     is compared (``force_starts_over``: the command's ``--force`` does that, and the refusal says so;
-    elsewhere it says to move the rows away). Rows with no settings.json (made before it
+    elsewhere it says to move the rows away; ``canonical``: a function that writes an older record's
+    settings as this version writes them, applied before comparing). Rows with no settings.json (made before it
     was written) are compared with nothing, and recorded from now on. The code that made the rows
     (version and git commit) is recorded too; a resume by other code is a warning, not a refusal."""
     new = json.loads(json.dumps({"command": command, "settings": settings, "files": file_hashes(files, base)},
@@ -111,6 +113,8 @@ def check_and_record(out_dir: Path, command: str, settings: dict, files=(), base
             raise InputError(f"{path} exists and was not written by workbench; not replacing it (move it away)",
                              key=key)
     if rows and not restart and old is not None:
+        if canonical is not None and isinstance(old.get("settings"), dict):
+            old = {**old, "settings": canonical(old["settings"])}
         changed = differences({k: v for k, v in old.items() if k != "code"}, new,
                               growth=GROWTH + tuple(("settings", *g) for g in growth))
         if changed:
@@ -149,13 +153,24 @@ def _merged(old: dict, new: dict) -> dict:
 def effects_study_settings(study: dict) -> dict:
     """``effects-study``'s row settings (workbench/loop/effects_study.py): the fit's settings and each
     effect size's parameters, by effect, scenario and label."""
+    fit = {k: study.get(k) for k in ("tire_model", "estimator", "max_evals", "rate_hz", "threshold")}
+    return effects_study_canonical({"fit": fit,
+                                    "sizes": {f"{e['name']} @ {e['scenario']}": dict(e["sizes"])
+                                              for e in study["effects"]}})
+
+
+def effects_study_canonical(settings: dict) -> dict:
+    """effects-study's settings with the default threshold written out recorded as left out (null), the
+    form settings.json had for the study as shipped. Applied to this run's settings and to an older
+    record's (check_and_record's ``canonical``): ``threshold = 2.0`` was refused as other settings than
+    no threshold (session 31's probe), and a folder an earlier version made with ``threshold = 2.0``
+    (recorded as 2.0) must still resume."""
     from workbench.loop.verdict import DELTA_BIC_THRESHOLD
 
-    # the default threshold written out is the default left out (both recorded as null, as before)
-    fit = {k: study.get(k) for k in ("tire_model", "estimator", "max_evals", "rate_hz", "threshold")}
-    fit["threshold"] = None if fit["threshold"] in (None, DELTA_BIC_THRESHOLD) else fit["threshold"]
-    return {"fit": fit,
-            "sizes": {f"{e['name']} @ {e['scenario']}": dict(e["sizes"]) for e in study["effects"]}}
+    fit = settings.get("fit")
+    if isinstance(fit, dict) and fit.get("threshold") == DELTA_BIC_THRESHOLD:
+        settings = {**settings, "fit": {**fit, "threshold": None}}
+    return settings
 
 
 #: effects-study's tables where a new key is new rows (check_and_record's ``growth``): another
