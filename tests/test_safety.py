@@ -933,6 +933,14 @@ def test_provenance_says_when_the_source_tree_is_edited(monkeypatch):
     wio.git_commit.cache_clear()
 
 
+def _effects_study_row(task):
+    """A stand-in for effects_study.run_one: the task's key columns, no diagnosis (tests of the run
+    folder's bookkeeping, not of the rows' content)."""
+    return {"role": task["role"], "scenario": Path(task["scenario"]).stem, "effect": task["effect"],
+            "size": task["size"], "params": "{}", "noise_xy": task["noise_xy"],
+            "noise_yaw_deg": task["noise_yaw_deg"], "seed": task["seed"], "wall_time_s": 1.0}
+
+
 def test_a_refused_effects_study_leaves_runs_csv_byte_for_byte(tmp_path, monkeypatch, capsys):
     """Session 31's probe: effects-study cut a last line without a newline off runs.csv (and turned its
     CRLF into LF) BEFORE checking that the file was its own and its settings the same, so a refused
@@ -941,12 +949,7 @@ def test_a_refused_effects_study_leaves_runs_csv_byte_for_byte(tmp_path, monkeyp
     diagnosis is stubbed (the rows' content is not what this checks), and so are the tables."""
     from workbench.loop import effects_study as es
 
-    def fake(task):
-        return {"role": task["role"], "scenario": Path(task["scenario"]).stem, "effect": task["effect"],
-                "size": task["size"], "params": "{}", "noise_xy": task["noise_xy"],
-                "noise_yaw_deg": task["noise_yaw_deg"], "seed": task["seed"], "wall_time_s": 1.0}
-
-    monkeypatch.setattr(es, "run_one", fake)
+    monkeypatch.setattr(es, "run_one", _effects_study_row)
     monkeypatch.setattr(es, "write_tables", lambda *a, **k: None)
     spin = ROOT / "experiments" / "cases" / "diagnosis" / "intersection-spin.toml"
 
@@ -983,12 +986,7 @@ def test_an_effects_study_folder_resumes_whether_the_default_threshold_is_writte
     The diagnosis and the tables are stubbed."""
     from workbench.loop import effects_study as es
 
-    def fake(task):
-        return {"role": task["role"], "scenario": Path(task["scenario"]).stem, "effect": task["effect"],
-                "size": task["size"], "params": "{}", "noise_xy": task["noise_xy"],
-                "noise_yaw_deg": task["noise_yaw_deg"], "seed": task["seed"], "wall_time_s": 1.0}
-
-    monkeypatch.setattr(es, "run_one", fake)
+    monkeypatch.setattr(es, "run_one", _effects_study_row)
     monkeypatch.setattr(es, "write_tables", lambda *a, **k: None)
     spin = ROOT / "experiments" / "cases" / "diagnosis" / "intersection-spin.toml"
 
