@@ -245,11 +245,9 @@ def profile(problem: CaseProblem, name: str, fit: BestFit, *, step: float | None
                 if not 0 <= k + side < len(vs):
                     break
                 v_in, v_out = vs[k], vs[k + side]
-                # down to xtol, and to a tenth of the crossing's distance from the minimum: a speed
-                # pinned to a few hundredths of a km/h had its 68 % interval drawn from the minimum
-                # itself to a point 0.225 km/h out (xtol), 3 x too narrow (session 31's probe)
-                # (the floor, a hundredth of xtol: beside a cliff next to the minimum every midpoint
-                # lies outside and the relative rule alone would bisect to the last digit)
+                # down to xtol and to a tenth of the distance from the minimum (a speed pinned to hundredths
+                # of a km/h had its 68 % interval 3 x too narrow: session 31's probe), not below xtol / 100
+                # (beside a cliff every midpoint lies outside: the relative rule alone bisects for ever)
                 if abs(v_out - v_in) <= max(min(xtol, BRACKET_FRACTION * abs(v_out - v_min)), 0.01 * xtol):
                     break
                 mid = 0.5 * (v_in + v_out)
@@ -289,11 +287,9 @@ def hull(values: np.ndarray, delta: np.ndarray, thr: float) -> tuple[float | Non
     high are None where the band reaches the end of the grid (the parameter's bound)."""
     inside = np.flatnonzero(delta <= thr)
     k_lo, k_hi = int(inside[0]), int(inside[-1])
-    # interpolated in sqrt(delta), which a profile quadratic about its minimum makes linear on each side
-    # (so such a profile's crossing is exact on any grid; in delta itself a bracket from the minimum
-    # put it at thr / delta_out of the way instead of sqrt(thr / delta_out))
-    # (measured from the grid's own lowest point: a tyre model's profile in an envelope lies above the best
-    # model's minimum, validate.union_of_bands, and is quadratic about its own)
+    # interpolated in sqrt(delta - its lowest point), linear on each side for a quadratic profile (exact on
+    # any grid; in delta a bracket from the minimum put the crossing at thr / delta_out of the way, not
+    # sqrt(thr / delta_out)); an envelope member's profile lies above the best minimum (union_of_bands)
     base = float(delta.min())
     root = np.sqrt(np.maximum(delta - base, 0.0))
     r_thr = math.sqrt(thr - base)
