@@ -81,4 +81,12 @@ def test_the_terminal_says_when_the_polish_made_most_of_the_answer(tmp_path, cap
         out = capsys.readouterr().out
         p = json.loads((tmp_path / evals / "result.json").read_text())["polish"]
         assert ("the polish made most of this answer" in out) == said, (out, p)
-        assert said == (p["nfev_polish"] > p["nfev_before"] and p["fun_before"] - p["fun_after"] > 0.01 * p["fun_before"])
+        assert said == (p["nfev_polish"] > p["nfev_before"]
+                        and p["fun_before"] - p["fun_after"] > max(0.01 * p["fun_before"], 1e-6))
+    # an estimator already at 9.3e-13 (the README probe, session 31): a polish to below it is no answer
+    from workbench.summary import estimate_lines
+
+    r = json.loads((tmp_path / "10" / "result.json").read_text())
+    r["polish"].update(fun_before=9.3e-13, fun_after=1e-14, nfev_before=10, nfev_polish=400)
+    (tmp_path / "10" / "result.json").write_text(json.dumps(r))
+    assert not any("made most of this answer" in line for line in estimate_lines(tmp_path / "10")[0])
