@@ -30,6 +30,7 @@ def test_simulate_prints_rest_delta_v_energy_and_files(tmp_path, capsys):
         assert f"{vid}: rest x = {r['x']:.2f} m, y = {r['y']:.2f} m" in text
         assert f"delta-v {s['delta_v_kmh'][vid]:.1f} km/h" in text
     assert f"energy loss {s['impact']['energy_loss_J'] / 1000:.1f} kJ" in text
+    assert f"impact ({s['impact_model']} model)" in text   # (the model was not named: session 31)
     assert "step-size check (dt/2)" in text and "converged" in text
     assert "0 warning(s)" in text
     assert "trajectory.csv, summary.json, trajectory.png" in text

@@ -44,7 +44,9 @@ def simulate_lines(out: Path) -> tuple[list[str], list[str]]:
                      + (f"; delta-v {dv:.1f} km/h" if dv is not None else ""))
     imp = s.get("impact")
     if imp is not None:  # a one-vehicle case has none
-        lines.append(f"  impact: energy loss {_num(imp['energy_loss_J'] / 1000, '.1f', 'kJ')}, "
+        # the model named (session 31's README probe: `--impact-model impulse` was not said anywhere)
+        lines.append(f"  impact ({s.get('impact_model') or 'ishikawa'} model): energy loss "
+                     f"{_num(imp['energy_loss_J'] / 1000, '.1f', 'kJ')}, "
                      f"{'physical' if imp['physical'] else 'NOT physical'}")
     step = s.get("step_size_check")
     if step:
