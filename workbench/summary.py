@@ -76,9 +76,10 @@ def estimate_lines(out: Path) -> tuple[list[str], list[str]]:
              f"  success: {'yes' if r['success'] else 'NO'} ({r['message']})"]
     before, after = pol.get("fun_before"), pol.get("fun_after")
     if pol.get("nfev_polish", 0) > pol.get("nfev_before", 0) and None not in (before, after) \
-            and before - after > max(0.01 * abs(before), 1e-6):   # (over 1 %, and more than a rounding's worth:
-        # the README probe, session 31: BOBYQA at 9.3e-13, the polish to below it, was "most of this answer")
-        # session 30's probe: --max-evals 1 with box_complex reported a near-perfect fit, the polish's
+            and before - after > max(0.01 * abs(before), 1e-6):
+        # by over 1 % and more than a rounding's worth. Why said: --max-evals 1 with box_complex reported
+        # the polish's near-perfect fit as the estimator's (session 30's probe); why the floor: BOBYQA at
+        # 9.3e-13, polished to below it, was "most of this answer" (session 31's README probe)
         lines.append(f"  the polish made most of this answer (objective {_num(pol['fun_before'], '.4g')} before it, "
                      f"{pol['nfev_polish']} of the {r['nfev']} evaluations): compare estimators with --no-polish")
     items = list(r["x"].items())

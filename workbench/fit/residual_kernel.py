@@ -229,9 +229,8 @@ def _evaluate(X, base_si, param_cols, si, cols, has_impact, imp_cols, imp_data, 
                 for i in range(nv):
                     r = nv * cc + i
                     if copy_of[r] >= 0:
-                        all_samples[r] = all_samples[copy_of[r]]
+                        all_samples[r] = all_samples[copy_of[r]]   # (what the residuals read; t_rest is not)
                         finals[r] = finals[copy_of[r]]
-                        t_rest[r] = t_rest[copy_of[r]]
         for cc in range(n_c):  # residuals
             if not simulated[cc]:
                 continue
