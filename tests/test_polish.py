@@ -81,12 +81,18 @@ def test_the_terminal_says_when_the_polish_made_most_of_the_answer(tmp_path, cap
         out = capsys.readouterr().out
         p = json.loads((tmp_path / evals / "result.json").read_text())["polish"]
         assert ("the polish made most of this answer" in out) == said, (out, p)
-        assert said == (p["nfev_polish"] > p["nfev_before"]
-                        and p["fun_before"] - p["fun_after"] > max(0.01 * p["fun_before"], 1e-6))
-    # an estimator already at 9.3e-13 (the README probe, session 31): a polish to below it is no answer
-    from workbench.summary import estimate_lines
+    # the rule on stated inputs (not a copy of it): more polish evaluations AND a drop over 1 % AND over
+    # 1e-6; an estimator already at 9.3e-13 (session 31's README probe) polished below it is no answer
+    from workbench.summary import estimate_lines, polish_made_most
 
+    def pol(before, after, n_est, n_pol):
+        return {"fun_before": before, "fun_after": after, "nfev_before": n_est, "nfev_polish": n_pol}
+
+    assert polish_made_most(pol(10.0, 5.0, 10, 400))
+    assert not polish_made_most(pol(10.0, 5.0, 400, 10))          # the estimator made more evaluations
+    assert not polish_made_most(pol(10.0, 9.95, 10, 400))         # 0.5 %
+    assert not polish_made_most(pol(9.3e-13, 1e-14, 10, 400))     # 99 %, but below a rounding's worth
     r = json.loads((tmp_path / "10" / "result.json").read_text())
-    r["polish"].update(fun_before=9.3e-13, fun_after=1e-14, nfev_before=10, nfev_polish=400)
+    r["polish"].update(pol(9.3e-13, 1e-14, 10, 400))
     (tmp_path / "10" / "result.json").write_text(json.dumps(r))
     assert not any("made most of this answer" in line for line in estimate_lines(tmp_path / "10")[0])

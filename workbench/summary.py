@@ -64,6 +64,16 @@ def simulate_lines(out: Path) -> tuple[list[str], list[str]]:
 MAX_PARAMS = 12
 
 
+def polish_made_most(pol: dict) -> bool:
+    """Whether the polish made most of an estimate: more evaluations than the estimator, and the objective
+    lowered by over 1 % and by more than a rounding's worth (1e-6). Why said: --max-evals 1 with
+    box_complex reported the polish's near-perfect fit as the estimator's (session 30's probe); why the
+    floor: BOBYQA at 9.3e-13, polished to below it, was "most of this answer" (session 31's README probe)."""
+    before, after = pol.get("fun_before"), pol.get("fun_after")
+    return (pol.get("nfev_polish", 0) > pol.get("nfev_before", 0) and None not in (before, after)
+            and before - after > max(0.01 * abs(before), 1e-6))
+
+
 def estimate_lines(out: Path) -> tuple[list[str], list[str]]:
     """Objective, success, the estimated parameters with units; the files."""
     r = _read(Path(out) / "result.json")
@@ -74,12 +84,7 @@ def estimate_lines(out: Path) -> tuple[list[str], list[str]]:
     lines = [f"estimate {r['case']} ({r['estimator']}, {r['tire_model']} tyre model, {r['objective']} objective): "
              f"objective {_num(r['fun'], '.4g')} after {r['nfev']} evaluations{split}, {r['wall_time_s']:.1f} s",
              f"  success: {'yes' if r['success'] else 'NO'} ({r['message']})"]
-    before, after = pol.get("fun_before"), pol.get("fun_after")
-    if pol.get("nfev_polish", 0) > pol.get("nfev_before", 0) and None not in (before, after) \
-            and before - after > max(0.01 * abs(before), 1e-6):
-        # by over 1 % and more than a rounding's worth. Why said: --max-evals 1 with box_complex reported
-        # the polish's near-perfect fit as the estimator's (session 30's probe); why the floor: BOBYQA at
-        # 9.3e-13, polished to below it, was "most of this answer" (session 31's README probe)
+    if polish_made_most(pol):
         lines.append(f"  the polish made most of this answer (objective {_num(pol['fun_before'], '.4g')} before it, "
                      f"{pol['nfev_polish']} of the {r['nfev']} evaluations): compare estimators with --no-polish")
     items = list(r["x"].items())

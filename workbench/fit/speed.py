@@ -228,6 +228,7 @@ def profile(problem: CaseProblem, name: str, fit: BestFit, *, step: float | None
                         changed = changed or c < cb - 0.1
         if not changed:
             break
+    chi2_min = min(c for c, _ in points.values())   # (the restarts lower points: the band is theirs)
     to_the_band_edge()   # (a restart can bring the outermost point back inside the band)
     # the crossings of each level, refined by bisection between the outermost point inside the
     # band and the next one outside, down to ``xtol``; each midpoint refitted from both ends
