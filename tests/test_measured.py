@@ -413,6 +413,11 @@ diagnose = false
         else:
             assert " n/a " in line or "bound" in line, line
     csv_before = (out / "tables" / "validation.csv").read_bytes()
+    # neither --resume nor --force into a folder with finished tasks: refused, the table as it was
+    # (a smaller config's run replaced a fuller table without a word)
+    assert main(["validate", str(cfg), "--out", str(out)]) == 2
+    assert "finished task(s) of an earlier run: --resume goes on" in capsys.readouterr().err
+    assert (out / "tables" / "validation.csv").read_bytes() == csv_before
     assert main(["validate", str(cfg), "--out", str(out), "--resume"]) == 0
     assert "resuming: 1 of 1 tasks already done" in capsys.readouterr().err
     assert (out / "tables" / "validation.csv").read_bytes() == csv_before

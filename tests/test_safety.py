@@ -258,15 +258,18 @@ def test_a_file_that_may_not_be_written_mid_command_is_exit_2_naming_it(tmp_path
     from workbench import cli as cli_module
 
     target = str(tmp_path / "o" / "runs.csv")
-    for code_no, exit_code, said in ((errno.EPERM, 2, f"error: {target}: operation not permitted: this command must"),
-                                     (errno.EACCES, 2, f"error: {target}: permission denied"),
-                                     (errno.EROFS, 2, "read-only file system"),
-                                     (errno.ENOSPC, 1, "failed: OSError"),
-                                     (errno.EPERM, 1, "failed: PermissionError")):   # no file: not the user's
-        def boom(args, code_no=code_no, exit_code=exit_code):
-            if code_no == errno.EPERM and exit_code == 1:
-                raise PermissionError(code_no, os.strerror(code_no))
-            raise OSError(code_no, os.strerror(code_no), target + ".staged", None, target)   # a rename: the target
+
+    def on_file(code_no):   # a rename refused: the error names the target
+        return OSError(code_no, os.strerror(code_no), target + ".staged", None, target)
+
+    for error, exit_code, said in ((on_file(errno.EPERM), 2, f"error: {target}: operation not permitted: this command must"),
+                                   (on_file(errno.EACCES), 2, f"error: {target}: permission denied"),
+                                   (on_file(errno.EROFS), 2, "read-only file system"),
+                                   (on_file(errno.ENOSPC), 1, "failed: OSError"),
+                                   (PermissionError(errno.EPERM, os.strerror(errno.EPERM)), 1,   # no file: not the user's
+                                    "failed: PermissionError")):
+        def boom(args, error=error):
+            raise error
 
         monkeypatch.setattr(cli_module, "_cmd_simulate", boom)   # build_parser takes it when main runs
         assert cli_module.main(["simulate", str(CASE), "--out", str(tmp_path / "o")]) == exit_code
@@ -578,6 +581,18 @@ def test_a_second_runner_on_one_folder_is_refused_naming_the_first(tmp_path, cap
     # the holder died (as a kill -9 would leave it): its lock is taken over
     assert cli(capsys, "run", exp, "--out", out, "--resume", "--no-progress")[0] == 0
     assert (out / io.LOCK_NAME).read_text().strip() == str(os.getpid())
+
+
+def test_a_refused_run_leaves_a_lock_file_it_found_as_it_was(tmp_path, capsys):
+    """A lock file left by an earlier (finished) run holds that run's pid; a run refused for bad
+    input (here a foreign runs.csv, exit 2) took the lock and rewrote the file with its own pid.
+    The folder is now left byte for byte as it was: the lock file is restored, not only the rest."""
+    exp, out = _experiment(tmp_path), tmp_path / "o"
+    out.mkdir()
+    (out / io.LOCK_NAME).write_bytes(b"12345\n")
+    (out / "runs.csv").write_bytes(b"when,what\n2024-01-01,something\n")
+    assert cli(capsys, "run", exp, "--out", out, "--resume", "--no-progress")[0] == 2
+    assert (out / io.LOCK_NAME).read_bytes() == b"12345\n"
 
 
 def test_resume_refuses_a_foreign_runs_csv_without_touching_it(tmp_path, capsys):

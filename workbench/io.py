@@ -570,6 +570,7 @@ def folder_lock(out_dir: Path, key: str = "--out"):
             holder = os.pread(fd, 64, 0).decode("ascii", "replace").strip() or "unknown"
             raise InputError(f"{out_dir} is in use by another workbench process (pid {holder}, lock file "
                              f"{path}); wait for it to finish or choose another --out", key=key) from None
+        before = os.pread(fd, 64, 0)
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         try:
@@ -577,9 +578,13 @@ def folder_lock(out_dir: Path, key: str = "--out"):
         except InputError:
             # refused (bad input): a lock file this call put in the folder goes too, so that the
             # folder is left as it was (session 29's probe: a user's folder kept .workbench.lock).
-            # Unlinked while held: a process that opened it meanwhile fails its non-blocking lock
+            # Unlinked while held: a process that opened it meanwhile fails its non-blocking lock.
+            # One that was there keeps what it held (a refused --resume rewrote it with its own pid)
             if created:
                 path.unlink(missing_ok=True)
+            else:
+                os.ftruncate(fd, 0)
+                os.pwrite(fd, before, 0)
             raise
     finally:
         os.close(fd)  # releases the lock; otherwise the file stays (removing it would race a waiting process)

@@ -112,7 +112,8 @@ def _requires_problems(requires) -> list[str]:
 
     if not (isinstance(requires, (tuple, list)) and all(isinstance(a, str) for a in requires)):
         return [f"its requires is not a tuple of vehicle attribute names: {requires!r}"]
-    known = [f.name for f in dataclasses.fields(Vehicle)] + [n for n, a in vars(Vehicle).items() if isinstance(a, property)]
+    known = [f.name for f in dataclasses.fields(Vehicle)] + [   # properties of Vehicle and of its bases
+        n for n in dir(Vehicle) if isinstance(getattr(Vehicle, n, None), property)]
     return [f"its requires names {a!r}, which is no vehicle attribute" + suggest(a, known).split(" (registered")[0]
             for a in requires if a not in known]
 

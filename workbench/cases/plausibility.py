@@ -216,7 +216,7 @@ def inertia_limit_problem(v, mass: float, inertia: float) -> str | None:
 
 def check_case(case, parameters: dict | None = None) -> list[tuple[str, str]]:
     """(key, message) for limits that need more than one key of the file (``parameters``: its bounds)."""
-    out = []
+    out, b = [], parameters or {}
     for i, v in enumerate(case.vehicles):
         where = f"vehicles[{i}]"
         reach = v.cg_to_front_axle + v.cg_to_rear_axle + v.front_overhang
@@ -224,22 +224,23 @@ def check_case(case, parameters: dict | None = None) -> list[tuple[str, str]]:
             out.append((f"{where}.cg_to_rear_axle", f"the rear axle lies {reach - v.length:.3g} m behind the body: "
                         f"front overhang + wheelbase = {reach:g} m exceeds the length {v.length:g} m"))
         # no mass lies farther from the CG than the diagonal of the body; at the bounds' worst corner too
-        m_lo, i_hi = (b := parameters or {}).get(f"{v.id}.mass", (v.mass,))[0], b.get(f"{v.id}.yaw_inertia", (0, v.yaw_inertia))[1]
+        m_lo = b.get(f"{v.id}.mass", (v.mass,))[0]
+        i_hi = b.get(f"{v.id}.yaw_inertia", (0, v.yaw_inertia))[1]
         key = f'parameters."{v.id}.{"yaw_inertia" if f"{v.id}.yaw_inertia" in b else "mass"}"'   # the one to widen
         if msg := inertia_limit_problem(v, v.mass, v.yaw_inertia):
             out.append((f"{where}.yaw_inertia", msg))
         elif (all(isinstance(x, (int, float)) for x in (m_lo, i_hi)) and not QUANTITIES["mass"].hard_problem(m_lo)
               and (msg := inertia_limit_problem(v, m_lo, i_hi))):   # (a bad mass bound: its own message)
-            out.append((key, f"the bounds allow a yaw inertia of {msg} with the lowest mass; an estimator would try "
-                             "values that describe no car"))
+            out.append((key, f"the bounds allow a yaw inertia of {i_hi:g} kg m^2 with the lowest mass, {m_lo:g} kg, over"
+                             f" the limit m (length^2 + width^2) = {m_lo * (v.length ** 2 + v.width ** 2):.4g} kg m^2: an "
+                             "estimator would try values that describe no car"))
         speed = QUANTITIES["speed"].hard_problem(v.impact_state.speed, KMH, "km/h")
         if speed and math.isfinite(v.impact_state.speed):
             out.append((f"{where}.{case.state_table}.speed_kmh", speed))
         pre = v.pre_impact   # the approach's start speed: 1e300 km/h drove a car into the impact, exit 0
-        if pre is not None and math.isfinite(pre.speed):
-            speed = QUANTITIES["speed"].hard_problem(pre.speed, KMH, "km/h")
-            if speed:
-                out.append((f"{where}.pre_impact.speed_kmh", speed))
+        if pre is not None and math.isfinite(pre.speed) and (speed := QUANTITIES["speed"].hard_problem(pre.speed, KMH,
+                                                                                                   "km/h")):
+            out.append((f"{where}.pre_impact.speed_kmh", speed))
     from .observation_checks import observation_problems
 
     return out + observation_problems(case, parameters) + budget_problems(case, case.dt) + approach_problems(case)[0]
@@ -249,10 +250,9 @@ def sigma_warnings(case) -> list[str]:
     """Rest and tracked sigmas above schema.SIGMA_PLAUSIBLE (within its SIGMA_LIMITS, so not refused)."""
     from .schema import SIGMA_PLAUSIBLE
 
-    obs, out = case.observations, []
-    if obs is None:
-        return out
-    rows = [(f"observations.rest ({r.vehicle})", r.sigma_xy, math.degrees(r.sigma_yaw)) for r in obs.rest]
+    if (obs := case.observations) is None:
+        return []
+    out, rows = [], [(f"observations.rest ({r.vehicle})", r.sigma_xy, math.degrees(r.sigma_yaw)) for r in obs.rest]
     if obs.trajectory is not None and len(obs.trajectory.t):
         tr = obs.trajectory
         rows.append(("observations.trajectory", float(np.max(tr.sigma_xy)), float(np.degrees(np.max(tr.sigma_yaw)))))

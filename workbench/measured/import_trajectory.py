@@ -417,8 +417,8 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
     imp = import_samples(samples, sigma_xy, sigma_yaw_deg, rest_speed, rest_window, declared)
     if not imp.rows:
         raise InputError("no samples at or after the impact (t >= 0; see --impact-time)", file=str(data))
-    head = data_header(Path(data))
-    imp.warnings = (radians_warnings(samples, unit, column_names(cols, head)["yaw"])
+    header = data_header(Path(data))   # (its one line again: read_time_history returns the samples only)
+    imp.warnings = (radians_warnings(samples, unit, column_names(cols, header)["yaw"])
                     + first_sample_warnings(case, imp.rows))
     text = Path(case_path).read_text(encoding="utf-8-sig")
     d = tomllib.loads(text)
@@ -431,7 +431,6 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
                 f"the case's rest position of {r['vehicle']} (x {r.get('x')}, y {r.get('y')}) is not carried "
                 "over: the car still moves at the end of its data, so the new case has no rest position for "
                 "it (add the surveyed one back by hand if it belongs to these data)")
-    header = head
     for names, what in ((("sigma_xy", "sigma_yaw_deg"), f"every sample gets --sigma-xy {sigma_xy:g} m and "
                                                         f"--sigma-yaw-deg {sigma_yaw_deg:g}"),
                         (("point_x", "point_y"), "every sample is taken as the CG's")):

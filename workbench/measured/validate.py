@@ -468,6 +468,11 @@ def run_validation(config: str | Path, out: str | Path | None = None, workers: i
     outs = io.output_set(Path(out) if out else Path("results") / cfg["name"],
                          ["tables/validation.csv", "validation.json", "plots/speed_profiles.png"], force=force,
                          command="validate")
+    with io.folder_lock(outs.out_dir):   # one runner per folder: two would run every task twice
+        return _validate(cfg, outs, workers, progress, force, resume)
+
+
+def _validate(cfg: dict, outs, workers: int, progress, force: bool, resume: bool) -> tuple[Path, list[str]]:
     out_dir = outs.out_dir
     tasks = [{"case_path": p, "tire": t, "estimator": cfg["estimator"], "seed": cfg["seed"],
               "max_evals": cfg["max_evals"], "starts": cfg["starts"], "speed_scan": cfg["speed_scan"],
@@ -478,6 +483,11 @@ def run_validation(config: str | Path, out: str | Path | None = None, workers: i
               # the data reran nothing and printed the old speeds (session 26)
               "files": file_hashes([p], Path(p).parent)}
              for p in cfg["case_paths"] for t in cfg["tire_models"]]
+    earlier = sorted((out_dir / "tasks").glob("*.json")) if not (resume or force) else []
+    if earlier:   # as `run` and `coverage` do: without a word, a smaller config replaced a fuller table
+        raise InputError(f"{out_dir / 'tasks'} holds {len(earlier)} finished task(s) of an earlier run: --resume "
+                         "goes on from them (a task with other settings is run again), --force starts over",
+                         key="--out")
     say = progress or (lambda msg: None)
     results: list[dict | None] = [_finished(out_dir, t) if resume else None for t in tasks]
     todo = [k for k, r in enumerate(results) if r is None]
