@@ -534,3 +534,88 @@ def test_digit_separators_are_no_number_and_a_decimal_comma_is_named(tmp_path, c
     err = capsys.readouterr().err
     assert "line 2: column 'x': '2_1.23' is not a number (underscores are no part of a number)" in err, err
     assert "line 3: column 'x': '0,743' is not a number (a decimal comma? write a decimal point (0.743))" in err, err
+
+
+def test_a_car_with_samples_only_before_the_impact_keeps_its_observations(tmp_path, capsys):
+    """Session 32's probe: B's two rows, both before the impact, made B 'imported' with 0 samples:
+    its 15 tracked samples and its rest position in the case were dropped (exit 0), and the warning
+    said B "still moves at the end of its data". A car with no sample at or after the impact is
+    not in these data: its observations in the case stay as they were (counted from the case)."""
+    sims, _, _ = _simulated(3.0)
+    data = tmp_path / "ab.csv"
+    _export(data, {"A": sims["A"]})
+    with open(data, "a") as fh:   # B: two rows before the impact only (the data's clock: impact at 2 s)
+        fh.write(f"1800.0,B,{sims['B'][0, 1] / FT},{sims['B'][0, 2] / FT},{sims['B'][0, 3]}\n"
+                 f"1900.0,B,{sims['B'][0, 1] / FT},{sims['B'][0, 2] / FT},{sims['B'][0, 3]}\n")
+    out = tmp_path / "ab.toml"
+    assert main(["import-trajectory", str(data), "--case", str(CASE), "--out", str(out), *ARGS]) == 0
+    err = capsys.readouterr().err
+    assert "B: all 2 of its samples are before the impact (t < 0): not imported" in err, err
+    old, new = load_case(CASE).observations, load_case(out).observations
+    assert (new.trajectory.vehicle == "B").sum() == (old.trajectory.vehicle == "B").sum() > 0
+    assert [r for r in new.rest if r.vehicle == "B"] == [r for r in old.rest if r.vehicle == "B"] != []
+    assert main(["import-trajectory", str(data), "--case", str(CASE), "--out", str(tmp_path / "x.toml"),
+                 *ARGS, "--at-rest", "B"]) == 2
+    assert "every sample of it is before the impact" in capsys.readouterr().err
+
+
+def test_an_unwrapped_spin_imports_with_its_rest_heading_wrapped(tmp_path, capsys):
+    """Session 32's probe: a car's headings unwrapped through two more turns (the slide's 192 deg
+    written as 912: tracked rows may run to +-1800 deg) ended in exit 1 naming a staging folder,
+    since a rest heading may only be +-720. The rest heading is now wrapped into (-180, 180]
+    (residuals compare headings modulo 360): 912 - 1080 = -168 deg, the tracked rows as given."""
+    rows = _slide_rows()
+    data = tmp_path / "spin.csv"
+    data.write_text("vehicle,t,x,y,yaw\n" + "".join(f"A,{t},{x},{y},{w + 720.0}\n" for t, x, y, w in rows))
+    out = tmp_path / "spin.toml"
+    assert main(["import-trajectory", str(data), "--case", str(SLIDE), "--out", str(out), "--at-rest", "A"]) == 0
+    case = load_case(out)
+    rest = math.degrees(case.observations.rest[0].yaw)
+    assert rest == pytest.approx(180.0 - (180.0 - (rows[-1][3] + 720.0)) % 360.0, abs=1e-9)
+    assert -180.0 < rest <= 180.0
+    assert math.degrees(case.observations.trajectory.yaw[-1]) == pytest.approx(rows[-1][3] + 720.0, abs=1e-5)
+
+
+def test_degrees_read_as_radians_and_feet_read_as_metres_warn(tmp_path, capsys):
+    """Session 32's probe: two unit mistakes passed with exit 0 and no word. (1) Headings in degrees
+    that turn to 9 deg (the slide's, scaled) read with --units yaw=rad: no 4-Hz step jumps beyond the
+    yaw-rate limit, and they made a spin of 516 deg; a heading read as radians beyond a full turn
+    now warns (headings beyond +-1800 deg were exit 2 already). (2) Positions in feet read as metres: the first samples move 3.28 x too fast,
+    295 km/h against the case's bounds of at most 130 km/h for the initial speed (one-vehicle:
+    1.25 x the bound, the tracking noise's margin). Read right, neither warns."""
+    rows = _slide_rows()
+    deg = tmp_path / "deg.csv"
+    top = max(abs(r[3]) for r in rows)
+    deg.write_text("vehicle,t,x,y,yaw\n" + "".join(f"A,{t},{x},{y},{w * 9.0 / top}\n" for t, x, y, w in rows))
+    assert main(["import-trajectory", str(deg), "--case", str(SLIDE), "--out", str(tmp_path / "a.toml"),
+                 "--units", "yaw=rad"]) == 0
+    assert "more than a full turn from the x axis: if the yaw column is in degrees" in capsys.readouterr().err
+    feet = tmp_path / "feet.csv"
+    feet.write_text("vehicle,t,x,y,yaw\n" + "".join(f"A,{t},{x / FT!r},{y / FT!r},{w}\n" for t, x, y, w in rows))
+    assert main(["import-trajectory", str(feet), "--case", str(SLIDE), "--out", str(tmp_path / "b.toml")]) == 0
+    err = capsys.readouterr().err
+    assert "A: its first samples move at" in err and "1.25 x the highest speed the case allows (130 km/h)" in err, err
+    for data, units in ((deg, []), (feet, ["--units", "x=ft,y=ft"])):
+        assert main(["import-trajectory", str(data), "--case", str(SLIDE), "--out", str(tmp_path / "c.toml"),
+                     "--force", *units]) == 0
+        err = capsys.readouterr().err
+        assert "first samples move" not in err and "full turn" not in err, err
+
+
+def test_the_importers_say_what_simulate_would_say_of_the_case_they_wrote(tmp_path, capsys):
+    """Session 32's probe: `--sigma-xy 30` (docs/case-format.md: above 2 m is warned of, "centimetres
+    typed as metres?") imported without a word; `simulate` on the result then warned. The importer
+    now prints the written case's plausibility warnings. And a rest position not carried over
+    for a record too short to tell a stop says so (it said the car "still moves")."""
+    rows = _slide_rows()
+    data = tmp_path / "slide.csv"
+    data.write_text("vehicle,t,x,y,yaw\n" + "".join(f"A,{t},{x},{y},{w}\n" for t, x, y, w in rows))
+    assert main(["import-trajectory", str(data), "--case", str(SLIDE), "--out", str(tmp_path / "a.toml"),
+                 "--sigma-xy", "30"]) == 0
+    assert "sigma_xy 30 m is above 2 m (centimetres typed as metres?)" in capsys.readouterr().err
+    one = tmp_path / "one.csv"
+    one.write_text("vehicle,t,x,y,yaw\n" + "A,{},{},{},{}\n".format(*rows[0]))
+    assert main(["import-trajectory", str(one), "--case", str(SLIDE), "--out", str(tmp_path / "b.toml")]) == 0
+    err = capsys.readouterr().err
+    assert "not carried over: its record is too short to tell whether it stopped" in err, err
+    assert "still moves" not in err, err

@@ -694,3 +694,21 @@ def test_the_profile_figure_names_its_levels_and_the_parameters_unit():
     assert a.get_xlabel() == "A.speed_mph (mph)" and b.get_xlabel() == "B.speed_kmh (km/h)"
     labels = [t.get_text() for t in a.get_legend().get_texts()]
     assert {"gim", "68 % level (1)", "95 % level (3.84)", "measured"} <= set(labels), labels
+
+
+def test_import_table_warns_of_the_case_it_wrote_and_wants_a_toml_name(tmp_path, capsys):
+    """Session 32's probe: a specification replacing the Pinto's entry with a curb weight of 24,000 lb
+    (a typo for 2,400) wrote a 10,886 kg Pinto, exit 0, no word; `simulate` on it then warned that
+    the momenta m dv disagree 8 x. import-table now prints the written case's warnings. And an
+    --out not ending in .toml (r7.csv got a TOML case) is exit 2, as in import-trajectory."""
+    specs = tmp_path / "specs.toml"
+    specs.write_text(SPECS.read_text() + '\n[vehicles."1974 Ford Pinto"]\ncurb_weight_lb = 24000.0\n'
+                     'wheelbase_in = 94.0\nlength_in = 169.0\nwidth_in = 69.4\nfront_overhang_in = 31.0\n'
+                     'front_weight_fraction = 0.55\nyaw_dynamic_index = 1.09\n')
+    assert main(["import-table", str(TABLE), "--test", "RICSAC-7", "--vehicles", str(specs),
+                 "--out", str(tmp_path / "r7.toml")]) == 0
+    err = capsys.readouterr().err
+    assert "workbench import-table: warning: observations.delta_v: m dv of A" in err, err
+    assert main(["import-table", str(TABLE), "--test", "RICSAC-7", "--vehicles", str(SPECS),
+                 "--out", str(tmp_path / "r7.csv")]) == 2
+    assert "must end in .toml" in capsys.readouterr().err and not (tmp_path / "r7.csv").exists()

@@ -102,3 +102,41 @@ def test_a_case_may_name_its_own_table(tmp_path):
     assert a.mass == 1500.0 and a.yaw_inertia == 2400.0
     assert a.cg_to_rear_axle == pytest.approx(0.6 * 2.7, rel=1e-12)
     assert a.cg_height is None
+
+
+def test_one_axle_distance_given_keeps_the_tables_wheelbase(tmp_path):
+    """Session 32's probe: `cg_to_rear_axle = 1.0` beside a spec kept the table's l_f and so made the
+    Chevelle's wheelbase 2.30 m instead of 116 in (2.946 m), without a word. One axle distance
+    given moves the CG along the table's wheelbase: the other is L - given (here l_f = 116 in - 1.5 m),
+    and the regressed inertia I_zz = DI m l_f l_r uses the new split. Both given: both as written."""
+    L, m = 116 * INCH, 3800 * LB
+    a = load_case(_with_spec(tmp_path, extra="cg_to_rear_axle = 1.5\n")).vehicles[0]
+    assert a.cg_to_rear_axle == 1.5
+    assert a.cg_to_front_axle == pytest.approx(L - 1.5, rel=1e-12)
+    assert a.yaw_inertia == pytest.approx(1.09 * m * (L - 1.5) * 1.5, rel=1e-9)
+    a = load_case(_with_spec(tmp_path, extra="cg_to_front_axle = 1.4\n")).vehicles[0]
+    assert a.cg_to_front_axle == 1.4 and a.cg_to_rear_axle == pytest.approx(L - 1.4, rel=1e-12)
+    a = load_case(_with_spec(tmp_path, extra="cg_to_front_axle = 1.4\ncg_to_rear_axle = 1.45\n")).vehicles[0]
+    assert (a.cg_to_front_axle, a.cg_to_rear_axle) == (1.4, 1.45)
+
+
+def test_a_refused_entry_or_value_says_only_its_own_problem(tmp_path, capsys):
+    """Session 32's probe: follow-on errors named problems that were not there. A string mass beside
+    the spec also gave "missing required key 'yaw_inertia'" (the spec supplies it; only the bad mass
+    kept it from being derived); an entry with a front weight fraction in percent (55) was refused
+    and still used, giving an axle distance of -144 m and a negative inertia; an entry refused for
+    its own problem was then "no vehicle ... (it has: none)"."""
+    bad = _with_spec(tmp_path, extra='mass = "1000"\n')
+    assert main(["simulate", str(bad), "--out", str(tmp_path / "o1")]) == 2
+    err = capsys.readouterr().err
+    assert "vehicles[0].mass" in err and "yaw_inertia" not in err, err
+    (tmp_path / "fleet.toml").write_text(
+        'format = 1\n[vehicles."test car"]\nmass_kg = 1500.0\nwheelbase_m = 2.7\nlength_m = 4.6\n'
+        'width_m = 1.8\nfront_overhang_m = 0.9\nfront_weight_fraction = 55\nyaw_dynamic_index = 1.0\n')
+    case = _with_spec(tmp_path, spec="test car", head='vehicle_table = "fleet.toml"\n')
+    assert main(["simulate", str(case), "--out", str(tmp_path / "o2")]) == 2
+    err = capsys.readouterr().err
+    assert "front_weight_fraction" in err and "must be between 0 and 1" in err, err
+    assert "its entry in" in err and "is refused" in err and "it has: none" not in err, err
+    for derived in ("cg_to_front_axle", "cg_to_rear_axle", "yaw_inertia", "missing required key"):
+        assert derived not in err, (derived, err)

@@ -112,6 +112,12 @@ def _num(v) -> bool:
 def parse_vehicles(vdata: Any, bad: Callable[[str, str], None], prefix: str = "vehicles") -> dict[str, VehicleSpec]:
     """``[vehicles."NAME"]`` tables -> VehicleSpec by name; problems go to ``bad(key, message)``."""
     vehicles: dict[str, VehicleSpec] = {}
+    said, report = [], bad
+
+    def bad(key: str, msg: str) -> None:   # counted: an entry with a problem is not built (its derived
+        said.append(key)                   # values were refused too: an axle distance of -144 m)
+        report(key, msg)
+
     if not isinstance(vdata, dict):
         bad(prefix, "must be a table of vehicle models")
         return vehicles
@@ -122,6 +128,7 @@ def parse_vehicles(vdata: Any, bad: Callable[[str, str], None], prefix: str = "v
             bad(where, "must be a table")
             continue
         vals: dict[str, Any] = {"yaw_dynamic_index": None}
+        before = len(said)
         for k in spec:
             if k not in known:
                 close = difflib.get_close_matches(k, known, n=1)
@@ -161,7 +168,7 @@ def parse_vehicles(vdata: Any, bad: Callable[[str, str], None], prefix: str = "v
                 bad(f"{where}.{k}", "must be a list of strings")
                 v = []
             lists[k] = v
-        if any(vals[k] is None for k, (req, _) in VEHICLE_KEYS.items() if req and k != "yaw_inertia") or \
+        if len(said) > before or any(vals[k] is None for k, (req, _) in VEHICLE_KEYS.items() if req and k != "yaw_inertia") or \
                 (vals["yaw_inertia"] is None and vals["yaw_dynamic_index"] is None):
             continue
         vs = VehicleSpec(name=name, mass=vals["mass"], added_mass=vals["added_mass"] or 0.0,
@@ -219,19 +226,32 @@ def expand_specs(data: dict, case_path: Path, add: Callable[[str, str], None]) -
         if not isinstance(v, dict) or "spec" not in v:
             continue
         name = v.pop("spec")
+        if isinstance(name, str) and name not in table and any(m.startswith(f'vehicles."{name}"') for m in problems):
+            # the entry is there but refused (its problems are said above): not "no vehicle ... (it has: none)"
+            add(f"vehicles[{i}].spec", f"{name!r}: its entry in {table_path} is refused (see its problems)")
+            continue
         if not isinstance(name, str) or name not in table:
             hint = difflib.get_close_matches(str(name), table, n=1)
             add(f"vehicles[{i}].spec", f"no vehicle {name!r} in {table_path}"
                 + (f"; did you mean {hint[0]!r}?" if hint else f" (it has: {', '.join(table) or 'none'})"))
             continue
         spec = table[name]
-        for key, value in spec.case_values().items():
+        values = spec.case_values()
+        lf, lr = "cg_to_front_axle", "cg_to_rear_axle"
+        for one, other in ((lf, lr), (lr, lf)):
+            # one axle distance given (the CG moved: a loaded car): the table's wheelbase is kept and the
+            # other distance follows from it; the table's own other distance changed the wheelbase, silently
+            if one in v and other not in v and _num(v[one]) and 0 < v[one] < spec.wheelbase:
+                values[other] = spec.wheelbase - v[one]
+        for key, value in values.items():
             v.setdefault(key, value)
         if "yaw_inertia" not in v:
             if spec.yaw_inertia is not None:
                 v["yaw_inertia"] = spec.yaw_inertia
             elif all(_num(v.get(k)) for k in ("mass", "cg_to_front_axle", "cg_to_rear_axle")):
                 v["yaw_inertia"] = spec.yaw_dynamic_index * v["mass"] * v["cg_to_front_axle"] * v["cg_to_rear_axle"]
+            else:   # a refused mass or axle distance (its own problem): not "missing required key yaw_inertia"
+                v["yaw_inertia"] = spec.yaw_dynamic_index * spec.total_mass * spec.cg_to_front_axle * spec.cg_to_rear_axle
         v.setdefault("label", name)
 
 

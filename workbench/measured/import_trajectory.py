@@ -137,6 +137,61 @@ def radians_warnings(samples: dict[str, np.ndarray], units: dict[str, str], yaw_
     return []
 
 
+def degrees_as_radians_warnings(samples: dict[str, np.ndarray], units: dict[str, str],
+                                yaw_column: str = "yaw") -> list[str]:
+    """The mirror of :func:`radians_warnings`: headings given as radians (``--units yaw=rad``) that
+    reach beyond a full turn, +-2 pi, from the frame's x axis, from a column whose name does not say
+    radians. Degrees read as radians are 57 times too large: headings of 0-9 deg became a 515-deg
+    spin, exit 0 (session 32's probe); a car that really turns more than a turn is rarer."""
+    if units.get("yaw", "deg") != "rad" or "rad" in yaw_column.lower():
+        return []
+    top = max(float(np.max(np.abs(s[:, 3]))) for s in samples.values())   # (in degrees by now)
+    if top <= 360.0:
+        return []
+    return [f"a heading read as radians reaches {top:.4g} deg, more than a full turn from the x axis: if the "
+            "yaw column is in degrees, leave out --units yaw=rad (read as radians, the headings are 57 times "
+            "too large)"]
+
+
+#: a car's post-impact speed can exceed the fastest impact speed the case allows by at most this factor
+#: (a light car struck by a heavy one: (1 + e) m_heavy / (m_heavy + m_light) < 2); a one-vehicle
+#: case's first samples are the initial state itself, so its margin is only the tracking noise's
+IMPLIED_SPEED_FACTOR = {1: 1.25, 2: 2.0}
+#: s: the first samples over which the implied speed is taken (a least-squares slope, at least 3)
+IMPLIED_SPEED_WINDOW_S = 0.5
+
+
+def implied_speed_warnings(case, samples: dict[str, np.ndarray]) -> list[str]:
+    """A warning where a car's first samples move faster than the case allows any car to move after the
+    impact (one-vehicle: than its initial speed may be): feet read as metres gave a car at 236 km/h
+    against speed bounds [40, 130] km/h, exit 0 without a word (session 32's probe). The bound is
+    each speed parameter's upper bound, or the written speed where the speed is not estimated."""
+    from workbench.cases.addressing import si_factor
+
+    tops = []
+    for v in case.vehicles:   # m/s; (a one-vehicle case's impact_state is its initial state)
+        given = [hi * si_factor(n) for n, (_, hi) in case.parameters.items()
+                 if n in (f"{v.id}.speed_kmh", f"{v.id}.speed_mph")]
+        tops.append(max(given) if given else v.impact_state.speed)
+    top = max(tops, default=0.0)
+    if not top > 0:
+        return []
+    limit = IMPLIED_SPEED_FACTOR[2 if len(case.vehicles) > 1 else 1] * top
+    out = []
+    for vid, s in samples.items():
+        s = s[(s[:, 0] >= 0.0) & (s[:, 0] <= s[s[:, 0] >= 0.0, 0].min(initial=np.inf) + IMPLIED_SPEED_WINDOW_S)]
+        if len(s) < 3 or np.ptp(s[:, 0]) <= 0:
+            continue
+        tk = s[:, 0] - s[:, 0].mean()
+        v = math.hypot(tk @ s[:, 1], tk @ s[:, 2]) / (tk @ tk)
+        if v > limit:
+            out.append(f"{vid}: its first samples move at {v * 3.6:.4g} km/h, more than {limit * 3.6:.4g} km/h, "
+                       f"{IMPLIED_SPEED_FACTOR[2 if len(case.vehicles) > 1 else 1]:g} x the highest speed the case "
+                       f"allows ({top * 3.6:.4g} km/h): check --units (feet read as metres are 3.28 x too "
+                       "fast, milliseconds as seconds 1000 x too slow) and --impact-time")
+    return out
+
+
 def parse_mapping(text: str | None, option: str, allowed) -> dict[str, str]:
     """``a=b,c=d`` -> {a: b, c: d}; keys must be in ``allowed``."""
     out: dict[str, str] = {}
@@ -414,12 +469,26 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
     if unknown:
         raise InputError(f"no vehicle of the data has id {', '.join(map(repr, unknown))} (vehicles in the data: "
                          f"{', '.join(samples) or 'none'})", key="--at-rest")
+    # a car whose samples all lie before the impact is not in these data: its observations in the case
+    # stay (session 32's probe: its 15 tracked samples and its rest position were dropped, exit 0)
+    before = {vid: len(s) for vid, s in samples.items() if not np.any(s[:, 0] >= 0.0)}
+    if len(before) == len(samples):   # no car has a sample after the impact: the error below says so
+        before = {}
+    if before:
+        if said := [v for v in declared if v in before]:
+            raise InputError(f"{', '.join(said)}: every sample of it is before the impact (t < 0), so it has no "
+                             "sample to be at rest at", key="--at-rest")
+        samples = {vid: s for vid, s in samples.items() if vid not in before}
     imp = import_samples(samples, sigma_xy, sigma_yaw_deg, rest_speed, rest_window, declared)
     if not imp.rows:
         raise InputError("no samples at or after the impact (t >= 0; see --impact-time)", file=str(data))
+    imp.dropped_before_impact += sum(before.values())
     header = data_header(Path(data))   # (its one line again: read_time_history returns the samples only)
-    imp.warnings = (radians_warnings(samples, unit, column_names(cols, header)["yaw"])
-                    + first_sample_warnings(case, imp.rows))
+    imp.warnings = ([f"{vid}: all {n} of its samples are before the impact (t < 0): not imported; the case's "
+                     f"observations of {vid} are kept" for vid, n in before.items()]
+                    + radians_warnings(samples, unit, column_names(cols, header)["yaw"])
+                    + degrees_as_radians_warnings(samples, unit, column_names(cols, header)["yaw"])
+                    + first_sample_warnings(case, imp.rows) + implied_speed_warnings(case, samples))
     text = Path(case_path).read_text(encoding="utf-8-sig")
     d = tomllib.loads(text)
     obs = dict(d.get("observations", {}))
@@ -427,10 +496,12 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
     for r in obs.get("rest", []):
         if r.get("vehicle") in samples and not imp.at_rest[r["vehicle"]]:
             # dropped, and none in its place: said, since it may be a surveyed position of these data
+            why = ("its record is too short to tell whether it stopped" if imp.short.get(r["vehicle"]) else
+                   "the car still moves at the end of its data")
             imp.warnings.append(
                 f"the case's rest position of {r['vehicle']} (x {r.get('x')}, y {r.get('y')}) is not carried "
-                "over: the car still moves at the end of its data, so the new case has no rest position for "
-                "it (add the surveyed one back by hand if it belongs to these data)")
+                f"over: {why}, so the new case has no rest position for it (add the surveyed one back by hand "
+                "if it belongs to these data, or give --at-rest)")
     for names, what in ((("sigma_xy", "sigma_yaw_deg"), f"every sample gets --sigma-xy {sigma_xy:g} m and "
                                                         f"--sigma-yaw-deg {sigma_yaw_deg:g}"),
                         (("point_x", "point_y"), "every sample is taken as the CG's")):
@@ -440,7 +511,11 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
     for vid, s in samples.items():
         if imp.at_rest[vid]:
             last = [r for r in imp.rows if r["vehicle"] == vid][-1]
-            rest.append({"vehicle": vid, "x": last["x"], "y": last["y"], "yaw_deg": last["yaw_deg"],
+            # a rest heading in (-180, 180]: the tracked rows may run to +-1800 deg unwrapped (a spin), a
+            # rest position only to +-720, and residuals compare headings modulo 360 (an unwrapped 900
+            # deg was exit 1 naming a staging folder)
+            rest.append({"vehicle": vid, "x": last["x"], "y": last["y"],
+                         "yaw_deg": 180.0 - (180.0 - last["yaw_deg"]) % 360.0,
                          "sigma_xy": sigma_xy, "sigma_yaw_deg": sigma_yaw_deg})
     obs["rest"] = rest
     if not rest:
@@ -474,7 +549,7 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
         outs.write_text(traj_name, trajectory_csv(imp.rows))
         outs.write_text(out_path.name, "\n".join(head) + "\n\n" + tomli_w.dumps(d))
         try:
-            load_case(outs.staged(out_path.name))
+            made = load_case(outs.staged(out_path.name))
         except InputError as exc:
             if any(p.key == "observations.trajectory.file" for p in exc.problems):
                 # the data themselves break a check of the case (a first sample no car can reach from
@@ -483,4 +558,13 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
                                           "check --units, --impact-time and whether the data and the case "
                                           "share one frame") for p in exc.problems]) from None
             raise RuntimeError(f"the case made for {out_path} does not load: {exc}") from None  # a bug: exit 1
+        # what `simulate` would say of the case made (a sigma of 30 m: centimetres typed as metres?)
+        imp.warnings += [w for w in case_warnings(made) if w not in imp.warnings]
     return out_path, imp
+
+
+def case_warnings(case) -> list[str]:
+    """The plausibility warnings of a case as written (its own values), as `simulate` gives them."""
+    from workbench.cases import addressing, plausibility
+
+    return plausibility.warnings(case, addressing.values_used(case, {}), dt=case.dt)
