@@ -553,3 +553,75 @@ def test_figures_of_a_one_vehicle_case_beside_a_two_car_case_show_each_its_own(t
     vehicles = {ax.get_title(): [t.get_text() for t in ax.get_xticklabels()] for ax in rest.axes if ax.get_title()}
     assert next(v for k, v in vehicles.items() if "single-car" in k) == ["A"]
     assert next(v for k, v in vehicles.items() if "front-to-rear" in k) == ["A", "B"]
+
+
+def test_a_report_removes_the_tables_an_earlier_experiment_left(tmp_path, capsys):
+    """Session 32's probe: after runs.csv was moved away (as the refusal to resume says), a smaller
+    experiment's report left the earlier one's cross_tire table (two truth tyre models; this one has
+    one) in tables/ and listed it as this run's. The report is one set: a table this workbench wrote
+    there earlier and nobody changed since, which this report does not make, is removed; a file
+    of the user's under that name is left, with a warning that names it. A --resume --no-plots that
+    adds no row no longer says the figures are out of date."""
+    from workbench.cli import main
+
+    big = write_experiment(tmp_path, seeds="[0]", budgets="[60]", truth_tire_models='["gim", "sakai"]',
+                           tire_models='["gim", "sakai"]')
+    out = tmp_path / "o"
+    assert main(["run", str(big), "--out", str(out), "--no-progress", "--no-plots"]) == 0
+    assert (out / "tables" / "cross_tire.csv").exists()
+    capsys.readouterr()
+    (out / "runs.csv").rename(tmp_path / "moved.csv")
+    (out / "tables" / "mine.csv").write_text("my own table\n")
+    small = write_experiment(tmp_path, seeds="[0]", budgets="[60]")
+    code = main(["run", str(small), "--out", str(out), "--no-progress", "--no-plots", "--force"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert not (out / "tables" / "cross_tire.csv").exists()
+    assert "cross_tire" not in captured.out and (out / "tables" / "rest_error.csv").exists()
+    assert "mine.csv" not in captured.out   # listed as this run's table neither
+    assert (out / "tables" / "mine.csv").read_text() == "my own table\n"
+    assert "tables/mine.csv, which this report did not make" in captured.err, captured.err
+    (out / "tables" / "mine.csv").unlink()   # (a report would not replace it without --force)
+    assert main(["run", str(small), "--out", str(out), "--no-progress", "--resume"]) == 0   # draws the figures
+    capsys.readouterr()
+    assert main(["run", str(small), "--out", str(out), "--no-progress", "--resume", "--no-plots"]) == 0
+    assert "do not show the rows written since" not in capsys.readouterr().err
+
+
+def test_a_seed_beyond_a_floats_precision_is_kept_exactly_in_the_tables(tmp_path):
+    """Session 32's probe: seeds are valid below 2**63, but the tables read them through floats:
+    seed 2**53 + 1 was given as 2**53 in estimates.csv (a seed never run) and 2**63 - 1 failed after the
+    runs (exit 1, a cast error). The best run's seed is now the integer of runs.csv, exactly."""
+    from workbench.studies.report import read_runs
+    from workbench.studies.tables import estimates_table
+
+    for seed in (2 ** 53 + 1, 2 ** 63 - 1):
+        exp = write_experiment(tmp_path, seeds=f"[{seed}]", budgets="[20]")
+        out = run_experiment(exp, tmp_path / f"o{seed}", progress=False, plots=False)
+        table = pd.read_csv(out / "tables" / "estimates.csv", dtype={"seed": str})   # (read as written)
+        assert [int(s) for s in table.loc[table.statistic == "best", "seed"]] == [seed]
+        assert estimates_table(read_runs(out / "runs.csv")).seed.tolist()[0] == seed
+
+
+def test_options_of_a_dotted_estimator_name_in_plain_toml(tmp_path, capsys):
+    """Session 32's probe: `[estimator_options.scipy.nelder_mead]` (TOML's nested tables: a table
+    `scipy` holding `nelder_mead`) was refused as "options for an estimator the experiment does not
+    run", though it runs it; only the quoted form worked. Both forms now give the same options: a
+    bad value is refused naming the estimator's option either way, and a good one is recorded in
+    settings.json under the estimator's full name."""
+    import json
+
+    from workbench.cli import main
+
+    for header in ('[estimator_options.scipy.nelder_mead]', '[estimator_options."scipy.nelder_mead"]'):
+        exp = write_experiment(tmp_path, f"{header}\nxatol = \"tight\"\n", estimators='["scipy.nelder_mead"]',
+                               seeds="[0]", budgets="[30]")
+        assert main(["run", str(exp), "--out", str(tmp_path / "bad"), "--no-progress", "--no-plots"]) == 2
+        err = capsys.readouterr().err
+        assert "estimator_options.scipy.nelder_mead" in err and "xatol" in err and "does not run" not in err, err
+    exp = write_experiment(tmp_path, "[estimator_options.scipy.nelder_mead]\nxatol = 0.001\n",
+                           estimators='["scipy.nelder_mead"]', seeds="[0]", budgets="[30]")
+    out = tmp_path / "ok"
+    assert main(["run", str(exp), "--out", str(out), "--no-progress", "--no-plots"]) == 0
+    recorded = json.loads((out / "settings.json").read_text())
+    assert json.dumps(recorded).count('"scipy.nelder_mead": {"xatol": 0.001}') == 1, recorded

@@ -272,8 +272,9 @@ def _check_figure(fig, name):
             assert _UNIT.search(ax.get_xlabel()) or ax.get_xlabel() in ("parameter", "vehicle") \
                 or "index" in ax.get_xlabel(), (name, ax.get_xlabel())
         _, labels = ax.get_legend_handles_labels()
-        if len(labels) > 1:
-            assert ax.get_legend() is not None, name
+        if len(labels) > 1:   # its own legend, or the figure's one below the panels (the bar figures)
+            assert ax.get_legend() is not None or any(set(labels) <= {t.get_text() for t in lg.get_texts()}
+                                                      for lg in ax.figure.legends), name
 
 
 def test_figures_have_titles_labels_units_and_legends(runs):

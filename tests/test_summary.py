@@ -94,7 +94,14 @@ def test_run_lines_count_rows_and_point_at_tables_and_plots(tmp_path):
     (tmp_path / "tables" / "summary.csv").write_text("x\n")
     (tmp_path / "plots" / "ecdf.png").write_bytes(b"")
     (tmp_path / "runs.csv").write_text("case,success\na,True\nb,False\nc,True\n")
+    (tmp_path / "tables" / "mine.csv").write_text("a user's own\n")   # not in the manifest: not this run's
+    import json
+
+    from workbench import io
+    (tmp_path / io.MANIFEST).write_text(json.dumps({"format": 1, "files": {
+        "tables/summary.csv": {"sha256": "-", "command": "run"}, "plots/ecdf.png": {"sha256": "-", "command": "run"}}}))
     text = "\n".join(summary.run_lines(tmp_path)[0])
+    assert "mine.csv" not in text
     assert "run: 3 rows" in text and "2 successful" in text
     assert "summary.csv" in text and "ecdf.png" in text
     # --no-plots: the earlier report's figures are not listed as this run's (session 31's probe)

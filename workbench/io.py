@@ -16,9 +16,9 @@ import os
 import re
 import shutil
 import tempfile
-from contextlib import contextmanager
 from pathlib import Path
 
+from workbench.locks import LOCK_NAME, folder_lock  # noqa: F401 (the commands' API: io.folder_lock)
 from workbench.provenance import git_commit, provenance  # noqa: F401 (the outputs' API: io.provenance)
 
 
@@ -326,9 +326,15 @@ class OutputSet:
     """
 
     def __init__(self, out_dir, names, *, force: bool = False, manifest: bool = True, key: str = "--out",
-                 command: str = "", inputs=()):
+                 command: str = "", inputs=(), whole_set: bool = False):
         self.out_dir = check_out_dir(out_dir, key)
         self.names = list(names)
+        # the patterns' files are one set (an experiment's report): a file of it this command does not
+        # write again, left by an earlier one, is removed where this workbench wrote it and nobody changed
+        # it since (another experiment's cross_tire.csv was listed as this run's, session 32's probe)
+        self.whole_set = whole_set
+        self.left: list[str] = []   # files of the set neither written nor removed (not ours): for a warning
+        self._retire: list[str] = []
         self.force, self.manifest, self.key, self.command = force, manifest, key, command
         self.inputs = [Path(p) for p in inputs]
         for name in self.names:
@@ -456,8 +462,22 @@ class OutputSet:
         files = {} if not self.manifest else {
             **(_read_manifest(self.out_dir) if self.out_dir.is_dir() else {}),
             **{rel: {"sha256": _sha256(self._staging / rel), "command": self.command} for rel in self._written}}
+        stale = []
+        if self.whole_set and self.out_dir.is_dir():
+            for pattern in self.names:
+                for p in sorted(self.out_dir.glob(pattern)):
+                    rel = p.relative_to(self.out_dir).as_posix()
+                    if rel in self._written or not p.is_file() or p.is_symlink():
+                        continue
+                    own = files.get(rel, {})
+                    if isinstance(own, dict) and own.get("sha256") == _sha256(p):
+                        stale.append(rel)
+                        files.pop(rel)
+                    else:
+                        self.left.append(rel)
         if self.manifest:
             (self._staging / MANIFEST).write_text(json_text({"format": 1, "files": files}), encoding="utf-8")
+        self._retire = stale   # removed once every new file is in place (below)
         if not self.out_dir.exists():
             try:
                 os.chmod(self._staging, 0o777 & ~umask)  # an ordinary folder, not mkdtemp's private one
@@ -487,6 +507,8 @@ class OutputSet:
                 elif dest.exists():
                     dest.unlink()
             raise
+        for rel in self._retire:
+            (self.out_dir / rel).unlink(missing_ok=True)
 
 
 def _move(src: Path, dst: Path) -> None:
@@ -516,9 +538,10 @@ def _same_file(a: Path, b: Path) -> bool:
 
 
 def output_set(out_dir, names, *, force: bool = False, manifest: bool = True, key: str = "--out",
-               command: str = "", inputs=()) -> OutputSet:
+               command: str = "", inputs=(), whole_set: bool = False) -> OutputSet:
     """See :class:`OutputSet`."""
-    return OutputSet(out_dir, names, force=force, manifest=manifest, key=key, command=command, inputs=inputs)
+    return OutputSet(out_dir, names, force=force, manifest=manifest, key=key, command=command, inputs=inputs,
+                     whole_set=whole_set)
 
 
 def case_outputs(paths, *, force: bool = False, key: str = "--out", command: str = "", inputs=()) -> OutputSet:
@@ -530,7 +553,7 @@ def case_outputs(paths, *, force: bool = False, key: str = "--out", command: str
                      key=key, command=command, inputs=inputs)
 
 
-# --------------------------------------------------------------------------- names and locks
+# --------------------------------------------------------------------------- names (the folder lock: workbench/locks.py)
 
 SLUG_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
 
@@ -542,49 +565,3 @@ def slug_problem(v: str) -> str | None:
     return ("must be a slug (letters, digits, '.', '_', '-'; starting with a letter or digit; no '..'; "
             "at most 100 characters): it names the output folder")
 
-
-LOCK_NAME = ".workbench.lock"
-
-
-@contextmanager
-def folder_lock(out_dir: Path, key: str = "--out"):
-    """Hold ``out_dir/.workbench.lock`` while a command writes there; InputError naming the holder if taken.
-
-    An advisory ``flock``: the kernel releases it when its holder dies, so the lock
-    of a killed run is taken over by the next one (the pid in the file is only for
-    the message).
-    """
-    import fcntl
-
-    from workbench.errors import InputError
-
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    path = out_dir / LOCK_NAME
-    created = not path.exists()
-    fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.pread(fd, 64, 0).decode("ascii", "replace").strip() or "unknown"
-            raise InputError(f"{out_dir} is in use by another workbench process (pid {holder}, lock file "
-                             f"{path}); wait for it to finish or choose another --out", key=key) from None
-        before = os.pread(fd, 64, 0)
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
-        try:
-            yield path
-        except InputError:
-            # refused (bad input): a lock file this call put in the folder goes too, so that the
-            # folder is left as it was (session 29's probe: a user's folder kept .workbench.lock).
-            # Unlinked while held: a process that opened it meanwhile fails its non-blocking lock.
-            # One that was there keeps what it held (a refused --resume rewrote it with its own pid)
-            if created:
-                path.unlink(missing_ok=True)
-            else:
-                os.ftruncate(fd, 0)
-                os.pwrite(fd, before, 0)
-            raise
-    finally:
-        os.close(fd)  # releases the lock; otherwise the file stays (removing it would race a waiting process)

@@ -179,8 +179,12 @@ def run_lines(out: Path, plots_drawn: bool = True) -> tuple[list[str], list[str]
     if "success" in runs:
         ok = runs["success"].astype(str).str.lower().isin(("true", "1")).sum()
         lines[0] += f", {ok} successful"
-    tables = sorted(p.name for p in (out / "tables").glob("*")) if (out / "tables").is_dir() else []
-    plots = sorted(p.name for p in (out / "plots").glob("*")) if (out / "plots").is_dir() else []
+    from workbench import io
+
+    # the report's own files (the manifest: a file of the user's in tables/ is no table of this run's)
+    own = io._read_manifest(out)
+    tables, plots = ([Path(r).name for r in sorted(own) if r.startswith(f"{d}/") and (out / r).is_file()]
+                     for d in ("tables", "plots"))
     lines.append(f"  tables in {out}/tables/: {', '.join(tables) or 'none'}")
     lines.append(f"  plots in {out}/plots/: {', '.join(plots) or 'none'}" if plots_drawn else
                  f"  plots: none drawn (--no-plots)" + (f"; {out}/plots/ holds an earlier report's" if plots else ""))

@@ -34,6 +34,7 @@ from workbench.errors import InputError, Problem
 from workbench.fit.objective import OBJECTIVES, wrap_angle
 from workbench.studies import impact_cross
 from workbench.studies.execution import check_executor, dask_security, die_with_parent, execute, local_workers
+from workbench.studies.settings import check_and_record, dotted_options
 
 KEY_COLUMNS = ["case", "truth_tire_model", "tire_model", "estimator", "seed", "max_evals", "objective"]
 #: key columns an experiment that crosses impact models adds after tire_model (workbench.studies.impact_cross)
@@ -213,6 +214,7 @@ def load_experiment(path: str | Path) -> Experiment:
             if name not in known:
                 problems.append(Problem(file, key, f"unknown {registry.SINGULAR[kind]} {name!r}"
                                         + registry.suggest(name, known)))
+    d["estimator_options"] = dotted_options(d["estimator_options"], d["estimators"] or [])
     for name, opts in d["estimator_options"].items():
         if name not in (d["estimators"] or []):
             problems.append(Problem(file, f"estimator_options.{name}", "options for an estimator the experiment "
@@ -557,8 +559,6 @@ def _run_locked(exp: Experiment, out_dir: Path, resume: bool, workers: int, exec
         raise InputError(f"{runs_csv} exists: add --resume to continue it, or choose another --out",
                          key="--out")
     done = read_done(runs_csv, columns, {task_key(t) for t in tasks}) if runs_csv.exists() else set()
-    from workbench.studies.settings import check_and_record
-
     check_and_record(out_dir, "run", exp.row_settings(), exp.cases, exp.path.parent, rows=bool(done), key="--resume",
                      growth=Experiment.GROWTH)
     if done:

@@ -90,6 +90,19 @@ def _legend(ax) -> None:
         ax.legend(fontsize=7, framealpha=0.85)
 
 
+def _figure_legend(fig, axes) -> None:
+    """One legend for the whole figure, below the panels: the bar figures' series are the same in every
+    panel (colours by series), and a legend inside each panel covered bars and whiskers (session 32's
+    probe: rest_yaw_error.png, vehicle A's first bar)."""
+    seen: dict = {}
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            seen.setdefault(lab, h)
+    if len(seen) > 1:
+        fig.legend(list(seen.values()), list(seen), loc="outside lower center", ncols=min(len(seen), 4),
+                   fontsize=8, frameon=False)
+
+
 def _outside_legend(ax) -> None:
     """The legend right of the axes, in as many columns as keep it no taller than them: with many
     series (the estimator benchmark's 20) a legend inside would cover the curves."""
@@ -196,7 +209,7 @@ def parameter_error_figure(runs: pd.DataFrame, title: str) -> Figure | None:
             ax.set_ylabel(f"estimated − assumed ({unit})")
             ax.set_title(_problem_label(kv, varying) or "all runs", fontsize=9)
             ax.grid(axis="y", alpha=0.3)
-            _legend(ax)
+    _figure_legend(fig, axes)
     fig.suptitle(f"{title}: parameter errors (estimated − assumed) by estimating tyre model\n"
                  "bars: median over seeds; whiskers: interquartile range; one row per tyre model that made the "
                  "observations (the seed's Fig. 4 is the bar of that same model in each row)", fontsize=10)
@@ -237,7 +250,7 @@ def _rest_figure(runs: pd.DataFrame, title: str, which: str) -> Figure | None:
         ax.set_ylabel("rest distance error (m)" if which == "distance" else "|rest yaw error| (deg)")
         ax.set_title(_problem_label(kv, varying) or "all runs", fontsize=9)
         ax.grid(axis="y", alpha=0.3)
-        _legend(ax)
+    _figure_legend(fig, axes)
     if which == "distance" and centres and _spans_decades(np.concatenate(centres)):
         for ax in axes:
             ax.set_yscale("log")

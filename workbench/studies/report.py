@@ -55,12 +55,14 @@ def write_report(runs_csv: Path, out_dir: Path, title: str, force: bool = False,
     runs = read_runs(runs_csv)
     if runs.empty:
         return []
-    outs = io.output_set(out_dir, REPORT_FILES if plots else TABLE_FILES, force=force, command="run")
+    # one set: a table or figure this report does not make (another experiment's cross_tire.csv) goes
+    outs = io.output_set(out_dir, REPORT_FILES if plots else TABLE_FILES, force=force, command="run",
+                         whole_set=True)
     tables = make_tables(runs)
     with outs:
         paths = [outs.write_csv(f"tables/{name}.csv", frame) for name, frame in tables.items()]
         if not plots:
-            _warn_stale_plots(out_dir)
+            _warn_stale_plots(out_dir, runs_csv)
         elif pool is None:
             paths += [outs.save_figure(f"plots/{name}.png", fig) for name, fig in make_plots(runs, title).items()]
         else:
@@ -74,11 +76,17 @@ def write_report(runs_csv: Path, out_dir: Path, title: str, force: bool = False,
                     paths.append(out_dir / "plots" / f"{name}.png")
                 else:
                     outs.forget(f"plots/{name}.png")
+    if outs.left:
+        warn(f"{out_dir} holds {', '.join(outs.left)}, which this report did not make and this workbench did not "
+             "write (or they were changed since): left as they are; they are not part of this report")
     return paths
 
 
-def _warn_stale_plots(out_dir: Path) -> None:
-    old = sorted(p.name for p in (Path(out_dir) / "plots").glob("*.png"))
+def _warn_stale_plots(out_dir: Path, runs_csv: Path) -> None:
+    """Figures drawn before runs.csv last changed no longer show every row (a --resume that added
+    none changes nothing: it was warned of every time, session 32's probe)."""
+    changed = Path(runs_csv).stat().st_mtime_ns
+    old = sorted(p.name for p in (Path(out_dir) / "plots").glob("*.png") if p.stat().st_mtime_ns < changed)
     if old:
         warn(f"--no-plots: {Path(out_dir) / 'plots'} holds figures of an earlier report "
              f"({', '.join(old)}); they do not show the rows written since. Draw them again with "

@@ -177,3 +177,18 @@ def effects_study_canonical(settings: dict) -> dict:
 #: effect at a scenario, another size of one
 EFFECTS_STUDY_GROWTH = (("sizes",), ("sizes", "*"))
 
+
+def dotted_options(options: dict, run: list[str]) -> dict:
+    """``[estimator_options.scipy.nelder_mead]``, the natural TOML for an estimator with a dot in its
+    name (17 of the 20 registered), is a table ``scipy`` holding ``nelder_mead``: read here as the
+    options of ``scipy.nelder_mead`` where every entry is a table naming an estimator the experiment
+    runs (it was "options for an estimator the experiment does not run"; the quoted form
+    ``[estimator_options."scipy.nelder_mead"]`` is the same). Anything else is left for the checks."""
+    out = {}
+    for name, v in options.items():
+        if (name not in run and isinstance(v, dict) and v and all(isinstance(x, dict) for x in v.values())
+                and all(f"{name}.{k}" in run for k in v)):
+            out.update({f"{name}.{k}": x for k, x in v.items()})
+        else:
+            out[name] = v
+    return out

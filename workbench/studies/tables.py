@@ -111,15 +111,27 @@ def prepare_runs(runs: pd.DataFrame) -> pd.DataFrame:
             df[c] = df[c].astype(object).where(df[c].notna(), "").astype(str)
             df[c] = df[c].replace("nan", "")
     for c in df.columns:
-        if c in _NUMERIC or c.startswith(_NUMERIC_PREFIXES):
+        if (c in _NUMERIC or c.startswith(_NUMERIC_PREFIXES)) and c not in _INTEGER_KEYS:
             df[c] = pd.to_numeric(df[c], errors="coerce").astype(float)
     for c in _INTEGER_KEYS:
-        if c in df and _integral(df[c]):
-            df[c] = df[c].astype("Int64")
+        if c in df:
+            # exactly, never through a float: seed 9007199254740993 became ...992 in estimates.csv, and
+            # 2**63 - 1 a cast error after the runs (session 32's probe)
+            df[c] = _exact_integers(df[c])
     for c in _BOOLEAN:
         if c in df:
             df[c] = df[c].map(_boolean).astype(float)
     return df
+
+
+def _exact_integers(s: pd.Series) -> pd.Series:
+    """A column of whole numbers as nullable Int64, each exactly as written where the column reads as
+    integers (runs.csv's seeds do); with a NaN among them through floats; else floats, as the other
+    numbers (an unreadable cell: NaN)."""
+    num = pd.to_numeric(s, errors="coerce")
+    if pd.api.types.is_integer_dtype(num):
+        return num.astype("Int64")
+    return num.astype("Int64") if _integral(num) else num.astype(float)
 
 
 def _integral(s: pd.Series) -> bool:
@@ -401,9 +413,9 @@ def estimates_table(runs: pd.DataFrame) -> pd.DataFrame | None:
     keys = present_keys(df, GROUP_KEYS)
     rows = []
     for kv, g in _groups(df, keys):
-        med = {"statistic": "median", "n_runs": len(g), "seed": math.nan, "fun": _median(g, "fun")}
+        med = {"statistic": "median", "n_runs": len(g), "seed": pd.NA, "fun": _median(g, "fun")}
         med.update({p: _median(g, f"x.{p}") for p in params})
-        best = {"statistic": "best", "n_runs": len(g), "seed": math.nan, "fun": math.nan}
+        best = {"statistic": "best", "n_runs": len(g), "seed": pd.NA, "fun": math.nan}
         best.update({p: math.nan for p in params})
         if "fun" in g and g["fun"].notna().any():
             by = [c for c in ("fun", "seed") if c in g]
@@ -412,8 +424,9 @@ def estimates_table(runs: pd.DataFrame) -> pd.DataFrame | None:
             best.update({p: r[f"x.{p}"] for p in params})
         rows += [{**kv, **best}, {**kv, **med}]
     table = pd.DataFrame(rows)
-    if _integral(pd.to_numeric(table["seed"], errors="coerce")):
-        table["seed"] = pd.to_numeric(table["seed"], errors="coerce").astype("Int64")
+    seeds = table["seed"].tolist()   # Python ints and NA (a float column would round 2**53 + 1)
+    if all(pd.isna(v) or isinstance(v, (int, np.integer)) or float(v).is_integer() for v in seeds):
+        table["seed"] = pd.array([pd.NA if pd.isna(v) else int(v) for v in seeds], dtype="Int64")
     return _sort(table, keys + ["statistic"], {"statistic": ["best", "median"]})
 
 
