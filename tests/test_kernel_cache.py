@@ -188,3 +188,37 @@ def test_an_edit_of_a_helper_in_another_file_gives_the_plugins_kernel_new_cache_
     monkeypatch.setattr(specialise, "_file_digest", edited)
     after = {n: specialise.fingerprint((k,)) for n, k in kernels.items()}
     assert {n for n in kernels if after[n] != before[n]} == {"impulse", "crash3"}
+
+
+def test_a_constant_or_package_path_helper_a_plugin_uses_is_in_its_cache_key(tmp_path, monkeypatch):
+    """Session 32's probe: a third-party tyre model read a constant from another module of its package
+    (``from plug.consts import SCALE``; numba freezes the value into the machine code) and called a
+    helper through a package path (``plug.helpers.sat``); an edit of either kept the old kernel,
+    exit 0 with the old numbers. The key now covers every constant the compiled code reads as a
+    global and helpers reached through modules. Checked on such a package written here: another
+    value of the constant, or the helper's file read as edited, gives another fingerprint."""
+    import importlib
+
+    from workbench.physics import specialise
+
+    pkg = tmp_path / "plug32"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "consts.py").write_text("SCALE = 1.0\n")
+    (pkg / "helpers.py").write_text("from numba import njit\n\n\n@njit\ndef sat(x):\n    return min(x, 1.0)\n")
+    (pkg / "tyre.py").write_text("from numba import njit\n\nimport plug32.helpers\nfrom plug32.consts import SCALE\n\n\n"
+                                 "@njit\ndef force(s, tan_a, fz, mu, v_slip, p):\n"
+                                 "    return -SCALE * plug32.helpers.sat(s) * mu * fz, 0.0\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    tyre = importlib.import_module("plug32.tyre")
+    files = [m for m, _ in specialise.compiled_dependencies(tyre.force.py_func)]
+    assert files == ["plug32.tyre", "plug32.helpers"], files
+    before = specialise.fingerprint((tyre.force,))
+    assert specialise.fingerprint((tyre.force,)) == before           # the same code: the same key
+    monkeypatch.setattr(tyre, "SCALE", 0.5)                          # consts.py edited, imported anew
+    assert specialise.fingerprint((tyre.force,)) != before
+    monkeypatch.setattr(tyre, "SCALE", 1.0)
+    assert specialise.fingerprint((tyre.force,)) == before
+    real = specialise._file_digest
+    monkeypatch.setattr(specialise, "_file_digest", lambda path: "edited" if path.endswith("helpers.py") else real(path))
+    assert specialise.fingerprint((tyre.force,)) != before

@@ -79,14 +79,28 @@ CORE_FILES = ("workbench/physics/simulation.py", "workbench/physics/lanes.py", "
 _ROOT = Path(__file__).resolve().parents[2]
 
 
-def compiled_dependencies(py) -> list[tuple[str, str]]:
+#: the types of a global a compiled function reads whose value numba freezes into its machine code
+_FROZEN = (bool, int, float, complex, str, bytes, tuple, np.ndarray, np.generic)
+
+
+def _value_digest(v) -> str:
+    if isinstance(v, np.ndarray):
+        return hashlib.sha256(f"{v.dtype}{v.shape}".encode() + np.ascontiguousarray(v).tobytes()).hexdigest()[:16]
+    return hashlib.sha256(repr(v).encode()).hexdigest()[:16]
+
+
+def compiled_dependencies(py, frozen: dict[str, str] | None = None) -> list[tuple[str, str]]:
     """(module, source file) of the compiled functions ``py`` calls, transitively (by the names its code
-    uses: a global dispatcher, or one taken from a module, ``_rigid.apply``), its own file first.
+    uses: a global dispatcher, or one reached through modules, ``_rigid.apply``, ``pkg.helpers.sat``),
+    its own file first. ``frozen`` (if given) collects a digest of each constant those functions read
+    as a global (a number, a string, a tuple, an array), by ``module.name``.
 
     Why: a kernel compiles in every function it calls, so a cache key from the plugin's own file
     alone kept a stale kernel after an edit of a helper in another file (session 29's probe: the
     impulse model's helpers in impact_models/_rigid.py, a third party's tyre helper; exit 0, the old
-    numbers)."""
+    numbers); and numba freezes a global constant's value into the code, so an edit of the module it
+    was imported from (``from pkg.consts import SCALE``) or of a helper reached through a package path
+    (``pkg.helpers.sat``) kept it too (session 32's probe, exit 0 with the old numbers)."""
     files, seen, todo = [], set(), [py]
     while todo:
         f = todo.pop()
@@ -105,19 +119,35 @@ def compiled_dependencies(py) -> list[tuple[str, str]]:
             names.update(c.co_names)
             codes += [k for k in c.co_consts if isinstance(k, types.CodeType)]
         g = getattr(f, "__globals__", {})
+        modules, walked = [], set()
         for n in names:
             v = g.get(n)
             if getattr(v, "py_func", None) is not None:
                 todo.append(v.py_func)
             elif isinstance(v, types.ModuleType):
-                todo += [getattr(v, a).py_func for a in names if getattr(getattr(v, a, None), "py_func", None) is not None]
+                modules.append(v)
+            elif frozen is not None and isinstance(v, _FROZEN):
+                frozen[f"{f.__module__}.{n}"] = _value_digest(v)
+        while modules:   # attributes named in the code, through modules (pkg.helpers.sat, np.pi)
+            m = modules.pop()
+            if id(m) in walked:
+                continue
+            walked.add(id(m))
+            for a in names:
+                x = getattr(m, a, None)
+                if getattr(x, "py_func", None) is not None:
+                    todo.append(x.py_func)
+                elif isinstance(x, types.ModuleType):
+                    modules.append(x)
+                elif frozen is not None and isinstance(x, _FROZEN):
+                    frozen[f"{m.__name__}.{a}"] = _value_digest(x)
     return files
 
 
 def fingerprint(functions) -> str | None:
     """Short hash naming what a specialisation binds (and the :data:`CORE_FILES` it is compiled with,
-    and the files of every compiled function the bound ones call); None when one of them is a
-    closure (not cacheable)."""
+    the files of every compiled function the bound ones call and the constants those read); None when
+    one of them is a closure (not cacheable)."""
     h = hashlib.sha256()
     for name in CORE_FILES:
         h.update(f"{name}:{_file_digest(str(_ROOT / name))};".encode())
@@ -126,8 +156,10 @@ def fingerprint(functions) -> str | None:
         if py.__closure__ is not None:
             return None
         h.update(f"{py.__module__}.{py.__qualname__}:".encode())
-        for module, path in compiled_dependencies(py):   # by module name: the same bytes elsewhere, the same key
-            h.update(f"{module}:{_file_digest(path)};".encode())
+        frozen: dict[str, str] = {}
+        for module, path in compiled_dependencies(py, frozen):   # by module name: the same bytes elsewhere,
+            h.update(f"{module}:{_file_digest(path)};".encode())   # the same key
+        h.update("".join(f"{k}={v};" for k, v in sorted(frozen.items())).encode())
     return h.hexdigest()[:12]
 
 
