@@ -227,13 +227,20 @@ def minimize_checked(name: str, estimator, problem: BoundedProblem, max_evals: i
             raise BudgetExhausted(f"evaluation budget of {max_evals} used up")
         count[0] += n
 
+    def ours(call, X):   # an error raised by the problem itself (the simulation, bad input) is not the plugin's
+        try:
+            return call(X)
+        except Exception as e:
+            e.workbench_problem = True
+            raise
+
     def objective(X):
         take(len(X))
-        return problem.objective(X)
+        return ours(problem.objective, X)
 
     def residuals(X):
         take(len(X))
-        return problem.residuals(X)
+        return ours(problem.residuals, X)
 
     counted = replace(problem, objective=objective, x0=problem.x0.copy(),
                       residuals=None if problem.residuals is None else residuals)
@@ -245,6 +252,13 @@ def minimize_checked(name: str, estimator, problem: BoundedProblem, max_evals: i
         raise EstimatorFault(f"estimator {name!r} went past its budget of {max_evals} evaluations and did not "
                            "stop: it must evaluate through problem.budget(max_evals) and stop at "
                            "BudgetExhausted") from None
+    except Exception as e:
+        if getattr(e, "workbench_problem", False) or isinstance(e, EstimatorFault):
+            raise
+        # the estimator's own code raised (a bug, a minimize of another signature): a fault of that
+        # plugin, named, and in `workbench run` that run's alone (it ended the experiment, unnamed:
+        # session 32's plugin probe)
+        raise EstimatorFault(f"estimator {name!r} raised {type(e).__name__}: {e}") from e
     if isinstance(result, EstimateResult) and result.nfev != count[0]:
         raise EstimatorFault(f"estimator {name!r} reported {result.nfev} evaluations and made {count[0]}: "
                            "nfev must count every evaluation")

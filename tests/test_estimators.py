@@ -578,6 +578,9 @@ class _Rogue:
             for _ in range(30):
                 b.evaluate(x[0])
             return dataclasses.replace(b.result(success=True, message=""), nfev=1)
+        elif self.how == "raises":        # a bug of its own, after some evaluations
+            problem.budget(max_evals).evaluate(x[0])
+            return 1 / 0
         raise AssertionError("unreachable for these cases")
 
 
@@ -702,3 +705,49 @@ def test_a_faulty_estimator_in_run_ends_its_own_runs_not_the_experiment(monkeypa
     assert sorted(runs.estimator) == ["box_complex", "box_complex", "rogue", "rogue"]
     assert not runs.message.fillna("").str.startswith("estimator fault").any()
     assert [line for line in (out / "runs.csv").read_text().splitlines() if ",box_complex," in line] == kept
+
+
+def test_an_estimator_that_raises_is_a_named_fault_of_its_run_alone(monkeypatch, tmp_path, capsys):
+    """Session 32's plugin probe: an estimator whose own code raised (a ZeroDivisionError, or a
+    minimize of another signature: TypeError) gave `failed: ZeroDivisionError` (exit 1) with no name,
+    and in `run` ended the whole experiment. It is now an EstimatorFault naming the estimator: in
+    `estimate` exit 1 saying which, in `run` a fault row of its runs alone (the row's objective
+    filled, as every row's), box_complex's runs made. An error of the problem itself (bad input, the
+    simulation) is not blamed on the estimator: it passes through as it was."""
+    import pandas as pd
+    from pathlib import Path
+
+    from estimators import BoundedProblem, EstimatorFault, minimize_checked
+    from workbench.cli import main
+
+    with pytest.raises(EstimatorFault, match="estimator 'rogue' raised ZeroDivisionError"):
+        minimize_checked("rogue", _Rogue("raises"), quadratic(), max_evals=20, seed=0)
+
+    class Bad(Exception):
+        pass
+
+    def broken(X):
+        raise Bad("the problem's own error")
+
+    p = quadratic()
+    q = BoundedProblem(names=p.names, lower=p.lower, upper=p.upper, objective=broken, x0=p.x0)
+    with pytest.raises(Bad):
+        minimize_checked("box_complex", registry.load("estimators", "box_complex"), q, max_evals=20, seed=0)
+    case = Path(__file__).resolve().parents[1] / "experiments" / "cases" / "front-to-rear.toml"
+    original_load, original_names = registry.load, registry.names
+    monkeypatch.setattr(registry, "load", lambda kind, name: _Rogue("raises") if name == "rogue"
+                        else original_load(kind, name))
+    monkeypatch.setattr(registry, "names", lambda kind: original_names(kind) + (["rogue"] if kind == "estimators"
+                                                                                 else []))
+    assert main(["estimate", str(case), "--estimator", "rogue", "--max-evals", "20", "--out", str(tmp_path / "e")]) == 1
+    assert "estimator 'rogue' raised ZeroDivisionError: division by zero" in capsys.readouterr().err
+    exp = tmp_path / "exp.toml"
+    exp.write_text(f'format = 1\nname = "rogue"\ncases = ["{case}"]\ntruth_tire_models = ["gim"]\n'
+                   'tire_models = ["gim"]\nestimators = ["rogue", "box_complex"]\nseeds = [0]\nbudgets = [60]\n')
+    out = tmp_path / "o"
+    assert main(["run", str(exp), "--out", str(out), "--no-progress", "--no-plots", "--workers", "1"]) == 1
+    assert "1 run(s) of estimator 'rogue' ended in a fault of the plugin" in capsys.readouterr().err
+    runs = pd.read_csv(out / "runs.csv")
+    assert sorted(runs.estimator) == ["box_complex", "rogue"]
+    assert (runs.objective == runs.objective.iloc[0]).all() and runs.objective.notna().all()
+

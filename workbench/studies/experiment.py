@@ -31,7 +31,7 @@ from workbench import io, registry
 from workbench.cases.case import Case, load_case
 from workbench.cases.schema import Key, Walker, listed_once, near, read_toml
 from workbench.errors import InputError, Problem
-from workbench.fit.objective import OBJECTIVES, wrap_angle
+from workbench.fit.objective import OBJECTIVES, default_objective, wrap_angle
 from workbench.studies import impact_cross
 from workbench.studies.execution import check_executor, dask_security, die_with_parent, execute, local_workers
 from workbench.studies.settings import check_and_record, dotted_options
@@ -391,7 +391,8 @@ def run_one(task: dict) -> dict:
         # one estimator's broken contract ends its run, not the experiment (session 29's probe: the
         # first faulty run stopped every other estimator's, and --resume stopped at it again); the
         # row says so, and `run` ends with exit 1 naming it
-        row.update(success=False, usable=False, message=f"{FAULT}: {e}")
+        row.update(success=False, usable=False, message=f"{FAULT}: {e}", objective=task["objective"] or
+                   default_objective(case))   # (the row's objective, as every row's: it was empty)
         return row
     r = fit.result
     if task.get("impact_columns"):
