@@ -241,3 +241,36 @@ def test_an_effects_pack_and_requires_are_checked(fake_group, monkeypatch, tmp_p
     model.effects[0] = (nan, cols)
     with pytest.raises(InputError, match="non-finite values for parameters inside their declared ranges"):
         model.effect_params(v)
+
+
+def test_a_duck_typed_plugin_or_a_hook_that_does_not_compile_is_refused_at_load(fake_group, monkeypatch):
+    """Session 32's plugin probe: (1) an object with every attribute CONTRACT listed, but not an Effect
+    (or a TireModel), loaded and then failed with AttributeError (`requires`, `defaults`), exit 1
+    unnamed: a tyre model, effect or impact model must be of its kind's type. (2) An effect whose hook
+    body does not compile (an undefined name, @njit without a signature) loaded, joined the kernel
+    every registered effect shares and broke every case with any effect, built-in ones too: the hook
+    is now compiled for HOOK_SIG at load, and the failure names the cause (numba's own line)."""
+    import dataclasses
+    import sys
+    import types
+
+    import numba
+
+    mod = types.ModuleType("probe_plugins_duck")
+    grade = registry.load("effects", "road_grade")
+    mod.DUCK = types.SimpleNamespace(**{f.name: getattr(grade, f.name) for f in dataclasses.fields(grade)
+                                        if f.name != "requires"} | {"name": "duck"})
+
+    @numba.njit
+    def body(phase, t, state, ctx, p, off):
+        ctx[0] += undefined_name_in_a_hook * p[off]  # noqa: F821 - the defect under test
+
+    mod.BODY = dataclasses.replace(grade, name="body", hook=body)
+    monkeypatch.setitem(sys.modules, "probe_plugins_duck", mod)
+    fake_group([EntryPoint(n, f"probe_plugins_duck:{n.upper()}", "workbench.effects") for n in ("duck", "body")])
+    for name, rule in (("duck", "it is a SimpleNamespace, not a workbench.effects.Effect"),
+                       ("body", "its hook does not compile as workbench.effects.HOOK_SIG (TypingError): NameError: "
+                                "name 'undefined_name_in_a_hook' is not defined")):
+        with pytest.raises(InputError, match="breaks the plugin contract") as exc:
+            registry.load("effects", name)
+        assert rule in str(exc.value), exc.value

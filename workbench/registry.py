@@ -3,9 +3,10 @@
 Four kinds of plugin, one entry-point group each (docs/interface.md):
 ``workbench.tire_models``, ``workbench.estimators``, ``workbench.effects``,
 ``workbench.impact_models`` (impact_models/__init__.py).
-A plugin is any object with ``name`` and ``description`` attributes and what its kind
-needs (:data:`CONTRACT`, checked on loading: exit 2 naming the plugin and the rule); its entry
-point name must equal its ``name``. Plugins are imported on first use, so an
+A tyre model, effect or impact model is an object of its kind's type (:func:`_types`: the kernels
+and the case loader use its fields and methods); an estimator is any object with ``name``,
+``description``, ``options`` and ``minimize``. What each kind needs (:data:`CONTRACT`) is checked
+on loading: exit 2 naming the plugin and the rule. Its entry point name must equal its ``name``. Plugins are imported on first use, so an
 optional back-end costs nothing until it is asked for. Two distributions that
 register the same name in one group are refused when that name is asked for: which one
 would win is not a choice we leave to import order.
@@ -100,6 +101,17 @@ def _hook_signature_problems(hook) -> list[str]:
     wrong = [s for s in getattr(hook, "signatures", ()) if tuple(s) != tuple(HOOK_SIG.args)]
     if wrong:
         return [f"its hook is compiled for {wrong[0]}, not workbench.effects.HOOK_SIG {HOOK_SIG}"]
+    if not getattr(hook, "signatures", ()):
+        # a lazily compiled hook (@njit without a signature) is compiled here, once (numba's cache if
+        # the plugin asks for one): a body that does not compile joined the kernel every registered
+        # effect shares and broke every case with any effect, built-in ones too (session 32's probe)
+        try:
+            hook.compile(HOOK_SIG)
+        except Exception as e:  # noqa: BLE001 - numba's typing errors have no common base worth naming
+            lines = [line.strip() for line in str(e).splitlines() if line.strip()] or [type(e).__name__]
+            # numba's first line names its pipeline step; the cause follows ("NameError: name 'x' ...")
+            cause = next((line for line in lines[1:] if "Error" in line.split(":")[0]), lines[0])
+            return [f"its hook does not compile as workbench.effects.HOOK_SIG ({type(e).__name__}): {cause}"]
     return []
 
 
@@ -145,8 +157,23 @@ def _tyre_force_problems(model) -> list[str]:
     return []
 
 
+def _types() -> dict:
+    """Kind -> the type its plugins must be (an estimator: any object with what CONTRACT says)."""
+    from impact_models import ImpactModel
+    from tire_models import TireModel
+    from workbench.effects import Effect
+
+    return {"tire_models": TireModel, "effects": Effect, "impact_models": ImpactModel}
+
+
 def contract_problems(kind: str, obj) -> list[str]:
     """How ``obj`` breaks the contract of its kind (docs/interface.md, "Plugins"), or []."""
+    want = _types().get(kind)
+    if want is not None and not isinstance(obj, want):
+        # an object with the listed attributes but not the type met an AttributeError later (an
+        # effect's `requires`, a tyre model's `defaults`), exit 1 unnamed (session 32's plugin probe)
+        return [f"it is a {type(obj).__name__}, not a {want.__module__}.{want.__qualname__} (a plugin of this kind "
+                "is an object of that type: the kernels and the case loader use its fields and methods)"]
     out = [f"its {attr} is not {what}" for attr, (ok, what) in CONTRACT[kind].items()
            if not ok(getattr(obj, attr, None))]
     if not isinstance(getattr(obj, "description", None), str):
