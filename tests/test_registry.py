@@ -274,3 +274,50 @@ def test_a_duck_typed_plugin_or_a_hook_that_does_not_compile_is_refused_at_load(
         with pytest.raises(InputError, match="breaks the plugin contract") as exc:
             registry.load("effects", name)
         assert rule in str(exc.value), exc.value
+
+
+def test_a_tyre_force_that_raises_or_is_not_finite_mid_run_is_named(fake_group, monkeypatch, capsys, tmp_path):
+    """Session 32's plugin probe: a tyre force that raises, or returns NaN, only at states the load-time
+    grid does not sample (here axle loads above 4.5 kN; the grid uses 4 kN) gave `failed: ValueError:
+    tyre blew up` with no name, or exit 2 blaming the case alone. The fault now names the plugins
+    compiled into the run (exit 1), and the divergence names the tyre model as the other cause."""
+    import dataclasses
+    import sys
+    import types
+    from pathlib import Path
+
+    import numba
+
+    from tire_models import gim
+    from workbench.cli import main
+
+    import numpy as np
+
+    @numba.njit
+    def raiser(s, tan_a, fz, mu, v_slip, p):
+        if fz > 4500.0:
+            raise ValueError("tyre blew up")
+        return gim.force(s, tan_a, fz, mu, v_slip, p)
+
+    @numba.njit
+    def nan_force(s, tan_a, fz, mu, v_slip, p):
+        if fz > 4500.0:
+            return np.nan, np.nan
+        return gim.force(s, tan_a, fz, mu, v_slip, p)
+
+    mod = types.ModuleType("probe_plugins_midrun")
+    mod.RAISER = dataclasses.replace(gim.MODEL, name="raiser", force=raiser)
+    mod.NANTYRE = dataclasses.replace(gim.MODEL, name="nantyre", force=nan_force)
+    monkeypatch.setitem(sys.modules, "probe_plugins_midrun", mod)
+    real = [e for g in ("workbench.impact_models", "workbench.effects", "workbench.estimators")
+            for e in registry.entry_points(group=g)]   # the installed ones, beside the two tyre models
+    fake_group(real + [EntryPoint(n, f"probe_plugins_midrun:{n.upper()}", "workbench.tire_models")
+                       for n in ("raiser", "nantyre")])
+    case = Path(__file__).resolve().parents[1] / "experiments" / "cases" / "front-to-rear.toml"
+    assert main(["simulate", str(case), "--tire", "raiser", "--out", str(tmp_path / "a")]) == 1
+    err = capsys.readouterr().err
+    assert "ValueError raised inside the compiled simulation, which runs tyre model 'raiser'" in err, err
+    assert "tyre blew up" in err and "Traceback" not in err
+    assert main(["simulate", str(case), "--tire", "nantyre", "--out", str(tmp_path / "b")]) == 2
+    err = capsys.readouterr().err
+    assert "diverged" in err and "or the tyre model 'nantyre' returns a force that is not finite" in err, err

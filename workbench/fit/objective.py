@@ -176,7 +176,12 @@ class CaseProblem:
 
     def residuals(self, X: np.ndarray) -> np.ndarray:
         """Residuals (N, R) of candidates X (N, P), in one compiled call (the hot path)."""
-        return self._compiled(np.atleast_2d(np.asarray(X, dtype=float)))
+        try:
+            return self._compiled(np.atleast_2d(np.asarray(X, dtype=float)))
+        except (InputError, MemoryError):
+            raise
+        except Exception as e:   # raised inside a plugin's compiled code: named (CaseModel.plugin_fault)
+            raise self.model.plugin_fault(e) from e
 
     def residuals_reference(self, X: np.ndarray) -> np.ndarray:
         """The same as :meth:`residuals` through the readable numpy path (CaseModel.simulate, residuals_from)."""

@@ -240,8 +240,28 @@ class CaseModel:
                 out[:, k, a:a + effect.n_packed] = block.reshape(n, effect.n_packed)
         return out.reshape(self.n_vehicles * n, -1)
 
+    def plugin_fault(self, e: Exception) -> RuntimeError:
+        """An exception raised inside the compiled simulation, as a fault naming the plugins compiled into
+        it (a tyre force that raised gave `failed: ValueError: tyre blew up`, no name: session 32's
+        plugin probe). Exit 1: the kernels of this workbench raise nothing themselves."""
+        impact = getattr(self.case.impact, "model", None)
+        parts = [f"tyre model {self.tire.name!r}"] + ([f"effects {', '.join(repr(e.name) for e, _ in self.effects)}"]
+                                                      if self.effects else []) + (
+            [f"impact model {impact!r}"] if impact else [])
+        return RuntimeError(f"{type(e).__name__} raised inside the compiled simulation, which runs "
+                            f"{', '.join(parts)}: {e} (a plugin's compiled code raising is the cause this "
+                            "workbench's own kernels leave)")
+
     def simulate(self, X: np.ndarray, sample_times: np.ndarray | None = None, *, dt: float | None = None) -> BatchResult:
         """Impact and post-impact simulation of every row of X (N, P)."""
+        try:
+            return self._simulate(X, sample_times, dt=dt)
+        except (InputError, MemoryError, KeyboardInterrupt):
+            raise
+        except Exception as e:
+            raise self.plugin_fault(e) from e
+
+    def _simulate(self, X: np.ndarray, sample_times: np.ndarray | None = None, *, dt: float | None = None) -> BatchResult:
         v = self.value_matrix(X)
         res, post = self.impact(v)
         n = post.shape[0]

@@ -155,14 +155,19 @@ def rest_summary(case: Case, result: BatchResult, k: int = 0) -> dict:
 OUTPUTS = ["trajectory.csv", "summary.json", "trajectory.png"]
 
 
-def check_finite(case: Case, result: BatchResult) -> None:
-    """Exit 2 where the integration left finite numbers: a case whose values the model cannot integrate."""
+def check_finite(case: Case, result: BatchResult, model=None) -> None:
+    """Exit 2 where the integration left finite numbers: a case whose values the model cannot integrate
+    (``model``, the CaseModel: its plugins are named as the other cause, a force that is not finite
+    at some state; session 32's plugin probe: a NaN tyre was blamed on the case alone)."""
     bad = [v.id for i, v in enumerate(case.vehicles)
            if not (np.all(np.isfinite(result.samples[0, i])) and np.all(np.isfinite(result.rest[0, i])))]
     if bad:
+        plugins = "" if model is None else (
+            f"; or the tyre model {model.tire.name!r}" + "".join(f", effect {e.name!r}" for e, _ in model.effects)
+            + " returns a force that is not finite at a state of this run (a plugin's: check its formula there)")
         raise InputError(f"the simulation of vehicle(s) {', '.join(bad)} diverged (non-finite positions or "
                          "speeds): the case's values are outside what the model can integrate; check masses, "
-                         "inertias, dimensions, friction and dt", file=str(case.path))
+                         f"inertias, dimensions, friction and dt{plugins}", file=str(case.path))
 
 
 def simulate(case_path: str, tire: str = "gim", sets: list[str] = (), dt: float | None = None,
@@ -187,7 +192,7 @@ def simulate(case_path: str, tire: str = "gim", sets: list[str] = (), dt: float 
     x = np.array([[overrides[n] for n in model.param_names]]) if overrides else np.zeros((1, 0))
     times = dt * np.arange(int(math.floor(case.t_max / dt + 1e-9)) + 1)
     result = model.simulate(x, times, dt=dt)
-    check_finite(case, result)
+    check_finite(case, result, model)
     values = {n: float(v[0]) for n, v in model.values(x).items()}
     step_check, step_warnings = checks.step_size_check(case, model, x[0], result, dt)
     warnings = (plausibility.warnings(case, addressing.values_used(case, overrides), dt=dt)
