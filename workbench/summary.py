@@ -110,9 +110,12 @@ def diagnose_lines(out: Path) -> tuple[list[str], list[str]]:
     lines = [f"diagnose {d['case']} ({d['tire_model']} tyre model): residual verdict {d['residual_verdict']}"
              + ("" if d.get("detectable", True) else " (effects not detectable from these observations)")]
     for label, f in (("before", before), ("after", after)):
+        plain_fails = f.get("chi2_critical") is not None and f.get("chi2", 0) > f["chi2_critical"]
         lines.append(f"  {label}: rms position error {_num(f.get('rms_position_m'), '.3f', 'm')}, "
                      f"chi2/dof {_num(f.get('chi2_per_dof'), '.3g')}, "
-                     + ("consistent with the noise" if f.get("consistent_with_noise") else "NOT consistent "
+                     + ("consistent with the noise" + (" (correlation-corrected test; the plain chi2 test "
+                                                       "fails)" if plain_fails else "")
+                        if f.get("consistent_with_noise") else "NOT consistent "
                         "with the noise" if f.get("consistent_with_noise") is False else "no test"))
     bm = d.get("base_model") or {}
     if bm.get("tried"):
@@ -140,9 +143,15 @@ def diagnose_lines(out: Path) -> tuple[list[str], list[str]]:
     for s in d.get("suggestions", [])[:3]:
         params = ", ".join(f"{k} = {_num(v, '.3g', unit_of(k))}" for k, v in s["params"].items())
         with_ = f" with {', '.join(s['with'])}" if s.get("with") else ""
+        dbic = s.get("delta_bic")   # (a suggestion at delta-BIC -21.5 read like evidence: session 32's probe)
         lines.append(f"  suggestion (not kept): {s['effect']}{' (' + s['variant'] + ')' if s.get('variant') else ''}"
                      f"{with_} ({params}): leaves chi2/dof {_num(s['chi2_per_dof'], '.3g')}"
+                     + ("" if dbic is None else f", delta BIC {dbic:.1f}"
+                        + (" (no better than the base model)" if dbic <= 0 else ""))
                      + (f"; flagged: {'; '.join(s['flags'])}" if s.get("flags") else ""))
+    restricted = [n for n in d.get("notes", []) if n.startswith("candidates restricted to")]
+    if restricted:
+        lines.append(f"  {restricted[0].replace('`', '')} (--candidates): the verdict is about these alone")
     locs = d.get("residual_location") or {}
     # an exact fit of too few data (no degrees of freedom) has no residual worth locating; a base fit
     # at the noise (verdict none, nothing changed) none either

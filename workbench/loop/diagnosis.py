@@ -150,10 +150,13 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
     n_obs = base.n - len(base.problem.prior_index)
     detectable = base.dof > 0
     if not detectable:
+        # (a fit far from its data was said to "fit exactly": session 32's probe, chi2 7e4, rests 5 m off)
+        reach = (f": yet the fit does not reach them (chi2 {base.chi2:.3g}, more than one sigma per number): the "
+                 "model cannot reproduce them within its bounds (check the observations and the bounds)"
+                 if base.chi2 > base.n else ": every parameter vector that fits them fits exactly")
         notes.append(f"the case has {n_obs} observed numbers"
                      + (f" (and {len(base.problem.prior_index)} priors)" if len(base.problem.prior_index) else "")
-                     + f" for {base.k} unknowns: every parameter vector that fits them fits exactly, so no "
-                     "missing effect can be detected from these data"
+                     + f" for {base.k} unknowns{reach}, so no missing effect can be detected from these data"
                      + ("" if obs.trajectory is not None else " (rest positions only: tracked positions over "
                         "time, delta-v or measured friction would add the information)"))
     before = fit_summary(base)

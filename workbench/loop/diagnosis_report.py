@@ -40,7 +40,8 @@ def residual_figure(fit: ModelFit, title: str):
     tr = problem.traj
     times, samples, t_rest, rest = _fitted_paths(fit)
     fig = plt.figure(figsize=(11, 8.5))
-    gs = fig.add_gridspec(2, len(case.vehicles), height_ratios=[1, 1.6])  # a residual panel per vehicle
+    # wspace: car A's right-hand (yaw) axis label ran into car B's left-hand one (session 32's probe)
+    gs = fig.add_gridspec(2, len(case.vehicles), height_ratios=[1, 1.6], wspace=0.45)  # a residual panel per vehicle
     for i, v in enumerate(case.vehicles):
         ax = fig.add_subplot(gs[0, i])
         if tr is not None and np.any(tr.vehicle == v.id):
@@ -62,6 +63,19 @@ def residual_figure(fit: ModelFit, title: str):
                 ax.plot([tr_i], [100 * parts["rest"][j, 1]], "s", color="tab:green", mfc="none", ms=7, label="rest y")
                 handles += yaw_ax.plot([tr_i], [parts["rest"][j, 2]], "D", color="0.35", mfc="none", ms=6,
                                        label="rest yaw (deg, right axis)")
+        # the axes span at least +-1.2 sigma of the vehicle's observations: a rest-only fit at the noise
+        # autoscaled to 1e-8 cm, numerical noise read as a residual (session 32's probe)
+        mine = [ro for ro in obs.rest if ro.vehicle == v.id]
+        tracked = tr is not None and np.any(tr.vehicle == v.id)
+        sig_xy = [100 * ro.sigma_xy for ro in mine] + ([100 * float(np.max(tr.sigma_xy[m]))] if tracked else [])
+        sig_yaw = [math.degrees(ro.sigma_yaw) for ro in mine] + (
+            [float(np.degrees(np.max(tr.sigma_yaw[m])))] if tracked else [])
+        if mine and not tracked:
+            ax.axhspan(-max(sig_xy), max(sig_xy), color="0.85", label="+-1 sigma (rest)")
+        for a_, sig in ((ax, sig_xy), (yaw_ax, sig_yaw)):
+            if sig:
+                lo, hi = a_.get_ylim()
+                a_.set_ylim(min(lo, -1.2 * max(sig)), max(hi, 1.2 * max(sig)))
         yaw_ax.set_ylabel("yaw, fitted - observed (deg)", fontsize=8)
         yaw_ax.tick_params(labelsize=7)
         ax.axhline(0.0, color="0.3", lw=0.6)
@@ -135,7 +149,9 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
     change = ((data.get("base_model") or {}).get("chosen") or {}).get("change")
     verdict_text = {
         "none": ("**none**: the case's own model fits the observations to their stated noise; no missing "
-                 "effect is needed to explain them." if not change else
+                 "effect is needed to explain them" + (" (by the correlation-corrected test; the plain chi-square "
+                 "test does not agree: see below)." if b["chi2_critical"] is not None and b["dof"] > 0
+                 and b["chi2"] > b["chi2_critical"] else ".") if not change else
                  f"**none**: the case's own model does not fit the observations to their stated noise "
                  f"(chi2/dof {_fmt(b['chi2_per_dof'], '.3g')}), but with a change of the base model itself, the "
                  f"{change}, it does; no missing effect is needed to explain them."),
@@ -148,7 +164,10 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
         "unexplained": "**unexplained**: " + (
             "the data cannot detect a missing effect (see below)." if not d.detectable else
             "the data cannot tell the candidates apart (see below)." if d.ambiguous else
-            "the residual is significant and no candidate effect brings it to the noise level; nothing is "
+            "the residual is significant and no candidate effect"
+            + (" (only those named with --candidates were tried)" if any(
+                n.startswith("candidates restricted to") for n in d.notes) else "")
+            + " brings it to the noise level; nothing is "
             "kept (the best candidates are listed below as suggestions, with what they leave)."),
     }[d.verdict]
     lines += [f"Verdict: {verdict_text}", ""]
@@ -182,12 +201,28 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
     # what the residual showed
     lines += ["## What the residual showed", ""]
     if b["dof"] > 0:
+        plain = b["chi2_critical"] is not None and b["chi2"] <= b["chi2_critical"]
+        nt = b.get("noise_test") or {}
+        # both tests said as what they are: the plain one's numbers beside the corrected one's word read
+        # "chi2 381.4 ... limit 377.4: consistent with the noise" (session 32's probe)
         lines += [f"chi2 = {b['chi2']:.1f} for {b['dof']} degrees of freedom (chi2/dof {b['chi2_per_dof']:.2f}; "
                   f"p = {_fmt(b['p_value'], '.2g')}); the {100 * CHI2_LEVEL:.0f} % limit of pure noise is "
-                  f"{b['chi2_critical']:.1f}: the residual is "
-                  + ("**consistent with the noise**." if b["consistent_with_noise"] else "**significant**.")
+                  f"{b['chi2_critical']:.1f}: by this plain test (every residual independent) the residual is "
+                  + ("within the noise" if plain else "above the noise") + "."
+                  + (f" Counting each tracked channel by its effective sample size (correlated residuals are "
+                     f"not independent evidence), chi2_eff = {nt['chi2_eff']:.1f} for {nt['dof_eff']:.1f} "
+                     f"degrees of freedom, limit {nt['chi2_eff_critical']:.1f}: "
+                     if nt.get("chi2_eff") is not None and nt.get("chi2_eff_critical") is not None else " ")
+                  + ("**consistent with the noise**" if b["consistent_with_noise"] else "**significant**")
+                  + " (the test the diagnosis decides by)."
                   + f" RMS position error {100 * b['rms_position_m']:.1f} cm over tracked points and rest "
                   f"positions (the noise alone gives about {100 * b['noise_rms_position_m']:.1f} cm).", ""]
+        if b["consistent_with_noise"] and not plain:
+            lines += ["The two tests disagree: the residual is above the noise when every residual counts as "
+                      "independent, within it when correlated ones are discounted. A small effect may be in "
+                      "it (its signature is correlated in time, as a mismatched model's is too); the "
+                      "diagnosis, built to hold on data from another simulator, goes by the corrected test, so "
+                      "nothing is refitted. Lower noise or more observations would tell them apart.", ""]
     else:
         lines += [f"chi2 = {b['chi2']:.3g} with {b['n_residuals']} residuals for {b['n_parameters']} unknowns: "
                   "no degrees of freedom are left to judge a residual by.", ""]
@@ -383,16 +418,23 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
             lines += [f"No candidate reached the threshold (best: `{best['effect']}`, delta-BIC "
                       f"{_fmt(best['delta_bic'], '.1f')}).", ""]
         hidden = []
+        # room: what a residual may add before the plain test notices (its limit minus the noise's
+        # expectation, the degrees of freedom): an effect whose part the base parameters cannot mimic
+        # exceeds it would show (session 32's probe: a zone was listed as hidden at chi2 25,914 left)
+        room = (b["chi2_critical"] - b["dof"]) if b.get("chi2_critical") is not None else math.inf
         for c in data["rounds"][0]:
-            fr = [x["absorbed_fraction"] for x in c["absorbed"] if x["absorbed_fraction"] is not None]
-            if fr and max(fr) > 0.95:
-                hidden.append(f"`{c['effect']}` ({100 * max(fr):.1f} %)")
+            ok = [x for x in c["absorbed"] if x["absorbed_fraction"] is not None]
+            x = max(ok, key=lambda x: x["absorbed_fraction"]) if ok else None
+            if x is not None and x["absorbed_fraction"] > 0.95 and x["projected_chi2"] < room:
+                hidden.append(f"`{c['effect']}` ({100 * x['absorbed_fraction']:.1f} %, leaving chi2 "
+                              f"{x['projected_chi2']:.3g})")
         if hidden:
             lines += ["What these data could hide: effects whose signature the base parameters mimic almost "
-                      "entirely (largest share absorbed) -- " + ", ".join(hidden) + ". An effect of that kind "
-                      "would be absorbed into the fitted friction, steering and slips rather than show in the "
-                      "residual" + ("; the fit is then still good for prediction, but those parameters carry it."
-                                    if d.verdict == "none" else "."), ""]
+                      "entirely (largest share absorbed, and what they cannot mimic below the "
+                      f"{room:.3g} of chi2 the noise test leaves room for) -- " + ", ".join(hidden) + ". An effect "
+                      "of that kind would be absorbed into the fitted friction, steering and slips rather than "
+                      "show in the residual" + ("; the fit is then still good for prediction, but those "
+                                                "parameters carry it." if d.verdict == "none" else "."), ""]
     if data.get("suggestions"):
         lines += ["## Suggestions (not kept)", "",
                   "Nothing is kept unless it brings the residual to the noise level. What came closest, and "
@@ -431,7 +473,8 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
     # before / after
     lines += ["## Before and after", "",
               "| | before | after |", "| --- | --- | --- |",
-              f"| model | {b['model']} | {a['model']} |",
+              f"| model | {b['model']} | {a['model']}{' (' + change + ')' if change else ''} |",
+              f"| tyre model | {b.get('tire_model', '')} | {a.get('tire_model', '')} |",
               f"| chi2 (fun) | {b['fun']:.1f} | {a['fun']:.1f} |",
               f"| chi2 / dof | {_fmt(b['chi2_per_dof'], '.3f')} | {_fmt(a['chi2_per_dof'], '.3f')} |",
               f"| BIC | {b['bic']:.1f} | {a['bic']:.1f} |",

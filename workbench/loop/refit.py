@@ -322,6 +322,9 @@ def fit_summary(fit: ModelFit) -> dict:
         "noise_test": {k: v for k, v in test.items() if k != "consistent"},
         "noise_rms_position_m": float(np.sqrt(s2.mean())) if s2.size else None,
         "model": fit.label,
+        # the fit's own (after an adopted tyre-model change not the one the diagnosis was asked for:
+        # after.x read with diagnosis.json's tire_model gave chi2 143,822 for 112.8, session 32's probe)
+        "tire_model": fit.problem.model.tire.name,
         "x": fit.values(),
     }
 

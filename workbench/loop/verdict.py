@@ -136,7 +136,17 @@ class Diagnosis:
             # the final fit's parameters held by a bound (verdict `none` with B.friction at 1.0 for a truth
             # of 0.75 said nothing): the base model at the noise, but bent to get there
             "warnings": bound_warnings(self.final.problem.names, self.final.x, self.final.problem.model.bounds(),
-                                       self.case),
+                                       self.case) + self._too_good(),
             "wall_time_s": self.wall_time_s,
         }
+
+    def _too_good(self) -> list[str]:
+        """The base fit far below the noise (noise-free data, sigmas overstated): said, since the noise
+        tests judge against the stated sigmas and an effect smaller than they are passes as noise
+        (chi2/dof 6.5e-5 was reported as plainly "consistent with the noise": session 32's probe)."""
+        from workbench.fit.adequacy import too_good_warning
+
+        w = too_good_warning(self.base.chi2, self.base.n, self.base.k)
+        return [] if w is None else [w.split(", so the intervals")[0] + " (the base fit): the noise tests judge "
+                                     "against the stated sigmas, so an effect smaller than they are passes as noise"]
 
