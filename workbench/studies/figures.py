@@ -100,7 +100,7 @@ def _figure_legend(fig, axes) -> None:
             seen.setdefault(lab, h)
     if len(seen) > 1:
         fig.legend(list(seen.values()), list(seen), loc="outside lower center", ncols=min(len(seen), 4),
-                   fontsize=8, frameon=False)
+                   fontsize=8, frameon=False, title="estimated with", title_fontsize=8)
 
 
 def _outside_legend(ax) -> None:
@@ -210,7 +210,7 @@ def parameter_error_figure(runs: pd.DataFrame, title: str) -> Figure | None:
             ax.set_title(_problem_label(kv, varying) or "all runs", fontsize=9)
             ax.grid(axis="y", alpha=0.3)
     _figure_legend(fig, axes)
-    fig.suptitle(f"{title}: parameter errors (estimated − assumed) by estimating tyre model\n"
+    _suptitle(fig, f"{title}: parameter errors (estimated − assumed) by estimating tyre model\n"
                  "bars: median over seeds; whiskers: interquartile range; one row per tyre model that made the "
                  "observations (the seed's Fig. 4 is the bar of that same model in each row)", fontsize=10)
     return fig
@@ -256,7 +256,7 @@ def _rest_figure(runs: pd.DataFrame, title: str, which: str) -> Figure | None:
             ax.set_yscale("log")
     what = ("distance between simulated and observed rest positions" if which == "distance"
             else "|yaw difference| between simulated and observed rest positions")
-    fig.suptitle(f"{title}: {what}, per vehicle and estimating tyre model\n"
+    _suptitle(fig, f"{title}: {what}, per vehicle and estimating tyre model\n"
                  "bars: median over seeds; whiskers: interquartile range", fontsize=10)
     return fig
 
@@ -297,7 +297,7 @@ def cross_tire_figure(runs: pd.DataFrame, title: str) -> Figure | None:
     if image is not None:
         cb = fig.colorbar(image, ax=axes, shrink=0.9)
         cb.set_label("median rest distance error (m)")
-    fig.suptitle(f"{title}: median rest distance error, truth x estimating tyre model (over seeds)", fontsize=10)
+    _suptitle(fig, f"{title}: median rest distance error, truth x estimating tyre model (over seeds)", fontsize=10)
     return fig
 
 
@@ -436,7 +436,7 @@ def convergence_figure(runs: pd.DataFrame, title: str) -> Figure | None:
         ax.set_title(_problem_label(kv, varying) or "all runs", fontsize=9)
         ax.grid(alpha=0.3, which="both")
         _legend(ax)
-    fig.suptitle(f"{title}: convergence, best objective vs evaluations\n"
+    _suptitle(fig, f"{title}: convergence, best objective vs evaluations\n"
                  "line: median over seeds; band: interquartile range", fontsize=10)
     return fig
 
