@@ -26,6 +26,8 @@ from typing import Callable
 
 import numpy as np
 
+from workbench.errors import InputError
+
 
 class BudgetExhausted(Exception):
     """Raised by :class:`Budget` when an evaluation would exceed the budget."""
@@ -228,6 +230,10 @@ def minimize_checked(name: str, estimator, problem: BoundedProblem, max_evals: i
         count[0] += n
 
     def ours(call, X):   # an error raised by the problem itself (the simulation, bad input) is not the plugin's
+        X = np.asarray(X)
+        if X.ndim != 2 or X.shape[1] != problem.dim:   # ... but a malformed batch the estimator made is
+            raise EstimatorFault(f"estimator {name!r} asked for the objective of an array of shape {X.shape}, "
+                                 f"not (N, {problem.dim}): one row of {problem.dim} values per candidate")
         try:
             return call(X)
         except Exception as e:
@@ -252,6 +258,8 @@ def minimize_checked(name: str, estimator, problem: BoundedProblem, max_evals: i
         raise EstimatorFault(f"estimator {name!r} went past its budget of {max_evals} evaluations and did not "
                            "stop: it must evaluate through problem.budget(max_evals) and stop at "
                            "BudgetExhausted") from None
+    except (InputError, OSError, MemoryError):
+        raise   # bad settings the estimator refused (NLopt's, an infeasible x0): the user's, exit 2
     except Exception as e:
         if getattr(e, "workbench_problem", False) or isinstance(e, EstimatorFault):
             raise

@@ -29,7 +29,7 @@ def test_a_fit_held_by_a_bound_is_said(tmp_path, capsys):
     assert held, (d["residual_verdict"], d["warnings"])
     err = capsys.readouterr().err
     assert any(f"workbench diagnose: warning: {w}" in err for w in held), err
-    assert "Warnings (the final fit):" in (out / "report.md").read_text()
+    assert "Warnings (the final fit's parameters at a bound" in (out / "report.md").read_text()
 
 
 def test_the_report_says_which_noise_test_passes_and_what_a_far_fit_or_a_perfect_one_means(tmp_path, capsys):
@@ -87,6 +87,8 @@ def test_what_the_data_could_hide_leaves_out_effects_that_would_show(tmp_path):
     d = json.loads((out / "diagnosis.json").read_text())
     room = d["before"]["chi2_critical"] - d["before"]["dof"]
     line = next((l for l in (out / "report.md").read_text().splitlines() if l.startswith("What these data could hide")), "")
-    for name, left in re.findall(r"`(\w+)` \([\d.]+ %, leaving chi2 ([\d.e+]+)\)", line):
+    listed = re.findall(r"`(\w+)` \([\d.]+ %, leaving chi2 ([-\d.e+]+)\)", line)
+    assert listed, line   # (the case has such effects: a steering change, drag, rolling resistance)
+    for name, left in listed:
         assert float(left) < room, (name, left, room)
     assert "friction_zone" not in line and "road_grade" not in line, line

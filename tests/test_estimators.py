@@ -751,3 +751,34 @@ def test_an_estimator_that_raises_is_a_named_fault_of_its_run_alone(monkeypatch,
     assert sorted(runs.estimator) == ["box_complex", "rogue"]
     assert (runs.objective == runs.objective.iloc[0]).all() and runs.objective.notna().all()
 
+
+def test_bad_settings_an_estimator_refuses_stay_exit_2_not_a_plugin_fault(tmp_path, capsys):
+    """The session's diff review: once minimize_checked called every exception an estimator raised a
+    fault of the plugin, the InputError by which NLopt refuses a population below dimension + 1 (the
+    user's setting) became exit 1 and a fault row "--resume after the plugin is mended". An InputError
+    passes through (exit 2 naming the option), as before; so does a malformed batch, now named as the
+    estimator's."""
+    from pathlib import Path
+
+    from estimators import EstimatorFault, minimize_checked
+    from workbench.cli import main
+
+    with pytest.raises(InputError, match="population"):
+        minimize_checked("nlopt.gn_crs2_lm", registry.load("estimators", "nlopt.gn_crs2_lm"), quadratic(),
+                         max_evals=50, seed=0, population=2)
+
+    class Wide:
+        def minimize(self, problem, max_evals, seed=0):
+            problem.objective(np.zeros((1, problem.dim + 3)))
+
+    with pytest.raises(EstimatorFault, match=r"an array of shape \(1, \d+\)"):
+        minimize_checked("wide", Wide(), quadratic(), max_evals=50, seed=0)
+    case = Path(__file__).resolve().parents[1] / "experiments" / "cases" / "front-to-rear.toml"
+    exp = tmp_path / "exp.toml"
+    exp.write_text(f'format = 1\nname = "pop"\ncases = ["{case}"]\ntruth_tire_models = ["gim"]\ntire_models = ["gim"]\n'
+                   'estimators = ["nlopt.gn_crs2_lm"]\nseeds = [0]\nbudgets = [60]\n'
+                   '[estimator_options."nlopt.gn_crs2_lm"]\npopulation = 2\n')
+    assert main(["run", str(exp), "--out", str(tmp_path / "o"), "--no-progress", "--no-plots"]) == 2
+    err = capsys.readouterr().err
+    assert "population" in err and "fault of the plugin" not in err, err
+

@@ -572,6 +572,17 @@ def test_a_report_removes_the_tables_an_earlier_experiment_left(tmp_path, capsys
     capsys.readouterr()
     (out / "runs.csv").rename(tmp_path / "moved.csv")
     (out / "tables" / "mine.csv").write_text("my own table\n")
+    # another command's output in the folder (a validate's table, in the manifest as validate's) is not
+    # this report's to remove (the session's diff review: whole_set removed any command's files)
+    import hashlib
+    import json
+
+    from workbench import io
+    (out / "tables" / "validation.csv").write_text("validate's\n")
+    man = json.loads((out / io.MANIFEST).read_text())
+    man["files"]["tables/validation.csv"] = {"sha256": hashlib.sha256(b"validate's\n").hexdigest(),
+                                             "command": "validate"}
+    (out / io.MANIFEST).write_text(json.dumps(man))
     small = write_experiment(tmp_path, seeds="[0]", budgets="[60]")
     code = main(["run", str(small), "--out", str(out), "--no-progress", "--no-plots", "--force"])
     captured = capsys.readouterr()
@@ -580,8 +591,10 @@ def test_a_report_removes_the_tables_an_earlier_experiment_left(tmp_path, capsys
     assert "cross_tire" not in captured.out and (out / "tables" / "rest_error.csv").exists()
     assert "mine.csv" not in captured.out   # listed as this run's table neither
     assert (out / "tables" / "mine.csv").read_text() == "my own table\n"
+    assert (out / "tables" / "validation.csv").read_text() == "validate's\n" and "validation.csv" not in captured.out
     assert "tables/mine.csv, which this report did not make" in captured.err, captured.err
     (out / "tables" / "mine.csv").unlink()   # (a report would not replace it without --force)
+    (out / "tables" / "validation.csv").unlink()
     assert main(["run", str(small), "--out", str(out), "--no-progress", "--resume"]) == 0   # draws the figures
     capsys.readouterr()
     assert main(["run", str(small), "--out", str(out), "--no-progress", "--resume", "--no-plots"]) == 0

@@ -651,7 +651,7 @@ def test_the_yaw_inertia_limit_holds_for_set_values_and_bounds(tmp_path, capsys)
     bad.write_text(text.replace('"A.friction" = [0.0, 1.0]', '"A.friction" = [0.0, 1.0]\n"A.mass" = [0.5, 1.0]', 1))
     _exit_2_nothing_written(tmp_path, capsys, ["estimate", bad, "--max-evals", "20"],
                             'parameters."A.mass": the bounds allow a yaw inertia of 1900 kg m^2 with the lowest mass, '
-                            '0.5 kg, over the limit m (length^2 + width^2) = ')
+                            'which exceeds the physical limit m (length^2 + width^2) = ', "at a mass of 0.5 kg")
     # the review's cases: a bad mass bound keeps its own message (not an inertia limit of -112 kg m^2),
     # and where the yaw inertia is bounded it is the key named (no mass bound could mend its upper one)
     neg = tmp_path / "neg.toml"

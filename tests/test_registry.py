@@ -320,4 +320,5 @@ def test_a_tyre_force_that_raises_or_is_not_finite_mid_run_is_named(fake_group, 
     assert "tyre blew up" in err and "Traceback" not in err
     assert main(["simulate", str(case), "--tire", "nantyre", "--out", str(tmp_path / "b")]) == 2
     err = capsys.readouterr().err
-    assert "diverged" in err and "or the tyre model 'nantyre' returns a force that is not finite" in err, err
+    assert "diverged" in err and "or a plugin compiled into the run gives a force that is not finite" in err, err
+    assert "(tyre model 'nantyre', impact model 'ishikawa')" in err, err

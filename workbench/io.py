@@ -469,11 +469,13 @@ class OutputSet:
                     rel = p.relative_to(self.out_dir).as_posix()
                     if rel in self._written or not p.is_file() or p.is_symlink():
                         continue
-                    own = files.get(rel, {})
-                    if isinstance(own, dict) and own.get("sha256") == _sha256(p):
+                    own = files.get(rel, {})   # this command's own earlier output (not another's: a
+                    # validate's tables/validation.csv in the folder of a `run` is validate's)
+                    ours = isinstance(own, dict) and own.get("sha256") == _sha256(p)
+                    if ours and own.get("command") == self.command:
                         stale.append(rel)
                         files.pop(rel)
-                    else:
+                    elif not ours:   # (another command's output stays, unremarked)
                         self.left.append(rel)
         if self.manifest:
             (self._staging / MANIFEST).write_text(json_text({"format": 1, "files": files}), encoding="utf-8")

@@ -192,8 +192,8 @@ def run_lines(out: Path, plots_drawn: bool = True) -> tuple[list[str], list[str]
 
     # the report's own files (the manifest: a file of the user's in tables/ is no table of this run's)
     own = io._read_manifest(out)
-    tables, plots = ([Path(r).name for r in sorted(own) if r.startswith(f"{d}/") and (out / r).is_file()]
-                     for d in ("tables", "plots"))
+    tables, plots = ([Path(r).name for r in sorted(own) if r.startswith(f"{d}/") and (out / r).is_file()
+                      and (own[r] or {}).get("command") == "run"] for d in ("tables", "plots"))
     lines.append(f"  tables in {out}/tables/: {', '.join(tables) or 'none'}")
     lines.append(f"  plots in {out}/plots/: {', '.join(plots) or 'none'}" if plots_drawn else
                  f"  plots: none drawn (--no-plots)" + (f"; {out}/plots/ holds an earlier report's" if plots else ""))

@@ -224,16 +224,15 @@ def check_case(case, parameters: dict | None = None) -> list[tuple[str, str]]:
             out.append((f"{where}.cg_to_rear_axle", f"the rear axle lies {reach - v.length:.3g} m behind the body: "
                         f"front overhang + wheelbase = {reach:g} m exceeds the length {v.length:g} m"))
         # no mass lies farther from the CG than the diagonal of the body; at the bounds' worst corner too
-        m_lo = b.get(f"{v.id}.mass", (v.mass,))[0]
-        i_hi = b.get(f"{v.id}.yaw_inertia", (0, v.yaw_inertia))[1]
+        m_lo, i_hi = b.get(f"{v.id}.mass", (v.mass,))[0], b.get(f"{v.id}.yaw_inertia", (0, v.yaw_inertia))[1]
         key = f'parameters."{v.id}.{"yaw_inertia" if f"{v.id}.yaw_inertia" in b else "mass"}"'   # the one to widen
         if msg := inertia_limit_problem(v, v.mass, v.yaw_inertia):
             out.append((f"{where}.yaw_inertia", msg))
         elif (all(isinstance(x, (int, float)) for x in (m_lo, i_hi)) and not QUANTITIES["mass"].hard_problem(m_lo)
               and (msg := inertia_limit_problem(v, m_lo, i_hi))):   # (a bad mass bound: its own message)
-            out.append((key, f"the bounds allow a yaw inertia of {i_hi:g} kg m^2 with the lowest mass, {m_lo:g} kg, over"
-                             f" the limit m (length^2 + width^2) = {m_lo * (v.length ** 2 + v.width ** 2):.4g} kg m^2: an "
-                             "estimator would try values that describe no car"))
+            # the limit's own message, read as what the bounds allow (its numbers computed once, there)
+            out.append((key, "the bounds allow a yaw inertia of " + msg.replace(" exceeds", " with the lowest mass, which "
+                        "exceeds", 1) + ": an estimator would try values that describe no car"))
         speed = QUANTITIES["speed"].hard_problem(v.impact_state.speed, KMH, "km/h")
         if speed and math.isfinite(v.impact_state.speed):
             out.append((f"{where}.{case.state_table}.speed_kmh", speed))

@@ -176,8 +176,11 @@ class CaseProblem:
 
     def residuals(self, X: np.ndarray) -> np.ndarray:
         """Residuals (N, R) of candidates X (N, P), in one compiled call (the hot path)."""
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        if X.ndim != 2 or X.shape[1] != len(self.names):   # the kernel reads rows of this width (and a
+            raise ValueError(f"candidates of shape {X.shape}: expected (N, {len(self.names)})")   # wider one crashed)
         try:
-            return self._compiled(np.atleast_2d(np.asarray(X, dtype=float)))
+            return self._compiled(X)
         except (InputError, MemoryError):
             raise
         except Exception as e:   # raised inside a plugin's compiled code: named (CaseModel.plugin_fault)

@@ -146,7 +146,8 @@ class Diagnosis:
         (chi2/dof 6.5e-5 was reported as plainly "consistent with the noise": session 32's probe)."""
         from workbench.fit.adequacy import too_good_warning
 
-        w = too_good_warning(self.base.chi2, self.base.n, self.base.k)
+        before = self.case_fit   # the `before` fit the report shows (not a changed base model)
+        w = too_good_warning(before.chi2, before.n, before.k)
         return [] if w is None else [w.split(", so the intervals")[0] + " (the base fit): the noise tests judge "
                                      "against the stated sigmas, so an effect smaller than they are passes as noise"]
 

@@ -188,7 +188,7 @@ def implied_speed_warnings(case, samples: dict[str, np.ndarray]) -> list[str]:
             out.append(f"{vid}: its first samples move at {v * 3.6:.4g} km/h, more than {limit * 3.6:.4g} km/h, "
                        f"{IMPLIED_SPEED_FACTOR[2 if len(case.vehicles) > 1 else 1]:g} x the highest speed the case "
                        f"allows ({top * 3.6:.4g} km/h): check --units (feet read as metres are 3.28 x too "
-                       "fast, milliseconds as seconds 1000 x too slow) and --impact-time")
+                       "fast, seconds read as milliseconds, --units t=ms given wrongly, 1000 x) and --impact-time")
     return out
 
 

@@ -243,36 +243,39 @@ class CaseModel:
     def plugin_fault(self, e: Exception) -> RuntimeError:
         """An exception raised inside the compiled simulation, as a fault naming the plugins compiled into
         it (a tyre force that raised gave `failed: ValueError: tyre blew up`, no name: session 32's
-        plugin probe). Exit 1: the kernels of this workbench raise nothing themselves."""
+        plugin probe). Exit 1."""
         impact = getattr(self.case.impact, "model", None)
         parts = [f"tyre model {self.tire.name!r}"] + ([f"effects {', '.join(repr(e.name) for e, _ in self.effects)}"]
                                                       if self.effects else []) + (
             [f"impact model {impact!r}"] if impact else [])
         return RuntimeError(f"{type(e).__name__} raised inside the compiled simulation, which runs "
-                            f"{', '.join(parts)}: {e} (a plugin's compiled code raising is the cause this "
-                            "workbench's own kernels leave)")
+                            f"{', '.join(parts)}: {e} (this workbench's own compiled code raises no exception, "
+                            "so a plugin's is the likely source)")
 
     def simulate(self, X: np.ndarray, sample_times: np.ndarray | None = None, *, dt: float | None = None) -> BatchResult:
         """Impact and post-impact simulation of every row of X (N, P)."""
-        try:
-            return self._simulate(X, sample_times, dt=dt)
-        except (InputError, MemoryError, KeyboardInterrupt):
+        v = self.value_matrix(X)
+        try:   # the compiled calls only (the impact model's kernel, the run): a plugin raising there is named
+            res, post = self.impact(v)
+        except (InputError, MemoryError):
             raise
         except Exception as e:
             raise self.plugin_fault(e) from e
-
-    def _simulate(self, X: np.ndarray, sample_times: np.ndarray | None = None, *, dt: float | None = None) -> BatchResult:
-        v = self.value_matrix(X)
-        res, post = self.impact(v)
         n = post.shape[0]
         inp = v[:, self._cols["inputs"]]                                       # (N, V, 4)
         nv = self.n_vehicles
         m = nv * n
         veh, fz, tire_p = self.vehicle_constants(v)
-        final, t_rest, samples = run_batch(self.tire, post.reshape(m, 6), veh, inp.reshape(m, 4), fz,
-                                           tire_p, self.case.dt if dt is None else dt, self.case.t_max,
-                                           sample_times, self.case.gravity, [e for e, _ in self.effects],
-                                           self.effect_params(v), self.effect_on if self.effects else None)
+        packed = self.effect_params(v)   # (the effects' pack: Python, its own exit-2 checks)
+        try:
+            final, t_rest, samples = run_batch(self.tire, post.reshape(m, 6), veh, inp.reshape(m, 4), fz,
+                                               tire_p, self.case.dt if dt is None else dt, self.case.t_max,
+                                               sample_times, self.case.gravity, [e for e, _ in self.effects],
+                                               packed, self.effect_on if self.effects else None)
+        except (InputError, MemoryError):
+            raise
+        except Exception as e:   # (run_batch's own code raises nothing)
+            raise self.plugin_fault(e) from e
         final = final.reshape(n, nv, 6)
         t_rest = t_rest.reshape(n, nv)
         return BatchResult(rest=final[..., :3].copy(), t_rest=t_rest, at_rest=~np.isnan(t_rest), post_impact=post,

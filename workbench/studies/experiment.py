@@ -214,7 +214,7 @@ def load_experiment(path: str | Path) -> Experiment:
             if name not in known:
                 problems.append(Problem(file, key, f"unknown {registry.SINGULAR[kind]} {name!r}"
                                         + registry.suggest(name, known)))
-    d["estimator_options"] = dotted_options(d["estimator_options"], d["estimators"] or [])
+    d["estimator_options"] = dotted_options(d["estimator_options"], d["estimators"] or [], file)
     for name, opts in d["estimator_options"].items():
         if name not in (d["estimators"] or []):
             problems.append(Problem(file, f"estimator_options.{name}", "options for an estimator the experiment "

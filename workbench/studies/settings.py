@@ -22,7 +22,7 @@ import json
 from pathlib import Path
 
 from workbench import __version__, io
-from workbench.errors import InputError, warn
+from workbench.errors import InputError, Problem, warn
 
 SETTINGS = "settings.json"
 
@@ -178,17 +178,23 @@ def effects_study_canonical(settings: dict) -> dict:
 EFFECTS_STUDY_GROWTH = (("sizes",), ("sizes", "*"))
 
 
-def dotted_options(options: dict, run: list[str]) -> dict:
+def dotted_options(options: dict, run: list[str], file: str = "") -> dict:
     """``[estimator_options.scipy.nelder_mead]``, the natural TOML for an estimator with a dot in its
     name (17 of the 20 registered), is a table ``scipy`` holding ``nelder_mead``: read here as the
-    options of ``scipy.nelder_mead`` where every entry is a table naming an estimator the experiment
-    runs (it was "options for an estimator the experiment does not run"; the quoted form
-    ``[estimator_options."scipy.nelder_mead"]`` is the same). Anything else is left for the checks."""
-    out = {}
+    options of ``scipy.nelder_mead`` (it was "options for an estimator the experiment does not run";
+    the quoted form ``[estimator_options."scipy.nelder_mead"]`` is the same). A table of tables is
+    never one estimator's options (they are numbers), so it is read so whatever its names (a typo is
+    then named in full by the checks, with a suggestion); one estimator given in both forms is exit 2
+    (which would win was the order of the file's lines)."""
+    out, twice = {}, []
     for name, v in options.items():
-        if (name not in run and isinstance(v, dict) and v and all(isinstance(x, dict) for x in v.values())
-                and all(f"{name}.{k}" in run for k in v)):
-            out.update({f"{name}.{k}": x for k, x in v.items()})
+        if name not in run and isinstance(v, dict) and v and all(isinstance(x, dict) for x in v.values()):
+            flat = {f"{name}.{k}": x for k, x in v.items()}
         else:
-            out[name] = v
+            flat = {name: v}
+        twice += [n for n in flat if n in out]
+        out.update(flat)
+    if twice:
+        raise InputError([Problem(file, f"estimator_options.{n}", "given twice, as [estimator_options.A.B] and as "
+                                  '[estimator_options."A.B"]: give the options once') for n in twice])
     return out
