@@ -584,6 +584,16 @@ class _Rogue:
         raise AssertionError("unreachable for these cases")
 
 
+def _install_rogue(monkeypatch, how: str):
+    """Register _Rogue(how) as the estimator 'rogue' (for the tests below); returns the real registry.load."""
+    original_load, original_names = registry.load, registry.names
+    monkeypatch.setattr(registry, "load", lambda kind, name: _Rogue(how) if name == "rogue"
+                        else original_load(kind, name))
+    monkeypatch.setattr(registry, "names", lambda kind: original_names(kind) + (["rogue"] if kind == "estimators"
+                                                                                 else []))
+    return original_load
+
+
 @pytest.mark.parametrize("how, message", [
     ("direct", "went past its budget of 40 evaluations and did not stop"),
     ("swallow", "asked for evaluations 101 times after its budget of 40 was used up"),
@@ -677,11 +687,7 @@ def test_a_faulty_estimator_in_run_ends_its_own_runs_not_the_experiment(monkeypa
     from workbench.cli import main
 
     case = Path(__file__).resolve().parents[1] / "experiments" / "cases" / "front-to-rear.toml"
-    original_load, original_names = registry.load, registry.names
-    monkeypatch.setattr(registry, "load", lambda kind, name: _Rogue("wrong nfev") if name == "rogue"
-                        else original_load(kind, name))
-    monkeypatch.setattr(registry, "names", lambda kind: original_names(kind) + (["rogue"] if kind == "estimators"
-                                                                                 else []))
+    original_load = _install_rogue(monkeypatch, "wrong nfev")
     exp = tmp_path / "exp.toml"
     exp.write_text(f'format = 1\nname = "rogue"\ncases = ["{case}"]\ntruth_tire_models = ["gim"]\n'
                    'tire_models = ["gim"]\nestimators = ["rogue", "box_complex"]\nseeds = [0, 1]\nbudgets = [60]\n')
@@ -734,11 +740,7 @@ def test_an_estimator_that_raises_is_a_named_fault_of_its_run_alone(monkeypatch,
     with pytest.raises(Bad):
         minimize_checked("box_complex", registry.load("estimators", "box_complex"), q, max_evals=20, seed=0)
     case = Path(__file__).resolve().parents[1] / "experiments" / "cases" / "front-to-rear.toml"
-    original_load, original_names = registry.load, registry.names
-    monkeypatch.setattr(registry, "load", lambda kind, name: _Rogue("raises") if name == "rogue"
-                        else original_load(kind, name))
-    monkeypatch.setattr(registry, "names", lambda kind: original_names(kind) + (["rogue"] if kind == "estimators"
-                                                                                 else []))
+    original_load = _install_rogue(monkeypatch, "raises")
     assert main(["estimate", str(case), "--estimator", "rogue", "--max-evals", "20", "--out", str(tmp_path / "e")]) == 1
     assert "estimator 'rogue' raised ZeroDivisionError: division by zero" in capsys.readouterr().err
     exp = tmp_path / "exp.toml"

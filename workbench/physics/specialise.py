@@ -118,29 +118,20 @@ def compiled_dependencies(py, frozen: dict[str, str] | None = None) -> list[tupl
             c = codes.pop()
             names.update(c.co_names)
             codes += [k for k in c.co_consts if isinstance(k, types.CodeType)]
-        g = getattr(f, "__globals__", {})
-        modules, walked = [], set()
-        for n in names:
-            v = g.get(n)
-            if getattr(v, "py_func", None) is not None:
-                todo.append(v.py_func)
-            elif isinstance(v, types.ModuleType):
-                modules.append(v)
-            elif frozen is not None and isinstance(v, _FROZEN):
-                frozen[f"{f.__module__}.{n}"] = _value_digest(v)
-        while modules:   # attributes named in the code, through modules (pkg.helpers.sat, np.pi)
-            m = modules.pop()
-            if id(m) in walked:
-                continue
-            walked.add(id(m))
-            for a in names:
-                x = getattr(m, a, None)
-                if getattr(x, "py_func", None) is not None:
-                    todo.append(x.py_func)
-                elif isinstance(x, types.ModuleType):
-                    modules.append(x)
-                elif frozen is not None and isinstance(x, _FROZEN):
-                    frozen[f"{m.__name__}.{a}"] = _value_digest(x)
+        # the names as the function's globals, then as attributes of every module reached through them
+        # (pkg.helpers.sat, np.pi): a dispatcher is followed, a module walked, a constant digested
+        scopes, walked = [(f.__module__, getattr(f, "__globals__", {}).get)], set()
+        while scopes:
+            where, lookup = scopes.pop()
+            for n in names:
+                v = lookup(n)
+                if getattr(v, "py_func", None) is not None:
+                    todo.append(v.py_func)
+                elif isinstance(v, types.ModuleType) and id(v) not in walked:
+                    walked.add(id(v))
+                    scopes.append((v.__name__, lambda a, m=v: getattr(m, a, None)))
+                elif frozen is not None and isinstance(v, _FROZEN):
+                    frozen[f"{where}.{n}"] = _value_digest(v)
     return files
 
 
