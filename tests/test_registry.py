@@ -322,3 +322,7 @@ def test_a_tyre_force_that_raises_or_is_not_finite_mid_run_is_named(fake_group, 
     err = capsys.readouterr().err
     assert "diverged" in err and "or a plugin compiled into the run gives a force that is not finite" in err, err
     assert "(tyre model 'nantyre', impact model 'ishikawa')" in err, err
+    # `estimate` (the answer's run diverged): said as a divergence with the plugin as a cause, not only
+    # as a car that "never comes to rest ... check friction and slip ratios"
+    assert main(["estimate", str(case), "--tire", "nantyre", "--max-evals", "100", "--out", str(tmp_path / "c")]) == 0
+    assert "its run diverged (non-finite positions)" in capsys.readouterr().err

@@ -54,7 +54,13 @@ def outcome_warnings(case, result, k: int = 0) -> list[str]:
     """A car still moving at t_max; an impact that creates kinetic energy (none in a one-vehicle case)."""
     out = []
     for i, v in enumerate(case.vehicles):
-        if not result.at_rest[k, i]:
+        if not np.all(np.isfinite(result.rest[k, i])):
+            # (session 32's plugin probe: a tyre force NaN at some states made `estimate` say only "never
+            # comes to rest ... check friction and slip ratios"): the run itself failed
+            out.append(f"{v.id}: its run diverged (non-finite positions): the values are outside what the model "
+                       "can integrate, or a plugin compiled into the run (its tyre model, an effect) gives a "
+                       "force that is not finite at some state of it")
+        elif not result.at_rest[k, i]:
             out.append(f"{v.id}: never comes to rest before t_max = {case.t_max:g} s; its 'rest' position is "
                        "where it is at t_max (check friction and slip ratios, or raise simulation.t_max)")
     if result.impact is None:
