@@ -239,3 +239,34 @@ def test_coverage_says_whether_the_rate_is_consistent_with_the_nominal_level():
     assert s["rate_interval_95"][1] < 0.95 and (s["meets_target"], s["consistent_with_nominal"]) == (False, False)
     s = summarise(rows(57, 60))["95"]
     assert (s["meets_target"], s["consistent_with_nominal"]) == (True, True)
+
+
+def test_coverage_and_the_posterior_count_speeds_given_in_mph(tmp_path, capsys):
+    """Session 32's probe: docs/case-format.md accepts speeds in mph wherever km/h are, but `coverage`
+    counted only '<id>.speed_kmh' parameters: car A's speed in mph was left out of the rates without a
+    word (with both in mph, exit 2 "estimates no impact speed"), and `posterior` showed no truth for a
+    [truth] in mph. The case's A speed is written in mph here (bounds 25-37.5 mph, 40.2-60.4 km/h):
+    both cars are counted, A's truth_kmh is the drawn mph value x 1.609344 (1 mph = 1.609344 km/h
+    exactly, by definition), and the posterior gives A's truth in km/h."""
+    src = (ROOT / "experiments" / "cases" / "coverage-front-to-rear.toml").read_text()
+    assert src.count("speed_kmh = 50.0") == 1 and '"A.speed_kmh" = [40.0, 60.0]' in src
+    import shutil
+
+    shutil.copy(ROOT / "experiments" / "cases" / "front-to-rear-tracked.trajectory.csv", tmp_path)
+    case = tmp_path / "mph.toml"
+    case.write_text(src.replace("speed_kmh = 50.0", "speed_mph = 31.0").replace(
+        '"A.speed_kmh" = [40.0, 60.0]', '"A.speed_mph" = [25.0, 37.5]'))
+    study = _study(tmp_path, cases=1, walkers=18, steps=60, burn=20, starts=1)
+    study.write_text(study.read_text().replace(str(ROOT / "experiments" / "cases" / "coverage-front-to-rear.toml"),
+                                               str(case)))
+    out = tmp_path / "cov"
+    assert main(["coverage", str(study), "--out", str(out), "--quiet"]) == 0
+    rows = pd.read_csv(out / "coverage.csv")
+    assert sorted(rows.vehicle) == ["A", "B"]
+    a = rows[rows.vehicle == "A"].iloc[0]
+    assert a["truth_kmh"] == pytest.approx(a["truth.A.speed_mph"] * 1.609344, rel=1e-12)
+    from workbench.cases.case import _in_unit   # what Case.truth_value (the posterior's truth) reads
+
+    assert _in_unit({"A.speed_mph": 31.0}, "A.speed_kmh") == pytest.approx(31.0 * 1.609344, rel=1e-12)
+    assert _in_unit({"A.speed_kmh": 50.0}, "A.speed_mph") == pytest.approx(50.0 / 1.609344, rel=1e-12)
+    assert _in_unit({"A.speed_kmh": 50.0}, "B.speed_kmh") is None

@@ -324,8 +324,8 @@ class PosteriorResult:
             if (m := case.measured_value(name)) is not None:   # (km/h: a measured speed in mph converted)
                 d["measured"] = m
                 d["measured_in_95"] = bool(d["interval_95"][0] <= m <= d["interval_95"][1])
-            if name in case.truth:
-                d["truth"] = case.truth[name]
+            if (t := case.truth_value(name)) is not None:   # (km/h: a truth in mph converted)
+                d["truth"] = t
             out[key][vid] = d
         return out
 

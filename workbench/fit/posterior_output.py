@@ -57,7 +57,9 @@ def convergence_figure(res: PosteriorResult):
     ax.axvline(n_post / MIN_TAU_MULTIPLE, color="k", ls="--",
                label=f"post-burn chain / {MIN_TAU_MULTIPLE} = {n_post / MIN_TAU_MULTIPLE:.0f} steps")
     ax.set_yticks(y, names)
-    ax.invert_yaxis()
+    # two empty rows below the last bar, where the legend goes (it covered the last parameter's bar,
+    # the one read against the line: session 32's probe); the axis inverted, parameters top down
+    ax.set_ylim(len(names) + 1.5, -0.6)
     ax.set(xlabel="tau, steps", title="Autocorrelation time per parameter (converged: every bar left of the line)")
     ax.legend(loc="lower right", fontsize=8)
     ax = axes[1, 0]
@@ -71,7 +73,7 @@ def convergence_figure(res: PosteriorResult):
     ax.barh(y, np.nan_to_num(res.rhat - 1.0, nan=0.0), color="tab:purple", label="split R-hat - 1")
     ax.axvline(RHAT_LIMIT - 1.0, color="k", ls="--", label=f"R-hat = {RHAT_LIMIT}")
     ax.set_yticks(y, names)
-    ax.invert_yaxis()
+    ax.set_ylim(len(names) + 1.5, -0.6)   # (as above: the legend below the last bar)
     ax.set(xlabel="split R-hat - 1 (two walker halves x two chain halves)", title="Split R-hat per parameter")
     ax.legend(loc="lower right", fontsize=8)
     fig.suptitle(f"{res.problem.case.name}: MCMC convergence ({res.chain.shape[1]} walkers, "

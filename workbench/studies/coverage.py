@@ -132,8 +132,9 @@ def load_study(path: str | Path) -> tuple[Study, object]:
     if case is not None:
         if not case.parameters:
             problems.append(Problem(file, "case", "the case has no [parameters] to draw"))
-        if not any(f"{v.id}.speed_kmh" in case.parameters for v in case.vehicles):
-            problems.append(Problem(file, "case", "the case estimates no impact speed ('<id>.speed_kmh')"))
+        if not any(speed_parameter(case, v.id) for v in case.vehicles):
+            problems.append(Problem(file, "case", "the case estimates no impact speed ('<id>.speed_kmh' or "
+                                    "'<id>.speed_mph')"))
         if case.observations is None or case.observations.delta_v:
             problems.append(Problem(file, "case", "the case needs observations (rest positions or a trajectory), "
                                     "without delta-v (not remade from a drawn speed)"))
@@ -216,15 +217,14 @@ def one_case(study: Study, case, k: int, rng) -> tuple[list[dict], dict]:
     d = res.as_dict()
     rows = []
     for v in case.vehicles:
-        name = f"{v.id}.speed_kmh"
-        if name not in case.parameters:
+        if (sp := speed_parameter(case, v.id)) is None:
             continue
         s = d["speeds_kmh"][v.id]
-        row = {"case": k, "vehicle": v.id, "truth_kmh": truth[name], "median_kmh": s["median"],
+        row = {"case": k, "vehicle": v.id, "truth_kmh": truth[sp[0]] * sp[1], "median_kmh": s["median"],
                "low_68": s["interval_68"][0], "high_68": s["interval_68"][1],
                "low_95": s["interval_95"][0], "high_95": s["interval_95"][1]}
         for level in LEVELS:
-            row[f"in_{level}"] = bool(row[f"low_{level}"] <= truth[name] <= row[f"high_{level}"])
+            row[f"in_{level}"] = bool(row[f"low_{level}"] <= row["truth_kmh"] <= row[f"high_{level}"])
         row.update({"chi2_best": fit.chi2, "n_residuals": problem.n_residuals,
                     "tau_max_steps": d["convergence"]["tau_max_steps"],
                     "chain_over_tau": d["convergence"]["chain_over_tau"], "converged": d["convergence"]["converged"],
@@ -320,6 +320,17 @@ def _finished_cases(path: Path) -> dict[int, list[dict]]:
     return out
 
 
+def speed_parameter(case, vid: str) -> tuple[str, float] | None:
+    """(name, factor to km/h) of vehicle ``vid``'s estimated impact speed, in km/h or mph (a speed in
+    mph was left out of the count without a word: session 32's probe), or None."""
+    from workbench.cases.addressing import KMH, MPH
+
+    for unit, f in (("kmh", 1.0), ("mph", MPH / KMH)):
+        if f"{vid}.speed_{unit}" in case.parameters:
+            return f"{vid}.speed_{unit}", f
+    return None
+
+
 def run_coverage(path: str | Path, out: str | Path | None = None, *, n_cases: int | None = None,
                  seed: int | None = None, force: bool = False, progress=None, resume: bool = False
                  ) -> tuple[Path, dict]:
@@ -370,7 +381,8 @@ def _run(study: Study, case, outs, force: bool, progress, resume: bool) -> tuple
         if k in done:   # the draws of a finished case replayed (the later cases' draws follow them), not run
             truth, noise_seed = draw_truth(case, rng), int(rng.integers(2 ** 31))
             r = done[k]
-            if any(x["noise_seed"] != noise_seed or x["truth_kmh"] != truth[f"{x['vehicle']}.speed_kmh"] for x in r):
+            if any(x["noise_seed"] != noise_seed or x["truth_kmh"] != truth[speed_parameter(case, x["vehicle"])[0]]
+                   * speed_parameter(case, x["vehicle"])[1] for x in r):
                 raise InputError(f"{kept}: case {k} was not drawn with these settings; move the file away (or "
                                  "--force to start over)", key="--out")
         else:
