@@ -496,6 +496,16 @@ def test_effects_study_tables_come_from_runs_csv_alone(tmp_path):
     assert set(conf["true"]) == {"(clean)", "road_grade"}
     for png in ("detection_rate.png", "clean_max_delta_bic.png", "confusion.png", "rms_before_after.png"):
         assert (tmp_path / "plots" / png).exists()
+    # session 32's probe: one size label at two scenarios, or at two yaw noises, pooled into one row (an
+    # oblique grade found, an along-street one not identifiable, read as a rate of 0.5). Each is its own row
+    missed = dict(rows[1], scenario="t", verdict="none", selected="", n_selected=0, detected=False, correct=False)
+    yaw = dict(rows[0], noise_yaw_deg=2.0)
+    pd.DataFrame(rows + [missed, yaw]).to_csv(runs, index=False)
+    write_tables(runs, tmp_path, force=True)
+    det = pd.read_csv(tmp_path / "tables" / "detection.csv")
+    assert sorted(zip(det.scenario, det.detection_rate)) == [("s", 1.0), ("t", 0.0)]
+    fp = pd.read_csv(tmp_path / "tables" / "false_positives.csv")
+    assert sorted(fp.noise_yaw_deg) == [0.5, 2.0] and (fp.runs == 1).all()
 
 
 def test_the_clean_delta_bic_curve_counts_runs_with_nothing_refitted_as_the_table_does(tmp_path):

@@ -18,6 +18,8 @@ def _bool(s):
 
 #: the files write_tables makes (patterns of an io.output_set)
 TABLE_FILES = ["tables/*.csv", "plots/*.png"]
+#: what a row of the detection table (and a bar of its figure) is of
+EFFECT_ROW = ["effect", "size", "scenario", "noise_xy", "noise_yaw_deg"]
 
 
 def write_tables(runs_csv: Path, out_dir: Path, force: bool = False) -> None:
@@ -44,7 +46,8 @@ def _write_tables(runs_csv: Path, outs) -> None:
 
     # false positives (clean data)
     if not clean.empty:
-        g = clean.groupby(["role", "scenario", "noise_xy"], dropna=False)
+        # (by yaw noise too: two yaw noises of one xy noise were one row, session 32's probe)
+        g = clean.groupby(["role", "scenario", "noise_xy", "noise_yaw_deg"], dropna=False)
         fp = g.apply(lambda x: pd.Series({
             "runs": len(x),
             "false_positive_rate": float((x.n_selected > 0).mean()),
@@ -73,8 +76,11 @@ def _write_tables(runs_csv: Path, outs) -> None:
         eff["correct_b"] = _bool(eff["correct"])
         eff["wrong_b"] = _bool(eff["wrong_effect"])
         rows = []
-        for (e, size, nxy), x in eff.groupby(["effect", "size", "noise_xy"], dropna=False):
-            r = {"effect": e, "size": size, "params": x.params.iloc[0], "noise_xy": nxy, "runs": len(x),
+        # one row per effect, size, scenario and noise (a label is unique per effect and scenario only: an
+        # oblique grade found and an along-street one not identifiable were one row, session 32's probe)
+        for (e, size, scen, nxy, nyaw), x in eff.groupby(EFFECT_ROW, dropna=False):
+            r = {"effect": e, "size": size, "scenario": scen, "params": x.params.iloc[0], "noise_xy": nxy,
+                 "noise_yaw_deg": nyaw, "runs": len(x),
                  "detection_rate": float(x.detected_b.mean()), "correct_only_rate": float(x.correct_b.mean()),
                  "wrong_effect_rate": float(x.wrong_b.mean()),
                  "explained_rate": float((x.verdict == "explained").mean()),
@@ -113,8 +119,10 @@ def _plots(df, eff, clean, conf, outs) -> None:
 
     if not eff.empty:
         labels, rates, colours, counts = [], [], [], []
-        for (e, size, nxy), x in eff.groupby(["effect", "size", "noise_xy"]):
-            labels.append(f"{e} {size} @{nxy:g} m")
+        scenarios, yaws = eff.scenario.nunique() > 1, eff.noise_yaw_deg.nunique() > 1
+        for (e, size, scen, nxy, nyaw), x in eff.groupby(EFFECT_ROW):
+            labels.append(f"{e} {size}" + (f" ({Path(str(scen)).stem})" if scenarios else "") + f" @{nxy:g} m"
+                          + (f", {nyaw:g} deg" if yaws else ""))
             rates.append(x.correct_b.mean())
             counts.append((int(x.correct_b.sum()), len(x)))
             colours.append("tab:blue" if nxy == eff.noise_xy.min() else "tab:orange")
