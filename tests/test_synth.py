@@ -130,6 +130,9 @@ def test_parse_effect_option():
     (["--rate", "0.01"], ["--rate", "make no sample in the"]),   # session 26: exit 1, a case with no rows
     # session 26: clean data listed as holding the effect (a steering change long after both cars stop)
     (["--effect", "steering_change:time_s=19.9,steer_deg=30"], ["--effect", "changes nothing in these data"]),
+    # session 32's probe: the same beside an effect that does change the data was listed as in them
+    (["--effect", "road_grade:grade_percent=4", "--effect", "steering_change:time_s=19.9,steer_deg=30"],
+     ["--effect", "steering_change: the effect changes nothing in these data"]),
     (["--effect", "locked_wheel:wheel=2.5"], ["--effect", "must be a whole number from 1 to 4"]),
     # session 30's probe: a grade on car A alone, B level beside it, exit 0 (the loader refuses it)
     (["--effect", "road_grade:grade_percent=4,vehicle=A"], ["--effect", "'road_grade' is a property of the road"]),

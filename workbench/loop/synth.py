@@ -229,14 +229,17 @@ def zone_across_a(case: Case, friction: float = 0.45) -> tuple[dict[str, float],
     return {"x": float(p[0]), "y": float(p[1]), "normal_deg": float(deg), "friction": friction}, a_reach
 
 
-def changes_nothing(case: Case, effects: list[EffectSpec], tire: str, dt: float | None) -> bool:
-    """Whether ``effects`` added to ``case`` leave every rest position and rest time as without them
-    (within 1e-9: a run with an effect takes the scalar path, one without the lanes, 1e-12 apart)."""
-    with_effects, _ = declare_effects(case, effects)
+def changes_nothing(case: Case, effects: list[EffectSpec], tire: str, dt: float | None,
+                    beside: list[EffectSpec] = ()) -> bool:
+    """Whether ``effects`` added to ``case`` (with the effects ``beside`` in both runs) leave every rest
+    position and rest time as without them (within 1e-9: a run with an effect takes the scalar path, one
+    without the lanes, 1e-12 apart)."""
+    with_effects, _ = declare_effects(case, list(beside) + list(effects))
+    without = declare_effects(case, list(beside))[0] if beside else case
     values = base_values(case)
     names = list(values)
     x = np.array([[values[n] for n in names]])
-    a, b = (CaseModel(c, tire, names).simulate(x, dt=dt) for c in (with_effects, case))
+    a, b = (CaseModel(c, tire, names).simulate(x, dt=dt) for c in (with_effects, without))
     same_time = np.allclose(np.nan_to_num(a.t_rest, nan=-1.0), np.nan_to_num(b.t_rest, nan=-1.0), rtol=0, atol=1e-9)
     return bool(same_time and np.allclose(a.rest, b.rest, rtol=0, atol=1e-9))
 
@@ -466,9 +469,11 @@ def synth(case_path: str, effects: list[str], noise: str, rate: float, seed: int
              f"{1.0 / step:g} Hz): the samples between steps are linear interpolations of it, each with "
              "independent noise, which no tracker gives that fast; intervals from such data come out narrower "
              "than real data would give")
-    if specs and changes_nothing(case, specs, tire, dt):
-        # (a steering change at 15 s, after the car had stopped at 3.9 s, was listed as in the data)
-        raise InputError(f"{', '.join(e.name for e in specs)}: the effect changes nothing in these data (every rest "
+    # each effect against the data with the others (a steering change at 15 s, after the car had stopped
+    # at 3.9 s, was listed as in the data; given beside a grade it still was: session 32's probe)
+    idle = [e for k, e in enumerate(specs) if changes_nothing(case, [e], tire, dt, specs[:k] + specs[k + 1:])]
+    if idle:
+        raise InputError(f"{', '.join(e.name for e in idle)}: the effect changes nothing in these data (every rest "
                          "position and time as without it, within 1 nm: it acts after the vehicles stop, or where "
                          "they do not go); the data would be clean data listed as holding it", key="--effect")
     name = SLUG_RE.sub("-", stem).strip("-") or "synthetic"
