@@ -74,6 +74,11 @@ EFFECTS_PROBES = [
      "clean.first_seed: the clean runs of intersection-spin.toml share seeds 5010-5011 with its calibration runs"),
     ("rate_hz = 10.0", "rate_hz = 1e9", "study.toml: rate_hz: 1e+09 samples per second over"),
     ('estimator = "box_complex"', 'estimator = "nlopt.nosuch"', "study.toml: estimator: unknown estimator 'nlopt.nosuch'"),
+    # session 32's probe: no name wrote into results/ itself; clean runs on no scenario were none, exit 0
+    ('name = "undeclared-effects"', "", "study.toml: name: missing"),
+    ('scenarios = ["cases/diagnosis/intersection-spin.toml", "cases/diagnosis/intersection-rollaway.toml",\n'
+     '             "cases/diagnosis/rear-end-straight.toml"]\nfirst_seed = 1000',
+     "scenarios = []\nfirst_seed = 1000", "clean.scenarios: count = 20 runs on no scenario"),
 ]
 
 
@@ -117,6 +122,13 @@ MISMATCH_PROBES = [
     # session 27: data of the fit's own settings counted as mismatched (exit 0)
     ('tire_model = "sakai"', 'tire_model = "gim"', "mismatch[0]: 'sakai tyres' changes nothing the fit does not share"),
     ("stiffness_scale = 0.7", "stiffness_scale = 1.0", "mismatch[2]: 'stiffness x0.7' changes nothing"),
+    # session 32's probe: a name leaving results/ ran, a typo in [smoke_settings] ran at the full budget,
+    # wrong types of smoke_settings or stand_ins were exit 1 (or an error per letter)
+    ('name = "undeclared-effects-mismatch"', 'name = "../../escaped"', "study.toml: name: '../../escaped': must be a slug"),
+    ('name = "undeclared-effects-mismatch"', 'name = 5', "study.toml: name: 5: must be a string"),
+    ("[smoke_settings]\nmax_evals = 500", "[smoke_settings]\nmax_eval = 500",
+     "smoke_settings.max_eval: unknown key; did you mean 'max_evals'?"),
+    ('stand_ins = ["curb_strike"]', 'stand_ins = "curb_strike"', "foreign[0].stand_ins: must be a list of effect names"),
 ]
 
 
@@ -124,6 +136,16 @@ MISMATCH_PROBES = [
 def test_a_mismatch_study_file_that_cannot_run_exits_2(old, new, needle, tmp_path, capsys):
     study = _study(tmp_path, "undeclared-effects-mismatch.toml", old, new)
     _refused(tmp_path, capsys, ["mismatch-study", str(study), "--smoke"], needle)
+
+
+def test_a_mismatch_studys_smoke_settings_of_another_type_exits_2(tmp_path, capsys):
+    """Session 32's probe: `smoke_settings = 5` was exit 1 (AttributeError). (A top-level key: written
+    before the file's first table, so the [smoke_settings] table is taken out.)"""
+    study = _study(tmp_path, "undeclared-effects-mismatch.toml", "[smoke_settings]\nmax_evals = 500", "")
+    text = study.read_text().replace('name = "undeclared-effects-mismatch"',
+                                     'name = "undeclared-effects-mismatch"\nsmoke_settings = 5', 1)
+    study.write_text(text)
+    _refused(tmp_path, capsys, ["mismatch-study", str(study), "--smoke"], "smoke_settings: must be a table")
 
 
 def test_the_shipped_study_files_pass_the_checks():

@@ -75,7 +75,7 @@ def load_study(path: str | Path) -> dict:
         if k not in known:
             problems.append(Problem(file, k, "unknown key" + near(k, sorted(known))))
     study = {
-        "path": path, "name": need(data, "name", str, "", ""),
+        "path": path, "name": need(data, "name", str, ""),   # required: it names results/<name> (none wrote into results/)
         "title": need(data, "title", str, "", str(data.get("name", ""))),   # (a number was taken as a title)
         "tire_model": need(data, "tire_model", str, "", "gim"), "estimator": need(data, "estimator", str, "",
                                                                                 "box_complex"),
@@ -159,6 +159,9 @@ def load_study(path: str | Path) -> dict:
             problems.append(Problem(file, f"{role}.scenarios", "a scenario is listed twice"))
         study[role] = {"scenarios": [p for p in paths if p], "first_seed": whole(d, "first_seed", f"{role}.", 0),
                        "count": whole(d, "count", f"{role}.", 0)}
+        if study[role]["count"] and not scen:   # runs asked for on no scenario: none made, without a word
+            problems.append(Problem(file, f"{role}.scenarios", f"count = {study[role]['count']} runs on no scenario: "
+                                    "give the scenarios (case paths), or count = 0"))
     effects = []
     entries = data.get("effects", [])
     if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):

@@ -80,8 +80,19 @@ def _problems(cfg: dict, file: str) -> list:
     for key, kind in (("fit_tire_model", "tire_models"), ("estimator", "estimators")):
         if key in cfg and cfg[key] not in registry.names(kind):
             bad(key, f"unknown {registry.SINGULAR[kind]} {cfg[key]!r}" + registry.suggest(str(cfg[key]), registry.names(kind)))
-    for key, v in (("max_evals", cfg.get("max_evals", 1)), ("smoke_settings.max_evals",
-                                                           (cfg.get("smoke_settings") or {}).get("max_evals", 1))):
+    from workbench.io import slug_problem   # the name makes results/<name>: "../x" or "" left results/
+
+    if not isinstance(cfg.get("name", "mismatch"), str) or slug_problem(cfg.get("name", "mismatch")):
+        bad("name", f"{cfg.get('name')!r}: " + (slug_problem(cfg["name"]) if isinstance(cfg.get("name"), str)
+                                                else "must be a string"))
+    smoke_cfg = cfg.get("smoke_settings", {})
+    if not isinstance(smoke_cfg, dict):   # (an int was exit 1; a misspelt key ran at the full budget)
+        bad("smoke_settings", f"must be a table (max_evals = N), not {smoke_cfg!r}")
+        smoke_cfg = {}
+    for k in smoke_cfg:
+        if k != "max_evals":
+            bad(f"smoke_settings.{k}", "unknown key" + near(k, ["max_evals"]))
+    for key, v in (("max_evals", cfg.get("max_evals", 1)), ("smoke_settings.max_evals", smoke_cfg.get("max_evals", 1))):
         if not whole(v, 1):
             bad(key, f"must be a positive whole number, not {v!r}")
     if not number(cfg.get("rate_hz", 10.0)):
@@ -191,7 +202,11 @@ def _problems(cfg: dict, file: str) -> list:
                     check_effect_params(name, params, key=f"{where}.params")
             except InputError as exc:
                 out += [Problem(file, q.key, q.message) for q in exc.problems]
-            for k, st in enumerate(e.get("stand_ins", [])):
+            stand = e.get("stand_ins", [])
+            if not (isinstance(stand, list) and all(isinstance(x, str) for x in stand)):   # (5: exit 1; a string:
+                bad(f"{where}.stand_ins", f"must be a list of effect names, not {stand!r}")   # one error a letter)
+                stand = []
+            for k, st in enumerate(stand):
                 if st not in registry.names("effects"):
                     bad(f"{where}.stand_ins[{k}]", f"unknown effect {st!r}")
     if out:
