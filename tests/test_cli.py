@@ -212,3 +212,13 @@ def test_estimate_bad_options_exit_2(tmp_path):
         r = run_cli("estimate", case, "--out", tmp_path / "o", *extra)
         assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, r.stderr
         assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("argv", [["tire-curves", "--tire", "gim", "--tire", "nosuch"], ["precompile", "--tire", "nosuch"]])
+def test_a_repeatable_tire_option_names_itself(argv, tmp_path, capsys):
+    """Session 32's probe: `tire-curves --tire nosuch` and `precompile --tire nosuch` said "unknown tire
+    model 'nosuch'" without the option (synth named it): each value of a repeatable --tire is checked
+    as the single one is."""
+    assert main(argv + (["--out", str(tmp_path / "c.png")] if argv[0] == "tire-curves" else [])) == 2
+    assert "--tire: unknown tire model 'nosuch'" in capsys.readouterr().err
+    assert not (tmp_path / "c.png").exists()

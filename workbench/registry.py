@@ -264,7 +264,7 @@ def check_command_options(args) -> None:
     ``--data-root`` that is no folder: InputError naming the option. Why: the plugin loader's message
     named the model but not where it came from (``speed --estimator nosuch``; ``posterior --tire
     gim,sakai`` did not say it takes one model), and a mistyped ``--data-root`` was taken without a
-    word (session 31's probe). A repeatable ``--tire`` (a list) is the command's own to check."""
+    word (session 31's probe). Each of a repeatable ``--tire`` (a list) is checked too."""
     from pathlib import Path
 
     root = getattr(args, "data_root", None)
@@ -272,6 +272,11 @@ def check_command_options(args) -> None:
         raise InputError(f"{root}: no such folder (the folder a case's data files may lie in)", key="--data-root")
     for option, kind in (("estimator", "estimators"), ("impact_model", "impact_models"), ("tire", "tire_models")):
         value = getattr(args, option, None)
+        if isinstance(value, list) and option == "tire":   # a repeatable --tire (tire-curves, precompile):
+            for v in value:                                # each named as the option's (session 32's probe)
+                if isinstance(v, str) and v not in names(kind):
+                    raise InputError(f"unknown {SINGULAR[kind]} {v!r}" + suggest(v, names(kind)), key="--tire")
+            continue
         if not isinstance(value, str) or (option == "tire" and args.command in LIST_TIRE_COMMANDS):
             continue
         known = names(kind)
