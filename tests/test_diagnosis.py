@@ -501,7 +501,10 @@ def test_effects_study_tables_come_from_runs_csv_alone(tmp_path):
     missed = dict(rows[1], scenario="t", verdict="none", selected="", n_selected=0, detected=False, correct=False)
     yaw = dict(rows[0], noise_yaw_deg=2.0)
     pd.DataFrame(rows + [missed, yaw]).to_csv(runs, index=False)
-    write_tables(runs, tmp_path, force=True)
+    (tmp_path / "tables" / "mine.csv").write_text("notes\n")   # a user's file the study never writes: left
+    write_tables(runs, tmp_path, force=True)                    # alone (a glob had refused it, "not replacing")
+    write_tables(runs, tmp_path)
+    assert (tmp_path / "tables" / "mine.csv").read_text() == "notes\n"
     det = pd.read_csv(tmp_path / "tables" / "detection.csv")
     assert sorted(zip(det.scenario, det.detection_rate)) == [("s", 1.0), ("t", 0.0)]
     fp = pd.read_csv(tmp_path / "tables" / "false_positives.csv")

@@ -17,7 +17,11 @@ def _bool(s):
 
 
 #: the files write_tables makes (patterns of an io.output_set)
-TABLE_FILES = ["tables/*.csv", "plots/*.png"]
+#: the files the tables make, by name (globs refused a file of the user's in tables/ that the study
+#: never writes, saying it would be replaced: session 32's probe)
+TABLE_FILES = ["tables/false_positives.csv", "tables/threshold_calibration.csv", "tables/detection.csv",
+               "tables/confusion.csv", "plots/clean_max_delta_bic.png", "plots/detection_rate.png",
+               "plots/rms_before_after.png", "plots/parameter_error.png", "plots/confusion.png"]
 #: what a row of the detection table (and a bar of its figure) is of
 EFFECT_ROW = ["effect", "size", "scenario", "noise_xy", "noise_yaw_deg"]
 
