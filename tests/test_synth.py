@@ -246,3 +246,13 @@ def test_a_positive_clock_offset_drops_the_samples_before_the_cameras_zero(tmp_p
     assert t.min() >= 0.0 and len(t) > 10
     k = (t + 0.3) * 10.0
     assert np.allclose(k, np.round(k), atol=1e-6) and np.round(k).min() >= 3   # t_sim from 0.3 s on
+
+
+def test_an_existing_trajectory_file_is_named_as_a_data_file(tmp_path, capsys):
+    """Session 32's probe: synth refused to replace a user's u.trajectory.csv (right) but called it "a
+    case file". It is named as the data file it is; the file is left as it was."""
+    (tmp_path / "u.trajectory.csv").write_text("mine\n")
+    assert main(["synth", str(SPIN), "--noise", "0.03", "--rate", "10", "--seed", "1",
+                 "--out", str(tmp_path / "u.toml")]) == 2
+    assert "u.trajectory.csv exists and is a data file beside the case" in capsys.readouterr().err
+    assert (tmp_path / "u.trajectory.csv").read_text() == "mine\n" and not (tmp_path / "u.toml").exists()

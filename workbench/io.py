@@ -384,7 +384,8 @@ class OutputSet:
                         and entry.get("sha256") == _sha256(dest))
                 if not ours:
                     why = ("is read-only" if readonly
-                           else "is a case file (never replaced without --force)" if not self.manifest
+                           else ("is a case file" if dest.suffix == ".toml" else "is a data file beside the case")
+                           + " (never replaced without --force)" if not self.manifest
                            else "was not written by workbench here" if entry is None
                            else "has been changed since workbench wrote it")
                     problems.append(Problem(self.key, "", f"{dest} exists and {why}; not replacing it "

@@ -229,18 +229,13 @@ def column_names(columns: dict[str, str], header: list[str]) -> dict[str, str]:
     return names
 
 
-def data_header(path: Path) -> list[str]:
-    """The column names of a time history (its first line; already read and checked in full)."""
-    with open(path, encoding="utf-8-sig", newline="") as fh:
-        return [c.strip() for c in next(csv.reader([fh.readline()]), [])]
-
-
 def read_time_history(path: Path, columns: dict[str, str], units: dict[str, str], vehicle: str | None,
                       vehicle_ids: list[str], impact_time: float = 0.0, sigma_xy: float = SIGMA_XY,
-                      sigma_yaw_deg: float = SIGMA_YAW_DEG) -> dict[str, np.ndarray]:
+                      sigma_yaw_deg: float = SIGMA_YAW_DEG) -> tuple[dict[str, np.ndarray], list[str]]:
     """The CSV's samples per vehicle as arrays (t s from the impact, x m, y m, yaw deg), in time
-    order; every bad cell is a problem naming the file, line and column (at most MAX_ROW_PROBLEMS),
-    and so is a sample the car could not reach from its previous one (:func:`jump_problem`)."""
+    order, and its header's column names; every bad cell is a problem naming the file, line and column
+    (at most MAX_ROW_PROBLEMS), and so is a sample the car could not reach from its previous one
+    (:func:`jump_problem`)."""
     file = str(path)
     factors = unit_factors(units)
     try:
@@ -344,7 +339,7 @@ def read_time_history(path: Path, columns: dict[str, str], units: dict[str, str]
         raise InputError(problems)
     if not samples:
         raise InputError("no samples (a header but no rows)", file=file)
-    return {vid: np.array(rows, dtype=float) for vid, rows in samples.items()}
+    return {vid: np.array(rows, dtype=float) for vid, rows in samples.items()}, header
 
 
 def too_short(s: np.ndarray, window: float = REST_WINDOW_S) -> bool:
@@ -461,8 +456,8 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
     if vehicle is not None and vehicle not in case.vehicle_ids:
         raise InputError(f"no vehicle of the case has id {vehicle!r} (vehicles: {', '.join(case.vehicle_ids)})",
                          key="--vehicle")
-    samples = read_time_history(Path(data), cols, unit, vehicle, case.vehicle_ids, impact_time, sigma_xy,
-                                sigma_yaw_deg)
+    samples, header = read_time_history(Path(data), cols, unit, vehicle, case.vehicle_ids, impact_time, sigma_xy,
+                                        sigma_yaw_deg)
     check_within_t_max(samples, case, data, cols, unit)
     declared = [v.strip() for v in (at_rest_ids or "").split(",") if v.strip()]
     unknown = [v for v in declared if v not in samples]
@@ -483,7 +478,6 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
     if not imp.rows:
         raise InputError("no samples at or after the impact (t >= 0; see --impact-time)", file=str(data))
     imp.dropped_before_impact += sum(before.values())
-    header = data_header(Path(data))   # (its one line again: read_time_history returns the samples only)
     imp.warnings = ([f"{vid}: all {n} of its samples are before the impact (t < 0): not imported; the case's "
                      f"observations of {vid} are kept" for vid, n in before.items()]
                     + radians_warnings(samples, unit, column_names(cols, header)["yaw"])
