@@ -211,12 +211,12 @@ class Case:
         """The ``[measured]`` value of parameter ``name`` in its own unit; a speed given in the other unit
         (km/h or mph) converted (session 30's probe: a measured "A.speed_mph" was ignored by `speed`
         and `posterior`, while `validate`'s table converted it)."""
-        return _in_unit(self.measured, name)
+        return in_unit(self.measured, name)
 
     def truth_value(self, name: str) -> float | None:
         """The ``[truth]`` value of ``name`` in its own unit, as :meth:`measured_value` (a truth of
         "A.speed_mph" was not shown by `posterior` for A.speed_kmh: session 32's probe)."""
-        return _in_unit(self.truth, name)
+        return in_unit(self.truth, name)
 
     @property
     def speed_is(self) -> str:
@@ -241,7 +241,7 @@ def load_case(path: str | Path, data_root: str | Path | None = None) -> Case:
     return load(Path(path), data_root=data_root)
 
 
-def _in_unit(table: dict, name: str) -> float | None:
+def in_unit(table: dict, name: str) -> float | None:
     """``table[name]``, or a speed's twin in the other unit (km/h or mph) converted to ``name``'s."""
     if name in table:
         return float(table[name])

@@ -207,10 +207,11 @@ def check_bounds(case, name: str, bounds: tuple[float, float]) -> str | None:
     return None
 
 
-def inertia_limit_problem(v, mass: float, inertia: float) -> str | None:
-    """No mass lies beyond the body: I_z <= m (length^2 + width^2) (file, --set, bounds; NaN: a refused key)."""
+def inertia_limit_problem(v, mass: float, inertia: float, at: str = "") -> str | None:
+    """No mass lies beyond the body: I_z <= m (length^2 + width^2) (file, --set, bounds; NaN: a refused key).
+    ``at`` qualifies the inertia in the message (", with the lowest mass, which")."""
     i_max = mass * (v.length ** 2 + v.width ** 2)
-    return None if not inertia > i_max else (f"{inertia:g} kg m^2 exceeds the physical limit m (length^2 + width^2) = "
+    return None if not inertia > i_max else (f"{inertia:g} kg m^2{at} exceeds the physical limit m (length^2 + width^2) = "
                                           f"{i_max:.4g} kg m^2 at a mass of {mass:g} kg (no mass can lie beyond the body)")
 
 
@@ -229,10 +230,9 @@ def check_case(case, parameters: dict | None = None) -> list[tuple[str, str]]:
         if msg := inertia_limit_problem(v, v.mass, v.yaw_inertia):
             out.append((f"{where}.yaw_inertia", msg))
         elif (all(isinstance(x, (int, float)) for x in (m_lo, i_hi)) and not QUANTITIES["mass"].hard_problem(m_lo)
-              and (msg := inertia_limit_problem(v, m_lo, i_hi))):   # (a bad mass bound: its own message)
-            # the limit's own message, read as what the bounds allow (its numbers computed once, there)
-            out.append((key, "the bounds allow a yaw inertia of " + msg.replace(" exceeds", " with the lowest mass, which "
-                        "exceeds", 1) + ": an estimator would try values that describe no car"))
+              and (msg := inertia_limit_problem(v, m_lo, i_hi, " with the lowest mass, which"))):
+            out.append((key, f"the bounds allow a yaw inertia of {msg}: an estimator would try values that "
+                             "describe no car"))   # (a bad mass bound has its own message, above)
         speed = QUANTITIES["speed"].hard_problem(v.impact_state.speed, KMH, "km/h")
         if speed and math.isfinite(v.impact_state.speed):
             out.append((f"{where}.{case.state_table}.speed_kmh", speed))

@@ -56,9 +56,14 @@ def fit_adequacy_warnings(chi2: float, n_residuals: int, n_parameters: int, cons
 TOO_GOOD_LEVEL = 0.01
 
 
-def too_good_warning(chi2: float, n_residuals: int, n_parameters: int) -> str | None:
+#: what a fit far below its noise means for an interval (the default consequence said)
+WIDE_INTERVALS = "so the intervals, which scale with the sigmas, are wider than the data support"
+
+
+def too_good_warning(chi2: float, n_residuals: int, n_parameters: int, consequence: str = WIDE_INTERVALS
+                     ) -> str | None:
     """A warning where chi2 lies below the :data:`TOO_GOOD_LEVEL` point of the chi-square distribution
-    with n - p degrees of freedom. Why: noise-free data (or sigmas far above the scatter) fitted to
+    with n - p degrees of freedom, saying ``consequence``. Why: noise-free data (or sigmas far above the scatter) fitted to
     chi2 0.005 for 93 residuals was reported as an ordinary fit (session 31's probe), while its
     intervals, which scale with the stated sigmas, are then wider than the data's scatter supports."""
     from scipy.stats import chi2 as chi2_dist
@@ -68,8 +73,7 @@ def too_good_warning(chi2: float, n_residuals: int, n_parameters: int) -> str | 
         return None
     return (f"chi2 {chi2:.3g} for {dof} degrees of freedom is below the {100 * TOO_GOOD_LEVEL:g} % point "
             f"({chi2_dist.ppf(TOO_GOOD_LEVEL, dof):.1f}): the data scatter far less than their stated sigmas "
-            "(noise-free data, or sigmas overstated), so the intervals, which scale with the sigmas, are wider "
-            "than the data support")
+            f"(noise-free data, or sigmas overstated), {consequence}")
 
 
 def bound_warnings(names, x, bounds, case=None) -> list[str]:

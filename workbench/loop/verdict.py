@@ -147,7 +147,7 @@ class Diagnosis:
         from workbench.fit.adequacy import too_good_warning
 
         before = self.case_fit   # the `before` fit the report shows (not a changed base model)
-        w = too_good_warning(before.chi2, before.n, before.k)
-        return [] if w is None else [w.split(", so the intervals")[0] + " (the base fit): the noise tests judge "
-                                     "against the stated sigmas, so an effect smaller than they are passes as noise"]
+        w = too_good_warning(before.chi2, before.n, before.k, "so the noise tests, which judge against the "
+                             "stated sigmas, let an effect smaller than they are pass as noise (the base fit)")
+        return [] if w is None else [w]
 

@@ -176,7 +176,8 @@ def implied_speed_warnings(case, samples: dict[str, np.ndarray]) -> list[str]:
     top = max(tops, default=0.0)
     if not top > 0:
         return []
-    limit = IMPLIED_SPEED_FACTOR[2 if len(case.vehicles) > 1 else 1] * top
+    factor = IMPLIED_SPEED_FACTOR[2 if len(case.vehicles) > 1 else 1]
+    limit = factor * top
     out = []
     for vid, s in samples.items():
         s = s[(s[:, 0] >= 0.0) & (s[:, 0] <= s[s[:, 0] >= 0.0, 0].min(initial=np.inf) + IMPLIED_SPEED_WINDOW_S)]
@@ -186,7 +187,7 @@ def implied_speed_warnings(case, samples: dict[str, np.ndarray]) -> list[str]:
         v = math.hypot(tk @ s[:, 1], tk @ s[:, 2]) / (tk @ tk)
         if v > limit:
             out.append(f"{vid}: its first samples move at {v * 3.6:.4g} km/h, more than {limit * 3.6:.4g} km/h, "
-                       f"{IMPLIED_SPEED_FACTOR[2 if len(case.vehicles) > 1 else 1]:g} x the highest speed the case "
+                       f"{factor:g} x the highest speed the case "
                        f"allows ({top * 3.6:.4g} km/h): check --units (feet read as metres are 3.28 x too "
                        "fast, seconds read as milliseconds, --units t=ms given wrongly, 1000 x) and --impact-time")
     return out

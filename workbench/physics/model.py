@@ -240,16 +240,20 @@ class CaseModel:
                 out[:, k, a:a + effect.n_packed] = block.reshape(n, effect.n_packed)
         return out.reshape(self.n_vehicles * n, -1)
 
+    def plugins_text(self) -> str:
+        """The plugins compiled into this model's runs, for messages: "tyre model 'gim', effects
+        'road_grade', impact model 'ishikawa'"."""
+        impact = getattr(self.case.impact, "model", None)
+        return ", ".join([f"tyre model {self.tire.name!r}"]
+                         + ([f"effects {', '.join(repr(eff.name) for eff, _ in self.effects)}"] if self.effects else [])
+                         + ([f"impact model {impact!r}"] if impact else []))
+
     def plugin_fault(self, e: Exception) -> RuntimeError:
         """An exception raised inside the compiled simulation, as a fault naming the plugins compiled into
         it (a tyre force that raised gave `failed: ValueError: tyre blew up`, no name: session 32's
         plugin probe). Exit 1."""
-        impact = getattr(self.case.impact, "model", None)
-        parts = [f"tyre model {self.tire.name!r}"] + ([f"effects {', '.join(repr(e.name) for e, _ in self.effects)}"]
-                                                      if self.effects else []) + (
-            [f"impact model {impact!r}"] if impact else [])
         return RuntimeError(f"{type(e).__name__} raised inside the compiled simulation, which runs "
-                            f"{', '.join(parts)}: {e} (this workbench's own compiled code raises no exception, "
+                            f"{self.plugins_text()}: {e} (this workbench's own compiled code raises no exception, "
                             "so a plugin's is the likely source)")
 
     def simulate(self, X: np.ndarray, sample_times: np.ndarray | None = None, *, dt: float | None = None) -> BatchResult:

@@ -162,11 +162,8 @@ def check_finite(case: Case, result: BatchResult, model=None) -> None:
     bad = [v.id for i, v in enumerate(case.vehicles)
            if not (np.all(np.isfinite(result.samples[0, i])) and np.all(np.isfinite(result.rest[0, i])))]
     if bad:
-        impact = getattr(case.impact, "model", None)
-        plugins = "" if model is None else (
-            "; or a plugin compiled into the run gives a force that is not finite at some state of it (tyre "
-            f"model {model.tire.name!r}" + "".join(f", effect {e.name!r}" for e, _ in model.effects)
-            + (f", impact model {impact!r}" if impact else "") + ")")
+        plugins = "" if model is None else ("; or a plugin compiled into the run gives a force that is not "
+                                            f"finite at some state of it ({model.plugins_text()})")
         raise InputError(f"the simulation of vehicle(s) {', '.join(bad)} diverged (non-finite positions or "
                          "speeds): the case's values are outside what the model can integrate; check masses, "
                          f"inertias, dimensions, friction and dt{plugins}", file=str(case.path))

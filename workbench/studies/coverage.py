@@ -217,10 +217,10 @@ def one_case(study: Study, case, k: int, rng) -> tuple[list[dict], dict]:
     d = res.as_dict()
     rows = []
     for v in case.vehicles:
-        if (sp := speed_parameter(case, v.id)) is None:
+        if speed_parameter(case, v.id) is None:
             continue
         s = d["speeds_kmh"][v.id]
-        row = {"case": k, "vehicle": v.id, "truth_kmh": truth[sp[0]] * sp[1], "median_kmh": s["median"],
+        row = {"case": k, "vehicle": v.id, "truth_kmh": truth_kmh(truth, v.id), "median_kmh": s["median"],
                "low_68": s["interval_68"][0], "high_68": s["interval_68"][1],
                "low_95": s["interval_95"][0], "high_95": s["interval_95"][1]}
         for level in LEVELS:
@@ -320,15 +320,17 @@ def _finished_cases(path: Path) -> dict[int, list[dict]]:
     return out
 
 
-def speed_parameter(case, vid: str) -> tuple[str, float] | None:
-    """(name, factor to km/h) of vehicle ``vid``'s estimated impact speed, in km/h or mph (a speed in
-    mph was left out of the count without a word: session 32's probe), or None."""
-    from workbench.cases.addressing import KMH, MPH
+def speed_parameter(case, vid: str) -> str | None:
+    """The name of vehicle ``vid``'s estimated impact speed, in km/h or mph (a speed in mph was left out
+    of the count without a word: session 32's probe), or None."""
+    return next((n for n in (f"{vid}.speed_kmh", f"{vid}.speed_mph") if n in case.parameters), None)
 
-    for unit, f in (("kmh", 1.0), ("mph", MPH / KMH)):
-        if f"{vid}.speed_{unit}" in case.parameters:
-            return f"{vid}.speed_{unit}", f
-    return None
+
+def truth_kmh(truth: dict, vid: str) -> float:
+    """Vehicle ``vid``'s drawn impact speed in km/h (the posterior's unit), whichever unit it is drawn in."""
+    from workbench.cases.case import in_unit
+
+    return in_unit(truth, f"{vid}.speed_kmh")
 
 
 def run_coverage(path: str | Path, out: str | Path | None = None, *, n_cases: int | None = None,
@@ -381,8 +383,7 @@ def _run(study: Study, case, outs, force: bool, progress, resume: bool) -> tuple
         if k in done:   # the draws of a finished case replayed (the later cases' draws follow them), not run
             truth, noise_seed = draw_truth(case, rng), int(rng.integers(2 ** 31))
             r = done[k]
-            if any(x["noise_seed"] != noise_seed or x["truth_kmh"] != truth[speed_parameter(case, x["vehicle"])[0]]
-                   * speed_parameter(case, x["vehicle"])[1] for x in r):
+            if any(x["noise_seed"] != noise_seed or x["truth_kmh"] != truth_kmh(truth, x["vehicle"]) for x in r):
                 raise InputError(f"{kept}: case {k} was not drawn with these settings; move the file away (or "
                                  "--force to start over)", key="--out")
         else:
