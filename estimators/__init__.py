@@ -15,6 +15,14 @@ point and the history of improvements, and refuses evaluations beyond the
 budget (raising :class:`BudgetExhausted`, which the estimator catches; its
 result is then the best point recorded). Points are in the problem's own units
 and always inside its bounds (estimators clip or work in the unit cube).
+
+An estimator may also have ``check_options(options, dim=None) -> dict``: the
+options resolved over their defaults, or InputError naming each bad one as
+``<estimator>.<option>``; ``dim`` is the number of unknowns where it is known.
+`workbench run` calls it for every case before any run (:func:`option_problems`),
+so a value the estimator would refuse later is exit 2 before a row is written;
+every built-in estimator's ``minimize`` calls it too. Without it the declared
+``options`` alone are checked.
 """
 
 from __future__ import annotations
@@ -271,3 +279,21 @@ def minimize_checked(name: str, estimator, problem: BoundedProblem, max_evals: i
         raise EstimatorFault(f"estimator {name!r} reported {result.nfev} evaluations and made {count[0]}: "
                            "nfev must count every evaluation")
     return checked(name, problem, result)
+
+
+def option_problems(name: str, estimator, given: dict, dims) -> list:
+    """What is wrong with ``given`` as ``estimator``'s options, for every number of unknowns in
+    ``dims`` (none known: the options alone): its ``check_options`` where it has one, else the
+    declared options (Problems keyed ``<estimator>.<option>``, each said once)."""
+    from estimators._common import resolve_options
+
+    out = []
+    for dim in sorted(set(dims)) or [None]:
+        try:
+            if hasattr(estimator, "check_options"):
+                estimator.check_options(dict(given), dim)
+            else:
+                resolve_options(name, estimator.options, given)
+        except InputError as exc:
+            out += [q for q in exc.problems if q not in out]
+    return out

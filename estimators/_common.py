@@ -64,12 +64,12 @@ def resolve_options(estimator_name: str, specs: tuple[ParamSpec, ...], given: di
                                     + suggest(key, list(known))))
             continue
         spec = known[key]
-        if isinstance(value, (bool, np.bool_)):
-            value = int(value)
         if isinstance(value, np.generic):
             value = value.item()
+        if isinstance(value, bool) and spec.unit == "flag":   # true/false only where the option is one
+            value = int(value)
         msg = spec.check(value)
-        if msg is None and spec.unit in INTEGER_UNITS and float(value) != int(value):
+        if msg is None and (spec.unit in INTEGER_UNITS or spec.whole) and float(value) != int(value):
             msg = f"must be a whole number ({spec.unit}), not {value!r}"
         if msg:
             problems.append(Problem("", where, msg))

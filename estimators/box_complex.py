@@ -61,6 +61,7 @@ from typing import Callable
 import numpy as np
 
 from estimators import BoundedProblem, BudgetExhausted, EstimateResult
+from estimators._common import resolve_options
 from workbench.errors import InputError
 from workbench.params import ParamSpec
 
@@ -79,20 +80,20 @@ COMMON_OPTIONS = (
               "delta: a coordinate that leaves its bound is put back this far inside (Box 1965: 1e-6)"),
     ParamSpec("max_moves", "-", 20, (1, 1000),
               "cap on the halvings of a new point that stays the worst of the complex (20 halvings: "
-              "1e-6 of the first step)"),
+              "1e-6 of the first step)", whole=True),
     ParamSpec("f_tol", "objective units", 1e-8, (0.0, 1e12),
               "absolute tolerance on the spread max(f) - min(f) of the complex"),
     ParamSpec("f_rtol", "-", 1e-6, (0.0, 1.0),
               "relative tolerance on the spread, times abs(min f)"),
     ParamSpec("n_consecutive", "iterations", 5, (1, 1000),
               "converged when the spread stays within tolerance this many iterations running "
-              "(Box 1965; Richardson and Kuester 1973: 5)"),
+              "(Box 1965; Richardson and Kuester 1973: 5)", whole=True),
 )
 
 GUIN_OPTIONS = (
     ParamSpec("centroid_moves", "-", 5, (1, 1000),
               "Guin 1968: halvings towards the centroid before a still-worst point is moved towards "
-              "the best point instead"),
+              "the best point instead", whole=True),
 )
 
 RF_OPTIONS = (
@@ -104,9 +105,6 @@ RF_OPTIONS = (
               "Complex-RF forgetting factor gamma: every iteration each stored value grows by "
               "(max f - min f)(1 - (alpha/2)^(gamma/k)), so old points are replaced first"),
 )
-
-INTEGER_OPTIONS = {"max_moves", "n_consecutive", "centroid_moves"}
-
 
 @dataclass(frozen=True)
 class BoxComplex:
@@ -127,7 +125,7 @@ class BoxComplex:
         satisfy it. ``options``: the names of :attr:`options`; unknown names or values out
         of range raise InputError.
         """
-        opts = self._checked(options)
+        opts = self.check_options(options, problem.dim)
         budget = problem.budget(max_evals)
         run = _Run(self.variant, problem, budget, np.random.default_rng(seed), constraint, opts)
         try:
@@ -142,22 +140,13 @@ class BoxComplex:
                            "before the spread of the complex converged")
         return budget.result(success=success, message=message, nit=run.nit)
 
-    def _checked(self, options: dict) -> dict:
-        specs = {p.name: p for p in self.options}
-        unknown = sorted(set(options) - set(specs))
-        if unknown:
-            raise InputError(f"unknown option(s) {', '.join(map(repr, unknown))} for estimator {self.name!r} "
-                             f"(options: {', '.join(specs)})", key=unknown[0])
-        out = {}
-        for name, spec in specs.items():
-            value = options.get(name, spec.default)
-            problem = spec.check(value)
-            if problem is None and name in INTEGER_OPTIONS and not float(value).is_integer():
-                problem = f"must be a whole number, not {value!r}"
-            if problem:
-                raise InputError(problem, key=name)
-            out[name] = int(value) if name in INTEGER_OPTIONS else float(value)
-        return out
+    def check_options(self, options: dict, dim: int | None = None) -> dict:
+        """The options resolved over their defaults (the contract's check, which `workbench run`
+        makes before any run): the shared check of every built-in estimator, so that an experiment
+        file and ``minimize`` accept the same values; the whole-number options as ints."""
+        whole = {p.name for p in self.options if p.whole}
+        out = resolve_options(self.name, self.options, options)
+        return {k: int(v) if k in whole else v for k, v in out.items()}
 
 
 class _Run:

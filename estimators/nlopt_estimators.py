@@ -101,11 +101,21 @@ class NLoptEstimator:
     description: str
     options: tuple[ParamSpec, ...]
 
-    def minimize(self, problem: BoundedProblem, max_evals: int = 3000, seed: int = 0, **options) -> EstimateResult:
-        """``local_solver`` may also be given by name ("LN_SBPLX", "sbplx", "nlopt.ln_sbplx")."""
+    def check_options(self, options: dict, dim: int | None = None) -> dict:
+        """The options resolved over their defaults (the contract's check, made by `workbench run`
+        before any run, for each case's number of unknowns ``dim``). ``local_solver`` may also be
+        given by name ("LN_SBPLX", "sbplx", "nlopt.ln_sbplx"). CRS2's population below n + 1,
+        which NLopt refuses only when the run starts, is refused here."""
         if isinstance(options.get("local_solver"), str):
             options = {**options, "local_solver": _local_solver_code(self.name, options["local_solver"])}
-        o = Options(resolve_options(self.name, self.options, options))
+        o = resolve_options(self.name, self.options, options)
+        if dim is not None and self.algorithm == "GN_CRS2_LM" and 0 < o["population"] < dim + 1:
+            raise InputError(f"{o['population']:g} is below n + 1 = {dim + 1}, which CRS2 needs for {dim} unknowns "
+                             "(0 for NLopt's default, 10 (n + 1))", key=f"{self.name}.population")
+        return o
+
+    def minimize(self, problem: BoundedProblem, max_evals: int = 3000, seed: int = 0, **options) -> EstimateResult:
+        o = Options(self.check_options(options, problem.dim))
         return run_on_budget(problem, max_evals, lambda ev: self._run(ev, o, int(seed), int(max_evals)),
                              what=self.name, backend="nlopt")
 

@@ -63,8 +63,19 @@ class ScipyEstimator:
     run: Callable = None
     needs_residuals: bool = False
 
+    def check_options(self, options: dict, dim: int | None = None) -> dict:
+        """The options resolved over their defaults (the contract's check, made by `workbench run`
+        before any run); a dithered mutation whose lower end is above its upper end is refused
+        (SciPy sorted the pair without a word: session 33's probe)."""
+        o = resolve_options(self.name, self.options, options)
+        if "mutation_min" in o and o["mutation_min"] > o["mutation_max"]:
+            raise InputError(f"{o['mutation_min']:g} is above mutation_max = {o['mutation_max']:g}: the dithered "
+                             "mutation factor is drawn from [mutation_min, mutation_max]",
+                             key=f"{self.name}.mutation_min")
+        return o
+
     def minimize(self, problem: BoundedProblem, max_evals: int = 3000, seed: int = 0, **options) -> EstimateResult:
-        o = Options(resolve_options(self.name, self.options, options))
+        o = Options(self.check_options(options, problem.dim))
         if self.needs_residuals and problem.residuals is None:
             raise InputError(f"estimator {self.name!r} fits residual vectors, and this problem has none "
                              "(its objective is a scalar only); choose an objective with residuals "

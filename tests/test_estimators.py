@@ -382,9 +382,19 @@ def test_the_roundoff_trap_exists_in_the_installed_nlopt():
 
 
 def test_nlopt_refusal_carries_nlopt_s_own_text():
-    """NLopt's exception texts are empty; the message comes from get_errmsg() (CRS2 needs population >= n + 1)."""
-    with pytest.raises(InputError, match=r"population 2 should be >= dimension \+ 1 = 5"):
-        estimator("nlopt.gn_crs2_lm").minimize(quadratic(), max_evals=100, population=2)
+    """CRS2's population rule, checked before the run (session 33: NLopt refused it only once a
+    `workbench run` had written earlier rows), is NLopt's own: at n + 1 NLopt runs, below it the
+    check refuses; and NLopt, handed the value past the check, refuses it with its own text (its
+    exception texts are empty: the message comes from get_errmsg())."""
+    from estimators._common import Options, resolve_options, run_on_budget
+
+    est = estimator("nlopt.gn_crs2_lm")
+    with pytest.raises(InputError, match=r"population: 4 is below n \+ 1 = 5"):
+        est.minimize(quadratic(), max_evals=100, population=4)
+    assert est.minimize(quadratic(), max_evals=100, population=5).nfev == 100
+    o = Options(resolve_options(est.name, est.options, {"population": 4}))
+    with pytest.raises(InputError, match=r"population 4 should be >= dimension \+ 1 = 5"):
+        run_on_budget(quadratic(), 100, lambda ev: est._run(ev, o, 0, 100), what=est.name, backend="nlopt")
 
 
 def test_mlsl_local_solver_is_an_option():

@@ -148,6 +148,18 @@ BAD = {
     "string option": ({}, "estimator_options.box_complex.f_tol: must be a number, not 'x'"),
     "fraction for a count": ({"estimators": '["scipy.differential_evolution"]'},
                              "estimator_options.scipy.differential_evolution.popsize: must be a whole number"),
+    # session 33's probe: values the estimator itself refuses only when its run starts (Box's checks
+    # differed from the experiment's; NLopt's population rule needs the case's number of unknowns),
+    # each after an earlier estimator's rows and settings.json were written
+    "true for a number": ({"estimators": '["scipy.nelder_mead", "box_complex"]'},
+                          "estimator_options.box_complex.reflection: must be a number, not True"),
+    "fraction for Box's count": ({"estimators": '["scipy.nelder_mead", "box_complex"]'},
+                                 "estimator_options.box_complex.max_moves: must be a whole number from 1 to 1000"),
+    "CRS2 population below n + 1": ({"estimators": '["scipy.nelder_mead", "nlopt.gn_crs2_lm"]'},
+                                    "estimator_options.nlopt.gn_crs2_lm.population: 3 is below n + 1 = 11"),
+    "mutation range reversed": ({"estimators": '["scipy.differential_evolution"]'},
+                                "estimator_options.scipy.differential_evolution.mutation_min: 1.5 is above "
+                                "mutation_max = 0.5"),
     # session 31's probe: cross = "same" paired truth gim with nothing (estimated with sakai): 0 runs, exit 0
     "cross same, no pair": ({"tire_models": '["sakai"]'}, "truth_tire_models: 'gim' not in tire_models"),
     "cross same, an estimating model unpaired": ({"tire_models": '["gim", "sakai"]'},
@@ -157,7 +169,12 @@ BAD = {
 }
 BODIES = {"bad option": "[estimator_options.box_complex]\nalfa = 1.3\n",
           "string option": '[estimator_options.box_complex]\nf_tol = "x"\n',
-          "fraction for a count": '[estimator_options."scipy.differential_evolution"]\npopsize = 2.5\n'}
+          "fraction for a count": '[estimator_options."scipy.differential_evolution"]\npopsize = 2.5\n',
+          "true for a number": "[estimator_options.box_complex]\nreflection = true\n",
+          "fraction for Box's count": "[estimator_options.box_complex]\nmax_moves = 2.5\n",
+          "CRS2 population below n + 1": "[estimator_options.nlopt.gn_crs2_lm]\npopulation = 3\n",
+          "mutation range reversed": "[estimator_options.scipy.differential_evolution]\nmutation_min = 1.5\n"
+                                     "mutation_max = 0.5\n"}
 
 
 @pytest.mark.parametrize("kind", list(BAD))
@@ -638,3 +655,21 @@ def test_options_of_a_dotted_estimator_name_in_plain_toml(tmp_path, capsys):
     assert main(["run", str(exp), "--out", str(out), "--no-progress", "--no-plots"]) == 0
     recorded = json.loads((out / "settings.json").read_text())
     assert json.dumps(recorded).count('"scipy.nelder_mead": {"xatol": 0.001}') == 1, recorded
+
+
+def test_an_option_given_by_name_or_as_true_where_the_estimator_takes_it(tmp_path):
+    """Session 33's probe: docs/estimators.md lets `local_solver` of nlopt.g_mlsl_lds be given by
+    name, but the experiment's check refused the string ("must be a number"), so no file could use
+    it. Now the check is the estimator's own: "sbplx" runs, and gives the same runs as its number
+    (1, LOCAL_SOLVERS' order), the reference; `true` stays valid for a flag (DE's polish)."""
+    rows = {}
+    for tag, value in (("name", '"sbplx"'), ("number", "1")):
+        exp = write_experiment(tmp_path, f"[estimator_options.nlopt.g_mlsl_lds]\nlocal_solver = {value}\n"
+                               "[estimator_options.scipy.differential_evolution]\npolish = true\n",
+                               estimators='["nlopt.g_mlsl_lds", "scipy.differential_evolution"]',
+                               seeds="[0]", budgets="[80]")
+        runs = pd.read_csv(run_experiment(exp, tmp_path / tag, progress=False, plots=False) / "runs.csv")
+        rows[tag] = runs.sort_values("estimator").reset_index(drop=True)
+    cols = [c for c in rows["name"].columns if c != "wall_time_s"]
+    assert len(rows["name"]) == 2
+    pd.testing.assert_frame_equal(rows["name"][cols], rows["number"][cols])

@@ -16,7 +16,7 @@ class ParamSpec:
     ``quantity``: a quantity of ``workbench.cases.plausibility.QUANTITIES`` whose
     physical limit and plausible range apply (their messages and warnings), for
     a parameter that is one (Ishikawa's restitutions); "" for ``bounds`` alone.
-    ``whole``: a category written as a number (which wheel), so only whole numbers are valid.
+    ``whole``: only whole numbers are valid: a category written as a number (which wheel) or a count.
     """
 
     name: str
@@ -42,7 +42,7 @@ class ParamSpec:
         if not lo <= value <= hi:
             return f"{value!r} is outside the valid range [{lo:g}, {hi:g}]{unit_suffix(self.unit)}"
         if self.whole and not float(value).is_integer():   # (2.5 was rounded to a wheel without a word)
-            return f"must be a whole number from {lo:g} to {hi:g} (a category, not a quantity), not {value!r}"
+            return f"must be a whole number from {lo:g} to {hi:g}, not {value!r}"
         return None
 
 

@@ -29,12 +29,12 @@ import numpy as np
 
 from workbench import io, registry
 from workbench.cases.case import Case, load_case
-from workbench.cases.schema import Key, Walker, listed_once, near, read_toml
+from workbench.cases.schema import Key, Walker, listed_once, read_toml
 from workbench.errors import InputError, Problem
 from workbench.fit.objective import OBJECTIVES, default_objective, wrap_angle
 from workbench.studies import impact_cross
 from workbench.studies.execution import check_executor, dask_security, die_with_parent, execute, local_workers
-from workbench.studies.settings import check_and_record, dotted_options
+from workbench.studies.settings import check_and_record, dotted_options, estimator_option_problems
 
 KEY_COLUMNS = ["case", "truth_tire_model", "tire_model", "estimator", "seed", "max_evals", "objective"]
 #: key columns an experiment that crosses impact models adds after tire_model (workbench.studies.impact_cross)
@@ -215,20 +215,6 @@ def load_experiment(path: str | Path) -> Experiment:
                 problems.append(Problem(file, key, f"unknown {registry.SINGULAR[kind]} {name!r}"
                                         + registry.suggest(name, known)))
     d["estimator_options"] = dotted_options(d["estimator_options"], d["estimators"] or [], file)
-    for name, opts in d["estimator_options"].items():
-        if name not in (d["estimators"] or []):
-            problems.append(Problem(file, f"estimator_options.{name}", "options for an estimator the experiment "
-                                    "does not run" + near(name, d["estimators"] or [], "its estimators")))
-        elif not isinstance(opts, dict):
-            problems.append(Problem(file, f"estimator_options.{name}", "must be a table of option = value"))
-        elif name in registry.names("estimators"):
-            # the estimators' own check before any run (a string failed only after earlier estimators'
-            # rows were written, settings.json holding it: session 31's probe)
-            from estimators._common import resolve_options
-            try:
-                resolve_options(name, registry.load("estimators", name).options, opts)
-            except InputError as exc:
-                problems.extend(Problem(file, f"estimator_options.{q.key}", q.message) for q in exc.problems)
     cases, loaded, by_index, path_of = [], {}, {}, {}
     for i, rel in enumerate(d["cases"] or []):
         p = (path.parent / rel).resolve()
@@ -250,6 +236,10 @@ def load_experiment(path: str | Path) -> Experiment:
         loaded[str(p)] = by_index[i] = case
         path_of[i] = str(p)
     problems += impact_cross.check_keys(d, file, by_index)
+    dims = {len(c.parameters) for c in by_index.values()} | {      # the unknowns each run will estimate
+        len(impact_cross.fit_case(c, m, d["impact_fit"].get(m, {})).parameters)
+        for c in by_index.values() for m in d["impact_models"] or [] if not problems}
+    problems += estimator_option_problems(d["estimator_options"], d["estimators"] or [], file, dims)
     problems += impact_cross.unpaired(d, file, w)
     if not d["truth_tire_models"]:   # (w.clean: a key the walker refused holds a placeholder, not said again)
         # the cases' own observations are fitted as they are: noise and cross would change nothing, yet

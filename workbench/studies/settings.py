@@ -198,3 +198,26 @@ def dotted_options(options: dict, run: list[str], file: str = "") -> dict:
         raise InputError([Problem(file, f"estimator_options.{n}", "given twice, as [estimator_options.A.B] and as "
                                   '[estimator_options."A.B"]: give the options once') for n in twice])
     return out
+
+
+def estimator_option_problems(options: dict, run: list[str], file: str, dims) -> list[Problem]:
+    """What is wrong with an experiment's ``[estimator_options]`` (after :func:`dotted_options`),
+    before any run: options of an estimator it does not run, and every value the estimator would
+    refuse for any of its cases' numbers of unknowns ``dims`` (estimators.option_problems). A value
+    refused only once the run began failed after earlier estimators' rows and settings.json were
+    written, and the corrected file was then refused by --resume (sessions 31 and 33's probes)."""
+    from estimators import option_problems
+    from workbench import registry
+    from workbench.cases.schema import near
+
+    out = []
+    for name, opts in options.items():
+        if name not in run:
+            out.append(Problem(file, f"estimator_options.{name}", "options for an estimator the experiment "
+                               "does not run" + near(name, run, "its estimators")))
+        elif not isinstance(opts, dict):
+            out.append(Problem(file, f"estimator_options.{name}", "must be a table of option = value"))
+        elif name in registry.names("estimators"):
+            out += [Problem(file, f"estimator_options.{q.key}", q.message)
+                    for q in option_problems(name, registry.load("estimators", name), opts, dims)]
+    return out
