@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from workbench.cases.addressing import si_factor
-from workbench.errors import InputError, Problem
+from workbench.errors import InputError, Problem, have_none
 from workbench.params import ParamSpec
 from workbench.physics.impact import ImpactResult
 from workbench.registry import suggest
@@ -171,7 +171,7 @@ def use(case, name: str | None, values: dict | None = None, bounds: dict | None 
     missing = [v.id for v in case.vehicles for attr in model.requires if getattr(v, attr) is None]
     if missing:
         raise InputError(f"impact model {name!r} needs every vehicle's [vehicles.{model.requires[0]}] table; "
-                         f"{', '.join(missing)} has none", file=str(case.path), key="--impact-model")
+                         f"{have_none(missing)}", file=str(case.path), key="--impact-model")
     old = set(case.impact.params)
     specs = {p.name: p for p in model.params}
     problems = [Problem(str(case.path), f"--impact-model {name}: {k}", "not a parameter of impact model "
@@ -183,7 +183,9 @@ def use(case, name: str | None, values: dict | None = None, bounds: dict | None 
         raise InputError(problems)
     params = {**model.defaults, **{k: float(v) for k, v in (values or {}).items()}}
     if bounds is None:
-        bounds = {p.name: p.bounds for p in model.params} if old & set(case.parameters) else {}
+        # the declared ones, but a parameter that moves nothing (smac's crush share) is held: it was
+        # estimated and reported at an arbitrary value (session 33's probe)
+        bounds = {p.name: p.bounds for p in model.params if not p.reported_only} if old & set(case.parameters) else {}
     parameters = {k: v for k, v in case.parameters.items() if k not in old}
     parameters = {**{k: tuple(map(float, bounds[k])) for k in specs if k in bounds}, **parameters}
     priors = {k: v for k, v in case.priors.items() if k not in old}

@@ -62,7 +62,8 @@ PARAMS = (
     ParamSpec("restitution", "-", 0.1, (0.05, 1.0),
               "restitution of the crush law: unloading slope k / e^2, separation speed e x closing speed"),
     ParamSpec("stiffness_share", "-", 0.5, (0.0, 1.0),
-              "part of the residual crush taken by vehicles[0] (k / k_0 for two springs in series)"),
+              "part of the residual crush taken by vehicles[0] (k / k_0 for two springs in series)",
+              reported_only=True),
 )
 EXTRAS = ("crush_0", "crush_1", "max_crush", "duration", "contact_width")
 
@@ -138,7 +139,10 @@ def kernel(m, inertia, cg, vel, w, centre, normal, p, data, out_state, out_info)
                     ux = v[1, 0] - om[1] * (qy - pos[1, 1]) - v[0, 0] + om[0] * (qy - pos[0, 1])
                     uy = v[1, 1] + om[1] * (qx - pos[1, 0]) - v[0, 1] - om[0] * (qx - pos[0, 0])
                     depth -= DT * (ux * nx + uy * ny)
-                elif overlap > 0.0:
+                elif overlap > 0.0 and width > 0.0:
+                    # contact: the outlines overlap along n and on t (overlapping along n alone, cars
+                    # passing side by side, a crush of 8 m grew for the whole MAX_CONTACT with no
+                    # force: session 33's probe)
                     depth = overlap
                 if depth >= d_max:
                     d_max, peak_width = depth, width
@@ -231,7 +235,7 @@ def reference(m, inertia, cg, vel, w, centre, normal, p, data):
                     rq = q - pos
                     u = (v[1] + om[1] * np.array([-rq[1, 1], rq[1, 0]])) - (v[0] + om[0] * np.array([-rq[0, 1], rq[0, 0]]))
                     depth -= DT * (u @ n)
-                elif overlap > 0:
+                elif overlap > 0 and width > 0:   # the outlines touch: along n and on t
                     depth = overlap
                 if depth >= d_max:
                     d_max, peak_width, fw = depth, width, stiff * depth

@@ -501,6 +501,29 @@ def test_a_misspelt_impact_model_is_one_problem_not_its_parameters_again(tmp_pat
     assert "did you mean 'ishikawa'" in problems[0].message
 
 
+def test_an_unknown_parameter_is_not_asked_for_in_truth_as_well(tmp_path):
+    """Session 33's probe: a parameter name the case does not offer ("parameters.e_nn: the case
+    offers no parameter named 'e_nn'") was followed by "truth.e_nn: no truth value for 'e_nn'",
+    asking for a value of what the line before said does not exist. Now the one problem."""
+    path = variant(tmp_path, ("[parameters]", "[parameters]\ne_nn = [0.0, 1.0]"))
+    problems = problems_of(path)
+    assert [p.key for p in problems] == ["parameters.e_nn"], problems
+    assert "did you mean" in problems[0].message or "parameter names" in problems[0].message
+
+
+def test_a_crush_that_is_no_table_is_one_problem_not_its_keys_again(tmp_path):
+    """Session 33's probe: `crush = 5` gave "must be a table, not 5" and then a "missing required key"
+    for each of its four keys. Now the one problem."""
+    base = Path(__file__).resolve().parents[1] / "experiments" / "cases" / "impact-study" / "front-to-rear.toml"
+    text = base.read_text()
+    head, tail = text.split("[vehicles.crush]                            # front of A\n", 1)
+    body_end = tail.index("\n\n")
+    path = tmp_path / "c.toml"
+    path.write_text(head.replace('id = "A"\n', 'id = "A"\ncrush = 5\n', 1) + tail[body_end + 2:])
+    problems = problems_of(path)
+    assert [p.key for p in problems] == ["vehicles[0].crush"], problems
+
+
 @pytest.mark.parametrize("value", ['"x"', "nan"])
 def test_a_refused_truth_value_is_one_problem_not_its_placeholder_again(tmp_path, value):
     """Probe (session 29): `"A.friction" = "x"` under [truth] was followed by "must be a finite

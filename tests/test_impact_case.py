@@ -155,6 +155,24 @@ def test_impact_model_option_estimates_the_models_own_parameters(tmp_path):
     assert "e_n" not in result["x"]
 
 
+def test_impact_model_option_holds_a_parameter_that_moves_nothing(tmp_path):
+    """Session 33's probe: `estimate --impact-model smac` estimated smac's stiffness_share, which
+    splits the reported residual crush between the cars and enters no motion (impact_models/smac.py:
+    the kernel reads it for crush_0 and crush_1 alone), and reported an arbitrary value. It is
+    declared reported_only and held at its default; stiffness and restitution, which move the cars,
+    are estimated over their declared bounds. Reference: the ParamSpecs themselves (copied values)."""
+    from impact_models import smac
+
+    case = load_case(case_file(tmp_path))
+    swapped = impact_models.use(case, "smac")
+    specs = {p.name: p for p in smac.PARAMS}
+    assert specs["stiffness_share"].reported_only
+    assert "stiffness_share" not in swapped.parameters
+    assert swapped.impact.params["stiffness_share"] == specs["stiffness_share"].default
+    assert {n: swapped.parameters[n] for n in ("stiffness", "restitution")} == \
+        {n: specs[n].bounds for n in ("stiffness", "restitution")}
+
+
 def test_speed_and_posterior_take_the_impact_model_option(monkeypatch, capsys, tmp_path):
     """`speed --impact-model impulse` and `posterior --impact-model impulse` hand the estimation a
     case whose impact is the impulse model, with its own parameters (restitution,
@@ -207,3 +225,12 @@ def test_crash3_reports_its_crush_energy_in_the_summary(tmp_path):
     one = sum(1.5 / 3 * (a * (p + q) / 2 + b * (p * p + p * q + q * q) / 6 + g) for p, q in zip(c, c[1:]))
     assert extras["crush_energy"] == pytest.approx(2 * one, rel=1e-9)
     assert extras["delta_v_crash3_0"] > 0 and extras["delta_v_crash3_1"] > 0
+
+
+def test_crash3_on_cars_without_crush_tables_names_them_in_a_sentence(tmp_path, capsys):
+    """`--impact-model crash3` on a case whose cars have no [vehicles.crush]: exit 2 naming the key,
+    and the cars lacking it read "A and B have none" (session 33's probe: "A, B has none")."""
+    assert main(["simulate", str(case_file(tmp_path, crush="")), "--impact-model", "crash3",
+                 "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "--impact-model" in err and "A and B have none" in err and "Traceback" not in err, err

@@ -471,3 +471,20 @@ def test_smac_contact_that_widens_while_unloading_gains_energy_and_is_flagged():
                             np.array([[5962810.606274278, 1.0, 0.5]]), outlines)
     ke = 0.5 * float(m @ (vel[0] ** 2).sum(axis=1) + inertia @ w[0] ** 2)
     assert r.energy_loss[0] < -0.05 * ke and not r.physical[0]
+
+
+def test_smac_cars_passing_side_by_side_have_no_crush():
+    """Session 33's probe: outlines that overlap along the normal but not on the tangent (vehicle 1
+    0.175 m to the side of vehicle 0's outline: collinear()'s cars with vehicle 1 moved 1.9 m along
+    y) never touch. The reference is geometry: no contact, so no force, no crush, no impulse and
+    the velocities unchanged (exactly: nothing acts); smac reported a peak crush of 8.3 m and a
+    residual crush of 4.1 m per car (the depth integrated at the closing speed for the whole
+    MAX_CONTACT with a width of 0). It stays flagged not physical (the cars still approach)."""
+    m, inertia, cg, vel, w, centre, normal, vs = collinear(widths=(1.8, 1.65), offset=1.9)
+    for solve in (smac.MODEL.solve, smac.MODEL.reference):   # the kernel and its readable reference
+        r, x = solve(m, inertia, cg, vel, w, centre, normal, np.array([[1.0e6, 0.1, 0.5]]), smac.pack(vs))
+        for key in ("max_crush", "crush_0", "crush_1", "duration", "contact_width"):
+            assert x[key][0] == 0.0, (key, x[key][0])
+        assert r.impulse_n[0] == 0.0 and r.energy_loss[0] == 0.0 and not r.physical[0]
+        np.testing.assert_array_equal(r.v1[0], vel[0, 0])
+        np.testing.assert_array_equal(r.v2[0], vel[0, 1])

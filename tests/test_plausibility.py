@@ -616,6 +616,11 @@ def test_a_dimensionless_parameter_prints_no_unit_1():
     assert ParamSpec("cd_area", "m^2", 0.7, (0.0, 3.0), "drag area").check(5.0) == \
         "5.0 is outside the valid range [0, 3] m^2"
     assert unit_suffix("1") == "" and unit_suffix("") == "" and unit_suffix("m") == " m"   # the one rule, both users
+    # session 33's probe: the other spelling of "dimensionless", "-" (impulse's restitution, smac's share)
+    from impact_models import impulse
+
+    assert next(p for p in impulse.PARAMS if p.name == "restitution").check(1.5) == \
+        "1.5 is outside the valid range [0, 1]"
 
 
 def test_at_a_bound_is_relative_to_the_bound_too():

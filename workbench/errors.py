@@ -35,6 +35,13 @@ class InputError(Exception):
         super().__init__("\n".join(str(p) for p in self.problems))
 
 
+def have_none(ids) -> str:
+    """"A has none" / "A and B have none": the vehicles a table is missing from, in a sentence."""
+    ids = list(ids)
+    return (f"{ids[0]} has none" if len(ids) == 1
+            else f"{', '.join(ids[:-1])} and {ids[-1]} have none")
+
+
 #: the running command's name, set by the command line (workbench.cli.main): warnings printed from
 #: inside the work carry it, as errors do ("workbench run: warning: ...")
 COMMAND = ""

@@ -17,6 +17,8 @@ class ParamSpec:
     physical limit and plausible range apply (their messages and warnings), for
     a parameter that is one (Ishikawa's restitutions); "" for ``bounds`` alone.
     ``whole``: only whole numbers are valid: a category written as a number (which wheel) or a count.
+    ``reported_only``: the parameter shapes a reported figure alone, never the motion (smac's crush
+    share): nothing observed can estimate it, so `--impact-model` holds it at its value.
     """
 
     name: str
@@ -28,6 +30,7 @@ class ParamSpec:
     quantity: str = ""
     plausible: tuple[float, float] | None = None
     whole: bool = False
+    reported_only: bool = False
 
     def plausible_range(self) -> tuple[float, float]:
         return self.plausible if self.plausible is not None else self.bounds
@@ -47,8 +50,9 @@ class ParamSpec:
 
 
 def unit_suffix(unit: str | None) -> str:
-    """A unit as printed after a number: " m", or nothing for "" and "1" (dimensionless)."""
-    return f" {unit}" if unit and unit != "1" else ""
+    """A unit as printed after a number: " m", or nothing for "", "1" and "-" (dimensionless; "[0, 1] -"
+    read as a stray dash: session 33's probe)."""
+    return f" {unit}" if unit and unit not in ("1", "-") else ""
 
 
 def param_table(specs: tuple[ParamSpec, ...]) -> str:

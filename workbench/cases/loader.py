@@ -303,6 +303,8 @@ def _check_impact_model(w: Walker, d: dict) -> dict[str, float]:
                 w.add(where, f"missing table: impact model {name!r} needs each vehicle's crush profile "
                       "(width, depths, stiffness_a, stiffness_b)")
             continue
+        if not w.clean(where):   # refused already (not a table): its keys are not asked for again
+            continue
         for key in crush:
             if key == "class":  # asked for by issue 13; no citable class values were found (docs/impact-crash3.md)
                 w.add(join(where, key), "stiffness classes are not provided: no published class values of A and "
@@ -446,8 +448,8 @@ def _check_parameter_names(w: Walker, d: dict, offered: dict | None, uncertain: 
                 w.add(join(table_name, name), f"{what} for {name!r}, which is not under [parameters]"
                       + near(name, params, "parameters"))
     if d["truth"]:
-        for name in params:
-            if name not in d["truth"]:
+        for name in params:   # (not for a name refused above: "no truth value" for a name that is none)
+            if name not in d["truth"] and (unverifiable(name) or name in offered):
                 w.add(join("truth", name), f"no truth value for {name!r}; [truth] gives a value "
                       "for every name under [parameters]")
     for name in d["measured"]:

@@ -21,7 +21,7 @@ import numpy as np
 from workbench import registry
 from workbench.cases import addressing
 from workbench.cases.case import Case
-from workbench.errors import InputError
+from workbench.errors import InputError, have_none
 from workbench.physics.impact import ImpactResult, impact_kernel, impact_kernel_masses
 from workbench.physics.simulation import effect_offsets, run_batch
 
@@ -109,7 +109,7 @@ class CaseModel:
                 missing = [v.id for v in vs if getattr(v, attr) is None]
                 if missing:
                     raise InputError(f"effect {decl.name!r} needs every vehicle's {attr!r}; "
-                                     f"{', '.join(missing)} has none", file=str(case.path), key=f"effects[{k}]")
+                                     f"{have_none(missing)}", file=str(case.path), key=f"effects[{k}]")
             self.effects.append((effect, [col[f"{decl.id}.{n}"] for n in effect.param_names]))
         # which declared effect acts on which vehicle (rows: vehicles, in case order)
         self.effect_on = np.array([[1.0 if d.vehicle in (None, v.id) else 0.0 for d in case.effects] for v in vs])

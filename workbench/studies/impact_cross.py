@@ -200,7 +200,7 @@ def check_keys(d: dict, file: str, cases: dict[str, Case]) -> list:
     """Problems with an experiment's impact-model keys (``d``: the walked file; ``cases``: loaded, by index key)."""
     from workbench import registry
     from workbench.cases.schema import near
-    from workbench.errors import Problem
+    from workbench.errors import Problem, have_none
 
     problems = []
     known = registry.names("impact_models")
@@ -253,7 +253,7 @@ def check_keys(d: dict, file: str, cases: dict[str, Case]) -> list:
             if lacking:
                 problems.append(Problem(file, f"cases[{i}]", f"impact model {name!r} needs every vehicle's "
                                         f"[vehicles.{model.requires[0]}] table; in {case.path.name} "
-                                        f"{', '.join(lacking)} has none"))
+                                        f"{have_none(lacking)}"))
     return problems
 
 
