@@ -887,6 +887,25 @@ def test_an_interrupted_study_says_resume_goes_on(tmp_path, monkeypatch, capsys)
     assert "workbench effects-study: interrupted; run the same command again to go on from the finished runs" in capsys.readouterr().err
 
 
+def test_an_interrupt_while_the_parser_is_built_is_one_line_too(monkeypatch, capsys):
+    """Session 33's probe: Ctrl-C or SIGTERM in a command's first second, while the parser was built
+    (it imports numba and the kernels' modules, 1-5 s), printed a traceback, and SIGTERM exited 1.
+    Now 130 and 143 with one line, as later in the command (the contract, docs/interface.md)."""
+    import signal
+
+    from workbench import cli as cli_module
+
+    def stop():
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli_module, "build_parser", stop)
+    assert main(["simulate", "x.toml"]) == 130
+    assert capsys.readouterr().err == "workbench: interrupted\n"
+    monkeypatch.setattr(cli_module, "build_parser", lambda: os.kill(os.getpid(), signal.SIGTERM))
+    assert main(["simulate", "x.toml"]) == 143
+    assert capsys.readouterr().err == "workbench: terminated (SIGTERM)\n"
+
+
 def test_a_non_ascii_name_on_an_ascii_terminal_is_printed_escaped(tmp_path):
     """Probe: without UTF-8 mode on a C locale, printing a non-ASCII case file name failed with
     UnicodeEncodeError (exit 1). The streams escape what they cannot encode: exit 2 with the message."""

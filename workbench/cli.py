@@ -12,7 +12,7 @@ import warnings
 from pathlib import Path
 
 from workbench import __version__, registry, summary
-from workbench.errors import InputError, Problem
+from workbench.errors import InputError, Problem, interrupted, terminated_as_interrupt
 
 
 class _Parser(argparse.ArgumentParser):
@@ -516,10 +516,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from workbench.errors import terminated_as_interrupt
-
     with terminated_as_interrupt():
-        return _main(argv)
+        try:
+            return _main(argv)
+        except KeyboardInterrupt as exc:   # while the parser was built (it imports numba, 1-5 s): a traceback,
+            return interrupted(exc)         # and SIGTERM exit 1 (session 33's probe)
 
 
 def _main(argv: list[str] | None) -> int:
@@ -565,9 +566,7 @@ def _main(argv: list[str] | None) -> int:
         how = ("; run the same command with --resume to go on from the finished tasks" if hasattr(args, "resume")
                else "; run the same command again to go on from the finished runs" if args.command == "effects-study"
                else "")
-        term = isinstance(exc, errors.Terminated)
-        print(f"workbench {args.command}: " + ("terminated (SIGTERM)" if term else "interrupted") + how, file=sys.stderr)
-        return 143 if term else 130
+        return interrupted(exc, args.command, how)
     except OSError as exc:
         where = exc.filename2 or exc.filename   # (a rename's target: the user's file, not the staged copy)
         if exc.errno not in (errno.EACCES, errno.EPERM, errno.EROFS) or not where:

@@ -86,3 +86,14 @@ def terminated_as_interrupt():
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+
+
+def interrupted(exc: KeyboardInterrupt, command: str = "", how: str = "") -> int:
+    """Ctrl-C (exit 130) or SIGTERM (:class:`Terminated`, exit 143): one line on stderr, with ``how``
+    to go on where a command has a way; ``command`` "" before the command is known."""
+    import sys
+
+    term = isinstance(exc, Terminated)
+    print(f"workbench{' ' + command if command else ''}: " + ("terminated (SIGTERM)" if term else "interrupted")
+          + how, file=sys.stderr)
+    return 143 if term else 130
