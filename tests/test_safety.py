@@ -89,6 +89,47 @@ def test_staging_left_by_a_killed_process_is_cleared(tmp_path):
     assert sorted(p.name for p in out.iterdir()) == [io.MANIFEST, f".workbench-staging-{os.getppid()}-y", "a.txt"]
 
 
+KILLED_COMMIT = """
+import os, sys
+from pathlib import Path
+from workbench import io
+out, n, tag = Path(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
+moves, real = [0], io._move
+def move(src, dst):
+    moves[0] += 1
+    if moves[0] == n:
+        os._exit(9)            # a hard kill between two steps of the commit: nothing runs after it
+    real(src, dst)
+io._move = move
+with io.output_set(out, ["a.txt", "b.txt", "sub/c.txt"]) as outs:
+    for name in ("a.txt", "b.txt", "sub/c.txt"):
+        outs.write_text(name, tag + name)
+"""
+
+
+def test_a_hard_kill_while_outputs_are_moved_in_loses_no_file(tmp_path):
+    """Session 33's probe: each old output was renamed away before the new one was moved in, so a
+    SIGKILL between the two lost the file (its old content left in the staging folder, which the
+    next run deleted), and the manifest, moved last, made the next run refuse the half-new set
+    ("has been changed since workbench wrote it"). The reference is the contract (docs/interface.md):
+    at a kill before each move of the commit in turn, every output is still there, whole, old or
+    new, and the next run into the folder, without --force, replaces the set."""
+    script = tmp_path / "killed.py"
+    script.write_text(KILLED_COMMIT)
+    for n in range(1, 7):           # the moves: the interim manifest, three files, the final manifest
+        out = tmp_path / f"o{n}"
+        assert subprocess.run([sys.executable, str(script), str(out), "0", "old "], cwd=ROOT).returncode == 0
+        r = subprocess.run([sys.executable, str(script), str(out), str(n), "new "], cwd=ROOT)
+        assert r.returncode == (9 if n <= 5 else 0), n
+        for name in ("a.txt", "b.txt", "sub/c.txt"):
+            assert (out / name).read_text() in ("old " + name, "new " + name), (n, name)
+        r = subprocess.run([sys.executable, str(script), str(out), "0", "again "], cwd=ROOT, capture_output=True,
+                           text=True)
+        assert r.returncode == 0, (n, r.stderr)
+        assert [(out / name).read_text() for name in ("a.txt", "b.txt", "sub/c.txt")] == \
+            ["again a.txt", "again b.txt", "again sub/c.txt"]
+
+
 def test_non_finite_json_is_written_as_null(tmp_path):
     """Probe: `Out of range float values` when a NaN reached a JSON output. JSON has no NaN:
     it is written as null (and numpy values as plain numbers)."""

@@ -380,8 +380,9 @@ class OutputSet:
                     continue
                 entry = own.get(rel)
                 readonly = dest.is_file() and not dest.stat().st_mode & 0o200  # (root ignores access bits)
+                # (or the content it replaced: a commit cut off by a hard kill, the manifest listing both)
                 ours = (isinstance(entry, dict) and not dest.is_symlink() and dest.is_file() and not readonly
-                        and entry.get("sha256") == _sha256(dest))
+                        and _sha256(dest) in (entry.get("sha256"), entry.get("previous")))
                 if not ours:
                     why = ("is read-only" if readonly
                            else ("is a case file" if dest.suffix == ".toml" else "is a data file beside the case")
@@ -489,20 +490,39 @@ class OutputSet:
                 return
             except OSError:
                 self.out_dir.mkdir(parents=True, exist_ok=True)
-        moves = self._written + ([MANIFEST] if self.manifest else [])
+        # A hard kill (SIGKILL, power loss) between two steps here must lose nothing (session 33's probe:
+        # an output was renamed away, then the kill, and it was gone): each old file is hard-linked into
+        # the backup, so it stays in place until one os.replace puts the new one there; and the manifest
+        # moved in first lists both contents of every file being replaced ("previous"), so that a set
+        # cut off half-way is still known as this workbench's by the next run. The final one comes last.
         backup = self._staging / ".previous"
         done: list[tuple[Path, Path | None]] = []
-        try:
-            for rel in moves:
-                dest = self.out_dir / rel
-                dest.parent.mkdir(parents=True, exist_ok=True)
-                old = None
-                if dest.exists() or dest.is_symlink():
-                    old = backup / rel
-                    old.parent.mkdir(parents=True, exist_ok=True)
+
+        def place(src: Path, rel: str, keep: bool = True) -> None:
+            dest = self.out_dir / rel
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            old = None
+            if keep and (dest.exists() or dest.is_symlink()):
+                old = backup / rel
+                old.parent.mkdir(parents=True, exist_ok=True)
+                try:
+                    os.link(dest, old, follow_symlinks=False)
+                except OSError:   # (a file system without hard links)
                     _move(dest, old)
+            if keep:
                 done.append((dest, old))
-                _move(self._staging / rel, dest)
+            _move(src, dest)
+
+        try:
+            if self.manifest:
+                interim = {rel: {**e, "previous": _sha256(self.out_dir / rel)} if rel in self._written and
+                           (self.out_dir / rel).is_file() and not (self.out_dir / rel).is_symlink() else e
+                           for rel, e in files.items()}
+                place(_write_plain(self._staging / ".interim-manifest", {"format": 1, "files": interim}), MANIFEST)
+            for rel in self._written:
+                place(self._staging / rel, rel)
+            if self.manifest:   # (no backup of the interim one: a roll-back puts the original back)
+                place(self._staging / MANIFEST, MANIFEST, keep=False)
         except BaseException:
             for dest, old in reversed(done):  # put back what was there
                 if old is not None:
@@ -531,6 +551,11 @@ def _move(src: Path, dst: Path) -> None:
             if tmp.exists() or tmp.is_symlink():
                 tmp.unlink()
         os.unlink(src)
+
+
+def _write_plain(path: Path, data) -> Path:
+    path.write_text(json_text(data), encoding="utf-8")
+    return path
 
 
 def _same_file(a: Path, b: Path) -> bool:
