@@ -739,3 +739,29 @@ def test_the_kernel_gives_hooks_the_cosines_and_sines_of_the_yaw_and_the_steerin
     assert abs(without[0][2] - start[2]) > 1.0       # it turned: the yaw's slots changed
     for a, b in zip(with_checker, without):
         np.testing.assert_array_equal(a, b)
+
+
+def test_an_effect_on_one_car_needs_that_car_s_data_alone(tmp_path):
+    """Session 33's probe: a locked wheel declared on B alone was refused because A gives no
+    track_width, though the effect's pack never runs for A (docs/case-format.md lets a car's own
+    property be given for that car only). Reference: the same case with A's track width given
+    simulates to the same numbers exactly (A's value is never read), and an effect on both cars
+    still needs it of both (exit 2, naming the key)."""
+    import json
+
+    from workbench.cli import main
+
+    base = (ROOT / "experiments" / "cases" / "front-to-rear.toml").read_text()
+    effect = '\n[[effects]]\nname = "locked_wheel"\nvehicle = "B"\nwheel = 2\nfriction_ratio = 0.5\n'
+    given, lacking = tmp_path / "given.toml", tmp_path / "lacking.toml"
+    given.write_text(base + effect)
+    lacking.write_text(base.replace("track_width = 1.50\n", "", 1) + effect)
+    outs = []
+    for case in (given, lacking):
+        assert main(["simulate", str(case), "--out", str(tmp_path / case.stem)]) == 0
+        summary = json.loads((tmp_path / case.stem / "summary.json").read_text())
+        outs.append({k: summary[k] for k in ("rest", "post_impact_velocity", "delta_v_kmh")})
+    assert outs[0] == outs[1]
+    both = tmp_path / "both.toml"
+    both.write_text(lacking.read_text().replace('vehicle = "B"\n', "", 1))
+    assert main(["simulate", str(both), "--out", str(tmp_path / "both")]) == 2

@@ -165,11 +165,11 @@ def declare_effects(case: Case, effects: list[EffectSpec], key: str = "--effect"
         if spec.vehicle is not None and effect.road:   # as the case loader says it (session 30's probe: B drove
             raise InputError(f"{spec.name!r} is a property of the road: it acts on every vehicle, so no "   # level
                              "'vehicle'", key=key)                                                          # beside A)
-        for attr in effect.requires:
-            missing = [v.id for v in case.vehicles if getattr(v, attr) is None]
+        for attr in effect.requires:   # of the vehicles it acts on (as the model checks it)
+            missing = [v.id for v in case.vehicles if spec.vehicle in (None, v.id) and getattr(v, attr) is None]
             if missing:
-                raise InputError(f"effect {spec.name!r} needs every vehicle's {attr!r}; the case gives none for "
-                                 f"{', '.join(missing)}", file=str(case.path), key=f"vehicles.{attr}")
+                raise InputError(f"effect {spec.name!r} needs the {attr!r} of every vehicle it acts on; the case "
+                                 f"gives none for {', '.join(missing)}", file=str(case.path), key=f"vehicles.{attr}")
         eid, k = spec.name, 2
         while eid in taken:
             eid, k = f"{spec.name}_{k}", k + 1

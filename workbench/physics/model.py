@@ -105,10 +105,11 @@ class CaseModel:
         self.effects = []
         for k, decl in enumerate(case.effects):
             effect = registry.load("effects", decl.name)
-            for attr in effect.requires:
-                missing = [v.id for v in vs if getattr(v, attr) is None]
+            for attr in effect.requires:   # of the vehicles it acts on (a locked wheel of B alone needed
+                # A's track width too: session 33's probe; its pack never runs for A)
+                missing = [v.id for v in vs if decl.vehicle in (None, v.id) and getattr(v, attr) is None]
                 if missing:
-                    raise InputError(f"effect {decl.name!r} needs every vehicle's {attr!r}; "
+                    raise InputError(f"effect {decl.name!r} needs the {attr!r} of every vehicle it acts on; "
                                      f"{have_none(missing)}", file=str(case.path), key=f"effects[{k}]")
             self.effects.append((effect, [col[f"{decl.id}.{n}"] for n in effect.param_names]))
         # which declared effect acts on which vehicle (rows: vehicles, in case order)
