@@ -315,7 +315,10 @@ def test_cli_diagnose_writes_the_contract_files(tmp_path, monkeypatch, capsys):
     capsys.readouterr()
     assert main(["diagnose", str(case), "--out", str(out), "--candidates", "road_grade", "--quiet",
                  "--evidence", "nested"]) == 0
-    terminal = capsys.readouterr().out
+    terminal, err = capsys.readouterr()
+    # the figures' layout makes no warning of its own (matplotlib's tight_layout one came on every
+    # diagnosis, beside the user's warnings: session 33's probes)
+    assert "tight_layout" not in err and "UserWarning" not in err, err
     data = json.loads((out / "diagnosis.json").read_text())
     ne = data["nested_evidence"]
     assert [m["model"] for m in ne["models"]] == ["base model", "road_grade"]

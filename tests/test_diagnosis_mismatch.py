@@ -383,6 +383,11 @@ def test_residual_location_names_vehicle_channel_and_window():
     assert 0.99 <= dom["window_s"][0] <= dom["window_s"][1] <= 1.41
     assert dom["peak_t_s"] == pytest.approx(1.2)
     assert loc["text"].startswith("B yaw 100 %")
+    # the window as the samples' own times (session 33's probe: 0.25 s printed "0.2", 3.75 s "3.8")
+    from workbench.loop.evidence import _time
+
+    assert [_time(t) for t in (0.25, 3.75, 1.0, 2.5, 1.2000000001)] == ["0.25", "3.75", "1.0", "2.5", "1.2"]
+    assert f"({_time(dom['window_s'][0])}-{_time(dom['window_s'][1])} s, largest at 1.2 s)" in loc["text"]
 
 
 @pytest.mark.parametrize("name", registry.names("effects"))

@@ -69,6 +69,8 @@ SET_GEOMETRY_PROBES = [  # session 26's probes: exit 0 with one "unphysical" war
     (["A.speed_kmh=0"], "A.speed_kmh: with these values the vehicles are not approaching"),
     (["impact.normal_deg=180"], "impact.normal_deg: with these values the vehicles are not approaching"),
     (["impact.x=50"], "impact.x: the impact centre (50, 0.2) lies 48 m outside vehicle A's outline"),
+    # session 33's probe: a centre off in y was reported under impact.x, a key the user had not touched
+    (["impact.y=40"], "impact.y: the impact centre (2, 40) lies"),
     (["A.speed_kmh=50", "A.speed_mph=30"], "A.speed_mph: A.speed_kmh is set too: one speed in two units"),
     # probe (session 29): one name set twice, the last silently won
     (["A.friction=0.5", "A.friction=0.7"], "A.friction: given twice (0.5 and 0.7); set it once"),

@@ -96,3 +96,21 @@ def test_the_terminal_says_when_the_polish_made_most_of_the_answer(tmp_path, cap
     r["polish"].update(pol(9.3e-13, 1e-14, 10, 400))
     (tmp_path / "10" / "result.json").write_text(json.dumps(r))
     assert not any("made most of this answer" in line for line in estimate_lines(tmp_path / "10")[0])
+
+
+@pytest.mark.parametrize("objective,needle", [("wls", "10 observed numbers (priors counted) for 10 unknowns"),
+                                              ("paper", "6 observed numbers for 10 unknowns")])
+def test_the_too_few_observations_warning_counts_what_the_objective_reads(objective, needle, tmp_path):
+    """front-to-rear-dv-prior: 6 rest numbers, 2 delta-Vs and 2 friction priors. The wls objective reads
+    all 10; the paper objective the 6 rest numbers alone (the seed's eq. 12), and the warning said
+    "(priors counted)" for it too (session 33's probe). Reference: the case file's own counts."""
+    import json
+
+    from workbench.cli import main
+
+    case = Path(__file__).resolve().parents[1] / "experiments" / "cases" / "front-to-rear-dv-prior.toml"
+    out = tmp_path / objective
+    assert main(["estimate", str(case), "--objective", objective, "--max-evals", "40", "--no-polish",
+                 "--out", str(out)]) == 0
+    warnings = json.loads((out / "result.json").read_text())["warnings"]
+    assert any(needle in w for w in warnings), warnings

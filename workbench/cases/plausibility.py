@@ -467,8 +467,9 @@ def geometry_problems(case) -> list[tuple[str, str]]:
                     "count as approaching; check normal_deg (or the order of the vehicles)"))
     for i, d in _centre_outside(case, imp.x, imp.y):
         if d > CENTRE_OUTSIDE_HARD_M:
-            v = case.vehicles[i]
-            out.append(("impact.x", f"the impact centre ({imp.x:g}, {imp.y:g}) lies {d:.3g} m outside "
+            v = case.vehicles[i]   # keyed by the coordinate farther off the car (it was impact.x for a y 3 m off)
+            off = "impact.x" if abs(imp.x - v.impact_state.x) >= abs(imp.y - v.impact_state.y) else "impact.y"
+            out.append((off, f"the impact centre ({imp.x:g}, {imp.y:g}) lies {d:.3g} m outside "
                         f"vehicle {v.id}'s outline at the impact (CG at ({v.impact_state.x:g}, "
                         f"{v.impact_state.y:g}), yaw {math.degrees(v.impact_state.yaw):g} deg): the impulse "
                         f"acts where both cars are, and more than {CENTRE_OUTSIDE_HARD_M:g} m from a car none "

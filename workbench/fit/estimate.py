@@ -90,7 +90,9 @@ class Fit:
             fit += [bad] if bad else []
         fit += adequacy.start_warnings(self.problem.names, self.problem.model.x0, self.problem.model.bounds())
         if self.problem.n_residuals <= len(x):   # (every estimator fitted 6 rest numbers to 1e-12, far from the truth)
-            fit.append(f"{self.problem.n_residuals} observed numbers (priors counted) for {len(x)} unknowns: many "
+            # (the paper objective reads the rest positions alone: no priors to count, session 33's probe)
+            counted = " (priors counted)" if self.problem.objective_name == "wls" and case.priors else ""
+            fit.append(f"{self.problem.n_residuals} observed numbers{counted} for {len(x)} unknowns: many "
                        "parameter vectors fit them exactly, and this answer is one of them; the seeds and "
                        "estimators of a study show how far apart they lie (tracked positions or delta-V add "
                        "information)")

@@ -39,9 +39,12 @@ def residual_figure(fit: ModelFit, title: str):
     obs = case.observations
     tr = problem.traj
     times, samples, t_rest, rest = _fitted_paths(fit)
-    fig = plt.figure(figsize=(11, 8.5))
-    # wspace: car A's right-hand (yaw) axis label ran into car B's left-hand one (session 32's probe)
-    gs = fig.add_gridspec(2, len(case.vehicles), height_ratios=[1, 1.6], wspace=0.45)  # a residual panel per vehicle
+    # constrained layout: tight_layout cannot place the equal-aspect plan view beside twin axes (a warning
+    # on every diagnosis, a wide empty band, the plan view's title on car A's axis label: session 33's
+    # probes); it keeps car A's right-hand (yaw) axis label off car B's left-hand one (session 32's)
+    fig = plt.figure(figsize=(11, 9.5), layout="constrained")
+    fig.get_layout_engine().set(wspace=0.06)
+    gs = fig.add_gridspec(2, len(case.vehicles), height_ratios=[1, 1.6])  # a residual panel per vehicle
     for i, v in enumerate(case.vehicles):
         ax = fig.add_subplot(gs[0, i])
         if tr is not None and np.any(tr.vehicle == v.id):
@@ -84,7 +87,10 @@ def residual_figure(fit: ModelFit, title: str):
         ax.set_title(f"vehicle {v.id}: residual", fontsize=10)
         ax.grid(True, alpha=0.4)
         h, lab = ax.get_legend_handles_labels()
-        ax.legend(h + handles, lab + [x.get_label() for x in handles], fontsize=6.5, loc="best", ncol=2)
+        # below the panel: "best" placed it by the left-hand axis alone, over the yaw curve and the rest
+        # yaw marker of the right-hand one (session 33's probe)
+        ax.legend(h + handles, lab + [x.get_label() for x in handles], fontsize=6.5, ncol=3, loc="upper center",
+                  bbox_to_anchor=(0.5, -0.22))
     ax = fig.add_subplot(gs[1, :])
     ax.set_facecolor("#f2f2f2")
     for i, (v, colour) in enumerate(zip(case.vehicles, COLOURS)):
@@ -121,7 +127,6 @@ def residual_figure(fit: ModelFit, title: str):
     fig.suptitle(f"{title}\nchi2/dof {cpd:.2f}, RMS position error {100 * s['rms_position_m']:.1f} cm "
                  f"(noise level {100 * s['noise_rms_position_m']:.1f} cm)" if cpd is not None else title,
                  fontsize=11)
-    fig.tight_layout()
     return fig
 
 
@@ -175,7 +180,7 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
     # what was fitted
     tr = obs.trajectory
     n_tr = {vid: int(np.sum(tr.vehicle == vid)) for vid in case.vehicle_ids} if tr is not None else {}
-    what = [f"{len(obs.rest)} rest positions"]
+    what = [f"{len(obs.rest)} rest position{'' if len(obs.rest) == 1 else 's'}"]
     if tr is not None:
         what.append(f"{len(tr.t)} tracked positions ("
                     + ", ".join(f"{k}: {v}" for k, v in n_tr.items()) + ")")

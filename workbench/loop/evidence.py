@@ -228,5 +228,12 @@ def _part_text(e: dict) -> str:
         where = f"{e['vehicle']} {e['channel']}" + (" position" if e["channel"] == "rest" else "")
     s = f"{where} {100 * e['share']:.0f} %"
     if "window_s" in e:
-        s += f" ({e['window_s'][0]:.1f}-{e['window_s'][1]:.1f} s, largest at {e['peak_t_s']:.1f} s)"
+        s += f" ({_time(e['window_s'][0])}-{_time(e['window_s'][1])} s, largest at {_time(e['peak_t_s'])} s)"
     return s
+
+
+def _time(t: float) -> str:
+    """A sample time as written, to the ms: "0.25", "2.5", "1.0" (one decimal at least). At 0.1 s,
+    samples at 0.25 s read "0.2" and 3.75 s "3.8", times no sample has (session 33's probe)."""
+    text = f"{t:.3f}".rstrip("0")
+    return text + "0" if text.endswith(".") else text
