@@ -126,6 +126,17 @@ def test_delta_vs_that_break_the_momentum_balance_warn(tmp_path):
     assert any("m dv of A (1250 kg x 100 km/h) is 5.70 x that of B" in m for m in warns), warns
 
 
+def test_a_delta_v_of_0_against_the_other_car_s_warns(tmp_path):
+    """Session 33's probe: A's delta-V 0 against B's 18.27 km/h gave no word (the ratio check needs both
+    above 0). Equal and opposite impulses give A 1200 / 1250 x 18.27 = 17.5 km/h (the case's own
+    17.54), far beyond 3 sigma (1 km/h) of the 0; a 0 within 3 sigma of what B implies does not warn."""
+    warns = _simulated_warnings(tmp_path, CASES / "front-to-rear-dv-prior.toml", ("kmh = 17.54", "kmh = 0.0"))
+    assert any("A's delta-V is 0 while B's is 18.3 km/h" in m and "17.5 km/h" in m for m in warns), warns
+    small = _simulated_warnings(tmp_path, CASES / "front-to-rear-dv-prior.toml", ("kmh = 17.54", "kmh = 0.0"),
+                                ("kmh = 18.27", "kmh = 2.5"), name="small.toml")
+    assert not any("delta-V is 0" in m for m in small), small
+
+
 @pytest.mark.parametrize("mass, inertia", [("1.0", "1.0"), ("100000.0", "1900.0")])
 def test_an_implausible_mass_is_warned_of_once(mass, inertia, tmp_path):
     """A mass of 1 kg (its yaw inertia 1 kg m^2, under the body's limit m (l^2 + w^2)) or 100 t: one

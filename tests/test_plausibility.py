@@ -690,3 +690,40 @@ def test_a_negative_tangential_restitution_is_not_warned_of():
     w = plausibility.warnings(case, {"e_t": -0.39, "e_n": 0.1})
     assert not any(m.startswith("e_t:") for m in w), w
     assert any(m.startswith("e_n:") for m in plausibility.warnings(case, {"e_t": 0.0, "e_n": -0.2}))
+
+
+def test_a_course_taken_from_the_yaw_says_so():
+    """Session 33's probe: `yaw_deg = 720` (no course_deg) was warned of as "A.course_deg: 720 deg is
+    outside the plausible range", a key the file does not hold: the course defaults to the heading.
+    The warning now says where the value came from."""
+    import tempfile
+
+    from workbench.cases import addressing
+    from workbench.cases.case import load_case
+
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "c.toml"
+        p.write_text(CASE.read_text().replace("yaw_deg = 0.0", "yaw_deg = 720.0", 1))
+        case = load_case(p)
+        w = plausibility.warnings(case, addressing.values_used(case, {}))
+    assert any(m.startswith("A.course_deg: 720") and "the course is yaw_deg where no course_deg is given" in m
+               for m in w), w
+
+
+def test_a_parked_car_s_approach_from_elsewhere_is_exit_2(tmp_path, capsys):
+    """Session 33's probe: B at 0 km/h at its pre_impact start (-10, -0.7) and at the impact (4.35, 0.3),
+    14.4 m apart, gave exit 0 and no word, its approach dropped from the trajectory and the diagram:
+    a car at rest covers no distance. Exit 2 naming the table, nothing written; the start at the
+    impact position itself (a parked car written with a pre_impact) stays valid."""
+    text = CASE.read_text().replace("speed_kmh = 20.0", "speed_kmh = 0.0", 1).replace("speed_kmh = 25.0",
+                                                                                       "speed_kmh = 0.0", 1)
+    # (A must still close on the parked B: it does, at 50 km/h)
+    bad = tmp_path / "parked.toml"
+    bad.write_text(text)
+    assert main(["simulate", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "vehicles[1].pre_impact: starts 14.4 m from the impact position" in err and "Traceback" not in err, err
+    assert not (tmp_path / "o").exists()
+    here = tmp_path / "here.toml"
+    here.write_text(text.replace("x = -10.0\ny = -0.7", "x = 4.35\ny = 0.3", 1))
+    assert main(["simulate", str(here), "--out", str(tmp_path / "h")]) == 0

@@ -51,6 +51,7 @@ from .case import (
 from .schema import (Key, Walker, fields, join, mapping, matches, near, nonnegative, range_check,
                      number, number_problem, ordered, positive_sd,
                      read_toml, sigma, string, table, tables, unit_interval)
+from .crush_table import check_crush_tables
 from .trajectory_file import read_trajectory
 from .vehicle_table import drop_what_a_bad_spec_left_missing, expand_specs
 
@@ -102,8 +103,6 @@ IMPACT = {
     "normal_deg": _ANGLE,
     "model": string(default="ishikawa"),          # impact-model plugin, checked by _check_impact_model
 }  # + the model's declared parameters (ishikawa: e_n, e_t), in their names' units: the table's extra keys
-#: [vehicles.crush] keys -> (required, what a valid value is)
-CRUSH_KEYS = {"width": True, "depths": True, "stiffness_a": True, "stiffness_b": True, "stiffness_g": False}
 
 RANGES = {
     "x": number(default=10.0, check=range_check("m", 1e4)),
@@ -296,40 +295,7 @@ def _check_impact_model(w: Walker, d: dict) -> dict[str, float]:
             if msg:
                 w.add(join("impact", pname), msg)
             params[pname] = math.nan if msg else float(value)
-    for i, v in enumerate(d["vehicles"]):
-        where, crush = f"vehicles[{i}].crush", v["crush"]
-        if crush is None:
-            if model is not None and "crush" in model.requires:
-                w.add(where, f"missing table: impact model {name!r} needs each vehicle's crush profile "
-                      "(width, depths, stiffness_a, stiffness_b)")
-            continue
-        if not w.clean(where):   # refused already (not a table): its keys are not asked for again
-            continue
-        for key in crush:
-            if key == "class":  # asked for by issue 13; no citable class values were found (docs/impact-crash3.md)
-                w.add(join(where, key), "stiffness classes are not provided: no published class values of A and "
-                      "B could be found and cited (docs/impact-crash3.md); give stiffness_a and stiffness_b")
-            elif key not in CRUSH_KEYS:
-                w.add(join(where, key), "unknown key" + near(key, CRUSH_KEYS, "key"))
-        for key, required in CRUSH_KEYS.items():
-            value = crush.get(key)
-            if value is None:
-                if required:
-                    w.add(join(where, key), f"missing required key {key!r}")
-            elif key == "depths":
-                if not isinstance(value, list) or len(value) not in (2, 4, 6):
-                    w.add(join(where, key), "must be a list of 2, 4 or 6 crush depths (m), equally spaced "
-                          "over the width")
-                elif any(number_problem(c) or c < 0 for c in value):
-                    w.add(join(where, key), f"crush depths must be non-negative numbers (m), not {value!r}")
-            elif number_problem(value) or value < 0 or (value == 0 and key in ("width", "stiffness_b")):
-                w.add(join(where, key), f"must be a {'positive' if key in ('width', 'stiffness_b') else 'non-negative'}"
-                      f" number, not {value!r}")
-        length = v.get("length")   # a crush is measured on the car
-        if w.clean(f"vehicles[{i}].length") and not number_problem(length) and length > 0:
-            for key, msg in plausibility.crush_problems(crush, length):
-                if w.clean(join(where, key)):
-                    w.add(join(where, key), msg)
+    check_crush_tables(w, d["vehicles"], model)
     return params
 
 

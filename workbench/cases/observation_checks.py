@@ -141,6 +141,13 @@ def observation_warnings(case) -> list[str]:
                            f"at {common[np.argmax(d < TRACKS_APART_M)]:g} s): two CGs cannot be at one place; one "
                            "car's track may be the other's")
     dv = {o.vehicle: o.delta_v for o in obs.delta_v}
+    sd = {o.vehicle: o.sigma for o in obs.delta_v}
+    for p, q in ((a, b), (b, a)):   # one delta-V of 0 against another's: the ratio below is infinite (session
+        # 33's probe: RICSAC-3 with A's 0 km/h against B's 24.8, no word), beyond 3 sigma of the 0
+        if dv.get(p.id) == 0.0 and dv.get(q.id, 0.0) > 0 and q.mass * dv[q.id] / p.mass > 3.0 * sd[p.id]:
+            out.append(f"observations.delta_v: {p.id}'s delta-V is 0 while {q.id}'s is {dv[q.id] / KMH:.3g} km/h; the "
+                       f"impulses of an impact are equal and opposite, so {p.id}'s is {q.mass:g} / {p.mass:g} x that, "
+                       f"{q.mass * dv[q.id] / p.mass / KMH:.3g} km/h (a delta-V of the wrong car, or one not measured?)")
     if a.id in dv and b.id in dv and dv[a.id] > 0 and dv[b.id] > 0:
         ratio = (a.mass * dv[a.id]) / (b.mass * dv[b.id])
         if not 1.0 / MOMENTUM_RATIO_PLAUSIBLE <= ratio <= MOMENTUM_RATIO_PLAUSIBLE:

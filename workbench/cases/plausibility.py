@@ -321,9 +321,10 @@ def approach_problems(case) -> tuple[list[tuple[str, str]], list[str]]:
     Exit 2: the line runs at 90 deg or more from the car's course at the impact (it would drive
     backwards or sideways into the impact: a start point ahead of the impact); a uniform change of
     speed over the line needing more than the friction's physical limit times g (400 km/h braked to
-    50 in 30 m is 20 g). Warning: the line more than APPROACH_ANGLE_PLAUSIBLE_DEG off the course, or
-    the change of speed above the plausible friction times g (no tyre brakes or drives harder).
-    Why: these were exit 0 with a trajectory and a diagram of a car that cannot move so."""
+    50 in 30 m is 20 g); a start away from the impact at 0 km/h there and at the impact (its approach
+    was dropped unsaid: session 33's probe). Warning: the line more than APPROACH_ANGLE_PLAUSIBLE_DEG off
+    the course, or the change of speed above the plausible friction times g (no tyre brakes or drives
+    harder). Why: these were exit 0 with a trajectory and a diagram of a car that cannot move so."""
     problems, warns = [], []
     g = case.gravity if math.isfinite(case.gravity) and case.gravity > 0 else 9.81
     for i, v in enumerate(case.vehicles):
@@ -332,9 +333,12 @@ def approach_problems(case) -> tuple[list[tuple[str, str]], list[str]]:
             continue
         dx, dy = st.x - pre.x, st.y - pre.y
         dist = math.hypot(dx, dy)
+        where = f"vehicles[{i}].pre_impact"
+        if dist > 0.0 and pre.speed + st.speed <= 0.0:
+            problems.append((where, f"starts {dist:.3g} m from the impact position, at 0 km/h there and at the impact: "
+                             "a car at rest covers no distance; give its speeds, or leave pre_impact out (parked)"))
         if dist == 0.0 or pre.speed + st.speed <= 0.0 or max(pre.speed, st.speed) > QUANTITIES["speed"].hard[1]:
             continue   # (a speed over the physical limit is said at its key; 1e300 squared overflowed here)
-        where = f"vehicles[{i}].pre_impact"
         if st.speed > 0.0:
             cos = (dx * math.cos(st.course) + dy * math.sin(st.course)) / dist
             angle = math.degrees(math.acos(max(-1.0, min(1.0, cos))))
@@ -359,21 +363,6 @@ def approach_problems(case) -> tuple[list[tuple[str, str]], list[str]]:
             warns.append(f"{v.id}.pre_impact: the approach needs a uniform {what} of {abs(accel) / g:.3g} g, above "
                          f"the plausible friction {plausible:g}")
     return problems, warns
-
-
-def crush_problems(crush: dict, length: float) -> list[tuple[str, str]]:
-    """(key, message) of a crush profile that cannot be on a car ``length`` m long: a depth not less
-    than the length (no car crushes through itself), a width over it (the car's longest side)."""
-    out = []
-    depths, width = crush.get("depths"), crush.get("width")
-    if isinstance(depths, list) and depths and all(isinstance(c, (int, float)) for c in depths) \
-            and max(depths) >= length:
-        out.append(("depths", f"a crush depth of {max(depths):g} m is not less than the car's length {length:g} m: "
-                              "no car crushes through itself (depths are in metres)"))
-    if isinstance(width, (int, float)) and width > length:
-        out.append(("width", f"the crush width {width:g} m is more than the car's length {length:g} m, its "
-                             "longest side (the width is in metres)"))
-    return out
 
 
 #: the impact centre is where the impulse acts: in the contact region, which lies inside both
@@ -548,8 +537,8 @@ def warnings(case, values: dict[str, float], *, dt: float | None = None) -> list
         else:
             lo, hi = spec.plausible if getattr(spec, "plausible", None) else spec.bounds
             msg = None if lo <= value <= hi else f"{value:g}{unit_suffix(unit)} is outside the plausible range [{lo:g}, {hi:g}]"
-        if msg:
-            out.append(f"{name}: {msg}")
+        if msg:   # (a course the case does not give is its yaw_deg: 720 there was "A.course_deg", session 33)
+            out.append(f"{name}: {msg}" + (" (the course is yaw_deg where no course_deg is given)" * name.endswith("course_deg")))
     for v in case.vehicles:
         for key, qname in VEHICLE_KEYS.items():
             value = getattr(v, key)
