@@ -88,6 +88,13 @@ def test_unknown_spec_or_table_exits_2_naming_the_key(tmp_path, capsys):
     unused.write_text('vehicle_table = "no-such-table.toml"\n' + RICSAC_7.read_text())
     assert main(["simulate", str(unused), "--out", str(tmp_path / "o3")]) == 2
     assert "vehicle_table: vehicle table" in capsys.readouterr().err
+    # nor was one that exists read (session 33's probe: /etc/passwd or a program passed, exit 0)
+    (tmp_path / "notes.toml").write_text("this is no table\n")
+    unread = tmp_path / "unread.toml"
+    unread.write_text('vehicle_table = "notes.toml"\n' + RICSAC_7.read_text())
+    assert main(["simulate", str(unread), "--out", str(tmp_path / "o4")]) == 2
+    err = capsys.readouterr().err
+    assert "vehicle_table" in err and "notes.toml" in err and "Traceback" not in err, err
 
 
 def test_a_case_may_name_its_own_table(tmp_path):

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from ..errors import InputError
 from .schema import read_toml
 
 INCH = 0.0254
@@ -216,13 +217,21 @@ def expand_specs(data: dict, case_path: Path, add: Callable[[str, str], None]) -
             if isinstance(v, dict) and "spec" in v:        # each key the spec would have given
                 add(f"vehicles[{i}].spec", f"{v.pop('spec')!r} not looked up: the vehicle table is missing")
         return
-    if not uses:
+    if not uses and not given:   # (a table the case names is read, used or not: /etc/passwd passed unread)
         return
     problems: list[str] = []
-    table = read_vehicle_table(table_path, lambda k, m: problems.append(f"{k}: {m}"))
+    try:
+        table = read_vehicle_table(table_path, lambda k, m: problems.append(f"{k}: {m}"))
+    except InputError as exc:   # not TOML at all: said at the case's key that named it, and its specs
+        add("vehicle_table" if given else "vehicles", "not a vehicle table: " + "; ".join(q.message for q in exc.problems)
+            + f" ({table_path})")
+        for i, v in enumerate(vehicles if uses else ()):   # not looked up (as for a missing table)
+            if isinstance(v, dict) and "spec" in v:
+                add(f"vehicles[{i}].spec", f"{v.pop('spec')!r} not looked up: the vehicle table is unreadable")
+        return
     for msg in problems:
         add("vehicle_table" if given else "vehicles", f"in {table_path}: {msg}")
-    for i, v in enumerate(vehicles):
+    for i, v in enumerate(vehicles if uses else ()):
         if not isinstance(v, dict) or "spec" not in v:
             continue
         name = v.pop("spec")
