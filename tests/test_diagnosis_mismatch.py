@@ -927,3 +927,12 @@ def test_the_reports_words_follow_their_numbers(results):
             assert "the case's own model does not fit" in text and change in text, name
         elif data["residual_verdict"] == "none":
             assert "the case's own model fits the observations to their stated noise" in text, name
+
+
+def test_a_share_absorbed_below_one_never_reads_100_percent():
+    """Session 33's probe: 99.95 % absorbed printed "100.0 %" in report.md, which says the base model
+    mimics all of the signature. Shares are rounded down to 0.1 (exactly 1 is 100.0; 0.999, whose
+    binary value lies just below, still 99.9)."""
+    from workbench.loop.diagnosis_report import _share
+
+    assert [_share(x) for x in (0.99951, 0.999, 1.0, 0.5, 0.9499)] == ["99.9", "99.9", "100.0", "50.0", "94.9"]

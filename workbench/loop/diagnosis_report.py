@@ -24,6 +24,12 @@ def _fitted_paths(fit: ModelFit):
     return times, sim.samples[0], np.where(sim.at_rest[0], sim.t_rest[0], t_end), sim.rest[0]
 
 
+def _share(fraction: float) -> str:
+    """A share absorbed, in percent, rounded down to 0.1: 99.95 % read "100.0 %", all of the signature
+    mimicked, which a share below 1 is not (session 33's probe)."""
+    return f"{math.floor(1000.0 * fraction + 1e-9) / 10.0:.1f}"   # (+1e-9: 0.999 is 998.99999 in binary)
+
+
 def residual_figure(fit: ModelFit, title: str):
     """x/y residual against time per vehicle (top), and a plan view of the fit (bottom)."""
     import matplotlib
@@ -364,7 +370,7 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
                   "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
         for c in rd:
             absorbed = [x["absorbed_fraction"] for x in c["absorbed"] if x["absorbed_fraction"] is not None]
-            ab = f"{100 * min(absorbed):.1f}-{100 * max(absorbed):.1f} %" if absorbed else "-"
+            ab = f"{_share(min(absorbed))}-{_share(max(absorbed))} %" if absorbed else "-"
             lines.append(f"| `{c['effect']}` | {c['variant'] or '-'} | {_fmt(c['score'], '.1f')} | "
                          f"{_fmt(c['l1_weight'], '.2f')} | {ab} | "
                          f"{_fmt(c['chi2'], '.1f')} | {_fmt(c['delta_bic'], '.1f')} | "
@@ -431,7 +437,7 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
             ok = [x for x in c["absorbed"] if x["absorbed_fraction"] is not None]
             x = max(ok, key=lambda x: x["absorbed_fraction"]) if ok else None
             if x is not None and x["absorbed_fraction"] > 0.95 and x["projected_chi2"] < room:
-                hidden.append(f"`{c['effect']}` ({100 * x['absorbed_fraction']:.1f} %, leaving chi2 "
+                hidden.append(f"`{c['effect']}` ({_share(x['absorbed_fraction'])} %, leaving chi2 "
                               f"{x['projected_chi2']:.3g})")
         if hidden:
             lines += ["What these data could hide: effects whose signature the base parameters mimic almost "
