@@ -402,7 +402,8 @@ def estimates_table(runs: pd.DataFrame) -> pd.DataFrame | None:
     """The seed's Table 1 analogue: per group, the best run's estimate (lowest fun) and the median over seeds.
 
     Two rows per group, ``statistic`` = "best" (with that run's seed and fun; ties
-    go to the lowest seed) and "median" (median fun). Parameters are columns in
+    go to the lowest seed) and "median" (the median of fun and of each parameter, separately: no
+    run's estimate, and where the seeds scatter the vector need not fit the data). Parameters are columns in
     Table 1 order (e_n, e_t, then per vehicle friction, steer_deg, slip_front,
     slip_rear), named as in the case with their unit in the name (``A.steer_deg``).
     """
