@@ -153,6 +153,8 @@ def test_impact_model_option_estimates_the_models_own_parameters(tmp_path):
     result = json.loads((out / "result.json").read_text())
     assert result["impact_model"] == "impulse" and {"restitution", "contact_friction"} <= set(result["x"])
     assert "e_n" not in result["x"]
+    # the parameters the run began from, held or estimated (session 33's probe: the held ones were nowhere)
+    assert result["impact_parameters"] == {n: p.default for n, p in specs.items()}
 
 
 def test_impact_model_option_holds_a_parameter_that_moves_nothing(tmp_path):

@@ -203,6 +203,9 @@ def result_json(fit: Fit) -> dict:
     step, warnings = fit.warnings()
     out = {
         "case": case.name, "tire_model": fit.problem.model.tire.name, "impact_model": None if case.one_vehicle else case.impact.model,
+        # the impact model's parameters as the run began, held ones included (an --impact-model run's are
+        # the model's declared defaults, which the case file does not hold: session 33's probe)
+        "impact_parameters": None if case.one_vehicle else {k: float(v) for k, v in case.impact.params.items()},
         "estimator": fit.estimator,
         "objective": fit.problem.objective_name, "seed": fit.seed, "provenance": io.provenance(case.sha256),
         "x": fit.x, "fun": float(r.fun) if math.isfinite(r.fun) else None, "nfev": int(r.nfev),
