@@ -727,3 +727,24 @@ def test_a_parked_car_s_approach_from_elsewhere_is_exit_2(tmp_path, capsys):
     here = tmp_path / "here.toml"
     here.write_text(text.replace("x = -10.0\ny = -0.7", "x = 4.35\ny = 0.3", 1))
     assert main(["simulate", str(here), "--out", str(tmp_path / "h")]) == 0
+
+
+def test_a_track_wider_than_the_body_warns():
+    """Session 33's probe: track_width 2.6 m on a body 1.0 m wide gave no word. The wheels' centres lie
+    within the body's width (the track is measured between them), so a track above the width is a typo
+    or a unit; the example's own 1.50 m on 1.75 m does not warn."""
+    import tempfile
+
+    from workbench.cases import addressing
+    from workbench.cases.case import load_case
+
+    def warned(text):
+        with tempfile.TemporaryDirectory() as d:
+            p = Path(d) / "c.toml"
+            p.write_text(text)
+            case = load_case(p)
+            return plausibility.warnings(case, addressing.values_used(case, {}))
+
+    assert not any("track_width" in m for m in warned(CASE.read_text()))
+    w = warned(CASE.read_text().replace("track_width = 1.50", "track_width = 2.60", 1))
+    assert any(m.startswith("A.track_width: 2.6 m is more than the body's width 1.75 m") for m in w), w

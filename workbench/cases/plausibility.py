@@ -546,6 +546,9 @@ def warnings(case, values: dict[str, float], *, dt: float | None = None) -> list
                 msg = QUANTITIES[qname].implausible(value)
                 if msg:
                     out.append(f"{v.id}.{key}: {msg}")
+        if v.track_width is not None and v.track_width > v.width:   # (2.6 m on a 1 m body passed: session 33)
+            out.append(f"{v.id}.track_width: {v.track_width:g} m is more than the body's width {v.width:g} m: the "
+                       "wheels' centres lie within the body (check both, and their units)")
         mass, inertia = values.get(f"{v.id}.mass", v.mass), values.get(f"{v.id}.yaw_inertia", v.yaw_inertia)
         ratio = inertia / (mass * v.cg_to_front_axle * v.cg_to_rear_axle)
         if not INERTIA_RATIO[0] <= ratio <= INERTIA_RATIO[1]:
