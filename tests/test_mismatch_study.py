@@ -384,3 +384,7 @@ def test_a_runs_csv_of_the_users_is_not_called_an_earlier_run(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "is not a mismatch study's (its header differs)" in err and "--force" not in err, err
     assert (out / "runs.csv").read_text() == "a,b\n1,2\n"
+    # session 33's probe: --force deleted such a file (a `workbench run`'s) and started over in its folder
+    assert cli.main(["mismatch-study", CONFIG, "--smoke", "--out", str(out), "--quiet", "--force"]) == 2
+    assert "is not a mismatch study's" in capsys.readouterr().err
+    assert (out / "runs.csv").read_text() == "a,b\n1,2\n"

@@ -211,7 +211,26 @@ def test_speed_reports_the_initial_speed_interval(tmp_path):
     assert s["speed_is"].startswith("initial speed")
     p = s["speeds"]["A.speed_kmh"]
     lo, hi = p["interval_95"]
-    assert p["determined_95"] and lo <= 90.0 <= hi
+    assert p["determined_95"] and lo <= 90.0 <= hi and p["held_by_bounds_95"] == {}
+
+
+def test_an_interval_the_bounds_hold_is_not_called_reliable(tmp_path):
+    """Session 33's probe: the slide with its rest position alone (3 numbers, 5 unknowns) gave 95 %
+    [54, 102] km/h with determined_95 and reliable_95 true: refitted at its ends, friction sits at its
+    bounds 0.3 and 1 (the probe's own refits; a stopping distance v^2 / (2 mu g) fixed, v scales as
+    sqrt(mu)). Now each end names the parameters its bounds hold there, reliable_95 is false and the
+    warning says so; the tracked example (the test above) names none (its interval is the data's)."""
+    text = EXAMPLE.read_text()
+    rest_only = tmp_path / "rest-only.toml"
+    rest_only.write_text(text[:text.index("[observations.trajectory]")])
+    out = tmp_path / "speed"
+    assert main(["speed", str(rest_only), "--max-evals", "300", "--out", str(out)]) == 0
+    p = json.loads((out / "speed.json").read_text())["speeds"]["A.speed_kmh"]
+    assert "A.friction" in p["held_by_bounds_95"]["low"] and "A.friction" in p["held_by_bounds_95"]["high"], p
+    assert p["reliable_95"] is False
+    lo, hi = p["interval_95"]
+    # the ends' ratio is the friction range's square root: sqrt(1 / 0.3) = 1.83 (102 / 54 = 1.89: slips vary too)
+    assert 1.6 < hi / lo < 2.1
 
 
 def test_diagnose_clean_slide_finds_nothing(tmp_path):

@@ -59,6 +59,7 @@ from workbench import registry
 from workbench.cases.case import Case
 from workbench.errors import InputError
 from workbench.fit.objective import CaseProblem, penalised
+from workbench.fit.profile_bands import _jagged, at_bounds, hull  # noqa: F401 (hull: alternatives.py's too)
 # the best-fit search lives in search.py; its names are re-exported here for the callers of speed.py
 from workbench.fit.search import (LOCAL, BestFit, Fixed as _Fixed, best_fit, lhs_starts,  # noqa: F401
                                   local as _local, speed_names)
@@ -94,6 +95,9 @@ class SpeedProfile:
     #: and per level whether the union of the members' bands has gaps (the interval is their hull)
     alternatives: list[dict] = field(default_factory=list)
     gaps: dict[str, bool] = field(default_factory=dict)
+    #: side ("low", "high") -> the other parameters a bound holds at that end of the 95 % band
+    #: (profile_bands.at_bounds): that end is the bounds' reading, not the data's
+    held: dict[str, list[str]] = field(default_factory=dict)
 
     def determined(self, level: str = "95") -> bool | None:
         if self.low_at_bound.get(level) is None:
@@ -110,6 +114,7 @@ class SpeedProfile:
                 "runs_to_bound_95_scaled": [self.low_at_bound["95s"], self.high_at_bound["95s"]],
                 "determined_95_scaled": self.determined("95s"),
                 "bounds": list(self.bounds), "nfev": self.nfev, "jagged": self.jagged,
+                "held_by_bounds_95": {side: list(v) for side, v in self.held.items() if v},
                 "profile": [{"value": v, "chi2": c} for v, c in self.grid],
                 **({"alternatives": self.alternatives, "gaps": self.gaps} if self.alternatives else {})}
 
@@ -268,53 +273,26 @@ def profile(problem: CaseProblem, name: str, fit: BestFit, *, step: float | None
         low[level], high[level], low_b[level], high_b[level] = hull(values, chi2s - chi2_min, thr)
     vehicle = name.split(".", 1)[0]
     x_min = np.insert(np.asarray(points[estimate][1], dtype=float), j, estimate)
+    # the other parameters at their bounds at each end of the 95 % band: its outermost point and the next
+    # one out (the bisection put them within xtol of the crossing; a cliff where a bound stops a refit
+    # lies between them: the single-car slide's friction reached 1 just outside, at 0.9996 inside)
+    others, b_others = [n for k, n in enumerate(names) if k != j], np.delete(problem.model.bounds(), j, axis=0)
+    inside = np.flatnonzero(chi2s - chi2_min <= LEVELS["95"])
+    held = {}
+    for side, k, step, runs_out in (("low", inside[0], -1, low_b["95"]), ("high", inside[-1], 1, high_b["95"])):
+        if not runs_out:
+            held[side] = sorted({n for kk in (k, k + step) if 0 <= kk < len(values)
+                                 for n in at_bounds(others, points[float(values[kk])][1], b_others, points[estimate][1])})
     return SpeedProfile(name=name, vehicle=vehicle, estimate=estimate, chi2_min=chi2_min, low=low, high=high,
                         low_at_bound=low_b, high_at_bound=high_b, bounds=(float(lo_b), float(hi_b)), grid=grid,
                         nfev=nfev, scale=scale, scale_chi2=fit.chi2 if scale is not None else None, x_min=x_min,
-                        jagged=jagged)
+                        jagged=jagged, held=held)
 
 
 #: a crossing's bracket is bisected down to xtol and to this fraction of its distance from the minimum
 BRACKET_FRACTION = 0.1
 #: ... in at most this many bisections per level and side
 BISECTIONS = 24
-
-
-def hull(values: np.ndarray, delta: np.ndarray, thr: float) -> tuple[float | None, float | None, bool, bool]:
-    """The hull of {v : delta(v) <= thr} on a profile grid (``delta`` = profile minus its minimum):
-    from the outermost points inside the band, interpolated to the next point outside (which the
-    bisection put within xtol; a jagged profile can leave the band and come back, the hull keeps
-    the returning part). Returns (low, high, low runs to the grid's end, high runs to it); low and
-    high are None where the band reaches the end of the grid (the parameter's bound)."""
-    inside = np.flatnonzero(delta <= thr)
-    k_lo, k_hi = int(inside[0]), int(inside[-1])
-    # interpolated in sqrt(delta - its lowest point), linear on each side for a quadratic profile (exact on
-    # any grid; in delta a bracket from the minimum put the crossing at thr / delta_out of the way, not
-    # sqrt(thr / delta_out)); an envelope member's profile lies above the best minimum (union_of_bands)
-    base = float(delta.min())
-    root = np.sqrt(np.maximum(delta - base, 0.0))
-    r_thr = math.sqrt(thr - base)
-
-    def cross(k_in: int, k_out: int) -> float:
-        a, b = root[k_out], root[k_in]
-        frac = (r_thr - b) / (a - b) if a > b else 0.0   # (equal roots: rounding, at the inside point)
-        return float(values[k_in] + (values[k_out] - values[k_in]) * frac)
-
-    lo_val, lo_bound = None, True
-    if k_lo > 0:
-        lo_val, lo_bound = cross(k_lo, k_lo - 1), False
-    hi_val, hi_bound = None, True
-    if k_hi < len(values) - 1:
-        hi_val, hi_bound = cross(k_hi, k_hi + 1), False
-    return lo_val, hi_val, lo_bound, hi_bound
-
-
-def _jagged(values: np.ndarray, chi2s: np.ndarray, k_min: int, tol: float) -> bool:
-    """Whether the profile falls by more than ``tol`` anywhere walking outwards from its minimum.
-    A single-valley profile rises on both sides; one that falls again has refits ended in other
-    local minima, or a second valley: either way the interval is not one clean interval."""
-    right, left = chi2s[k_min:], chi2s[:k_min + 1][::-1]
-    return bool(any(np.any(np.maximum.accumulate(side) - side > tol) for side in (left, right)))
 
 
 @dataclass
@@ -387,7 +365,7 @@ class SpeedResult:
             # profile is smooth and settled and the model fits: RICSAC-3's [66.0, 66.5] was "determined"
             # with its low end on a jump of chi2 from 752 to 0 (session 28's posterior probe)
             d["reliable_95"] = bool(p.determined("95") and not p.jagged and not self.unsettled
-                                    and self.model_adequate)
+                                    and self.model_adequate and not any(p.held.values()))
             d["scale_of_chi2"] = p.scale_chi2   # the fit it was walked from
             out["speeds"][name] = d
         out["settled"] = not self.unsettled
@@ -521,6 +499,11 @@ def profile_warnings(p: SpeedProfile) -> list[str]:
     if sides:
         out.append(f"{p.name}: the 95 % interval runs to the {' and '.join(sides)} bound of "
                    f"[{p.bounds[0]:g}, {p.bounds[1]:g}]: the data do not determine the speed on that side")
+    for side, names in p.held.items():
+        if names:
+            out.append(f"{p.name}: the 95 % interval's {side} end is held by {', '.join(names)} at "
+                       f"{'its bound' if len(names) == 1 else 'their bounds'}, not by the data: that end is the "
+                       "[parameters] range read through the model (narrow it only with evidence, or add data)")
     if any(p.gaps.values()):
         out.append(f"{p.name}: the alternatives' bands do not join at the " + " and ".join(
             f"{lv} %" for lv, g in p.gaps.items() if g) + " level: the interval is the hull of separate pieces")

@@ -467,18 +467,22 @@ def run_study(config: str, out: str | None = None, workers: int = 1, smoke: bool
     todo = tasks(cfg)
     runs_csv = out_dir / "runs.csv"
     header_only = runs_csv.exists() and runs_csv.read_bytes() in (b"", (",".join(COLUMNS) + "\n").encode())
-    if runs_csv.exists() and not (resume or force or header_only):   # (a header alone: a run that made no row)
+    if runs_csv.exists() and not header_only:   # (a header alone: a run that made no row)
         with open(runs_csv, encoding="utf-8", errors="replace") as fh:
             ours = fh.readline().rstrip("\r\n") == ",".join(COLUMNS)
-        raise InputError(f"{out_dir} already holds runs.csv of an earlier run: add --resume to continue it, "
-                         "--force to start over, or choose another --out" if ours else
-                         f"{runs_csv} is not a mismatch study's (its header differs): move it away or choose "
-                         "another --out", key="--out")
+        if not ours and not resume:   # with --force too: it deleted a `run`'s runs.csv (session 33's probe);
+            # (with --resume its columns are named below)
+            raise InputError(f"{runs_csv} is not a mismatch study's (its header differs): move it away or choose "
+                             "another --out (starting over replaces only a mismatch study's own runs.csv)",
+                             key="--out")
+        if not (resume or force):
+            raise InputError(f"{out_dir} already holds runs.csv of an earlier run: add --resume to continue it, "
+                             "--force to start over, or choose another --out", key="--out")
     out_dir.mkdir(parents=True, exist_ok=True)
     with io.folder_lock(out_dir):   # one runner per folder: two would run every task twice
         if runs_csv.exists() and not resume:
             runs_csv.unlink()       # --force: start over
-        done = (read_done(runs_csv, COLUMNS, {task_row_key(t) for t in todo}, key=task_key)
+        done = (read_done(runs_csv, COLUMNS, {task_row_key(t) for t in todo}, key=task_key, what="study")
                 if runs_csv.exists() else set())
         check_and_record(out_dir, "mismatch-study", row_settings(cfg),
                          [cfg["_root"] / sc for sc in cfg["scenarios"]], cfg["_root"], rows=bool(done),

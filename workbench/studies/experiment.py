@@ -456,13 +456,14 @@ def _first_difference(found: list[str], wanted: list[str]) -> str:
     return ""
 
 
-def read_done(runs_csv: Path, columns: list[str], keys: set[tuple] | None = None, key=None) -> set[tuple]:
+def read_done(runs_csv: Path, columns: list[str], keys: set[tuple] | None = None, key=None,
+              what: str = "experiment") -> set[tuple]:
     """Keys of the whole rows of an existing runs.csv; a torn last line is cut off the file.
 
     The file is checked to be this experiment's first (its header is ``columns``
     and every whole row is one of its runs, ``keys``): a foreign file is refused
     untouched. ``key``: a run's identity from its row (default :func:`task_key`; the mismatch
-    study passes its own).
+    study passes its own, and ``what`` = "study" for its messages).
     """
     key_of = task_key if key is None else key
     raw = runs_csv.read_bytes()
@@ -477,7 +478,7 @@ def read_done(runs_csv: Path, columns: list[str], keys: set[tuple] | None = None
             rows = None
         if not rows or rows[0] != columns:
             where = _first_difference(rows[0] if rows else [], columns)
-            raise InputError(f"{runs_csv} was not written by this experiment (its columns differ{where}); "
+            raise InputError(f"{runs_csv} was not written by this {what} (its columns differ{where}); "
                              "left as it is: move it away or choose another --out", key="--resume")
     done = set()
     for n, values in enumerate(rows[1:], 2):
@@ -492,7 +493,7 @@ def read_done(runs_csv: Path, columns: list[str], keys: set[tuple] | None = None
         except ValueError:
             row_key = None
         if keys is not None and row_key not in keys:
-            raise InputError(f"{runs_csv} line {n} is not a run of this experiment; left as it is: move it away "
+            raise InputError(f"{runs_csv} line {n} is not a run of this {what}; left as it is: move it away "
                              "or choose another --out", key="--resume")
         done.add(row_key)
     if raw != whole:
