@@ -223,3 +223,20 @@ def test_interface_doc_names_every_command_and_option():
                 if opt.startswith("--") and opt != "--help" and opt not in body:
                     missing.append(f"`workbench {name}`: {opt} not described")
     assert not missing, "\n".join(missing)
+
+
+def test_shipped_synth_outputs_name_their_source_as_it_is():
+    """Each shipped `workbench synth` output's truth.json records the sha256 of the case it was made
+    from (its provenance). Session 33's probes found two whose source had been edited since (comments
+    only), so the record named a file that no longer exists: made again, and checked here. Reference:
+    the sha256 of the source file's bytes, as the loader computes a case's."""
+    import hashlib
+    import json
+
+    root = Path(__file__).resolve().parents[1]
+    found = sorted((root / "experiments").rglob("*.truth.json"))
+    assert found
+    for truth in found:
+        data = json.loads(truth.read_text())
+        source = root / data["source_case"]
+        assert hashlib.sha256(source.read_bytes()).hexdigest() == data["source_case_sha256"], truth.name
