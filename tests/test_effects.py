@@ -765,3 +765,40 @@ def test_an_effect_on_one_car_needs_that_car_s_data_alone(tmp_path):
     both = tmp_path / "both.toml"
     both.write_text(lacking.read_text().replace('vehicle = "B"\n', "", 1))
     assert main(["simulate", str(both), "--out", str(tmp_path / "both")]) == 2
+
+
+def test_the_hold_rule_takes_the_force_whole_not_by_direction():
+    """Session 33's probe. (1) Both axles braked (slip 1), friction 0.25, on a 30 % grade: the pull
+    m g sin(theta) = 0.287 m g (tan theta = 0.3) is above the grip mu m g cos(theta) = 0.239 m g, so the
+    car slides whatever its heading; at 45 deg to the slope each component (0.203 m g) was below the
+    grip and the car was held. A braked axle holds up to its grip in any direction (a disc), so the
+    reference is that closed form: it leaves its place at 0, 45 and 90 deg alike, in the kernel and in
+    the readable reference path. (2) Free-rolling (slip 0) across a 5 % slope: the pull is all lateral,
+    0.05 m g against a grip of 0.75 m g, so it is held at once, where cos(90 deg)'s 4e-14 N of rounding
+    along the heading (which a free-rolling axle cannot hold) let it creep for ever."""
+    rg = effect("road_grade")
+    for direction in (0.0, 45.0, 90.0):
+        ps = [pack(rg, grade_percent=30.0, direction_deg=direction)]
+        final, t_rest, _ = run([0, 0, 0, 0, 0, 0], [0.25, 0.0, 1.0, 1.0], [rg], ps, 3.0)
+        assert math.hypot(final[0], final[1]) > 1.0, (direction, final)
+        _, ref_states, _ = simulate_reference(TIRE, [0, 0, 0, 0, 0, 0], VEH, [0.25, 0.0, 1.0, 1.0], FZ, TP,
+                                              DT_CASE, 3.0, G, [rg], np.concatenate(ps))
+        assert math.hypot(*ref_states[-1, :2]) > 1.0, (direction, ref_states[-1])
+    ps = [pack(rg, grade_percent=5.0, direction_deg=90.0)]
+    final, t_rest, _ = run([0, 0, 0, 0, 0, 0], [0.75, 0.0, 0.0, 0.0], [rg], ps, 3.0)
+    assert t_rest == 0.0 and (final[:3] == 0.0).all(), (t_rest, final)
+
+
+def test_a_steering_change_at_its_null_time_is_none_in_a_long_run():
+    """Session 33's probe: the null value of steering_change (20 s, the bound of time_s) is "no change",
+    but a case may run to t_max 100 s, and a car still moving then turned (17 m off at 30 s). Reference:
+    the same run without the effect, bit for bit: a free-rolling car (slip 0, no losses) coasting at
+    2 m/s to t_max = 30 s, the change (20 deg) at 20 s."""
+    sc = effect("steering_change")
+    state0, inp = [0, 0, 0, 2.0, 0, 0], [0.75, 0.0, 0.0, 0.0]
+    base, t_base, _ = run(state0, inp, (), (), 30.0)
+    final, t_rest, _ = run(state0, inp, [sc], [pack(sc, time_s=20.0, steer_deg=20.0)], 30.0)
+    assert np.isnan(t_base) and np.isnan(t_rest) and base[0] > 50.0   # still coasting at t_max
+    np.testing.assert_array_equal(final, base)
+    moved, _, _ = run(state0, inp, [sc], [pack(sc, time_s=19.0, steer_deg=20.0)], 30.0)
+    assert abs(moved[1] - base[1]) > 1.0    # a change before the bound still acts

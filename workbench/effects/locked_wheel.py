@@ -77,7 +77,8 @@ def _hook(phase, t, state, ctx, p, off):
 
 
 def wheel_position(wheel):
-    """(front, side) of wheel numbers: front 1.0 / 0.0, side +1 left / -1 right; rounded to the nearest wheel."""
+    """(front, side) of wheel numbers: front 1.0 / 0.0, side +1 left / -1 right (whole numbers: the ParamSpec refuses others;
+    rounded here all the same)."""
     w = np.clip(np.floor(np.asarray(wheel, dtype=float) + 0.5), 1.0, 4.0)
     return (w <= 2.0).astype(float), np.where(w % 2.0 == 1.0, 1.0, -1.0)
 

@@ -29,12 +29,17 @@ from workbench.params import ParamSpec
 from . import DT, HOOK_SIG, PHASE_LOADS, STEER, Effect
 
 
+#: s: a change at this time (the upper bound of time_s, the null value) is no change at all. A change
+#: at 20 s acted in a case run longer (t_max up to 100 s: 17 m at 30 s, session 33's probe)
+NEVER_S = 20.0
+
+
 @njit(HOOK_SIG, cache=True)
 def _hook(phase, t, state, ctx, p, off):
     if phase != PHASE_LOADS:
         return
     t_change, steer = p[off], p[off + 1]
-    if t <= t_change:
+    if t <= t_change or t_change >= NEVER_S:   # (the bound is "never": the null value, whatever t_max)
         return
     w = (t - t_change) / ctx[DT]
     if w >= 1.0:
@@ -52,7 +57,8 @@ EFFECT = Effect(
     name="steering_change",
     description="from time_s on, the front wheels are steered at steer_deg instead of the case's angle",
     params=(
-        ParamSpec("time_s", "s", 1.0, (0.0, 20.0), "time after the impact at which the steering angle changes"),
+        ParamSpec("time_s", "s", 1.0, (0.0, NEVER_S), "time after the impact at which the steering angle changes "
+                  f"({NEVER_S:g}: never)"),
         ParamSpec("steer_deg", "deg", 0.0, (-45.0, 45.0),
                   "steering angle from then on, positive turns the front wheels left",
                   plausible=(-40.0, 40.0)),
@@ -60,8 +66,8 @@ EFFECT = Effect(
     hook=_hook,
     pack=_pack,
     n_packed=2,
-    # a change after every car is at rest (the bound: no case lasts 20 s after the impact)
-    null={"time_s": 20.0},
+    # no change at all (NEVER_S, the bound)
+    null={"time_s": NEVER_S},
     per_vehicle=True,
     fit_starts=tuple({"time_s": t, "steer_deg": s} for t in (0.3, 0.8, 1.5) for s in (-5.0, 5.0)),
 )

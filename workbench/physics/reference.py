@@ -16,7 +16,7 @@ from tire_models import V_REG
 
 from workbench.effects import (COS_STEER, COS_YAW, DFF, DFR, DT, FXB, FYB, FZF, FZR, IZ, LF, LR, MUF, MUR, MZB, N_CTX,
                                PHASE_FORCES, PHASE_LOADS, SF, SFF, SFR, SIN_STEER, SIN_YAW, SR, STEER, AX, G, M)
-from workbench.physics.simulation import R_STOP, U_EPS, V_STOP, effect_offsets, n_steps_for
+from workbench.physics.simulation import HOLD_RTOL, R_STOP, U_EPS, V_STOP, effect_offsets, n_steps_for
 
 
 
@@ -86,7 +86,10 @@ def _reference_held(t, state, veh, inp, fz, effects, ep, off, gravity, dt) -> bo
         e.hook.py_func(PHASE_FORCES, t, still, ctx, ep, o)
     grip = ctx[MUF] * ctx[FZF], ctx[MUR] * ctx[FZR]
     brake = (grip[0] if ctx[SF] > 0 else 0.0) + (grip[1] if ctx[SR] > 0 else 0.0)
-    return abs(ctx[FXB]) <= brake and abs(ctx[FYB]) <= sum(grip)
+    # the force within the braked axles' grip (a disc) of what the free-rolling ones hold across the
+    # heading (a segment): simulation._held's rule
+    across = max(abs(ctx[FYB]) - (sum(grip) - brake), 0.0)
+    return math.hypot(ctx[FXB], across) <= brake + HOLD_RTOL * (ctx[FZF] + ctx[FZR])
 
 
 def simulate_reference(tire_model, state0, veh, inp, fz, tire_p, dt, t_max, gravity=9.81, effects=(),

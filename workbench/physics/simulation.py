@@ -74,6 +74,8 @@ from workbench.physics.shared_kernel import MAX_FLAT_HOOKS, _registered_effects,
 V_STOP = 0.05
 #: ... and this yaw rate (rad/s, 0.5 deg/s) (docs/physics.md)
 R_STOP = math.radians(0.5)
+#: a force at rest within this fraction of the weight of what the tyres hold is held (rounding, _held)
+HOLD_RTOL = 1e-9
 #: speed scale of the smooth sign that turns the braking force against the
 #: direction of travel, u / sqrt(u^2 + U_EPS^2); well below V_STOP so that the
 #: braking force is at full strength wherever the run is still moving.
@@ -275,8 +277,15 @@ def _held(t, X, Y, PSI, base, ctx, st, ep, eon, eoff):
     """Template: whether a vehicle below the stop thresholds stays at rest.
 
     Without effects nothing pushes it: held. With effects, their force on the
-    vehicle standing still must not exceed what its tyres can hold: along its
-    heading the friction of the braked axles, across it that of both axles.
+    vehicle standing still must not exceed what its tyres can hold: a braked
+    axle its friction in any direction (a disc of radius mu F_z), a free-rolling
+    one across the heading only (a segment), so the force must lie in their sum:
+    within the braked axles' grip of the segment [-free, free] across the heading.
+    Why not each direction apart (as before session 33): a car locked on both
+    axles was held on a slope at 45 deg to its heading with a pull of up to
+    sqrt(2) times its grip (session 33's probe). A force along the heading of a
+    free-rolling car within HOLD_RTOL of its weight is rounding (a cross slope's
+    cos(90 deg) left 4e-14 N, and the parked car crept away for ever).
     """
     if _N_HOOKS == 0:
         return True
@@ -295,7 +304,8 @@ def _held(t, X, Y, PSI, base, ctx, st, ep, eon, eoff):
     grip_f = ctx[MUF] * ctx[FZF]
     grip_r = ctx[MUR] * ctx[FZR]
     brake = (grip_f if ctx[SF] > 0.0 else 0.0) + (grip_r if ctx[SR] > 0.0 else 0.0)
-    return abs(ctx[FXB]) <= brake and abs(ctx[FYB]) <= grip_f + grip_r
+    across = max(abs(ctx[FYB]) - (grip_f + grip_r - brake), 0.0)   # beyond what the free axles hold
+    return math.sqrt(ctx[FXB] * ctx[FXB] + across * across) <= brake + HOLD_RTOL * (ctx[FZF] + ctx[FZR])
 
 
 def _run(state0, veh, inp, fz, pf, pr, ep, eon, eoff, dt, n_steps, gravity, sample_times, samples, final):
