@@ -37,7 +37,9 @@ def main() -> None:
         problem.objective(problem.model.x0[None, :])      # compile / load the kernel: not timed
         for scan in (int(s) for s in args.scan.split(",")):
             t0, c0 = time.perf_counter(), time.process_time()
-            fit = best_fit(problem, "box_complex", 0, 3000, n_starts=8, scan_values=scan)
+            # staged as reconstruct_speeds (validate) runs it: the same for a case without nuisances, and for
+            # one with them (ricsac-7-nuisance) the search validate makes (session 33's probe: it was not)
+            fit = best_fit(problem, "box_complex", 0, 3000, n_starts=8, scan_values=scan, staged=True)
             wall, cpu = time.perf_counter() - t0, time.process_time() - c0
             x = dict(zip(problem.names, fit.x))
             speeds = " ".join(f"{n}={x[n]:.1f}" for n in speed_names(case))

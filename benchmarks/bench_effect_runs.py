@@ -32,6 +32,9 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=128)
     ap.add_argument("--repeat", type=int, default=7)
     args = ap.parse_args()
+    unknown = [n for n in args.effects if n not in registry.names("effects")]
+    if unknown:   # (an InputError traceback before)
+        ap.error(f"unknown effect(s) {', '.join(unknown)}; registered: {', '.join(registry.names('effects'))}")
     case = load_case(ROOT / "experiments" / "cases" / "front-to-rear.toml")
     model = CaseModel(case, "gim")
     tire, car = model.tire, case.vehicles[0]

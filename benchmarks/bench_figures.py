@@ -28,9 +28,14 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def main(argv: list[str]) -> None:
-    runs_csv = Path(argv[0]) if argv else ROOT / "results" / "paper-artificial" / "runs.csv"
-    if not runs_csv.is_file():
-        sys.exit(f"{runs_csv}: not found; run `make study` first or give a runs.csv")
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("runs_csv", nargs="?", type=Path, default=ROOT / "results" / "paper-artificial" / "runs.csv",
+                    help="a study's runs.csv (default: make study's)")
+    runs_csv = ap.parse_args(argv).runs_csv
+    if not runs_csv.is_file():   # (exit 2, a bad argument; --help was read as the file's name)
+        ap.error(f"{runs_csv}: not found; run `make study` first or give a runs.csv")
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     runs = report.read_runs(runs_csv)

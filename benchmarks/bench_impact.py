@@ -6,7 +6,9 @@ Case: experiments/cases/front-to-rear.toml with a crush table added to each
 vehicle (crash3 needs them). Candidates: the case's [parameters] uniform in
 their bounds (seeded), the impact model's own declared parameters in place of
 e_n, e_t (impact_models.use: uniform in their declared bounds).
-Three figures per model, best of --repeat, compilation excluded (warm-up call):
+Three figures per model, wall-clock seconds (time.perf_counter; run it pinned, `taskset -c 0`, on a
+quiet machine), compilation excluded (warm-up call): the impact best of --repeat, the simulation and
+the residuals best of --repeat // 2 (at least 1), the costlier calls:
 
 - ``impact``: CaseModel.impact alone (value matrix -> post-impact states), per candidate;
 - ``simulation``: CaseModel.simulate (impact + both vehicles' post-impact runs to rest), per candidate;
@@ -73,7 +75,8 @@ def main() -> None:
         t_res = best(lambda: problem.residuals(X), max(1, args.repeat // 2)) / args.batch
         rows[name] = (t_imp, t_sim, t_res)
     ref = rows["ishikawa"]
-    print(f"batch {args.batch}, one core, best of {args.repeat}")
+    print(f"batch {args.batch}, one core, wall clock; impact best of {args.repeat}, simulation and residuals "
+          f"best of {max(1, args.repeat // 2)}")
     print(f"{'model':<10} {'impact us':>10} {'x ishikawa':>10} {'simulation us':>14} {'x ishikawa':>10} "
           f"{'residuals us':>13} {'x ishikawa':>10}")
     for name, (ti, ts, tr) in rows.items():

@@ -59,13 +59,17 @@ def main() -> None:
     problem = CaseProblem(case, args.tire, "wls")
     problem.objective(problem.model.x0[None, :])      # compile / load the kernel: not timed
     t0, c0 = time.perf_counter(), time.process_time()
+    # the cache is the fit of one case, tyre model and seed: another's was reused, or crashed on its shape
+    key = f"{case.sha256} {args.tire} {args.seed}"
     if args.fit_cache and Path(args.fit_cache).exists():
         z = np.load(args.fit_cache)
+        if (str(z["key"]) if "key" in z.files else "") != key:
+            ap.error(f"--fit-cache {args.fit_cache}: a fit of another case, tyre model or seed; remove it or give another")
         fit = BestFit(x=z["x"], chi2=float(z["chi2"]), nfev=int(z["nfev"]), estimator="cached", message="")
     else:
         fit = best_fit(problem, "box_complex", args.seed, 3000)
         if args.fit_cache:
-            np.savez(args.fit_cache, x=fit.x, chi2=fit.chi2, nfev=fit.nfev)
+            np.savez(args.fit_cache, x=fit.x, chi2=fit.chi2, nfev=fit.nfev, key=key)
     t1, c1 = time.perf_counter(), time.process_time()
     res = sample(problem, walkers=args.walkers, steps=args.steps, burn=args.burn, seed=args.seed, fit=fit,
                  moves=args.moves, coords=args.coords)

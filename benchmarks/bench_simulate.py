@@ -25,6 +25,7 @@ and the numpy reference path (``CaseProblem.residuals_reference``).
 from __future__ import annotations
 
 import argparse
+import zlib
 import os
 import time
 from pathlib import Path
@@ -52,14 +53,17 @@ def main() -> None:
     args = ap.parse_args()
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
-    if args.tracked:
+    if args.tracked:   # its own case and settings: the others would be ignored without a word
+        given = [o for o in ("case", "batches", "tires", "workloads") if getattr(args, o) != ap.get_default(o)]
+        if given:
+            ap.error(f"--tracked times front-to-rear-tracked with gim at batches 1 and 256; it takes no "
+                     f"{', '.join('--' + o for o in given)}")
         bench_tracked(args.tracked, args.repeat)
         return
     case = load_case(args.case)
-    rng = np.random.default_rng(0)
     print(f"case {case.name}, {len(case.parameters)} parameters, dt {case.dt} s, one core")
     print(f"{'tyre model':<16}{'workload':>9}{'batch':>7}{'sims/s':>12}{'us/sim':>10}{'mean t_rest s':>15}"
-          f"{'moving at t_max':>17}")
+          f"{'moving at t_max':>17}   (mean t_rest over the runs that rest)")
     for tire in args.tires.split(",") if args.tires else registry.names("tire_models"):
         model = CaseModel(case, tire)
         b_lo, b_hi = model.bounds().T
@@ -70,6 +74,9 @@ def main() -> None:
         for workload in args.workloads.split(","):
             lo, hi = workloads[workload]
             for batch in (int(b) for b in args.batches.split(",")):
+                # candidates of their own per row (tyre model, workload, batch): one generator shared by
+                # the rows gave a row other candidates as --batches changed (session 33's probe)
+                rng = np.random.default_rng(zlib.crc32(f"{tire} {workload} {batch}".encode()))
                 per_sim, out = time_batch(model, lo, hi, batch, args.repeat, rng)
                 print(f"{tire:<16}{workload:>9}{batch:>7}{1 / per_sim:>12.0f}{per_sim * 1e6:>10.1f}"
                       f"{np.nanmean(out.t_rest):>15.2f}{np.mean(~out.at_rest):>16.1%}")

@@ -29,8 +29,12 @@ SPEEDS = ("A.speed_kmh", "B.speed_kmh")
 
 
 def seeds(text: str) -> list[int]:
+    """FIRST-LAST (or one seed); an argparse type, so a bad value is a usage error, not a traceback."""
     lo, _, hi = text.partition("-")
-    return list(range(int(lo), int(hi or lo) + 1))
+    try:
+        return list(range(int(lo), int(hi or lo) + 1))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: give FIRST-LAST, e.g. 1-10, or one seed") from None
 
 
 def run(cmd: list[str]) -> None:
@@ -41,14 +45,14 @@ def run(cmd: list[str]) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", default="1-10", help="noise seeds, FIRST-LAST (default 1-10)")
+    ap.add_argument("--seeds", default=seeds("1-10"), type=seeds, help="noise seeds, FIRST-LAST (default 1-10)")
     ap.add_argument("--out", default="/tmp/foreign-seeds")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     workbench = str(Path(sys.executable).with_name("workbench"))
     rows = []
-    for s in seeds(args.seeds):
+    for s in args.seeds:
         d = out / f"seed{s}"
         d.mkdir(exist_ok=True)
         run([sys.executable, str(FOREIGN / "foreign_sim.py"), "--seed", str(s), "--out", str(d / "side-impact.csv")])
@@ -68,8 +72,8 @@ def main() -> None:
                         f"{n}.covered": p["measured_in_95"],
                         f"{n}.within_2pct": abs(p["estimate"] - p["measured"]) <= 0.02 * p["measured"]}
             rows.append(row)
-            print(f"seed {s:3d} --tire {tire:<4} chosen {row['chosen']:<15} chi2 {row['chi2_min']:7.1f} / "
-                  f"{row['n_residuals']}  " + "  ".join(
+            print(f"seed {s:3d} --tire {tire:<4} chosen {row['chosen']:<15} chi2 {row['chi2_min']:7.1f} for "
+                  f"{row['n_residuals']} residuals; km/h (95 %):  " + "  ".join(
                       f"{n[0]} {row[f'{n}.estimate']:.1f} ({100 * (row[f'{n}.estimate'] / row[f'{n}.measured'] - 1):+.1f} %) "
                       f"[{row[f'{n}.low95']:.1f}, {row[f'{n}.high95']:.1f}] {'in' if row[f'{n}.covered'] else 'OUT'}"
                       for n in SPEEDS), flush=True)
