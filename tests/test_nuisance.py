@@ -215,6 +215,11 @@ def test_an_interrupted_coverage_study_resumes_to_the_same_result(tmp_path, monk
     assert record["sampling_time_s"] == pytest.approx(float(table["wall_time_s"].sum()), rel=1e-9)
     assert main(["coverage", str(study), "--out", str(out), "--quiet", "--resume", "--seed", "7"]) == 2
     assert "other settings (seed differ" in capsys.readouterr().err
+    # session 33's probe: --resume with fewer --cases than are finished left them out without a word
+    capsys.readouterr()
+    assert main(["coverage", str(study), "--out", str(out), "--quiet", "--resume", "--cases", "3"]) == 0
+    record = json.loads((out / "coverage.json").read_text())
+    assert record["cases"] == 3 and any("1 finished case(s) beyond --cases 3" in w for w in record["warnings"])
 
 
 def test_coverage_says_whether_the_rate_is_consistent_with_the_nominal_level():

@@ -325,3 +325,30 @@ def test_validate_refuses_two_cases_of_one_name_or_one_file_name(tmp_path, capsy
     _refused(tmp_path, capsys, ["validate", str(cfg)], "b/ricsac-3.toml has the same file name 'ricsac-3'")
     cfg.write_text('format = 1\nname = "v"\ncases = ["a/ricsac-3.toml", "b/other.toml"]\ntire_models = ["gim"]\n')
     _refused(tmp_path, capsys, ["validate", str(cfg)], "b/other.toml has the same name 'ricsac-3'")
+
+
+def test_the_effects_study_s_time_to_go_waits_for_an_effect_run(tmp_path, capsys, monkeypatch):
+    """Session 33's probe: the clean runs (seconds) come first and the effect runs (minutes) last, and
+    one mean over all runs said "about 0.0 min to go" before the first effect run; nothing was shown
+    before the first run ended. Now the count comes first, the time to go is per kind of run, and it
+    says "at least" until an effect run has finished. Runs replaced by a stub with set wall times
+    (clean 1 s, effect 60 s: after both kinds, the time left is the remaining runs' kinds' means)."""
+    from workbench.loop import effects_study as es
+
+    def fake(task):
+        return {"role": task["role"], "scenario": Path(task["scenario"]).stem, "effect": task["effect"] or "",
+                "size": task["size"], "noise_xy": task["noise_xy"], "noise_yaw_deg": task["noise_yaw_deg"],
+                "seed": task["seed"], "wall_time_s": 60.0 if task["role"] == "effect" else 1.0}
+
+    monkeypatch.setattr(es, "run_one", fake)
+    monkeypatch.setattr(es, "write_tables", lambda *a, **k: None)
+    study = _study(tmp_path, "undeclared-effects.toml", "max_evals = 3000", "max_evals = 3000")
+    capsys.readouterr()
+    assert main(["effects-study", str(study), "--smoke", "--out", str(tmp_path / "o")]) == 0
+    err = capsys.readouterr().err
+    assert "runs to make (" in err.splitlines()[0], err
+    lines = err.replace("\r", "\n").splitlines()
+    first_effect = next(k for k, line in enumerate(lines) if "(no effect run finished yet)" not in line
+                        and "min to go" in line)
+    assert first_effect > 1 and all("at least" in line for line in lines[1:first_effect]), lines  # clean ones first
+    assert "about" in lines[first_effect], lines

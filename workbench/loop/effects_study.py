@@ -474,6 +474,10 @@ def _run_study(study: dict, out_dir: Path, workers: int, only, progress: bool, s
             header = next(csv.reader(fh), None)
     t_start = time.perf_counter()
     n_done = 0
+    took: dict[bool, list[float]] = {}   # an effect run or not -> the finished runs' times
+    kinds = {kind: sum((t["role"] == "effect") == kind for t in todo) for kind in (True, False)}
+    if progress and todo:   # (nothing was shown before the first run ended)
+        print(f"{len(todo)} runs to make ({kinds[True]} with an effect) ...", file=sys.stderr, flush=True)
 
     def finished(row: dict) -> None:
         nonlocal header, n_done
@@ -497,11 +501,17 @@ def _run_study(study: dict, out_dir: Path, workers: int, only, progress: bool, s
             fh.flush()
             os.fsync(fh.fileno())
         n_done += 1
+        took.setdefault(row["role"] == "effect", []).append(float(row.get("wall_time_s") or 0.0))
         if progress:
+            # by kind of run: an effect run takes minutes, a clean one seconds, and the clean ones come
+            # first, so one mean over all said "about 0.0 min to go" before the effect runs (session 33)
             el = time.perf_counter() - t_start
-            left = (len(todo) - n_done) * el / n_done
-            print(f"\r{n_done}/{len(todo)} runs, {el / 60:.1f} min, about {left / 60:.1f} min to go ",
-                  end="", file=sys.stderr, flush=True)
+            left = {kind: n - len(took.get(kind, ())) for kind, n in kinds.items()}
+            unknown = any(n and kind not in took for kind, n in left.items())
+            eta = sum(n * sum(took[kind]) / len(took[kind]) for kind, n in left.items() if kind in took) / workers
+            print(f"\r{n_done}/{len(todo)} runs, {el / 60:.1f} min, "
+                  + (f"{'at least ' if unknown else 'about '}{eta / 60:.1f} min to go"
+                     + (" (no effect run finished yet)" if unknown else "")) + " ", end="", file=sys.stderr, flush=True)
 
     execute(todo, run_one, finished, workers)
     if progress and todo:

@@ -139,6 +139,11 @@ def _plots(df, eff, clean, conf, outs) -> None:
         ax.set_xlabel("rate: the true effect, and only it, selected (right of each bar: found / runs)")
         ax.set_title("Detection of an undeclared effect (per effect, size, noise)")
         ax.grid(True, axis="x", alpha=0.4)
+        from matplotlib.patches import Patch   # what the colours mean (they had no legend: session 33's probe)
+
+        ax.legend(handles=[Patch(color="tab:blue", label=f"noise {eff.noise_xy.min():g} m (the smallest)"),
+                           Patch(color="tab:orange", label="larger noise")][:1 + (eff.noise_xy.nunique() > 1)],
+                  fontsize=7, loc="lower right")
         outs.save_figure("plots/detection_rate.png", fig)
 
         fig, ax = plt.subplots(figsize=(6, 5))
@@ -197,6 +202,7 @@ def _plots(df, eff, clean, conf, outs) -> None:
         ax.axhline(0.05, color="0.5", ls=":", lw=0.8, label="5 %")
         ax.set_xlabel("largest delta-BIC over all candidates, clean data")
         ax.set_ylabel("fraction of runs above")
+        ax.set_ylim(0.0, 1.05)   # a fraction (with no delta-BIC to draw it autoscaled to -0.04..0.05)
         ax.set_title("Clean data: how large delta-BIC gets without an effect")
         ax.legend(fontsize=7)
         ax.grid(True, alpha=0.4)

@@ -402,6 +402,11 @@ def _run(study: Study, case, outs, force: bool, progress, resume: bool) -> tuple
     summary = summarise(rows)
     not_converged = converged.count(False)
     warnings = []
+    beyond = sorted(k for k in done if k >= study.cases)
+    if beyond:   # (--resume with fewer --cases rewrote the tables for them without a word: session 33's probe)
+        warnings.append(f"{len(beyond)} finished case(s) beyond --cases {study.cases} ({kept.name} keeps them) are "
+                        "left out of these tables: give --cases "
+                        f"{max(beyond) + 1} to count them")
     if not_converged:
         warnings.append(f"{not_converged} of {study.cases} chains are not converged (shorter than 50 "
                         "autocorrelation times or split R-hat >= 1.01): lengthen steps")
@@ -426,7 +431,7 @@ def _run(study: Study, case, outs, force: bool, progress, resume: bool) -> tuple
 
 def summary_lines(record: dict) -> list[str]:
     """The rates against their targets, for the terminal."""
-    lines = [f"coverage {record['name']}: {record['cases']} synthetic cases of {record['case']} "
+    lines = [f"study {record['name']}: {record['cases']} synthetic cases of {record['case']} "
              f"(data at dt = {record['data_dt']:g} s, fit at {record['fit_dt']:g} s), {record['wall_time_s']:.0f} s"
              + (f" this run, the cases' sampling {record['sampling_time_s']:.0f} s in all"
                 if record.get("sampling_time_s", 0.0) > record["wall_time_s"] + 1.0 else "")]
