@@ -347,7 +347,7 @@ def test_the_effects_study_s_time_to_go_waits_for_an_effect_run(tmp_path, capsys
     assert main(["effects-study", str(study), "--smoke", "--out", str(tmp_path / "o")]) == 0
     err = capsys.readouterr().err
     assert "runs to make (" in err.splitlines()[0], err
-    lines = err.replace("\r", "\n").splitlines()
+    lines = [line for line in err.replace("\r", "\n").splitlines() if line.strip()]
     first_effect = next(k for k, line in enumerate(lines) if "(no effect run finished yet)" not in line
                         and "min to go" in line)
     assert first_effect > 1 and all("at least" in line for line in lines[1:first_effect]), lines  # clean ones first
