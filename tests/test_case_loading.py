@@ -511,6 +511,18 @@ def test_an_unknown_parameter_is_not_asked_for_in_truth_as_well(tmp_path):
     assert "did you mean" in problems[0].message or "parameter names" in problems[0].message
 
 
+def test_an_impact_state_misnamed_is_not_followed_by_a_nan_closing_speed(tmp_path):
+    """Session 33's probe: A's [vehicles.impact_state] written as initial_state (a one-vehicle case's
+    table) gave the right "unknown key 'initial_state'; did you mean 'impact_state'" and then "the
+    vehicles are not approaching ... closing speed +nan m/s", computed from the missing state."""
+    base = Path(__file__).resolve().parents[1] / "experiments" / "cases" / "front-to-rear.toml"
+    path = tmp_path / "c.toml"
+    path.write_text(base.read_text().replace("[vehicles.impact_state]", "[vehicles.initial_state]", 1))
+    problems = problems_of(path)
+    assert problems and not any("nan" in p.message for p in problems), problems
+    assert any("initial_state" in p.key for p in problems), problems
+
+
 def test_a_crush_that_is_no_table_is_one_problem_not_its_keys_again(tmp_path):
     """Session 33's probe: `crush = 5` gave "must be a table, not 5" and then a "missing required key"
     for each of its four keys. Now the one problem."""
