@@ -145,3 +145,13 @@ def test_warnings_go_to_stderr_with_the_command_name(tmp_path, capsys):
     cap = capsys.readouterr()
     assert "workbench simulate: warning: A.friction: 1.5 is outside the plausible range" in cap.err
     assert "1 warning(s)" in cap.out
+
+
+def test_a_car_still_moving_is_not_printed_at_rest(tmp_path, capsys):
+    """Session 33's probe: a car still moving at t_max was printed "rest x = ... STILL MOVING". Its
+    line now reads "at t_max x = ...": t_max cut to 0.5 s, when neither car of the example rests."""
+    case = tmp_path / "short.toml"
+    case.write_text(CASE.read_text().replace("t_max = 20.0", "t_max = 0.5", 1))
+    code = main(["simulate", str(case), "--out", str(tmp_path / "o")])
+    text = capsys.readouterr().out
+    assert code == 0 and "at t_max x = " in text and "rest x = " not in text, text

@@ -40,7 +40,8 @@ def simulate_lines(out: Path) -> tuple[list[str], list[str]]:
     for vid, r in s["rest"].items():
         when = f"at rest after {r['t_rest']:.2f} s" if r["at_rest"] else "STILL MOVING at t_max"
         dv = s.get("delta_v_kmh", {}).get(vid)
-        lines.append(f"  {vid}: rest x = {r['x']:.2f} m, y = {r['y']:.2f} m, yaw = {r['yaw_deg']:.1f} deg, {when}"
+        where = "rest" if r["at_rest"] else "at t_max"   # (not "rest" for a car still moving: session 33's probe)
+        lines.append(f"  {vid}: {where} x = {r['x']:.2f} m, y = {r['y']:.2f} m, yaw = {r['yaw_deg']:.1f} deg, {when}"
                      + (f"; delta-v {dv:.1f} km/h" if dv is not None else ""))
     imp = s.get("impact")
     if imp is not None:  # a one-vehicle case has none
