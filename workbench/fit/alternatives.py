@@ -241,10 +241,18 @@ def combine(name: str, mem, profiles, penalty, d_best: float, k_best: int):
             if vs[0] <= v <= vs[-1]:
                 cs.append(float(np.interp(v, vs, [c for _, c in pr[name].grid])) + penalty[k] - penalty[k_best])
         env.append((v, min(cs)))
+    # each end of the 95 % envelope is a member's end: the parameters that member's bounds hold there
+    held, live = {}, [pr[name] for pr in profiles if pr is not None]
+    ends = [(hull(v, dl, LEVELS["95"]), p) for (v, dl), p in zip(grids, live) if dl.min() <= LEVELS["95"]]
+    for side, pick, outer in (("low", 0, min), ("high", 1, max)):
+        at = [(e[pick], p) for e, p in ends if e[pick] is not None]
+        if at:
+            held[side] = list(outer(at, key=lambda t: t[0])[1].held.get(side, []))
     out = SpeedProfile(name=name, vehicle=best.vehicle, estimate=best.estimate, chi2_min=best.chi2_min, low=low,
                        high=high, low_at_bound=low_b, high_at_bound=high_b, bounds=best.bounds, grid=env,
                        nfev=sum(pr[name].nfev for pr in profiles if pr is not None), scale=None,
-                       x_min=best.x_min, jagged=any(pr[name].jagged for pr in profiles if pr is not None))
+                       x_min=best.x_min, jagged=any(pr[name].jagged for pr in profiles if pr is not None),
+                       held=held)
     out.alternatives = per
     out.gaps = gaps
     return out
