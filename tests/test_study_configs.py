@@ -352,3 +352,22 @@ def test_the_effects_study_s_time_to_go_waits_for_an_effect_run(tmp_path, capsys
                         and "min to go" in line)
     assert first_effect > 1 and all("at least" in line for line in lines[1:first_effect]), lines  # clean ones first
     assert "about" in lines[first_effect], lines
+
+
+def test_the_effects_study_s_figures_carry_its_title(tmp_path, monkeypatch):
+    """Session 33's probe: the effects study's `title` was read and shown nowhere, so a smoke run's
+    figures looked like the study's. Its tables from the committed record of a real run (clean part,
+    benchmarks/records/), drawn with a title: every figure's title carries it."""
+    from workbench import io
+    from workbench.loop.effects_tables import write_tables
+
+    titles = []
+
+    def keep(self, name, fig, dpi=130):
+        titles.append(fig._suptitle.get_text() if fig._suptitle else " ".join(a.get_title() for a in fig.axes))
+        return self.out_dir / name
+
+    monkeypatch.setattr(io.OutputSet, "save_figure", keep)
+    record = Path(__file__).resolve().parents[1] / "benchmarks" / "records" / "effects-study-clean-68fd3c6.csv"
+    write_tables(record, tmp_path / "o", title="My study (smoke run)")
+    assert titles and all("My study (smoke run)" in t for t in titles), titles

@@ -516,5 +516,6 @@ def _run_study(study: dict, out_dir: Path, workers: int, only, progress: bool, s
     execute(todo, run_one, finished, workers)
     if progress and todo:
         print(file=sys.stderr)
-    write_tables(runs_csv, out_dir, force=force)
+    write_tables(runs_csv, out_dir, force=force, title=(study.get("title") or study.get("name") or "")
+                 + (" (smoke run)" if smoke else ""))
     return out_dir

@@ -26,14 +26,16 @@ TABLE_FILES = ["tables/false_positives.csv", "tables/threshold_calibration.csv",
 EFFECT_ROW = ["effect", "size", "scenario", "noise_xy", "noise_yaw_deg"]
 
 
-def write_tables(runs_csv: Path, out_dir: Path, force: bool = False) -> None:
-    """The study's tables and figures from runs.csv alone, moved into place together (io.output_set)."""
+def write_tables(runs_csv: Path, out_dir: Path, force: bool = False, title: str = "") -> None:
+    """The study's tables and figures from runs.csv alone, moved into place together (io.output_set).
+    ``title``: the study's, under every figure's own (the key was read and shown nowhere, so a smoke
+    run's figures looked like the study's: session 33's probe)."""
     outs = io.output_set(out_dir, TABLE_FILES, force=force, command="effects-study")
     with outs:
-        _write_tables(runs_csv, outs)
+        _write_tables(runs_csv, outs, title)
 
 
-def _write_tables(runs_csv: Path, outs) -> None:
+def _write_tables(runs_csv: Path, outs, title: str = "") -> None:
     import pandas as pd
 
     df = pd.read_csv(runs_csv)
@@ -112,10 +114,10 @@ def _write_tables(runs_csv: Path, outs) -> None:
         conf_rows.append({"true": truth, "selected": sel})
     conf = pd.crosstab(pd.DataFrame(conf_rows)["true"], pd.DataFrame(conf_rows)["selected"])
     outs.write_csv("tables/confusion.csv", conf.reset_index())
-    _plots(df, eff, clean, conf, outs)
+    _plots(df, eff, clean, conf, outs, title)
 
 
-def _plots(df, eff, clean, conf, outs) -> None:
+def _plots(df, eff, clean, conf, outs, title: str = "") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -137,7 +139,7 @@ def _plots(df, eff, clean, conf, outs) -> None:
         ax.set_yticks(range(len(labels)), labels, fontsize=7)
         ax.set_xlim(0, 1)
         ax.set_xlabel("rate: the true effect, and only it, selected (right of each bar: found / runs)")
-        ax.set_title("Detection of an undeclared effect (per effect, size, noise)")
+        ax.set_title("Detection of an undeclared effect (per effect, size, noise)" + (f"\n{title}" if title else ""))
         ax.grid(True, axis="x", alpha=0.4)
         from matplotlib.patches import Patch   # what the colours mean (they had no legend: session 33's probe)
 
@@ -162,7 +164,7 @@ def _plots(df, eff, clean, conf, outs) -> None:
             axis.set_major_locator(LogLocator(base=10.0, subs=subs))
             axis.set_major_formatter(FormatStrFormatter("%g"))
             axis.set_minor_formatter(NullFormatter())
-        ax.set_title("Error before and after the diagnosis")
+        ax.set_title("Error before and after the diagnosis" + (f"\n{title}" if title else ""))
         ax.legend(fontsize=7)
         outs.save_figure("plots/rms_before_after.png", fig)
 
@@ -178,7 +180,8 @@ def _plots(df, eff, clean, conf, outs) -> None:
                 ax.set_ylabel(f"estimate - truth{_unit_label(col[4:])}", fontsize=7)
                 ax.tick_params(labelsize=6, rotation=45)
                 ax.axhline(0, color="0.5", lw=0.6)
-            fig.suptitle("Parameter recovery error (estimate - truth), where the effect was selected", fontsize=9)
+            fig.suptitle("Parameter recovery error (estimate - truth), where the effect was selected"
+                         + (f"\n{title}" if title else ""), fontsize=9)
             fig.tight_layout()
             outs.save_figure("plots/parameter_error.png", fig)
 
@@ -203,7 +206,7 @@ def _plots(df, eff, clean, conf, outs) -> None:
         ax.set_xlabel("largest delta-BIC over all candidates, clean data")
         ax.set_ylabel("fraction of runs above")
         ax.set_ylim(0.0, 1.05)   # a fraction (with no delta-BIC to draw it autoscaled to -0.04..0.05)
-        ax.set_title("Clean data: how large delta-BIC gets without an effect")
+        ax.set_title("Clean data: how large delta-BIC gets without an effect" + (f"\n{title}" if title else ""))
         ax.legend(fontsize=7)
         ax.grid(True, alpha=0.4)
         outs.save_figure("plots/clean_max_delta_bic.png", fig)
@@ -217,7 +220,7 @@ def _plots(df, eff, clean, conf, outs) -> None:
             ax.text(j, i, int(conf.iat[i, j]), ha="center", va="center", fontsize=7)
     ax.set_xlabel("selected")
     ax.set_ylabel("in the data")
-    ax.set_title("Confusion between effects", fontsize=9)
+    ax.set_title("Confusion between effects" + (f"\n{title}" if title else ""), fontsize=9)
     outs.save_figure("plots/confusion.png", fig)
 
 
