@@ -14,6 +14,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -128,6 +129,56 @@ def test_a_hard_kill_while_outputs_are_moved_in_loses_no_file(tmp_path):
         assert r.returncode == 0, (n, r.stderr)
         assert [(out / name).read_text() for name in ("a.txt", "b.txt", "sub/c.txt")] == \
             ["again a.txt", "again b.txt", "again sub/c.txt"]
+
+
+KILLED_SET = """
+import os, sys
+from pathlib import Path
+from workbench import io
+out, n, tag, names = Path(sys.argv[1]), int(sys.argv[2]), sys.argv[3], sys.argv[4].split(",")
+moves, real = [0], io._move
+def move(src, dst):
+    moves[0] += 1
+    if moves[0] == n:
+        os._exit(9)
+    real(src, dst)
+io._move = move
+with io.output_set(out, ["t/*.csv", "sub/*.txt"], whole_set=True, command="run") as outs:
+    for name in names:
+        outs.write_text(name, tag + name)
+"""
+
+
+def test_a_hard_kill_in_a_whole_set_or_across_file_systems_loses_nothing(tmp_path):
+    """Session 33's review of the fix above: (1) a report's set (whole_set: an earlier run's file it
+    does not write again is removed) dropped that file from the manifest moved in first, so after a kill
+    the file was "not written by workbench here" and the folder refused; (2) where a subfolder is linked
+    to another file system the old file could not be hard-linked and was moved away, lost at a kill.
+    Reference: the contract again, at a kill before each move in turn: every file that was there is
+    there (old or new), and the next run, without --force, replaces the set."""
+    import shutil as sh
+
+    script = tmp_path / "killed_set.py"
+    script.write_text(KILLED_SET)
+    other = Path("/dev/shm")   # another file system than tmp_path's, where the machine has one
+    for n in range(1, 6):
+        out = tmp_path / f"o{n}"
+        out.mkdir()
+        elsewhere = None
+        if other.is_dir() and os.stat(other).st_dev != os.stat(tmp_path).st_dev:
+            elsewhere = Path(tempfile.mkdtemp(dir=other))
+            (out / "sub").symlink_to(elsewhere)
+        first = "t/a.csv,t/b.csv,sub/c.txt"
+        assert subprocess.run([sys.executable, str(script), str(out), "0", "old ", first], cwd=ROOT).returncode == 0
+        r = subprocess.run([sys.executable, str(script), str(out), str(n), "new ", "t/a.csv,sub/c.txt"], cwd=ROOT)
+        assert r.returncode in (0, 9), n
+        for name in ("t/a.csv", "sub/c.txt"):
+            assert (out / name).read_text() in ("old " + name, "new " + name), (n, name)
+        r = subprocess.run([sys.executable, str(script), str(out), "0", "again ", first], cwd=ROOT,
+                           capture_output=True, text=True)
+        assert r.returncode == 0, (n, r.stderr)
+        if elsewhere is not None:
+            sh.rmtree(elsewhere, ignore_errors=True)
 
 
 def test_non_finite_json_is_written_as_null(tmp_path):

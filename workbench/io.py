@@ -464,7 +464,7 @@ class OutputSet:
         files = {} if not self.manifest else {
             **(_read_manifest(self.out_dir) if self.out_dir.is_dir() else {}),
             **{rel: {"sha256": _sha256(self._staging / rel), "command": self.command} for rel in self._written}}
-        stale = []
+        stale, retiring = [], {}
         if self.whole_set and self.out_dir.is_dir():
             for pattern in self.names:
                 for p in sorted(self.out_dir.glob(pattern)):
@@ -476,7 +476,7 @@ class OutputSet:
                     ours = isinstance(own, dict) and own.get("sha256") == _sha256(p)
                     if ours and own.get("command") == self.command:
                         stale.append(rel)
-                        files.pop(rel)
+                        retiring[rel] = files.pop(rel)   # (listed until it is gone: below)
                     elif not ours:   # (another command's output stays, unremarked)
                         self.left.append(rel)
         if self.manifest:
@@ -498,29 +498,38 @@ class OutputSet:
         backup = self._staging / ".previous"
         done: list[tuple[Path, Path | None]] = []
 
+        def keep_old(dest: Path, rel: str) -> Path:   # the file that was there, kept for a roll-back
+            old = backup / rel
+            old.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                os.link(dest, old, follow_symlinks=False)
+            except OSError:   # another file system (a subfolder linked to another disk) or no hard
+                shutil.copy2(dest, old, follow_symlinks=False)   # links: a copy, dest stays in place
+            return old
+
         def place(src: Path, rel: str, keep: bool = True) -> None:
             dest = self.out_dir / rel
             dest.parent.mkdir(parents=True, exist_ok=True)
-            old = None
-            if keep and (dest.exists() or dest.is_symlink()):
-                old = backup / rel
-                old.parent.mkdir(parents=True, exist_ok=True)
-                try:
-                    os.link(dest, old, follow_symlinks=False)
-                except OSError:   # (a file system without hard links)
-                    _move(dest, old)
             if keep:
-                done.append((dest, old))
+                done.append((dest, keep_old(dest, rel) if dest.exists() or dest.is_symlink() else None))
             _move(src, dest)
 
         try:
             if self.manifest:
-                interim = {rel: {**e, "previous": _sha256(self.out_dir / rel)} if rel in self._written and
-                           (self.out_dir / rel).is_file() and not (self.out_dir / rel).is_symlink() else e
-                           for rel, e in files.items()}
-                place(_write_plain(self._staging / ".interim-manifest", {"format": 1, "files": interim}), MANIFEST)
+                # (with the files of the set about to be removed: still there until the end, and refused
+                # as not workbench's after a kill when the interim manifest left them out: session 33's review)
+                interim = {**retiring, **{rel: {**e, "previous": _sha256(self.out_dir / rel)} if rel in self._written
+                                          and (self.out_dir / rel).is_file() and not (self.out_dir / rel).is_symlink()
+                                          else e for rel, e in files.items()}}
+                (self._staging / ".interim").write_text(json_text({"format": 1, "files": interim}), encoding="utf-8")
+                place(self._staging / ".interim", MANIFEST)
             for rel in self._written:
                 place(self._staging / rel, rel)
+            for rel in self._retire:   # removed while the interim manifest still lists them
+                dest = self.out_dir / rel
+                if dest.exists() or dest.is_symlink():
+                    done.append((dest, keep_old(dest, rel)))
+                    dest.unlink()
             if self.manifest:   # (no backup of the interim one: a roll-back puts the original back)
                 place(self._staging / MANIFEST, MANIFEST, keep=False)
         except BaseException:
@@ -530,8 +539,6 @@ class OutputSet:
                 elif dest.exists():
                     dest.unlink()
             raise
-        for rel in self._retire:
-            (self.out_dir / rel).unlink(missing_ok=True)
 
 
 def _move(src: Path, dst: Path) -> None:
@@ -551,11 +558,6 @@ def _move(src: Path, dst: Path) -> None:
             if tmp.exists() or tmp.is_symlink():
                 tmp.unlink()
         os.unlink(src)
-
-
-def _write_plain(path: Path, data) -> Path:
-    path.write_text(json_text(data), encoding="utf-8")
-    return path
 
 
 def _same_file(a: Path, b: Path) -> bool:
