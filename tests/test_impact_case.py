@@ -173,6 +173,13 @@ def test_impact_model_option_holds_a_parameter_that_moves_nothing(tmp_path):
     assert swapped.impact.params["stiffness_share"] == specs["stiffness_share"].default
     assert {n: swapped.parameters[n] for n in ("stiffness", "restitution")} == \
         {n: specs[n].bounds for n in ("stiffness", "restitution")}
+    # an experiment's impact_models the same (session 33's review: the experiments' path still estimated it),
+    # unless its [impact_fit.smac] table gives the share bounds
+    from workbench.studies import impact_cross
+
+    fitted = impact_cross.fit_case(case, "smac", {})
+    assert "stiffness_share" not in fitted.parameters and {"stiffness", "restitution"} <= set(fitted.parameters)
+    assert "stiffness_share" in impact_cross.fit_case(case, "smac", {"stiffness_share": [0.0, 1.0]}).parameters
 
 
 def test_speed_and_posterior_take_the_impact_model_option(monkeypatch, capsys, tmp_path):

@@ -323,12 +323,17 @@ def test_the_validation_tables_status_says_a_profile_is_jagged_or_unsettled():
 
     from workbench.measured.validate import _status
 
-    clean = SimpleNamespace(low_at_bound={"95": False}, high_at_bound={"95": False}, jagged=False)
+    clean = SimpleNamespace(low_at_bound={"95": False}, high_at_bound={"95": False}, jagged=False, held={})
     assert _status(clean, "95") == "determined"
-    rough = SimpleNamespace(low_at_bound={"95": False}, high_at_bound={"95": True}, jagged=True)
+    rough = SimpleNamespace(low_at_bound={"95": False}, high_at_bound={"95": True}, jagged=True, held={})
     text = _status(rough, "95", unsettled=True)
     assert text.startswith("not determined: runs to the high bound") and "jagged profile" in text
     assert "did not settle" in text
+    # session 33: an end other parameters' bounds hold (speed.json's held_by_bounds_95) is said too
+    held = SimpleNamespace(low_at_bound={"95": False}, high_at_bound={"95": False}, jagged=False,
+                           held={"low": ["A.friction"], "high": []})
+    assert _status(held, "95") == ("determined; low end held by A.friction at a bound "
+                                   "(the [parameters] ranges, not the data)")
 
 
 def test_a_fit_far_better_than_its_sigmas_is_warned_of():

@@ -388,3 +388,9 @@ def test_a_runs_csv_of_the_users_is_not_called_an_earlier_run(tmp_path, capsys):
     assert cli.main(["mismatch-study", CONFIG, "--smoke", "--out", str(out), "--quiet", "--force"]) == 2
     assert "is not a mismatch study's" in capsys.readouterr().err
     assert (out / "runs.csv").read_text() == "a,b\n1,2\n"
+    # ... but one whose folder's settings.json says a mismatch study made it (an older version's columns)
+    # is the study's own: offered --resume or --force, not called someone else's
+    (out / "settings.json").write_text('{"command": "mismatch-study", "settings": {}, "files": {}}')
+    assert cli.main(["mismatch-study", CONFIG, "--smoke", "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "already holds runs.csv of an earlier run" in err and "--force" in err, err

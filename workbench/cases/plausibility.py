@@ -538,7 +538,9 @@ def warnings(case, values: dict[str, float], *, dt: float | None = None) -> list
             lo, hi = spec.plausible if getattr(spec, "plausible", None) else spec.bounds
             msg = None if lo <= value <= hi else f"{value:g}{unit_suffix(unit)} is outside the plausible range [{lo:g}, {hi:g}]"
         if msg:   # (a course the case does not give is its yaw_deg: 720 there was "A.course_deg", session 33)
-            out.append(f"{name}: {msg}" + (" (the course is yaw_deg where no course_deg is given)" * name.endswith("course_deg")))
+            st = next((v.impact_state for v in case.vehicles if name == f"{v.id}.course_deg"), None)
+            out.append(f"{name}: {msg}" + (" (the course is yaw_deg where no course_deg is given)"
+                                           * (st is not None and st.course == st.yaw)))
     for v in case.vehicles:
         for key, qname in VEHICLE_KEYS.items():
             value = getattr(v, key)

@@ -34,9 +34,9 @@ where this effect's parameters start in it, in the order its :meth:`Effect.pack`
 returns them (SI).
 
 A vehicle at rest (below the stop thresholds) is held there unless the
-effects' force on it exceeds what its tyres can hold: along its heading
-the friction of the braked axles (slip ratio > 0), across it the friction
-of both axles.
+effects' force on it exceeds what its tyres can hold: a braked axle (slip
+ratio > 0) its friction in any direction, a free-rolling one across the
+heading only (simulation._held).
 """
 
 from __future__ import annotations

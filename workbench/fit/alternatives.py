@@ -244,9 +244,9 @@ def combine(name: str, mem, profiles, penalty, d_best: float, k_best: int):
     # each end of the 95 % envelope is a member's end: the parameters that member's bounds hold there
     held, live = {}, [pr[name] for pr in profiles if pr is not None]
     ends = [(hull(v, dl, LEVELS["95"]), p) for (v, dl), p in zip(grids, live) if dl.min() <= LEVELS["95"]]
-    for side, pick, outer in (("low", 0, min), ("high", 1, max)):
+    for side, pick, outer, runs_out in (("low", 0, min, low_b["95"]), ("high", 1, max, high_b["95"])):
         at = [(e[pick], p) for e, p in ends if e[pick] is not None]
-        if at:
+        if at and not runs_out:   # (an end at the speed's own bound is said as that, not as held)
             held[side] = list(outer(at, key=lambda t: t[0])[1].held.get(side, []))
     out = SpeedProfile(name=name, vehicle=best.vehicle, estimate=best.estimate, chi2_min=best.chi2_min, low=low,
                        high=high, low_at_bound=low_b, high_at_bound=high_b, bounds=best.bounds, grid=env,

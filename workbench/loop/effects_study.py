@@ -508,7 +508,8 @@ def _run_study(study: dict, out_dir: Path, workers: int, only, progress: bool, s
             el = time.perf_counter() - t_start
             left = {kind: n - len(took.get(kind, ())) for kind, n in kinds.items()}
             unknown = any(n and kind not in took for kind, n in left.items())
-            eta = sum(n * sum(took[kind]) / len(took[kind]) for kind, n in left.items() if kind in took) / workers
+            eta = (sum(n * sum(took[kind]) / len(took[kind]) for kind, n in left.items() if kind in took)
+                   / max(1, min(workers, sum(left.values()))))   # (fewer runs left than workers: not all busy)
             print(f"\r{n_done}/{len(todo)} runs, {el / 60:.1f} min, "
                   + (f"{'at least ' if unknown else 'about '}{eta / 60:.1f} min to go"
                      + (" (no effect run finished yet)" if unknown else "")) + " ", end="", file=sys.stderr, flush=True)

@@ -183,6 +183,9 @@ def _status(p, level: str, unsettled: bool = False) -> str:
         out += "; jagged profile (refits in other minima: not one clean interval)"
     if unsettled:
         out += "; the profiles did not settle (refits kept finding better fits)"
+    held = [f"{side} end held by {', '.join(names)} at a bound" for side, names in p.held.items() if names]
+    if held and level.startswith("95"):   # (speed.json's reliable_95 asks it since session 33)
+        out += "; " + ", ".join(held) + " (the [parameters] ranges, not the data)"
     return out
 
 

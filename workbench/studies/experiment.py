@@ -236,9 +236,10 @@ def load_experiment(path: str | Path) -> Experiment:
         loaded[str(p)] = by_index[i] = case
         path_of[i] = str(p)
     problems += impact_cross.check_keys(d, file, by_index)
-    dims = {len(c.parameters) for c in by_index.values()} | {      # the unknowns each run will estimate
-        len(impact_cross.fit_case(c, m, d["impact_fit"].get(m, {})).parameters)
-        for c in by_index.values() for m in d["impact_models"] or [] if not problems}
+    # the unknowns each run will estimate: under each fitted impact model where the experiment names them
+    dims = ({len(impact_cross.fit_case(c, m, d["impact_fit"].get(m, {})).parameters)
+             for c in by_index.values() for m in d["impact_models"]} if d["impact_models"] and not problems
+            else {len(c.parameters) for c in by_index.values()})
     problems += estimator_option_problems(d["estimator_options"], d["estimators"] or [], file, dims)
     problems += impact_cross.unpaired(d, file, w)
     if not d["truth_tire_models"]:   # (w.clean: a key the walker refused holds a placeholder, not said again)

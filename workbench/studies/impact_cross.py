@@ -34,8 +34,9 @@ def _spec(model_name: str, fit: dict) -> tuple[dict, dict]:
 
     model = registry.load("impact_models", model_name)
     bounds, held = {}, {}
-    for p in model.params:
-        v = fit.get(p.name, list(p.bounds))
+    for p in model.params:   # (one that moves nothing, smac's crush share, is held unless the table says:
+        # as --impact-model does, impact_models.use; session 33's review)
+        v = fit.get(p.name, p.default if p.reported_only else list(p.bounds))
         if isinstance(v, (list, tuple)):
             bounds[p.name] = (float(v[0]), float(v[1]))
         else:
