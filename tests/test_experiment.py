@@ -662,14 +662,16 @@ def test_an_option_given_by_name_or_as_true_where_the_estimator_takes_it(tmp_pat
     name, but the experiment's check refused the string ("must be a number"), so no file could use
     it. Now the check is the estimator's own: "sbplx" runs, and gives the same runs as its number
     (1, LOCAL_SOLVERS' order), the reference; `true` stays valid for a flag (DE's polish)."""
+    from workbench.studies.experiment import load_experiment
+
     rows = {}
     for tag, value in (("name", '"sbplx"'), ("number", "1")):
-        exp = write_experiment(tmp_path, f"[estimator_options.nlopt.g_mlsl_lds]\nlocal_solver = {value}\n"
-                               "[estimator_options.scipy.differential_evolution]\npolish = true\n",
-                               estimators='["nlopt.g_mlsl_lds", "scipy.differential_evolution"]',
-                               seeds="[0]", budgets="[80]")
-        runs = pd.read_csv(run_experiment(exp, tmp_path / tag, progress=False, plots=False) / "runs.csv")
-        rows[tag] = runs.sort_values("estimator").reset_index(drop=True)
+        exp = write_experiment(tmp_path, f"[estimator_options.nlopt.g_mlsl_lds]\nlocal_solver = {value}\n",
+                               estimators='["nlopt.g_mlsl_lds"]', seeds="[0]", budgets="[60]")
+        rows[tag] = pd.read_csv(run_experiment(exp, tmp_path / tag, progress=False, plots=False) / "runs.csv")
     cols = [c for c in rows["name"].columns if c != "wall_time_s"]
-    assert len(rows["name"]) == 2
+    assert len(rows["name"]) == 1
     pd.testing.assert_frame_equal(rows["name"][cols], rows["number"][cols])
+    flag = write_experiment(tmp_path, "[estimator_options.scipy.differential_evolution]\npolish = true\n",
+                            estimators='["scipy.differential_evolution"]', seeds="[0]")
+    assert load_experiment(flag).estimator_options["scipy.differential_evolution"] == {"polish": True}

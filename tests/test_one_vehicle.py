@@ -220,12 +220,15 @@ def test_an_interval_the_bounds_hold_is_not_called_reliable(tmp_path):
     bounds 0.3 and 1 (the probe's own refits; a stopping distance v^2 / (2 mu g) fixed, v scales as
     sqrt(mu)). Now each end names the parameters its bounds hold there, reliable_95 is false and the
     warning says so; the tracked example (the test above) names none (its interval is the data's)."""
+    from workbench.fit.speed import reconstruct_speeds
+
     text = EXAMPLE.read_text()
     rest_only = tmp_path / "rest-only.toml"
     rest_only.write_text(text[:text.index("[observations.trajectory]")])
-    out = tmp_path / "speed"
-    assert main(["speed", str(rest_only), "--max-evals", "300", "--out", str(out)]) == 0
-    p = json.loads((out / "speed.json").read_text())["speeds"]["A.speed_kmh"]
+    # (the search cut short, as tests/test_alternatives.py's FAST: the ends are where the bounds are)
+    res = reconstruct_speeds(load_case(rest_only), max_evals=300, profile_steps=8, refit_evals=300, starts=2,
+                             scan_values=0)
+    p = res.as_dict()["speeds"]["A.speed_kmh"]
     assert "A.friction" in p["held_by_bounds_95"]["low"] and "A.friction" in p["held_by_bounds_95"]["high"], p
     assert p["reliable_95"] is False
     lo, hi = p["interval_95"]
