@@ -213,9 +213,7 @@ def expand_specs(data: dict, case_path: Path, add: Callable[[str, str], None]) -
     if not table_path.is_file() and (given or uses):  # a table named but absent is a typo, used or not
         add("vehicle_table" if given else "vehicles", f"vehicle table {str(table_path)!r} not found"
             + ("" if given else "; give vehicle_table = \"path\" in the case"))
-        for i, v in enumerate(vehicles if uses else ()):   # not again as an unknown key 'spec', nor as
-            if isinstance(v, dict) and "spec" in v:        # each key the spec would have given
-                add(f"vehicles[{i}].spec", f"{v.pop('spec')!r} not looked up: the vehicle table is missing")
+        _not_looked_up(vehicles if uses else (), add, "missing")
         return
     if not uses and not given:   # (a table the case names is read, used or not: /etc/passwd passed unread)
         return
@@ -225,9 +223,7 @@ def expand_specs(data: dict, case_path: Path, add: Callable[[str, str], None]) -
     except InputError as exc:   # not TOML at all: said at the case's key that named it, and its specs
         add("vehicle_table" if given else "vehicles", "not a vehicle table: " + "; ".join(q.message for q in exc.problems)
             + f" ({table_path})")
-        for i, v in enumerate(vehicles if uses else ()):   # not looked up (as for a missing table)
-            if isinstance(v, dict) and "spec" in v:
-                add(f"vehicles[{i}].spec", f"{v.pop('spec')!r} not looked up: the vehicle table is unreadable")
+        _not_looked_up(vehicles if uses else (), add, "unreadable")
         return
     for msg in problems:
         add("vehicle_table" if given else "vehicles", f"in {table_path}: {msg}")
@@ -262,6 +258,14 @@ def expand_specs(data: dict, case_path: Path, add: Callable[[str, str], None]) -
             else:   # a refused mass or axle distance (its own problem): not "missing required key yaw_inertia"
                 v["yaw_inertia"] = spec.yaw_dynamic_index * spec.total_mass * spec.cg_to_front_axle * spec.cg_to_rear_axle
         v.setdefault("label", name)
+
+
+def _not_looked_up(vehicles, add, why: str) -> None:
+    """Each ``spec`` said once, "not looked up": not again as an unknown key 'spec', nor as each key the
+    spec would have given (the table is missing or unreadable)."""
+    for i, v in enumerate(vehicles):
+        if isinstance(v, dict) and "spec" in v:
+            add(f"vehicles[{i}].spec", f"{v.pop('spec')!r} not looked up: the vehicle table is {why}")
 
 
 def drop_what_a_bad_spec_left_missing(w) -> None:

@@ -84,11 +84,12 @@ def bound_warnings(names, x, bounds, case=None) -> list[str]:
 
     out = []
     for name, v, (lo, hi) in zip(names, np.asarray(x, dtype=float), np.asarray(bounds, dtype=float)):
-        tol_lo, tol_hi = _end_tolerance(lo, hi, lo), _end_tolerance(lo, hi, hi)
-        if not (v <= lo + tol_lo or v >= hi - tol_hi):
+        side = at_bound(v, lo, hi)
+        if side is None:
             continue
-        low = v <= lo + tol_lo
-        end, tol = (lo, tol_lo) if low else (hi, tol_hi)
+        low = side == "low"
+        end = lo if low else hi
+        tol = _end_tolerance(lo, hi, end)
         limits = physical_limits(case, name) if case is not None else None
         what = f"{name} = {v:.4g} is at the {'low' if low else 'high'} end of its range [{lo:g}, {hi:g}] in the best fit"
         if limits is not None and abs(end - (limits[0] if low else limits[1])) <= tol:
@@ -98,6 +99,16 @@ def bound_warnings(names, x, bounds, case=None) -> list[str]:
         else:
             out.append(f"{what}: the data push it there and the bound, not the data, holds it")
     return out
+
+
+def at_bound(v: float, lo: float, hi: float) -> str | None:
+    """"low" or "high" where ``v`` is at that end of [lo, hi] (within :func:`_end_tolerance`), else None:
+    the one rule of "at its bound" (the fit's warnings, and the ends of a speed's profile band)."""
+    if v <= lo + _end_tolerance(lo, hi, lo):
+        return "low"
+    if v >= hi - _end_tolerance(lo, hi, hi):
+        return "high"
+    return None
 
 
 def _end_tolerance(lo: float, hi: float, end: float) -> float:

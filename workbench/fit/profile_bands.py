@@ -47,17 +47,13 @@ def _jagged(values: np.ndarray, chi2s: np.ndarray, k_min: int, tol: float) -> bo
     return bool(any(np.any(np.maximum.accumulate(side) - side > tol) for side in (left, right)))
 
 
-#: a parameter within this fraction of its range from a bound is at it (as workbench.fit.adequacy says it)
-AT_BOUND_RTOL = 1e-6
-
-
 def at_bounds(names: list[str], x: np.ndarray, bounds: np.ndarray, x_min: np.ndarray) -> list[str]:
     """The parameters at a bound of their range in ``x`` (a profile point's refit) that are not at it
-    in ``x_min`` (the profile's minimum): the bound, not the data, holds them there, and with them
-    the profiled speed. Why (session 33's probe): a single-car slide with one rest position has a 95 %
-    interval of [54, 102] km/h because friction runs to its bounds 0.3 and 1 at its two ends, and
-    speed.json said the interval was determined and reliable."""
-    span = bounds[:, 1] - bounds[:, 0]
-    near = lambda v: (v - bounds[:, 0] <= AT_BOUND_RTOL * span) | (bounds[:, 1] - v <= AT_BOUND_RTOL * span)  # noqa: E731
-    return [n for n, now, then in zip(names, near(np.asarray(x, float)), near(np.asarray(x_min, float)))
-            if now and not then]
+    in ``x_min`` (the profile's minimum; adequacy.at_bound, the fit's own rule): the bound, not the data,
+    holds them there, and with them the profiled speed. Why (session 33's probe): a single-car slide
+    with one rest position has a 95 % interval of [54, 102] km/h because friction runs to its bounds
+    0.3 and 1 at its two ends, and speed.json said the interval was determined and reliable."""
+    from workbench.fit.adequacy import at_bound
+
+    return [n for n, v, v_min, (lo, hi) in zip(names, np.asarray(x, float), np.asarray(x_min, float), bounds)
+            if at_bound(v, lo, hi) is not None and at_bound(v_min, lo, hi) is None]
