@@ -24,7 +24,6 @@ from __future__ import annotations
 import csv
 import dataclasses
 import io as _io
-import json
 import math
 import os
 import sys
@@ -443,16 +442,6 @@ def row_settings(cfg: dict) -> dict:
             "foreign": {e["name"]: e for e in cfg.get("foreign", [])}}
 
 
-def _recorded_by_us(out_dir: Path) -> bool:
-    """Whether the folder's settings.json says a mismatch study made its runs.csv (one of an older
-    version's columns is still ours: --force may start it over, session 33's review)."""
-    try:
-        return str(json.loads((out_dir / "settings.json").read_text(encoding="utf-8")).get("command", "")
-                   ).startswith("mismatch-study")
-    except (OSError, ValueError, AttributeError):
-        return False
-
-
 def run_study(config: str, out: str | None = None, workers: int = 1, smoke: bool = False, resume: bool = False,
               force: bool = False, progress: bool = True, seeds: int | None = None) -> tuple[Path, dict]:
     """``workbench mismatch-study``: run (or, with ``resume``, continue) the study into ``out``
@@ -468,7 +457,7 @@ def run_study(config: str, out: str | None = None, workers: int = 1, smoke: bool
     from workbench import io
     from workbench.studies.execution import execute, local_workers
     from workbench.studies.experiment import read_done
-    from workbench.studies.settings import check_and_record
+    from workbench.studies.settings import check_and_record, recorded_by
 
     workers = local_workers(workers)
     cfg = load_config(config, smoke, seeds)
@@ -480,7 +469,7 @@ def run_study(config: str, out: str | None = None, workers: int = 1, smoke: bool
     header_only = runs_csv.exists() and runs_csv.read_bytes() in (b"", (",".join(COLUMNS) + "\n").encode())
     if runs_csv.exists() and not header_only:   # (a header alone: a run that made no row)
         with open(runs_csv, encoding="utf-8", errors="replace") as fh:
-            ours = fh.readline().rstrip("\r\n") == ",".join(COLUMNS) or _recorded_by_us(out_dir)
+            ours = fh.readline().rstrip("\r\n") == ",".join(COLUMNS) or recorded_by(out_dir, "mismatch-study")
         if not ours and not resume:   # with --force too: it deleted a `run`'s runs.csv (session 33's probe);
             # (with --resume its columns are named below)
             raise InputError(f"{runs_csv} is not a mismatch study's (its header differs): move it away or choose "

@@ -143,6 +143,16 @@ def check_and_record(out_dir: Path, command: str, settings: dict, files=(), base
     io.write_json(path, new)
 
 
+def recorded_by(out_dir: Path, command: str) -> bool:
+    """Whether the folder's settings.json says ``command`` made its rows (a runs.csv of an older
+    version's columns is still that command's own: session 33's review)."""
+    try:
+        return str(json.loads((Path(out_dir) / SETTINGS).read_text(encoding="utf-8")).get("command", "")
+                   ).startswith(command)
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
 def _merged(old: dict, new: dict) -> dict:
     out = dict(old)
     for k, v in new.items():
