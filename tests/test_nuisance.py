@@ -270,7 +270,14 @@ def test_coverage_and_the_posterior_count_speeds_given_in_mph(tmp_path, capsys):
     assert sorted(rows.vehicle) == ["A", "B"]
     a = rows[rows.vehicle == "A"].iloc[0]
     assert a["truth_kmh"] == pytest.approx(a["truth.A.speed_mph"] * 1.609344, rel=1e-12)
-    from workbench.cases.case import in_unit   # what Case.truth_value (the posterior's truth) and coverage read
+    from workbench.cases.case import in_unit, load_case   # what coverage and the posterior's truth read
+
+    # the posterior's truth of A (fit/posterior.py reads Case.truth_value of "A.speed_kmh"): a [truth]
+    # in mph, in km/h (this case draws its truths, so one is given here)
+    import dataclasses
+
+    mph = dataclasses.replace(load_case(case), truth={"A.speed_mph": 31.0})
+    assert mph.truth_value("A.speed_kmh") == pytest.approx(31.0 * 1.609344, rel=1e-12)
 
     assert in_unit({"A.speed_mph": 31.0}, "A.speed_kmh") == pytest.approx(31.0 * 1.609344, rel=1e-12)
     assert in_unit({"A.speed_kmh": 50.0}, "A.speed_mph") == pytest.approx(50.0 / 1.609344, rel=1e-12)

@@ -272,16 +272,13 @@ def check_command_options(args) -> None:
         raise InputError(f"{root}: no such folder (the folder a case's data files may lie in)", key="--data-root")
     for option, kind in (("estimator", "estimators"), ("impact_model", "impact_models"), ("tire", "tire_models")):
         value = getattr(args, option, None)
-        if isinstance(value, list) and option == "tire":   # a repeatable --tire (tire-curves, precompile):
-            for v in value:                                # each named as the option's (session 32's probe)
-                if isinstance(v, str) and v not in names(kind):
-                    raise InputError(f"unknown {SINGULAR[kind]} {v!r}" + suggest(v, names(kind)), key="--tire")
-            continue
-        if not isinstance(value, str) or (option == "tire" and args.command in LIST_TIRE_COMMANDS):
+        if option == "tire" and isinstance(value, str) and args.command in LIST_TIRE_COMMANDS:
             continue
         known = names(kind)
-        if value not in known:
-            one = ("; this command takes one (`workbench speed` profiles a list)"
-                   if option == "tire" and ("," in value or value == "all") else "")
-            raise InputError(f"unknown {SINGULAR[kind]} {value!r}{one}" + suggest(value, known),
-                             key="--" + option.replace("_", "-"))
+        # a repeatable --tire (tire-curves, precompile) is a list: each checked (session 32's probe)
+        for v in value if isinstance(value, list) else [value] if isinstance(value, str) else []:
+            if v not in known:
+                one = ("; this command takes one (`workbench speed` profiles a list)"
+                       if option == "tire" and not isinstance(value, list) and ("," in v or v == "all") else "")
+                raise InputError(f"unknown {SINGULAR[kind]} {v!r}{one}" + suggest(v, known),
+                                 key="--" + option.replace("_", "-"))

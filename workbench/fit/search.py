@@ -25,14 +25,15 @@ from workbench.fit.objective import CaseProblem
 LOCAL = "scipy.least_squares"
 
 
+def speed_parameter(case: Case, vid: str) -> str | None:
+    """The name of vehicle ``vid``'s estimated speed, in km/h or mph (a speed in mph was left out of
+    coverage's count without a word: session 32's probe), or None."""
+    return next((n for n in (f"{vid}.speed_kmh", f"{vid}.speed_mph") if n in case.parameters), None)
+
+
 def speed_names(case: Case) -> list[str]:
     """The case's speed parameters (``<id>.speed_kmh`` or ``_mph``), in vehicle order."""
-    out = []
-    for v in case.vehicles:
-        for suffix in ("speed_kmh", "speed_mph"):
-            if f"{v.id}.{suffix}" in case.parameters:
-                out.append(f"{v.id}.{suffix}")
-    return out
+    return [n for n in (speed_parameter(case, v.id) for v in case.vehicles) if n is not None]
 
 
 class Fixed:

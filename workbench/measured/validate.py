@@ -224,10 +224,12 @@ def run_task(task: dict) -> dict:
                            for n, v in vals.items() if n.endswith((".speed_kmh", ".speed_mph"))}
         except Exception:  # noqa: BLE001
             speed_after = {}
+    from workbench.fit.search import speed_parameter
+
     rows = []
     for v in case.vehicles:
         vid = v.id
-        name = next((n for n in (f"{vid}.speed_kmh", f"{vid}.speed_mph") if n in case.parameters), None)
+        name = speed_parameter(case, vid)
         measured = case.measured_value(f"{vid}.speed_kmh")   # km/h, given in either unit
         row = {c: None for c in COLUMNS}
         row.update(case=case.name, tire_model=tire, vehicle=vid, estimator=task["estimator"],

@@ -130,9 +130,11 @@ def load_study(path: str | Path) -> tuple[Study, object]:
             except InputError as e:
                 problems += e.problems
     if case is not None:
+        from workbench.fit.search import speed_names
+
         if not case.parameters:
             problems.append(Problem(file, "case", "the case has no [parameters] to draw"))
-        if not any(speed_parameter(case, v.id) for v in case.vehicles):
+        if not speed_names(case):
             problems.append(Problem(file, "case", "the case estimates no impact speed ('<id>.speed_kmh' or "
                                     "'<id>.speed_mph')"))
         if case.observations is None or case.observations.delta_v:
@@ -198,7 +200,7 @@ def one_case(study: Study, case, k: int, rng) -> tuple[list[dict], dict]:
     """Draw, simulate, fit and sample synthetic case ``k``: one row per vehicle with an unknown speed."""
     from workbench.fit.objective import CaseProblem
     from workbench.fit.posterior import sample
-    from workbench.fit.search import best_fit
+    from workbench.fit.search import best_fit, speed_parameter
     from workbench.studies.experiment import synthesize
 
     truth = draw_truth(case, rng)
@@ -318,12 +320,6 @@ def _finished_cases(path: Path) -> dict[int, list[dict]]:
             raise InputError(f"{path} line {n + 1} is not a finished case workbench wrote; the file was edited or "
                              "damaged: move it away (or --force to start over)", key="--out") from None
     return out
-
-
-def speed_parameter(case, vid: str) -> str | None:
-    """The name of vehicle ``vid``'s estimated impact speed, in km/h or mph (a speed in mph was left out
-    of the count without a word: session 32's probe), or None."""
-    return next((n for n in (f"{vid}.speed_kmh", f"{vid}.speed_mph") if n in case.parameters), None)
 
 
 def truth_kmh(truth: dict, vid: str) -> float:
