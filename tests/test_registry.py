@@ -325,4 +325,6 @@ def test_a_tyre_force_that_raises_or_is_not_finite_mid_run_is_named(fake_group, 
     # `estimate` (the answer's run diverged): said as a divergence with the plugin as a cause, not only
     # as a car that "never comes to rest ... check friction and slip ratios"
     assert main(["estimate", str(case), "--tire", "nantyre", "--max-evals", "100", "--out", str(tmp_path / "c")]) == 0
-    assert "its run diverged (non-finite positions)" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    # ... naming the plugins as the error does (checks.plugin_cause, one wording: session 33's review)
+    assert "its run diverged (non-finite positions)" in err and "(tyre model 'nantyre'" in err, err

@@ -163,4 +163,4 @@ def answer_warnings(problem, x) -> list[str]:
     x = np.asarray(x, dtype=float)
     sim = problem.model.simulate(x[None, :])
     values = addressing.values_used(case, dict(zip(problem.names, map(float, x))))
-    return plausibility.warnings(case, values) + checks.outcome_warnings(case, sim)
+    return plausibility.warnings(case, values) + checks.outcome_warnings(case, sim, model=problem.model)

@@ -107,7 +107,8 @@ class Fit:
         fit += adequacy.bound_warnings(self.problem.names, x, self.problem.model.bounds(), case)
         if case.observations is not None and case.observations.rest:
             fit += adequacy.rest_miss_warnings(case, self.rest_error())
-        return step, (plausibility.warnings(case, addressing.values_used(case, self.x)) + checks.outcome_warnings(case, sim)
+        return step, (plausibility.warnings(case, addressing.values_used(case, self.x))
+                      + checks.outcome_warnings(case, sim, model=self.problem.model)
                       + step_warnings + fit)
 
     def parameter_error(self) -> dict[str, float]:

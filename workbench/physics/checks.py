@@ -50,16 +50,23 @@ def step_size_check(case, model, x: np.ndarray, result, dt: float) -> tuple[dict
     return record, warnings
 
 
-def outcome_warnings(case, result, k: int = 0) -> list[str]:
-    """A car still moving at t_max; an impact that creates kinetic energy (none in a one-vehicle case)."""
+def plugin_cause(model=None) -> str:
+    """The other cause of a run that diverged, beside the case's values: its plugins, named where the
+    CaseModel ``model`` is known (the divergence error and warning say it alike)."""
+    return ("a plugin compiled into the run gives a force that is not finite at some state of it"
+            + (f" ({model.plugins_text()})" if model is not None else " (its tyre model, an effect)"))
+
+
+def outcome_warnings(case, result, k: int = 0, model=None) -> list[str]:
+    """A car still moving at t_max; an impact that creates kinetic energy (none in a one-vehicle case).
+    ``model``: the CaseModel that made ``result``, to name its plugins where a run diverged."""
     out = []
     for i, v in enumerate(case.vehicles):
         if not np.all(np.isfinite(result.rest[k, i])):
             # (session 32's plugin probe: a tyre force NaN at some states made `estimate` say only "never
             # comes to rest ... check friction and slip ratios"): the run itself failed
             out.append(f"{v.id}: its run diverged (non-finite positions): the values are outside what the model "
-                       "can integrate, or a plugin compiled into the run (its tyre model, an effect) gives a "
-                       "force that is not finite at some state of it")
+                       f"can integrate, or {plugin_cause(model)}")
         elif not result.at_rest[k, i]:
             out.append(f"{v.id}: never comes to rest before t_max = {case.t_max:g} s; its 'rest' position is "
                        "where it is at t_max (check friction and slip ratios, or raise simulation.t_max)")

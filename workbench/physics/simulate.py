@@ -162,8 +162,7 @@ def check_finite(case: Case, result: BatchResult, model=None) -> None:
     bad = [v.id for i, v in enumerate(case.vehicles)
            if not (np.all(np.isfinite(result.samples[0, i])) and np.all(np.isfinite(result.rest[0, i])))]
     if bad:
-        plugins = "" if model is None else ("; or a plugin compiled into the run gives a force that is not "
-                                            f"finite at some state of it ({model.plugins_text()})")
+        plugins = "" if model is None else f"; or {checks.plugin_cause(model)}"
         raise InputError(f"the simulation of vehicle(s) {', '.join(bad)} diverged (non-finite positions or "
                          "speeds): the case's values are outside what the model can integrate; check masses, "
                          f"inertias, dimensions, friction and dt{plugins}", file=str(case.path))
@@ -195,7 +194,7 @@ def simulate(case_path: str, tire: str = "gim", sets: list[str] = (), dt: float 
     values = {n: float(v[0]) for n, v in model.values(x).items()}
     step_check, step_warnings = checks.step_size_check(case, model, x[0], result, dt)
     warnings = (plausibility.warnings(case, addressing.values_used(case, overrides), dt=dt)
-                + checks.outcome_warnings(case, result) + step_warnings)
+                + checks.outcome_warnings(case, result, model=model) + step_warnings)
     traj = trajectory_frame(case, result, times, dt)
     body = result.post_impact_body_velocity()[0]
     velocity = {v.id: {"vx": float(body[i, 0]), "vy": float(body[i, 1]),
