@@ -74,6 +74,9 @@ SET_GEOMETRY_PROBES = [  # session 26's probes: exit 0 with one "unphysical" war
     (["A.speed_kmh=50", "A.speed_mph=30"], "A.speed_mph: A.speed_kmh is set too: one speed in two units"),
     # probe (session 29): one name set twice, the last silently won
     (["A.friction=0.5", "A.friction=0.7"], "A.friction: given twice (0.5 and 0.7); set it once"),
+    # session 35's probe: A at 180 km/h after starting at 60 km/h 30 m back (written: exit 2) was exit 0 silent
+    (["A.speed_kmh=180"], "A.speed_kmh: vehicles[0].pre_impact.speed_kmh: 60 km/h at the start and 180 km/h at "
+                          "the impact 30 m on need a uniform acceleration of 3.78 g"),
 ]
 
 
@@ -748,3 +751,38 @@ def test_a_track_wider_than_the_body_warns():
     assert not any("track_width" in m for m in warned(CASE.read_text()))
     w = warned(CASE.read_text().replace("track_width = 1.50", "track_width = 2.60", 1))
     assert any(m.startswith("A.track_width: 2.6 m is more than the body's width 1.75 m") for m in w), w
+
+
+def test_the_approach_of_a_set_speed_or_course_is_the_set_one(tmp_path, capsys):
+    """Session 35's probe: `simulate --set A.speed_kmh=100` wrote and drew A's approach at the case's own
+    50 km/h (trajectory_frame used the written impact state) and `--set A.course_deg=60` had no warning,
+    though written it does. Reference: the approach physics/approach.py makes of the case with the values
+    written in it (a uniform change from 60 km/h over 30 m: to 100 km/h it takes 2 * 30 / (16.67 + 27.78)
+    = 1.35 s); so the set run's approach rows equal the written run's."""
+    import pandas as pd
+
+    written = tmp_path / "written.toml"
+    written.write_text(TEXT.replace("speed_kmh = 50.0", "speed_kmh = 100.0", 1))
+    assert "speed_kmh = 100.0" in written.read_text()
+    assert main(["simulate", str(CASE), "--set", "A.speed_kmh=100", "--out", str(tmp_path / "set")]) == 0
+    assert main(["simulate", str(written), "--out", str(tmp_path / "w")]) == 0
+    rows = [pd.read_csv(tmp_path / d / "trajectory.csv") for d in ("set", "w")]
+    pre = [r[(r.vehicle == "A") & (r.t < 0)].reset_index(drop=True) for r in rows]
+    assert pre[0].t.min() == pytest.approx(-2 * 30 / ((60 + 100) / 3.6), abs=0.01)
+    pd.testing.assert_frame_equal(pre[0], pre[1], rtol=1e-12)
+    capsys.readouterr()
+    assert main(["simulate", str(CASE), "--set", "A.course_deg=60", "--out", str(tmp_path / "c")]) == 0
+    assert "A.pre_impact: the approach line runs 60 deg off the car's course" in capsys.readouterr().err
+
+
+def test_an_estimated_speed_no_approach_reaches_is_warned_of(tmp_path, capsys):
+    """Session 35's probe: bounds A.speed_kmh = [170, 200] with the approach starting at 60 km/h 30 m back
+    gave 170 km/h (a 3.3 g acceleration: exit 2 were it written) at exit 0 without a word. The answer's
+    values go through the approach check (plausibility.approach_problems on addressing.with_values):
+    (170/3.6)^2 - (60/3.6)^2 over 2 * 30 m is 32.5 m/s^2 = 3.32 g, over the 3 g limit: warned."""
+    p = tmp_path / "fast.toml"
+    p.write_text(TEXT.replace("[parameters]", '[parameters]\n"A.speed_kmh" = [170.0, 200.0]', 1)
+                 .replace("\n[truth]", '\n[truth]\n"A.speed_kmh" = 170.0', 1))
+    assert main(["estimate", str(p), "--max-evals", "60", "--no-polish", "--out", str(tmp_path / "e")]) == 0
+    err = capsys.readouterr().err
+    assert "need a uniform acceleration of" in err and "with the values used (an estimate's" in err, err

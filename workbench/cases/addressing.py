@@ -104,3 +104,23 @@ def values_used(case, values: dict[str, float]) -> dict[str, float]:
             out[kmh] = values[name] * MPH / KMH
         del out[name]
     return out
+
+
+def with_values(case, values: dict[str, float]):
+    """The case with ``values`` (a --set, an estimate; names' units) in place of the impact centre,
+    normal and model parameters and of each vehicle's impact state (speed, course, yaw rate) it
+    writes: what the approach, the impact checks and the diagram must use (session 35's probe: the
+    approach of `simulate --set A.speed_kmh=100` was drawn and written at the case's 50 km/h)."""
+    import dataclasses
+
+    impact = case.impact
+    if impact is not None:
+        moved = {attr: values[name] * f for name, (attr, f) in IMPACT_NAMES.items() if name in values}
+        params = {n: values.get(n, v) for n, v in impact.params.items()}
+        impact = dataclasses.replace(impact, **moved, **({"params": params} if params != impact.params else {}))
+    vehicles = []
+    for v in case.vehicles:
+        state = {attr: values[f"{v.id}.{suffix}"] * f for suffix, (table, attr, f) in VEHICLE_NAMES.items()
+                 if table == "impact_state" and f"{v.id}.{suffix}" in values}
+        vehicles.append(dataclasses.replace(v, impact_state=dataclasses.replace(v.impact_state, **state)))
+    return dataclasses.replace(case, impact=impact, vehicles=vehicles)

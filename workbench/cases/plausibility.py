@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import addressing
 from .addressing import DEG, IMPACT_NAMES, KMH, TIME_OFFSET, VEHICLE_NAMES, si_factor, unit_of
 from ..params import unit_suffix
 
@@ -574,7 +575,9 @@ def warnings(case, values: dict[str, float], *, dt: float | None = None) -> list
     from .observation_checks import observation_warnings
 
     out += observation_warnings(case)
-    out += approach_problems(case)[1]
+    hard, soft = approach_problems(addressing.with_values(case, values))   # the speeds used, not the written
+    out += soft + [f"{where}: {msg}: with the values used (an estimate's, or --set) no car approaches so; check "
+                   "the speed's bounds and the pre_impact start" for where, msg in hard]
     out += sigma_warnings(case)
     for key, value in (("road.gravity", case.gravity), ("simulation.dt", case.dt if dt is None else dt),
                        ("simulation.t_max", case.t_max)):

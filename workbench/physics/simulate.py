@@ -63,30 +63,18 @@ def parse_sets(case: Case, sets: list[str]) -> dict[str, float]:
 
 def impact_set_problems(case: Case, values: dict[str, float]) -> list[Problem]:
     """The checks the loader makes of a written impact configuration, on the case with ``values``
-    (--set) in place of what it writes: the vehicles approach each other at the impact centre, and
-    the centre lies at the cars. Why: ``--set A.speed_kmh=0`` or ``--set impact.normal_deg=180``
-    gave exit 0 with one "unphysical" warning, where the same values written in the case are exit 2."""
-    import dataclasses
-
+    (--set) in place of what it writes: the vehicles approach each other at the impact centre, the
+    centre lies at the cars, and each ``pre_impact`` approach can reach the impact state. Why:
+    ``--set A.speed_kmh=0`` or ``--set impact.normal_deg=180`` gave exit 0 with one "unphysical"
+    warning, and ``--set A.speed_kmh=180`` (a 3.8 g approach) exit 0 without a word, where the same
+    values written in the case are exit 2."""
     from workbench.cases.loader import closing_speed
 
-    impact = case.impact
-    moved = {attr: getattr(impact, attr) for attr, _ in addressing.IMPACT_NAMES.values()}
-    for name, (attr, f) in addressing.IMPACT_NAMES.items():
-        if name in values:
-            moved[attr] = values[name] * f
-    vehicles = []
-    for v in case.vehicles:
-        state = {}
-        for suffix, (table, attr, f) in addressing.VEHICLE_NAMES.items():
-            if table == "impact_state" and f"{v.id}.{suffix}" in values:
-                state[attr] = values[f"{v.id}.{suffix}"] * f
-        vehicles.append(dataclasses.replace(v, impact_state=dataclasses.replace(v.impact_state, **state)))
-    moved_case = dataclasses.replace(case, impact=dataclasses.replace(impact, **moved), vehicles=vehicles)
     names = [n for n in values if n in addressing.IMPACT_NAMES or n.split(".", 1)[-1] in addressing.VEHICLE_NAMES
              and addressing.VEHICLE_NAMES[n.split(".", 1)[-1]][0] == "impact_state"]
     if not names:
         return []
+    moved_case = addressing.with_values(case, values)
     key = ", ".join(names)
     out = []
     closing = closing_speed(*moved_case.vehicles, moved_case.impact)
@@ -95,6 +83,7 @@ def impact_set_problems(case: Case, values: dict[str, float]) -> list[Problem]:
                                          f"impact centre: closing speed along the normal {closing:+.3f} m/s (must "
                                          "be positive, as for a written case)"))
     out += [Problem("--set", key, msg) for _, msg in plausibility.geometry_problems(moved_case)]
+    out += [Problem("--set", key, f"{where}: {msg}") for where, msg in plausibility.approach_problems(moved_case)[0]]
     return out
 
 
@@ -195,7 +184,7 @@ def simulate(case_path: str, tire: str = "gim", sets: list[str] = (), dt: float 
     step_check, step_warnings = checks.step_size_check(case, model, x[0], result, dt)
     warnings = (plausibility.warnings(case, addressing.values_used(case, overrides), dt=dt)
                 + checks.outcome_warnings(case, result, model=model) + step_warnings)
-    traj = trajectory_frame(case, result, times, dt)
+    traj = trajectory_frame(addressing.with_values(case, overrides), result, times, dt)   # the approach as set
     body = result.post_impact_body_velocity()[0]
     velocity = {v.id: {"vx": float(body[i, 0]), "vy": float(body[i, 1]),
                        "yaw_rate_deg_s": float(np.degrees(body[i, 2]))} for i, v in enumerate(case.vehicles)}
