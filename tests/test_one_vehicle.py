@@ -295,3 +295,25 @@ def test_a_narrow_interval_equals_that_of_a_finer_grid(tmp_path):
         np.testing.assert_allclose(got["wide"][level], got["narrow"][level], rtol=0, atol=0.005)
     lo, hi = got["wide"]["interval_68"]
     assert hi - lo > 0.1   # (it was 0.055)
+
+
+def test_a_rest_matched_by_a_car_still_moving_is_no_success(tmp_path, capsys):
+    """Session 35's probe: the slide's rest position alone, with t_max 3 s though the slide lasts 3.9 s
+    (truth.json), was fitted "to 2e-10, success: yes" at 78.9 km/h for a true 90: the residual compares
+    where the car is at t_max with its observed rest, so a car passing through it at speed matched it.
+    Reference: no candidate within t_max is at rest there (the truth needs 3.9 s), so whatever the
+    estimator finds, the answer's car moves at t_max; the verdict says so (success false, result.json)
+    and the warning names the observed rest."""
+    text = EXAMPLE.read_text()
+    text = text.replace("t_max = 10.0", "t_max = 3.0", 1)
+    start = text.index("[observations.trajectory]")
+    end = text.find("\n\n", start)
+    text = text[:start] + (text[end:] if end >= 0 else "")   # rest positions only
+    case = tmp_path / "short.toml"
+    case.write_text(text)
+    assert "trajectory" not in text.split("[[observations.rest]]")[1] and "t_max = 3.0" in text
+    assert main(["estimate", str(case), "--out", str(tmp_path / "e")]) == 0
+    err = capsys.readouterr().err
+    assert "A: never comes to rest before t_max = 3 s, yet the case observes its rest position" in err, err
+    result = json.loads((tmp_path / "e" / "result.json").read_text())
+    assert result["success"] is False and "still moving at t_max = 3 s" in result["message"], result["message"]

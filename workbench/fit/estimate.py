@@ -51,10 +51,20 @@ class Fit:
 
         A best candidate whose residuals are all the penalty (objective.py) was never simulated
         meaningfully (vehicles not approaching, non-finite numbers, an unphysical impact where
-        only physical ones count): then every candidate tried was at least that bad.
+        only physical ones count): then every candidate tried was at least that bad. One whose car
+        is still moving at t_max where its rest is observed matched a position it passes through.
         """
         why = self.unusable
-        return (False, why) if why else (bool(self.result.success), str(self.result.message))
+        if why:
+            return False, why
+        from workbench.physics.checks import moving_where_rest_observed
+
+        moving = moving_where_rest_observed(self.problem.case, self.simulation()) if math.isfinite(self.result.fun) else []
+        if moving:   # the estimator's own test passed on a match that is no rest (checks.moving_where_rest_observed)
+            return False, (f"{', '.join(moving)} still moving at t_max = {self.problem.case.t_max:g} s where the case "
+                           "observes a rest position: the fit matches it with a car passing through it, not at "
+                           f"rest (the estimator said: {self.result.message})")
+        return bool(self.result.success), str(self.result.message)
 
     @cached_property
     def unusable(self) -> str | None:

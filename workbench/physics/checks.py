@@ -57,6 +57,17 @@ def plugin_cause(model=None) -> str:
             + (f" ({model.plugins_text()})" if model is not None else " (its tyre model, an effect)"))
 
 
+def moving_where_rest_observed(case, result, k: int = 0) -> list[str]:
+    """The vehicles of candidate ``k`` still moving at t_max whose rest position the case observes.
+    Why: the residual compares where a car is at t_max with its observed rest, so with t_max 3 s on a
+    slide that ends at 3.9 s the fit matched the rest with a car passing through it at speed and said
+    "success: yes" (session 35's probe: 78.9 km/h for a true 90)."""
+    obs = case.observations
+    observed = {r.vehicle for r in obs.rest} if obs is not None and obs.rest else set()
+    return [v.id for i, v in enumerate(case.vehicles)
+            if v.id in observed and np.all(np.isfinite(result.rest[k, i])) and not result.at_rest[k, i]]
+
+
 def outcome_warnings(case, result, k: int = 0, model=None) -> list[str]:
     """A car still moving at t_max; an impact that creates kinetic energy (none in a one-vehicle case).
     ``model``: the CaseModel that made ``result``, to name its plugins where a run diverged."""
@@ -67,6 +78,10 @@ def outcome_warnings(case, result, k: int = 0, model=None) -> list[str]:
             # comes to rest ... check friction and slip ratios"): the run itself failed
             out.append(f"{v.id}: its run diverged (non-finite positions): the values are outside what the model "
                        f"can integrate, or {plugin_cause(model)}")
+        elif v.id in moving_where_rest_observed(case, result, k):
+            out.append(f"{v.id}: never comes to rest before t_max = {case.t_max:g} s, yet the case observes its rest "
+                       "position: a car still moving cannot match it, so any match there is of the car passing "
+                       "through it (raise simulation.t_max so that it can stop, or check friction and slip ratios)")
         elif not result.at_rest[k, i]:
             out.append(f"{v.id}: never comes to rest before t_max = {case.t_max:g} s; its 'rest' position is "
                        "where it is at t_max (check friction and slip ratios, or raise simulation.t_max)")
