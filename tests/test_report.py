@@ -195,21 +195,35 @@ def test_estimator_summary_runtimes_to_targets(tables):
     assert r["success_rate"] == pytest.approx(0.5, rel=REL)                     # seeds 0 and 2
 
 
-def test_a_run_ended_by_an_estimators_fault_is_left_out_of_the_targets(runs):
-    """Review (session 29): a row of a run an estimator's fault ended (no fun, nfev, history; usable
-    false) lowered the fraction reaching each target but was charged no evaluations in aRT. The
-    reference: the same table without that row."""
+def test_a_run_ended_by_an_estimators_fault_is_an_unsuccessful_run_charged_its_budget(runs):
+    """A row of a run an estimator's fault ended (no fun, nfev, history; usable false) is a run that
+    reached no target, charged its whole budget (max_evals): session 29's review found it lowered the
+    fraction reached but was charged nothing in aRT, and the fix then left it out of both, which
+    session 35's probe found ranks an estimator that crashes on a seed above the same one intact (and
+    disagrees with the ECDF figure, which counts it as a failure). Reference, by COCO's definitions
+    from the table without the row: fraction k / n -> k / (n + 1), aRT (sum of evaluations) / k ->
+    (sum + max_evals) / k, conditional medians unchanged."""
     sel = (runs["estimator"] == HAND["estimator"]) & (runs["seed"] == 0) & (runs["case"] == HAND["case"]) \
         & (runs["tire_model"] == HAND["tire_model"]) & (runs["truth_tire_model"] == HAND["truth_tire_model"])
     fault = runs[sel].iloc[[0]].copy()
     fault[["fun", "nfev", "history"]] = [math.nan, math.nan, ""]
     fault["seed"], fault["usable"], fault["message"] = 99, False, "estimator fault: made up"
+    budget = float(fault["max_evals"].iloc[0])
     plain = _one(report_tables.estimator_summary_table(runs), **HAND)
     with_fault = _one(report_tables.estimator_summary_table(pd.concat([runs, fault], ignore_index=True)), **HAND)
+    n = plain["n_runs"]
+    assert with_fault["n_runs"] == n + 1
+    checked = 0
     for col in plain.index:
-        if col.startswith(("fraction_reached", "art_nfev", "median_nfev_to")):
+        if col.startswith("fraction_reached"):
+            assert with_fault[col] == pytest.approx(plain[col] * n / (n + 1), rel=REL), col
+        elif col.startswith("art_nfev") and np.isfinite(plain[col]):
+            k = plain[col.replace("art_nfev_to", "fraction_reached")] * n
+            assert with_fault[col] == pytest.approx((plain[col] * k + budget) / k, rel=REL), col
+            checked += 1
+        elif col.startswith("median_nfev_to"):
             assert with_fault[col] == pytest.approx(plain[col], rel=REL, nan_ok=True), col
-    assert with_fault["n_runs"] == plain["n_runs"] + 1
+    assert checked >= 1   # a target the group reached, so the charge shows in its aRT
 
 
 def test_targets_keyword(runs):

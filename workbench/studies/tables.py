@@ -463,12 +463,15 @@ def estimator_summary_table(runs: pd.DataFrame, targets: Sequence[float] = DEFAU
             row["n_unusable"] = int((g["usable"] == 0.0).sum())
         traces = [run_trace(r) for _, r in g.iterrows()]
         row["n_runs_with_history"] = sum(t[2] for t in traces)
-        # a run with no evaluation on record (an estimator's fault ended it: no fun, nfev, history)
-        # is neither a run that missed a target nor one that spent nothing: left out of both
-        traces = [t for t in traces if len(t[0])]
-        spent = np.array([float(n[-1]) for n, _, _ in traces])   # each run's evaluations
+        # a run with no evaluation on record (an estimator's fault ended it: no fun, nfev, history) is an
+        # unsuccessful run, as in benchmarking (and in the ECDF figure), charged its whole budget: what it
+        # spent is unknown, and it gave nothing for it (session 35's probe: leaving it out of both made an
+        # estimator that crashed on one seed of three score 0.5 reached against 0.33 for the same one intact)
+        budgets = [float(r["max_evals"]) if "max_evals" in g and np.isfinite(r["max_evals"]) else math.nan
+                   for _, r in g.iterrows()]
+        spent = np.array([float(n[-1]) if len(n) else cap for (n, _, _), cap in zip(traces, budgets)])
         for t in targets:
-            hits = np.array([evals_to_target(n, b, t) for n, b, _ in traces])
+            hits = np.array([evals_to_target(n, b, t) if len(n) else math.nan for n, b, _ in traces])
             reached = hits[~np.isnan(hits)]
             row[f"median_nfev_to_fun_le_{_target_name(t)}"] = float(np.median(reached)) if len(reached) else math.nan
             row[f"fraction_reached_fun_le_{_target_name(t)}"] = len(reached) / len(hits) if len(hits) else math.nan
