@@ -420,11 +420,15 @@ def test_runs_without_an_estimate_are_counted_and_left_out_of_identifiability():
     assert t["identifiability"].iloc[0]["n_runs"] == 2
 
 
-def test_ecdf_pools_the_paper_objective_problems_only_and_says_so():
-    """Session 28's benchmark probe: with a wls problem (a chi-square, never near the absolute targets)
-    pooled beside a paper-objective one, every ECDF line was capped at 0.5 and nothing said why. The
-    reference: the same figure drawn from the paper-objective rows alone gives the same lines, and the
-    title names the one problem left out; a wls-only experiment has no ECDF."""
+def test_ecdf_leaves_out_the_problems_no_run_reached_and_says_so():
+    """Session 28's benchmark probe: with a wls problem of noisy data (a chi-square near 130, never
+    near the absolute targets) pooled beside a paper-objective one, every ECDF line was capped at 0.5
+    and nothing said why; session 35's found the fix, leaving out every wls problem, hid a noise-free
+    one that least squares reached and BOBYQA did not. The rule now: a problem no run reached the
+    loosest target on is left out, whatever its objective. References: the same figure drawn from the
+    paper-objective rows alone gives the same lines, and the title names the one problem left out; a
+    wls problem that one estimator reaches stays in (its lines differ from the paper rows' alone); an
+    experiment no run reached anything on has no ECDF."""
     from workbench.studies.figures import ecdf_runtime_figure
 
     paper = [_row("front-to-rear", "gim", "gim", est, s) for est in ESTIMATORS for s in SEEDS]
@@ -437,9 +441,16 @@ def test_ecdf_pools_the_paper_objective_problems_only_and_says_so():
         return {ln.get_label(): ln.get_ydata().tolist() for ln in fig.axes[0].get_lines()
                 if not ln.get_label().startswith("_")}
     assert lines(mixed) == lines(alone) and max(max(v) for v in lines(mixed).values()) > 0
-    assert "1 with another objective left out" in mixed.axes[0].get_title()
+    assert "1 problem left out: no run reached 1e-02 there" in mixed.axes[0].get_title()
     assert "left out" not in alone.axes[0].get_title()
     assert ecdf_runtime_figure(pd.DataFrame(wls), "t") is None
+    # noise-free wls data: the first estimator reaches 1e-30 at 200 evaluations, the others stay at 4
+    clean = [{**w, "fun": 1e-30 if w["estimator"] == ESTIMATORS[0] else 4.0,
+              "history": "1:900.0;200:1e-30" if w["estimator"] == ESTIMATORS[0] else "1:900.0;1000:4.0"}
+             for w in wls]
+    both = ecdf_runtime_figure(pd.DataFrame(paper + clean), "t")
+    assert "left out" not in both.axes[0].get_title()
+    assert lines(both) != lines(alone)
 
 
 def test_beyond_ten_series_the_paired_shades_differ_in_line_style():

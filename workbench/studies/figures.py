@@ -338,20 +338,27 @@ def _n_params(df: pd.DataFrame) -> int | None:
 def ecdf_runtime_figure(runs: pd.DataFrame, title: str, targets: Sequence[float] = DEFAULT_TARGETS) -> Figure | None:
     """COCO-style ECDF of runtimes to ``targets``, one line per estimator (and budget), pooled over problems.
 
-    The targets are absolute values of the paper objective (seed eq. 30); a ``wls`` objective is
-    a chi-square, which stays near its number of residuals, so its runs never reach them: pooled
-    in, they capped every line at the paper problems' share (0.5 with one of each, session 28's
-    benchmark probe). The figure pools the paper-objective problems only, and says how many it
-    left out; without any, there is no figure."""
+    The targets are absolute objective values. A problem whose optimum lies above them (a ``wls``
+    chi-square of noisy data stays near its number of residuals; a ``paper`` objective under model
+    mismatch) is reached by no run, and pooled in it would cap every line at the other problems'
+    share (0.5 with one of each, session 28's benchmark probe). So the figure leaves out each problem
+    (case, tyre models, impact models, objective) on which no run of any estimator reached the loosest
+    target, and says how many; the table keeps them. The rule is the data's, not the objective's:
+    session 35's probe found a noise-free ``wls`` problem, reached to 3e-26 by least squares and
+    missed at 4.0 by BOBYQA, left out for being ``wls``. Without any problem left, there is no figure."""
     df = prepare_runs(runs)
     left_out = 0
-    if "objective" in df and (df["objective"] != "paper").any():
-        other = df[df["objective"] != "paper"]
-        left_out = len(other.drop_duplicates(present_keys(other, ("case", "truth_tire_model", "tire_model",
-                                                                    *IMPACT_PAIR, "objective"))))
-        df = df[df["objective"] == "paper"]
-        if df.empty:
-            return None
+    if has_values(df, "fun"):
+        problem_keys = present_keys(df, ("case", "truth_tire_model", "tire_model", *IMPACT_PAIR, "objective"))
+        loosest = max(targets)
+        reachable = df.groupby(problem_keys, dropna=False)["fun"].transform(lambda f: bool((f <= loosest).any())) \
+            if problem_keys else pd.Series(bool((df["fun"] <= loosest).any()), index=df.index)
+        reachable = reachable.astype(bool)
+        if not reachable.all():
+            left_out = len(df[~reachable].drop_duplicates(problem_keys)) if problem_keys else 1
+            df = df[reachable]
+            if df.empty:
+                return None
     has_history = "history" in df and any(len(parse_history(h)[0]) for h in df["history"])
     n_est = df["estimator"].nunique() if "estimator" in df else 1
     if not has_history and not (n_est > 1 and has_values(df, "fun") and has_values(df, "nfev")):
@@ -393,8 +400,8 @@ def ecdf_runtime_figure(runs: pd.DataFrame, title: str, targets: Sequence[float]
     targets_text = ", ".join(f"{t:.0e}" for t in targets)
     note = "; runs without history: final nfev (upper bound)" if upper_bound else ""
     if left_out:
-        note += (f"; paper-objective problems only ({left_out} with another objective left out: the targets "
-                 "are paper-objective values)")
+        note += (f"; {left_out} problem{'s' if left_out > 1 else ''} left out: no run reached "
+                 f"{max(targets):.0e} there (an optimum above the targets)")
     ax.set_title(f"targets fun ≤ {targets_text}; ×: largest evaluation count of the runs{note}", fontsize=8,
                  pad=4)
     _outside_legend(ax)

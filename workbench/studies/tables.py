@@ -66,9 +66,10 @@ import pandas as pd
 from workbench.studies import impact_cross
 
 
-#: absolute targets on the objective (the paper objective, seed eq. 30) for runtimes: a wls
-#: problem's chi-square stays near its number of residuals and never reaches them (its rows in
-#: estimator_summary then show 0 reached; the ECDF leaves such problems out and says so)
+#: absolute targets on the objective for runtimes (the paper objective, seed eq. 30, is 0 at an exact
+#: fit; so is a wls chi-square of noise-free data): a problem whose optimum lies above them (a wls
+#: chi-square of noisy data stays near its number of residuals) shows 0 reached in estimator_summary;
+#: the ECDF leaves out a problem no run reached and says so
 DEFAULT_TARGETS = (1e-2, 1e-4, 1e-6)
 #: "equally good" runs for the identifiability table: fun <= factor * min fun + atol
 GOOD_FACTOR = 10.0
