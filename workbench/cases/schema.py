@@ -462,7 +462,7 @@ def read_toml(path: Path, what: str) -> tuple[bytes, dict]:
     except FileNotFoundError:
         raise InputError(Problem(file, "", f"{what} file not found")) from None
     except IsADirectoryError:
-        raise InputError(Problem(file, "", f"is a directory, not a {what} file")) from None
+        raise InputError(Problem(file, "", f"is a directory, not {'an' if what[:1] in 'aeiou' else 'a'} {what} file")) from None
     except OSError as e:
         raise InputError(Problem(file, "", f"cannot read {what} file: {e.strerror or e}")) from None
     try:
