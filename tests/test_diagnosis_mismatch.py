@@ -927,6 +927,12 @@ def test_the_reports_words_follow_their_numbers(results):
             assert "the case's own model does not fit" in text and change in text, name
         elif data["residual_verdict"] == "none":
             assert "the case's own model fits the observations to their stated noise" in text, name
+        # session 35's probe: "the 44.1 of chi2 the noise test leaves room for" beside a base chi2 of 395 for a
+        # limit of 201 (room a fit at the noise has), and "BIC = chi2 + k ln n" above effective-size numbers
+        if "leaves room for" in text:
+            assert data["before"]["consistent_with_noise"], name
+        if refitted:
+            assert "BIC = chi2_eff + k ln n_eff" in text and "BIC = chi2 + k ln n;" not in text, name
 
 
 def test_a_share_absorbed_below_one_never_reads_100_percent():

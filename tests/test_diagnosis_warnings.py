@@ -92,3 +92,14 @@ def test_what_the_data_could_hide_leaves_out_effects_that_would_show(tmp_path):
     for name, left in listed:
         assert float(left) < room, (name, left, room)
     assert "friction_zone" not in line and "road_grade" not in line, line
+    # session 35's probe: the same room was quoted beside a base chi2 of 395 for a limit of 201, where the
+    # noise test leaves none; the same diagnosis's report, its base fit marked as beyond the noise, lists nothing
+    from workbench.cases.case import load_case
+    from workbench.loop.diagnosis import diagnose_case
+    from workbench.loop.diagnosis_report import report_markdown
+
+    diag = diagnose_case(load_case(case))
+    data = diag.to_json()
+    assert "What these data could hide" in report_markdown(diag, data)
+    data["before"] = {**data["before"], "consistent_with_noise": False}
+    assert "What these data could hide" not in report_markdown(diag, data)

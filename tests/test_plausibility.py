@@ -786,3 +786,15 @@ def test_an_estimated_speed_no_approach_reaches_is_warned_of(tmp_path, capsys):
     assert main(["estimate", str(p), "--max-evals", "60", "--no-polish", "--out", str(tmp_path / "e")]) == 0
     err = capsys.readouterr().err
     assert "need a uniform acceleration of" in err and "with the values used (an estimate's" in err, err
+
+
+def test_no_degrees_of_freedom_says_what_the_intervals_rest_on():
+    """Session 35's probe: a rest-only one-vehicle slide (3 residuals, 5 parameters, no [priors]) was told
+    its intervals "rest on the priors". They rest on the priors only where the case has some; without,
+    on the bounds. 3 - 5 < 0 degrees of freedom in both calls, so the warning is given both times."""
+    from workbench.fit.adequacy import fit_adequacy_warnings
+
+    none = fit_adequacy_warnings(0.0, 3, 5, "x")[0]
+    some = fit_adequacy_warnings(0.0, 5, 5, "x", n_priors=2)[0]
+    assert "rest on the [parameters] bounds (the case has no priors)" in none and "priors counted" not in none
+    assert "(priors counted)" in some and "rest on the priors and the [parameters] bounds" in some

@@ -335,7 +335,7 @@ def test_a_parameter_the_walkers_never_move_is_named_not_a_nan_tau(monkeypatch):
         with np.errstate(invalid="ignore", divide="ignore"):
             tau = emcee.autocorr.integrated_time(chain[100:], tol=0, quiet=True)
     assert np.isfinite(tau[0]) and tau[0] < 3 and np.isnan(tau[1])
-    res = types.SimpleNamespace(problem=types.SimpleNamespace(case=types.SimpleNamespace(alternatives=[]),
+    res = types.SimpleNamespace(problem=types.SimpleNamespace(case=types.SimpleNamespace(alternatives=[], priors={}),
                                                               n_residuals=20, names=["e_n", "A.friction"],
                                                               model=types.SimpleNamespace(bounds=lambda: None)),
                                 chain=chain, burn=100, tau=tau, names=["e_n", "A.friction"],
@@ -394,7 +394,7 @@ def test_the_posterior_says_what_speed_says_of_the_fit_it_starts_from(monkeypatc
     monkeypatch.setattr(adequacy, "answer_warnings", lambda problem, x: [])
     monkeypatch.setattr(adequacy, "bound_warnings", lambda names, x, bounds, case=None: ["A.friction = 1 is at its bound"])
     rng = np.random.default_rng(1)
-    res = types.SimpleNamespace(problem=types.SimpleNamespace(case=types.SimpleNamespace(alternatives=[]),
+    res = types.SimpleNamespace(problem=types.SimpleNamespace(case=types.SimpleNamespace(alternatives=[], priors={}),
                                                               n_residuals=2, names=["e_n", "A.friction"],
                                                               model=types.SimpleNamespace(bounds=lambda: None)),
                                 chain=rng.normal(size=(400, 16, 2)), burn=100, tau=np.array([1.0, 1.0]),

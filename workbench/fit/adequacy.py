@@ -40,14 +40,17 @@ def inadequacy_warning(chi2: float, n_residuals: int, n_parameters: int,
             f"{consequence}")
 
 
-def fit_adequacy_warnings(chi2: float, n_residuals: int, n_parameters: int, consequence: str) -> list[str]:
+def fit_adequacy_warnings(chi2: float, n_residuals: int, n_parameters: int, consequence: str,
+                          n_priors: int = 0) -> list[str]:
     """What `speed` and `posterior` say of a best fit before its intervals: no degrees of freedom
     left (chi2 then tests nothing), :func:`inadequacy_warning` (saying ``consequence``), or a chi2
-    too small for its sigmas (:func:`too_good_warning`)."""
+    too small for its sigmas (:func:`too_good_warning`). ``n_priors``: the Gaussian priors among
+    the residuals (what the intervals then rest on; without any, the bounds)."""
     out = []
     if n_residuals - n_parameters <= 0:   # session 28's probe: RICSAC-7, 12 parameters for 12 residuals
-        out.append(f"{n_parameters} parameters for {n_residuals} residuals (priors counted): no degrees of "
-                   "freedom are left, so chi2 cannot test the model and the intervals rest on the priors")
+        rest_on = "the priors and the [parameters] bounds" if n_priors else "the [parameters] bounds (the case has no priors)"
+        out.append(f"{n_parameters} parameters for {n_residuals} residuals{' (priors counted)' * bool(n_priors)}: no "
+                   f"degrees of freedom are left, so chi2 cannot test the model and the intervals rest on {rest_on}")
     bad = inadequacy_warning(chi2, n_residuals, n_parameters, consequence)
     return out + ([bad] if bad else []) + ([low] if (low := too_good_warning(chi2, n_residuals, n_parameters)) else [])
 

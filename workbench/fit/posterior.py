@@ -512,7 +512,8 @@ def posterior_warnings(res: PosteriorResult) -> list[str]:
         out.append(f"mean acceptance fraction {acc:.2f} is outside {lo:g}-{hi:g}: "
                    "the ensemble is stuck or the posterior is badly scaled")
     out += fit_adequacy_warnings(res.fit.chi2, res.problem.n_residuals, len(res.names),
-                                 "the credible intervals are too narrow by an unknown factor")
+                                 "the credible intervals are too narrow by an unknown factor",
+                                 n_priors=len(res.problem.case.priors))
     from workbench.fit.adequacy import answer_warnings, bound_warnings   # of the best fit the chain starts from
 
     out += [f"the best fit: {w}" for w in answer_warnings(res.problem, res.fit.x)]

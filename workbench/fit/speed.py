@@ -519,7 +519,8 @@ def fit_warnings(res: SpeedResult) -> list[str]:
     fitted impact centre off the cars' outlines (plausibility.geometry_warnings)."""
     from workbench.fit.adequacy import bound_warnings, fit_adequacy_warnings
 
-    out = fit_adequacy_warnings(res.chi2_min, res.n_residuals, res.n_parameters, "the intervals are too narrow")
+    out = fit_adequacy_warnings(res.chi2_min, res.n_residuals, res.n_parameters, "the intervals are too narrow",
+                                n_priors=len(res.case.priors) if res.case is not None else 0)
     if getattr(res, "unsettled", False):
         out.append(f"the profiles kept finding better fits than the best one ({REPROFILE_ROUNDS} rounds, each walked "
                    "again from the better point): the chi-square surface is rough and no minimum settled, so the "

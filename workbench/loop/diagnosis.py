@@ -26,7 +26,9 @@ the data supports and report the error before and after.
    projected signatures of all candidates at once is reported beside it.
 4. **Refit and decide.** Every candidate is refitted (least squares from each
    start and from its linearised estimate), delta-BIC = BIC(without) -
-   BIC(with), BIC = chi2 + k ln n. Before a candidate is accepted the base model
+   BIC(with), BIC = chi2_eff + k ln n_eff (:mod:`workbench.loop.evidence`: each
+   tracked point weighed by its channel's effective sample size; with white
+   residuals chi2 + k ln n). Before a candidate is accepted the base model
    is refitted from the candidate's base parameters, so that an effect never
    gets the credit for a base fit that had stopped in a local minimum. The best
    candidate is selected when its delta-BIC exceeds :data:`DELTA_BIC_THRESHOLD`

@@ -351,7 +351,9 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
               "(sigma units; 0: not needed). *Absorbed*: the share of the effect's signature (at its start "
               "values) that the base parameters can mimic. " + (
                   "Then each was refitted (least squares from "
-                  f"several starts) and judged by delta-BIC = BIC(without) - BIC(with), BIC = chi2 + k ln n; "
+                  "several starts) and judged by delta-BIC = BIC(without) - BIC(with), BIC = chi2_eff + k ln n_eff "
+                  "(each tracked point weighed by its channel's n_eff / n, the weights of the model with the effect; "
+                  "with white residuals chi2 + k ln n); "
                   f"selection needs delta-BIC > {d.threshold:g} (calibrated on clean data, docs/diagnosis.md)."
                   if refitted else "None was refitted (the table says why for each)."), ""]
     per_vehicle = sorted({c["effect"] for rd in data["rounds"] for c in rd if c.get("vehicle") is not None
@@ -433,6 +435,8 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
         # expectation, the degrees of freedom): an effect whose part the base parameters cannot mimic
         # exceeds it would show (session 32's probe: a zone was listed as hidden at chi2 25,914 left)
         room = (b["chi2_critical"] - b["dof"]) if b.get("chi2_critical") is not None else math.inf
+        # ... a room only a fit at the noise has (session 35's probe: quoted beside chi2 395 for a limit of 201)
+        room = room if b.get("consistent_with_noise") else -math.inf
         for c in data["rounds"][0]:
             ok = [x for x in c["absorbed"] if x["absorbed_fraction"] is not None]
             x = max(ok, key=lambda x: x["absorbed_fraction"]) if ok else None
