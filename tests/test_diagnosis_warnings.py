@@ -12,6 +12,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
+import pytest
+
 from workbench.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -71,35 +74,94 @@ def test_the_report_says_which_noise_test_passes_and_what_a_far_fit_or_a_perfect
     assert any("the data scatter far less than their stated sigmas" in w for w in d["warnings"]), d["warnings"]
 
 
-def test_what_the_data_could_hide_leaves_out_effects_that_would_show(tmp_path):
-    """Session 32's probe: on clean spin data (own simulator, the fit's settings) "what these data could
-    hide" named the friction zone, grade, curb strike and locked wheel for an absorbed share above
-    95 %, although what the base parameters cannot mimic of them was chi2 384-25,914 against a noise
-    limit 44 above the degrees of freedom. An effect is now listed only where that part is below the
-    room the plain test leaves (its limit minus the dof)."""
-    import re
+@pytest.fixture(scope="module")
+def clean_spin(tmp_path_factory):
+    """A diagnosis of clean spin data (synth, 3 cm / 0.5 deg at 10 Hz, seed 2; own simulator, the fit's
+    settings): its Diagnosis and diagnosis.json's data."""
+    from workbench.cases.case import load_case
+    from workbench.loop.diagnosis import diagnose_case
 
     spin = ROOT / "experiments" / "cases" / "diagnosis" / "intersection-spin.toml"
-    case = tmp_path / "clean.toml"
+    case = tmp_path_factory.mktemp("spin") / "clean.toml"
     assert main(["synth", str(spin), "--noise", "0.03,0.5", "--rate", "10", "--seed", "2", "--out", str(case)]) == 0
-    out = tmp_path / "d"
-    assert main(["diagnose", str(case), "--quiet", "--out", str(out)]) == 0
-    d = json.loads((out / "diagnosis.json").read_text())
+    diag = diagnose_case(load_case(case))
+    return diag, diag.to_json()
+
+
+def test_what_the_data_could_hide_leaves_out_effects_that_would_show(clean_spin):
+    """Session 32's probe: on clean spin data "what these data could hide" named the friction zone,
+    grade, curb strike and locked wheel for an absorbed share above 95 %, although what the base
+    parameters cannot mimic of them was chi2 384-25,914 against a noise limit 44 above the degrees of
+    freedom. An effect is now listed only where that part is below the room the plain test leaves (its
+    limit minus the dof); and (session 35's probe: that room was quoted beside a base chi2 of 395 for a
+    limit of 201) only on a fit at the noise: the same report, its base fit marked as beyond the noise,
+    lists nothing."""
+    import re
+
+    from workbench.loop.diagnosis_report import report_markdown
+
+    diag, d = clean_spin
     room = d["before"]["chi2_critical"] - d["before"]["dof"]
-    line = next((l for l in (out / "report.md").read_text().splitlines() if l.startswith("What these data could hide")), "")
+    text = report_markdown(diag, d)
+    line = next((l for l in text.splitlines() if l.startswith("What these data could hide")), "")
     listed = re.findall(r"`(\w+)` \([\d.]+ %, leaving chi2 ([-\d.e+]+)\)", line)
     assert listed, line   # (the case has such effects: a steering change, drag, rolling resistance)
     for name, left in listed:
         assert float(left) < room, (name, left, room)
     assert "friction_zone" not in line and "road_grade" not in line, line
-    # session 35's probe: the same room was quoted beside a base chi2 of 395 for a limit of 201, where the
-    # noise test leaves none; the same diagnosis's report, its base fit marked as beyond the noise, lists nothing
-    from workbench.cases.case import load_case
-    from workbench.loop.diagnosis import diagnose_case
-    from workbench.loop.diagnosis_report import report_markdown
+    beyond = {**d, "before": {**d["before"], "consistent_with_noise": False}}
+    assert "What these data could hide" not in report_markdown(diag, beyond)
 
-    diag = diagnose_case(load_case(case))
-    data = diag.to_json()
-    assert "What these data could hide" in report_markdown(diag, data)
-    data["before"] = {**data["before"], "consistent_with_noise": False}
-    assert "What these data could hide" not in report_markdown(diag, data)
+
+def test_an_isolated_bad_sample_is_named_and_a_persistent_residual_is_not(clean_spin):
+    """Session 35's probe: one 40 cm glitch in a clean track held 60 % of chi2, the verdict was
+    `unexplained` with a curb strike at that sample as the best suggestion, and nothing said one
+    observation carried it. evidence.isolated_spikes names a tracked sample beyond the two-sided 1 %
+    limit Bonferroni-corrected for the residual count (scipy's normal quantile, about 4 sd here) whose
+    neighbours are within it. Reference: the clean fit (3 cm noise, none beyond by construction of the
+    draw: checked) with one residual set to -12 sd is flagged at that sample's time and channel, with its
+    share r^2 / chi2; the same -12 sd on three neighbouring samples (a residual that persists, as a
+    missing effect's does) is not."""
+    import dataclasses
+
+    from scipy import stats
+
+    from workbench.loop.evidence import isolated_spikes, residual_blocks
+
+    diag, _ = clean_spin
+    fit = diag.case_fit
+    assert isolated_spikes(fit) == []
+    vid, ch, idx = next(b for b in residual_blocks(fit.problem) if b[:2] == ("A", "y"))
+    k = idx[len(idx) // 2]
+    r = fit.r.copy()
+    r[k] = -12.0
+    spikes = isolated_spikes(dataclasses.replace(fit, r=r))
+    assert len(spikes) == 1 and spikes[0]["vehicle"] == "A" and spikes[0]["channel"] == "y", spikes
+    assert spikes[0]["sd"] == -12.0 and spikes[0]["share"] == pytest.approx(144.0 / float(r @ r), rel=1e-12)
+    assert spikes[0]["limit_sd"] == pytest.approx(stats.norm.isf(0.01 / (2 * r.size)), rel=1e-12)
+    tr = fit.problem.traj   # A's samples in time order, as its block holds them
+    assert spikes[0]["t_s"] == pytest.approx(np.sort(np.asarray(tr.t)[np.asarray(tr.vehicle) == "A"])[len(idx) // 2])
+    r[idx[[len(idx) // 2 - 1, len(idx) // 2 + 1]]] = -12.0   # its neighbours in A's y, in time order
+    assert isolated_spikes(dataclasses.replace(fit, r=r)) == []
+
+
+def test_a_none_with_a_correlated_channel_says_so(clean_spin):
+    """Session 35's probe: a 6 cm offset on every tracked x of car A (2 sigma) passed as `none`, the
+    corrected noise test discounting exactly that channel (rho 0.47 above its white-noise limit 0.42),
+    and the report said only "nothing to explain". A `none` now names each channel whose lag-1 rho is
+    above what white noise gives (evidence.ess_weights: 3 / sqrt(m)). Reference: the clean fit's
+    residuals (white: no such channel, no warning) with 2 sd added to A's x residuals, whose lag-1
+    autocorrelation is then near 4 / (4 + 1) of the position's 2-vector products, far above 3 / sqrt(m)."""
+    import dataclasses
+
+    from workbench.loop.evidence import residual_blocks
+
+    diag, _ = clean_spin
+    assert diag.verdict == "none"
+    assert not any("correlated beyond what white noise gives" in w for w in diag._data_warnings())
+    r = diag.final.r.copy()
+    idx = next(b[2] for b in residual_blocks(diag.final.problem) if b[:2] == ("A", "x"))
+    r[idx] += 2.0
+    shifted = dataclasses.replace(diag, final=dataclasses.replace(diag.final, r=r))
+    said = [w for w in shifted._data_warnings() if "correlated beyond what white noise gives" in w]
+    assert len(said) == 1 and said[0].startswith("the residual of A.position (lag-1 rho"), said

@@ -237,3 +237,35 @@ def _time(t: float) -> str:
     samples at 0.25 s read "0.2" and 3.75 s "3.8", times no sample has (session 33's probe)."""
     text = f"{t:.3f}".rstrip("0")
     return text + "0" if text.endswith(".") else text
+
+
+#: a tracked residual beyond the two-sided level OUTLIER_LEVEL, Bonferroni-corrected for the fit's count
+#: of residuals (4.0 sigma for 167), while its neighbours in the channel are within it, is an isolated
+#: spike: one bad sample rather than motion the model lacks (a missing effect's residual persists)
+OUTLIER_LEVEL = 0.01
+
+
+def isolated_spikes(fit: "ModelFit") -> list[dict]:
+    """Tracked samples of ``fit`` beyond the Bonferroni limit whose neighbours are within it: vehicle,
+    channel, time, residual (sd) and share of chi2. Why: session 35's probe put one 40 cm glitch into
+    a clean track; it held 60 % of chi2, the verdict was `unexplained` with a 1 km/h curb strike at the
+    bad sample as the best suggestion, and nothing said that one observation carried it."""
+    r = fit.r
+    total = float(r @ r)
+    tr = fit.problem.traj
+    if tr is None or total <= 0.0:
+        return []
+    limit = float(stats.norm.isf(OUTLIER_LEVEL / (2 * r.size)))
+    n_before = 3 * len(fit.problem.case.observations.rest) + len(fit.problem.dv)
+    t_all = np.asarray(tr.t, dtype=float)
+    out = []
+    for vid, ch, idx in residual_blocks(fit.problem):
+        if ch not in ("x", "y", "yaw") or idx.size < 3:
+            continue
+        a = np.abs(r[idx])
+        beyond = a > limit
+        lone = beyond & ~np.r_[False, beyond[:-1]] & ~np.r_[beyond[1:], False]
+        for k in np.flatnonzero(lone):   # (few: the loop is over flagged samples only)
+            out.append({"vehicle": vid, "channel": ch, "t_s": float(t_all[(idx[k] - n_before) % len(t_all)]),
+                        "sd": float(r[idx[k]]), "share": float(r[idx[k]] ** 2 / total), "limit_sd": limit})
+    return out

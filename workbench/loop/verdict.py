@@ -136,9 +136,30 @@ class Diagnosis:
             # the final fit's parameters held by a bound (verdict `none` with B.friction at 1.0 for a truth
             # of 0.75 said nothing): the base model at the noise, but bent to get there
             "warnings": bound_warnings(self.final.problem.names, self.final.x, self.final.problem.model.bounds(),
-                                       self.case) + self._too_good(),
+                                       self.case) + self._too_good() + self._data_warnings(),
             "wall_time_s": self.wall_time_s,
         }
+
+    def _data_warnings(self) -> list[str]:
+        """What the data themselves may hold (session 35's probe of odd tracking data): an isolated bad
+        sample in the base fit's residual (evidence.isolated_spikes); and, where the verdict is `none`,
+        the tracked channels whose residual is correlated beyond what white noise gives, which the
+        corrected noise test discounts (a 6 cm offset on every sample of one car passed as noise)."""
+        from workbench.loop.evidence import OUTLIER_LEVEL, _time, isolated_spikes, noise_test
+
+        out = [f"{s['vehicle']} {s['channel']} at t = {_time(s['t_s'])} s is {s['sd']:+.1f} sigma off the base fit while "
+               f"its neighbours are within {s['limit_sd']:.1f} (the {100 * OUTLIER_LEVEL:g} % limit, Bonferroni, for "
+               f"{self.case_fit.n} residuals): an isolated bad sample (a tracking glitch?) holding "
+               f"{100 * s['share']:.0f} % of chi2; check that observation before reading the verdict"
+               for s in isolated_spikes(self.case_fit)]
+        if self.verdict == "none":
+            rho = {k: v for k, v in noise_test(self.final).get("lag1_rho", {}).items() if v > 0.0}
+            if rho:
+                out.append("the residual of " + ", ".join(f"{k} (lag-1 rho {v:.2f})" for k, v in rho.items())
+                           + " is correlated beyond what white noise gives: the noise test counts it as fewer "
+                           "points, so a systematic error of the data there (an offset between survey and "
+                           "tracking, a time shift) or a small effect can pass as noise")
+        return out
 
     def _too_good(self) -> list[str]:
         """The base fit far below the noise (noise-free data, sigmas overstated): said, since the noise
