@@ -778,7 +778,7 @@ def test_the_approach_of_a_set_speed_or_course_is_the_set_one(tmp_path, capsys):
 def test_an_estimated_speed_no_approach_reaches_is_warned_of(tmp_path, capsys):
     """Session 35's probe: bounds A.speed_kmh = [170, 200] with the approach starting at 60 km/h 30 m back
     gave 170 km/h (a 3.3 g acceleration: exit 2 were it written) at exit 0 without a word. The answer's
-    values go through the approach check (plausibility.approach_problems on addressing.with_values):
+    values go through the approach check (approach_checks.approach_problems on addressing.with_values):
     (170/3.6)^2 - (60/3.6)^2 over 2 * 30 m is 32.5 m/s^2 = 3.32 g, over the 3 g limit: warned."""
     p = tmp_path / "fast.toml"
     p.write_text(TEXT.replace("[parameters]", '[parameters]\n"A.speed_kmh" = [170.0, 200.0]', 1)
@@ -798,3 +798,20 @@ def test_no_degrees_of_freedom_says_what_the_intervals_rest_on():
     some = fit_adequacy_warnings(0.0, 5, 5, "x", n_priors=2)[0]
     assert "rest on the [parameters] bounds (the case has no priors)" in none and "priors counted" not in none
     assert "(priors counted)" in some and "rest on the priors and the [parameters] bounds" in some
+
+
+def test_bounds_that_let_the_impact_centre_leave_the_cars_exit_2(tmp_path, capsys):
+    """Session 35's probe: "impact.x" = [-100, 100] let a fit put the centre 46 m off both cars (exit 0,
+    warned), where a written centre more than 2 m outside a car is exit 2 and mass bounds beyond a
+    physical limit are refused. Reference: the front-to-rear cars' outlines (B's CG at x 4.35, its
+    length 4.2 m: its rear bumper at 2.0; A's front bumper at 2.0 too): x = -100 lies 102 m outside B's
+    outline, so the bounds are refused naming the key; [1.0, 3.0], within a metre of both bumpers, loads."""
+    wide = tmp_path / "wide.toml"
+    wide.write_text(TEXT.replace("[parameters]", '[parameters]\n"impact.x" = [-100.0, 100.0]', 1)
+                    .replace("\n[truth]", '\n[truth]\n"impact.x" = 2.0', 1))
+    _exit_2_nothing_written(tmp_path, capsys, ["estimate", str(wide), "--max-evals", "20"],
+                            'parameters."impact.x": the bounds of impact.x let the impact centre reach (-100, 0.2), '
+                            "102 m outside vehicle B's outline")
+    near = tmp_path / "near.toml"
+    near.write_text(wide.read_text().replace("[-100.0, 100.0]", "[1.0, 3.0]"))
+    assert main(["simulate", str(near), "--out", str(tmp_path / "ok")]) == 0

@@ -243,7 +243,10 @@ def check_case(case, parameters: dict | None = None) -> list[tuple[str, str]]:
             out.append((f"{where}.pre_impact.speed_kmh", speed))
     from .observation_checks import observation_problems
 
-    return out + observation_problems(case, parameters) + budget_problems(case, case.dt) + approach_problems(case)[0]
+    from .approach_checks import approach_problems
+
+    return (out + observation_problems(case, parameters) + budget_problems(case, case.dt) + approach_problems(case)[0]
+            + centre_bounds_problems(case, b))
 
 
 def sigma_warnings(case) -> list[str]:
@@ -308,62 +311,6 @@ def prior_problems(case, priors: dict, parameters: dict, checkable) -> list[tupl
                               f"[{lo:g}, {hi:g}]: it says nothing inside the bounds (which already give a "
                               "uniform prior) but would count as an observation; leave it out"))
     return out
-
-
-#: an approach line further than this from the car's course at the impact is warned of (deg): the
-#: approach keeps the impact yaw, so the car would slide this far sideways all the way in
-APPROACH_ANGLE_PLAUSIBLE_DEG = 20.0
-
-
-def approach_problems(case) -> tuple[list[tuple[str, str]], list[str]]:
-    """(problems, warnings) of each ``pre_impact`` approach (physics/approach.py: a straight line from
-    the start point to the impact position, uniformly braked or accelerated, at the impact yaw).
-
-    Exit 2: the line runs at 90 deg or more from the car's course at the impact (it would drive
-    backwards or sideways into the impact: a start point ahead of the impact); a uniform change of
-    speed over the line needing more than the friction's physical limit times g (400 km/h braked to
-    50 in 30 m is 20 g); a start away from the impact at 0 km/h there and at the impact (its approach
-    was dropped unsaid: session 33's probe). Warning: the line more than APPROACH_ANGLE_PLAUSIBLE_DEG off
-    the course, or the change of speed above the plausible friction times g (no tyre brakes or drives
-    harder). Why: these were exit 0 with a trajectory and a diagram of a car that cannot move so."""
-    problems, warns = [], []
-    g = case.gravity if math.isfinite(case.gravity) and case.gravity > 0 else 9.81
-    for i, v in enumerate(case.vehicles):
-        pre, st = v.pre_impact, v.impact_state
-        if pre is None or not all(map(math.isfinite, (pre.x, pre.y, pre.speed, st.x, st.y, st.speed, st.course))):
-            continue
-        dx, dy = st.x - pre.x, st.y - pre.y
-        dist = math.hypot(dx, dy)
-        where = f"vehicles[{i}].pre_impact"
-        if dist > 0.0 and pre.speed + st.speed <= 0.0:
-            problems.append((where, f"starts {dist:.3g} m from the impact position, at 0 km/h there and at the impact: "
-                             "a car at rest covers no distance; give its speeds, or leave pre_impact out (parked)"))
-        if dist == 0.0 or pre.speed + st.speed <= 0.0 or max(pre.speed, st.speed) > QUANTITIES["speed"].hard[1]:
-            continue   # (a speed over the physical limit is said at its key; 1e300 squared overflowed here)
-        if st.speed > 0.0:
-            cos = (dx * math.cos(st.course) + dy * math.sin(st.course)) / dist
-            angle = math.degrees(math.acos(max(-1.0, min(1.0, cos))))
-            if cos <= 1e-9:
-                problems.append((where, f"the approach from ({pre.x:g}, {pre.y:g}) to the impact position runs at "
-                                 f"{angle:.0f} deg to vehicle {v.id}'s course at the impact: it would drive "
-                                 f"{'backwards' if angle > 90.5 else 'sideways'} into the impact (a start point "
-                                 "ahead of or beside the impact; check x, y and the course)"))
-                continue
-            if angle > APPROACH_ANGLE_PLAUSIBLE_DEG:
-                warns.append(f"{v.id}.pre_impact: the approach line runs {angle:.0f} deg off the car's course at the "
-                             f"impact (plausible up to {APPROACH_ANGLE_PLAUSIBLE_DEG:g}); the approach keeps the "
-                             "impact yaw, so the car slides that far sideways all the way in")
-        accel = (st.speed ** 2 - pre.speed ** 2) / (2.0 * dist)     # uniform change over the line
-        what = "braking" if accel < 0 else "acceleration"
-        hard, plausible = QUANTITIES["friction"].hard[1], QUANTITIES["friction"].plausible[1]
-        if abs(accel) > hard * g:
-            problems.append((f"{where}.speed_kmh", f"{pre.speed / KMH:g} km/h at the start and {st.speed / KMH:g} "
-                             f"km/h at the impact {dist:.3g} m on need a uniform {what} of {abs(accel) / g:.3g} g, "
-                             f"over the physical limit of a tyre's friction ({hard:g} g)"))
-        elif abs(accel) > plausible * g:
-            warns.append(f"{v.id}.pre_impact: the approach needs a uniform {what} of {abs(accel) / g:.3g} g, above "
-                         f"the plausible friction {plausible:g}")
-    return problems, warns
 
 
 #: the impact centre is where the impulse acts: in the contact region, which lies inside both
@@ -473,6 +420,30 @@ def geometry_problems(case) -> list[tuple[str, str]]:
     return out
 
 
+def centre_bounds_problems(case, bounds: dict) -> list[tuple[str, str]]:
+    """(key, message) where the ``[parameters]`` bounds of impact.x and impact.y (the written value of a
+    coordinate that is not a parameter) let the impact centre go beyond CENTRE_OUTSIDE_HARD_M outside a
+    car's outline at the impact, what the loader refuses of a written centre. The distance outside a
+    convex outline is convex, so the box's worst point is a corner. Why: bounds [-100, 100] on impact.x
+    let a fit put the centre 46 m off both cars at exit 0 (session 35's probe), where mass bounds that
+    reach beyond a physical limit were already refused."""
+    names = [n for n in ("impact.x", "impact.y") if n in bounds]
+    if case.impact is None or len(case.vehicles) != 2 or not names:
+        return []
+    xs = bounds.get("impact.x", (case.impact.x, case.impact.x))
+    ys = bounds.get("impact.y", (case.impact.y, case.impact.y))
+    if not all(isinstance(c, (int, float)) and math.isfinite(c) for c in (*xs, *ys)):
+        return []   # (a bad bound has its own message)
+    worst = max(((d, i, cx, cy) for cx in xs for cy in ys for i, d in _centre_outside(case, cx, cy)))
+    d, i, cx, cy = worst
+    if d <= CENTRE_OUTSIDE_HARD_M:
+        return []
+    return [(f'parameters."{names[-1] if len(names) == 1 else "impact.x"}"',
+             f"the bounds of {' and '.join(names)} let the impact centre reach ({cx:g}, {cy:g}), {d:.3g} m outside "
+             f"vehicle {case.vehicles[i].id}'s outline at the impact: more than {CENTRE_OUTSIDE_HARD_M:g} m from a "
+             "car none of it is there, and an estimator would try centres where no car is; narrow the bounds")]
+
+
 def geometry_warnings(case, values: dict[str, float]) -> list[str]:
     """The impact centre used (``values``' impact.x, impact.y over the case's) more than
     :data:`CENTRE_OUTSIDE_PLAUSIBLE_M` outside a car's outline at the impact; a fitted normal that
@@ -575,6 +546,8 @@ def warnings(case, values: dict[str, float], *, dt: float | None = None) -> list
     from .observation_checks import observation_warnings
 
     out += observation_warnings(case)
+    from .approach_checks import approach_problems
+
     hard, soft = approach_problems(addressing.with_values(case, values))   # the speeds used, not the written
     out += soft + [f"{where}: {msg}: with the values used (an estimate's, or --set) no car approaches so; check "
                    "the speed's bounds and the pre_impact start" for where, msg in hard]

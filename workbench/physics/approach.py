@@ -6,7 +6,7 @@ phase"); here it serves the diagram and the trajectory file. A vehicle with a
 straight line to its impact-state position, with the constant acceleration
 that brings it to the impact speed there, keeping its impact yaw and no yaw rate.
 Approaches no car can drive (backwards or sideways along the line, beyond a tyre's friction) are
-refused when the case loads (``plausibility.approach_problems``).
+refused when the case loads (``approach_checks.approach_problems``).
 """
 
 from __future__ import annotations

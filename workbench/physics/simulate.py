@@ -68,6 +68,7 @@ def impact_set_problems(case: Case, values: dict[str, float]) -> list[Problem]:
     ``--set A.speed_kmh=0`` or ``--set impact.normal_deg=180`` gave exit 0 with one "unphysical"
     warning, and ``--set A.speed_kmh=180`` (a 3.8 g approach) exit 0 without a word, where the same
     values written in the case are exit 2."""
+    from workbench.cases.approach_checks import approach_problems
     from workbench.cases.loader import closing_speed
 
     names = [n for n in values if n in addressing.IMPACT_NAMES or n.split(".", 1)[-1] in addressing.VEHICLE_NAMES
@@ -83,7 +84,7 @@ def impact_set_problems(case: Case, values: dict[str, float]) -> list[Problem]:
                                          f"impact centre: closing speed along the normal {closing:+.3f} m/s (must "
                                          "be positive, as for a written case)"))
     out += [Problem("--set", key, msg) for _, msg in plausibility.geometry_problems(moved_case)]
-    out += [Problem("--set", key, f"{where}: {msg}") for where, msg in plausibility.approach_problems(moved_case)[0]]
+    out += [Problem("--set", key, f"{where}: {msg}") for where, msg in approach_problems(moved_case)[0]]
     return out
 
 
