@@ -815,3 +815,16 @@ def test_bounds_that_let_the_impact_centre_leave_the_cars_exit_2(tmp_path, capsy
     near = tmp_path / "near.toml"
     near.write_text(wide.read_text().replace("[-100.0, 100.0]", "[1.0, 3.0]"))
     assert main(["simulate", str(near), "--out", str(tmp_path / "ok")]) == 0
+
+
+@pytest.mark.parametrize("time_s,idle", [(19.99, True), (0.3, False)])
+def test_a_declared_effect_that_changes_nothing_is_warned_of(time_s, idle, tmp_path, capsys):
+    """Session 35's probe: a steering change at 19.99 s, after both cars had stopped (about 1.5 s), was
+    exit 0 without a word, where synth refuses such an effect. Reference: the same run without the
+    effect (simulate.idle_effect_warnings, synth's 1e-9 rule); at 0.3 s, while A still slides, the
+    steering changes A's rest position, so nothing is said."""
+    p = tmp_path / "late.toml"
+    p.write_text(TEXT + f'\n[[effects]]\nname = "steering_change"\nvehicle = "A"\ntime_s = {time_s}\nsteer_deg = 10.0\n')
+    assert main(["simulate", str(p), "--out", str(tmp_path / "s")]) == 0
+    said = "steering_change: the effect changes nothing in this run" in capsys.readouterr().err
+    assert said == idle

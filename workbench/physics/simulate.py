@@ -158,6 +158,28 @@ def check_finite(case: Case, result: BatchResult, model=None) -> None:
                          f"inertias, dimensions, friction and dt{plugins}", file=str(case.path))
 
 
+def idle_effect_warnings(case: Case, tire: str, overrides: dict[str, float], result: BatchResult,
+                         dt: float) -> list[str]:
+    """Each declared effect whose run without it has every rest position and rest time of ``result``
+    (within 1e-9, as synth's changes_nothing judges: the effect path and the lanes differ by 1e-12).
+    Why: a steering change at 19.99 s, after both cars had stopped at 1.5 s, was exit 0 without a word,
+    where synth refuses such an effect (session 35's probe)."""
+    import dataclasses
+
+    out = []
+    for decl in case.effects:
+        without = dataclasses.replace(case, effects=tuple(e for e in case.effects if e is not decl))
+        names = [n for n in overrides if not n.startswith(f"{decl.id}.")]
+        x = np.array([[overrides[n] for n in names]]) if names else np.zeros((1, 0))
+        other = CaseModel(without, tire, param_names=names).simulate(x, dt=dt)
+        same_time = np.allclose(np.nan_to_num(other.t_rest, nan=-1.0), np.nan_to_num(result.t_rest, nan=-1.0),
+                                rtol=0, atol=1e-9)
+        if same_time and np.allclose(other.rest, result.rest, rtol=0, atol=1e-9):
+            out.append(f"{decl.id}: the effect changes nothing in this run (every rest position and rest time as "
+                       "without it): it acts after the vehicles stop, or where none goes; check its parameters")
+    return out
+
+
 def simulate(case_path: str, tire: str = "gim", sets: list[str] = (), dt: float | None = None,
              out: str | None = None, impact_model: str | None = None, force: bool = False,
              data_root: str | None = None) -> Path:
@@ -184,7 +206,8 @@ def simulate(case_path: str, tire: str = "gim", sets: list[str] = (), dt: float 
     values = {n: float(v[0]) for n, v in model.values(x).items()}
     step_check, step_warnings = checks.step_size_check(case, model, x[0], result, dt)
     warnings = (plausibility.warnings(case, addressing.values_used(case, overrides), dt=dt)
-                + checks.outcome_warnings(case, result, model=model) + step_warnings)
+                + checks.outcome_warnings(case, result, model=model) + step_warnings
+                + idle_effect_warnings(case, tire, overrides, result, dt))
     traj = trajectory_frame(addressing.with_values(case, overrides), result, times, dt)   # the approach as set
     body = result.post_impact_body_velocity()[0]
     velocity = {v.id: {"vx": float(body[i, 0]), "vy": float(body[i, 1]),
