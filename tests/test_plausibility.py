@@ -828,3 +828,18 @@ def test_a_declared_effect_that_changes_nothing_is_warned_of(time_s, idle, tmp_p
     assert main(["simulate", str(p), "--out", str(tmp_path / "s")]) == 0
     said = "steering_change: the effect changes nothing in this run" in capsys.readouterr().err
     assert said == idle
+
+
+def test_a_search_that_never_left_its_start_says_so(tmp_path, capsys):
+    """Session 35's probe: impact.normal_deg = [-180, 180] freed on the front-to-rear case, 150 evaluations
+    of box_complex without the polish: history.csv held one line and x was exactly the written values,
+    with no word that no candidate had beaten the start (most turned the normal so that the cars do not
+    approach: penalised). Reference: the written start (the case's values) and history.csv's one row."""
+    p = tmp_path / "normal.toml"
+    p.write_text(TEXT.replace("[parameters]", '[parameters]\n"impact.normal_deg" = [-180.0, 180.0]', 1)
+                 .replace("\n[truth]", '\n[truth]\n"impact.normal_deg" = 0.0', 1))
+    assert main(["estimate", str(p), "--max-evals", "150", "--no-polish", "--out", str(tmp_path / "e")]) == 0
+    err = capsys.readouterr().err
+    rows = (tmp_path / "e" / "history.csv").read_text().splitlines()
+    assert len(rows) == 2, rows   # the header and the start
+    assert "none of the 150 candidates box_complex tried beat its start" in err, err

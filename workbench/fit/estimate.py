@@ -114,6 +114,17 @@ class Fit:
         if unused:   # (a one-vehicle slide fitted 3 rest numbers for 5 unknowns, 15 tracked samples unread)
             fit.append(f"the paper objective uses the rest positions alone: the case's {' and '.join(unused)} "
                        f"{'is' if len(unused) == 1 else 'are'} not used (the wls objective uses them)")
+        own = self.pre_polish or self.result   # the estimator's own search, before any polish
+        lo, hi = self.problem.model.bounds().T
+        start = np.clip(self.problem.model.x0, lo, hi)   # (the answer through the unit cube: equal to rounding)
+        if own.nfev > 1 and len(own.history) <= 1 and np.all(np.abs(np.asarray(own.x, dtype=float) - start)
+                                                              <= 1e-9 * (hi - lo)):
+            # (session 35's probe: 150 evaluations, the start returned, nothing said)
+            fit.append(f"none of the {own.nfev} candidates {self.estimator} tried beat its start (the values written in "
+                       "the case): every other one was worse or penalised"
+                       + ("; the polish went on from that start" if self.pre_polish is not None else
+                          ", so the answer is the start; widen the search (--max-evals, another estimator) or check "
+                          "the bounds"))
         fit += adequacy.bound_warnings(self.problem.names, x, self.problem.model.bounds(), case)
         if case.observations is not None and case.observations.rest:
             fit += adequacy.rest_miss_warnings(case, self.rest_error())
