@@ -256,3 +256,16 @@ def test_an_existing_trajectory_file_is_named_as_a_data_file(tmp_path, capsys):
                  "--out", str(tmp_path / "u.toml")]) == 2
     assert "u.trajectory.csv exists and is a data file beside the case" in capsys.readouterr().err
     assert (tmp_path / "u.trajectory.csv").read_text() == "mine\n" and not (tmp_path / "u.toml").exists()
+
+
+def test_sigmas_the_loader_would_warn_of_are_said_when_synth_writes_them(tmp_path, capsys):
+    """Session 35's probe: `synth --noise 50,90` wrote sigmas of 50 m and 90 deg without a word (within
+    SIGMA_LIMITS, so not refused); the loader warns above schema.SIGMA_PLAUSIBLE (2 m, 20 deg) only when
+    the new case is used. Now synth says the same warnings as it writes; 3 cm / 0.5 deg says nothing."""
+    out = tmp_path / "noisy.toml"
+    assert main(["synth", str(SPIN), "--noise", "50,90", "--rate", "10", "--seed", "1", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "sigma_xy 50 m is above 2 m" in err and "sigma_yaw_deg 90 is above 20 deg" in err, err
+    assert main(["synth", str(SPIN), "--noise", "0.03,0.5", "--rate", "10", "--seed", "1",
+                 "--out", str(tmp_path / "fine.toml")]) == 0
+    assert "--noise:" not in capsys.readouterr().err

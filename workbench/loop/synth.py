@@ -484,7 +484,12 @@ def synth(case_path: str, effects: list[str], noise: str, rate: float, seed: int
         outs.write_json(truth_name, truth)
         outs.write_text(out_path.name, text)
         try:
-            load_case(outs.staged(out_path.name))
+            made = load_case(outs.staged(out_path.name))
         except InputError as exc:  # what we wrote must load: a failure here is a bug (exit 1), not bad input
             raise RuntimeError(f"the case made for {out_path} does not load: {exc}") from None
+    from workbench.cases.plausibility import sigma_warnings
+    from workbench.errors import warn
+
+    for w in sigma_warnings(made):   # said now, not first when the case is used (session 35's probe: 50 m, 90 deg)
+        warn(f"--noise: {w}")
     return out_path
