@@ -399,7 +399,7 @@ def geometry_problems(case) -> list[tuple[str, str]]:
     if not ahead > 0.0:
         a, b = case.vehicles
         out.append(("impact.normal_deg", f"the normal {math.degrees(imp.normal):g} deg points from vehicle {b.id} "
-                    f"towards vehicle {a.id} ({b.id}'s CG lies {max(-ahead, 0.0):.3g} m behind {a.id}'s along it); it "
+                    f"towards vehicle {a.id} ({b.id}'s CG lies {abs(ahead):.3g} m behind {a.id}'s along it); it "
                     f"must point from vehicles[0] ({a.id}) into vehicles[1] ({b.id}), else cars moving apart "
                     "count as approaching; check normal_deg (or the order of the vehicles)"))
     for i, d in _centre_outside(case, imp.x, imp.y):
