@@ -232,16 +232,15 @@ def zone_across_a(case: Case, friction: float = 0.45) -> tuple[dict[str, float],
 def changes_nothing(case: Case, effects: list[EffectSpec], tire: str, dt: float | None,
                     beside: list[EffectSpec] = ()) -> bool:
     """Whether ``effects`` added to ``case`` (with the effects ``beside`` in both runs) leave every rest
-    position and rest time as without them (within 1e-9: a run with an effect takes the scalar path, one
-    without the lanes, 1e-12 apart)."""
+    position and rest time as without them (checks.same_outcome)."""
     with_effects, _ = declare_effects(case, list(beside) + list(effects))
     without = declare_effects(case, list(beside))[0] if beside else case
     values = base_values(case)
     names = list(values)
     x = np.array([[values[n] for n in names]])
-    a, b = (CaseModel(c, tire, names).simulate(x, dt=dt) for c in (with_effects, without))
-    same_time = np.allclose(np.nan_to_num(a.t_rest, nan=-1.0), np.nan_to_num(b.t_rest, nan=-1.0), rtol=0, atol=1e-9)
-    return bool(same_time and np.allclose(a.rest, b.rest, rtol=0, atol=1e-9))
+    from workbench.physics.checks import same_outcome
+
+    return same_outcome(*(CaseModel(c, tire, names).simulate(x, dt=dt) for c in (with_effects, without)))
 
 
 def make_synthetic(case: Case, effects: list[EffectSpec], sigma_xy: float, sigma_yaw_deg: float, rate: float,

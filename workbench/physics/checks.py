@@ -57,6 +57,14 @@ def plugin_cause(model=None) -> str:
             + (f" ({model.plugins_text()})" if model is not None else " (its tyre model, an effect)"))
 
 
+def same_outcome(a, b) -> bool:
+    """Whether two runs (BatchResults) end alike: every rest position and rest time within 1e-9 (a run
+    with an effect takes the scalar path, one without the lanes, 1e-12 apart); what an effect that
+    changes nothing leaves (synth refuses one, simulate warns of one)."""
+    same_time = np.allclose(np.nan_to_num(a.t_rest, nan=-1.0), np.nan_to_num(b.t_rest, nan=-1.0), rtol=0, atol=1e-9)
+    return bool(same_time and np.allclose(a.rest, b.rest, rtol=0, atol=1e-9))
+
+
 def moving_where_rest_observed(case, result, k: int = 0) -> list[str]:
     """The vehicles of candidate ``k`` still moving at t_max whose rest position the case observes.
     Why: the residual compares where a car is at t_max with its observed rest, so with t_max 3 s on a

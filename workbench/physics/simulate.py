@@ -160,8 +160,8 @@ def check_finite(case: Case, result: BatchResult, model=None) -> None:
 
 def idle_effect_warnings(case: Case, tire: str, overrides: dict[str, float], result: BatchResult,
                          dt: float) -> list[str]:
-    """Each declared effect whose run without it has every rest position and rest time of ``result``
-    (within 1e-9, as synth's changes_nothing judges: the effect path and the lanes differ by 1e-12).
+    """Each declared effect whose run without it ends as ``result`` does (checks.same_outcome, synth's
+    rule for an effect that changes nothing).
     Why: a steering change at 19.99 s, after both cars had stopped at 1.5 s, was exit 0 without a word,
     where synth refuses such an effect (session 35's probe)."""
     import dataclasses
@@ -171,10 +171,7 @@ def idle_effect_warnings(case: Case, tire: str, overrides: dict[str, float], res
         without = dataclasses.replace(case, effects=tuple(e for e in case.effects if e is not decl))
         names = [n for n in overrides if not n.startswith(f"{decl.id}.")]
         x = np.array([[overrides[n] for n in names]]) if names else np.zeros((1, 0))
-        other = CaseModel(without, tire, param_names=names).simulate(x, dt=dt)
-        same_time = np.allclose(np.nan_to_num(other.t_rest, nan=-1.0), np.nan_to_num(result.t_rest, nan=-1.0),
-                                rtol=0, atol=1e-9)
-        if same_time and np.allclose(other.rest, result.rest, rtol=0, atol=1e-9):
+        if checks.same_outcome(CaseModel(without, tire, param_names=names).simulate(x, dt=dt), result):
             out.append(f"{decl.id}: the effect changes nothing in this run (every rest position and rest time as "
                        "without it): it acts after the vehicles stop, or where none goes; check its parameters")
     return out
