@@ -413,6 +413,25 @@ def test_smac_centred_impact_is_two_masses_on_a_spring(e):
                                                                abs=5e-3 * 0.5 * mu * g * g)
 
 
+@pytest.mark.parametrize("stiffness,physical", [(1.0e4, False), (1.0e5, True)])
+def test_smac_a_crush_past_a_cars_cg_is_not_physical(stiffness, physical):
+    """Session 35's probe: two cars head-on at 25 m/s closing at smac's lowest stiffness crushed 5.1 m, past
+    both CGs, and were reported physical. Reference: the spring closed form above, peak crush g / omega,
+    omega = sqrt(k w / mu) (w = 1.6 m, mu = 600 kg), each car taking half (share 0.5), against the
+    distance from its CG to its face along n (vehicle 0's front 1.1 + 0.9 = 2.0 m ahead of its CG,
+    vehicle 1's rear 4.5 - 2.0 = 2.5 m behind its own): at 1e4 N/m^2 the peak is 4.84 m, 2.42 m each,
+    past vehicle 0's CG (not physical); at 1e5 it is 1.53 m, 0.77 m each (physical), the closed form
+    holding both times (1e-3 for the softer spring's coarser step)."""
+    m, inertia, cg, vel, w, centre, normal, vs = collinear(v=(25.0, 0.0))
+    r, x = smac.MODEL.solve(m, inertia, cg, vel, w, centre, normal, np.array([stiffness, 0.5, 0.5]), smac.pack(vs))
+    peak = 25.0 / np.sqrt(stiffness * 1.6 / (m.prod() / m.sum()))
+    assert x["max_crush"][0] == pytest.approx(peak, rel=1e-3)
+    assert (0.5 * peak < 2.0) == physical
+    assert bool(r.physical[0]) == physical
+    ref = smac.reference(m, inertia, cg, vel, w, centre, normal, np.array([[stiffness, 0.5, 0.5]]), smac.pack(vs))
+    assert bool(ref[0].physical[0]) == physical   # the readable path judges alike
+
+
 @pytest.mark.parametrize("offset", [0.0, 0.5])
 def test_smac_crush_fed_to_crash3_gives_the_delta_v_back(offset):
     """SMAC's residual crush, fed to crash3, gives back SMAC's delta-V within 10 %.
