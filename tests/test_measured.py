@@ -571,6 +571,19 @@ def test_validate_profiles_the_tyre_model_out_of_its_rows(tmp_path, monkeypatch,
     assert env["measured_in_95"] is True and "sakai +1.5" in env["note"] and env["speed_status"] == "determined"
     assert env["speed_error_kmh"] == pytest.approx(-8.0)
     assert validate.tyre_envelope_rows(results[:1]) == []      # one tyre model: nothing to profile out
+    # a tyre row's caveat carries over (session 35's validate probe: the envelope row dropped them): an end
+    # held by a parameter at a bound in one model's profile, no degrees of freedom in one model's row
+    results[1]["record"]["speed"]["speeds"]["A.speed_kmh"]["held_by_bounds_95"] = {"high": ["e_n"]}
+    results[1]["rows"][0]["speed_status_scaled"] = "n/a: no degrees of freedom (as many unknowns as numbers)"
+    (caveats,) = validate.tyre_envelope_rows(results)
+    assert caveats["speed_status"] == ("determined; an end is held by a parameter at a bound for sakai (the "
+                                       "[parameters] ranges, not the data); no degrees of freedom (as many "
+                                       "unknowns as numbers)")
+    lines = validate.summary_lines([r["rows"][0] for r in results], [r["record"] for r in results])
+    assert [x for x in lines if "held" in x] == ["warning: c sakai A.speed_kmh: the 95 % interval's high end is held "
+                                                 "by e_n at a bound, not by the data"]
+    del results[1]["record"]["speed"]["speeds"]["A.speed_kmh"]["held_by_bounds_95"]
+    results[1]["rows"][0]["speed_status_scaled"] = None
     # a fit's chi2_min below this speed's profile (another speed's profile found a lower point; the
     # nuisance validation of RICSAC failed with "min() arg is an empty sequence"): the bands are read
     # relative to this speed's own lowest profile point, as a single profile's are
@@ -755,3 +768,28 @@ def test_import_table_warns_of_the_case_it_wrote_and_wants_a_toml_name(tmp_path,
     assert main(["import-table", str(TABLE), "--test", "RICSAC-7", "--vehicles", str(SPECS),
                  "--out", str(tmp_path / "r7.csv")]) == 2
     assert "must end in .toml" in capsys.readouterr().err and not (tmp_path / "r7.csv").exists()
+
+
+def test_a_car_still_moving_at_t_max_has_no_rest_error(tmp_path):
+    """Session 35's validate probe: the table gave a rest_error for a car that never stops, the distance
+    from its observed rest to wherever it was at t_max, a number that means nothing. Reference: the
+    single-car slide's truth (90 km/h, truth.json) lasts 3.9 s, so at t_max = 3 s the car still moves at
+    the truth's own parameters; at the file's t_max = 10 s it rests, and its rest error is the distance
+    the equation gives (checked against the simulated rest directly, to 1e-12)."""
+    from workbench.measured.validate import _rest_errors
+
+    example = Path(__file__).resolve().parents[1] / "experiments" / "cases" / "one-vehicle" / "single-car-slide.toml"
+    short = tmp_path / "short.toml"
+    text = example.read_text().replace("t_max = 10.0", "t_max = 3.0", 1)
+    start = text.index("[observations.trajectory]")   # (its samples run past 3 s: the rest position only)
+    end = text.find("\n\n", start)
+    short.write_text(text[:start] + (text[end:] if end >= 0 else ""))
+    for path, moves in ((short, True), (example, False)):   # (the example keeps its trajectory: no matter here)
+        problem = CaseProblem(load_case(path), "gim", "wls")
+        x = np.array([problem.case.truth_value(n) for n in problem.names])
+        errors, moving = _rest_errors(problem, x)
+        assert (moving == ["A"]) is moves and ("A" in errors) is not moves
+        if not moves:
+            (rest,) = problem.case.observations.rest
+            xr, yr, _ = problem.model.simulate(np.atleast_2d(x)).rest[0, 0]
+            assert errors["A"][0] == pytest.approx(math.hypot(xr - rest.x, yr - rest.y), abs=1e-12)

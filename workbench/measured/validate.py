@@ -160,17 +160,24 @@ def _delta_v(problem, x: np.ndarray) -> dict[str, float]:
     return out
 
 
-def _rest_errors(problem, x: np.ndarray) -> dict[str, tuple[float, float]]:
+def _rest_errors(problem, x: np.ndarray) -> tuple[dict[str, tuple[float, float]], list[str]]:
+    """(distance m, yaw deg) from each observed rest at parameters x, and the cars left out because
+    they are still moving at t_max: where such a car is at t_max is not a rest position, so its
+    'rest error' would be a number that means nothing (session 35's validate probe)."""
     from workbench.fit.objective import wrap_angle
+    from workbench.physics.checks import moving_where_rest_observed
 
     res = problem.model.simulate(np.atleast_2d(x))
     ids = problem.case.vehicle_ids
+    moving = moving_where_rest_observed(problem.case, res)
     out = {}
     for r in problem.case.observations.rest:
+        if r.vehicle in moving:
+            continue
         i = ids.index(r.vehicle)
         xr, yr, yawr = res.rest[0, i]
         out[r.vehicle] = (float(math.hypot(xr - r.x, yr - r.y)), float(np.degrees(wrap_angle(yawr - r.yaw))))
-    return out
+    return out, moving
 
 
 def _status(p, level: str, unsettled: bool = False) -> str:
@@ -202,7 +209,7 @@ def run_task(task: dict) -> dict:
                              starts=task["starts"], scan_values=task["speed_scan"])
     problem = res.problem
     dv_est = _delta_v(problem, res.fit.x)
-    rest_err = _rest_errors(problem, res.fit.x)
+    rest_err, moving = _rest_errors(problem, res.fit.x)
     dv_meas = {d.vehicle: d.delta_v * 3.6 for d in case.observations.delta_v}
     record = {"speed": res.as_dict()}
     diag_json, diag, note = None, None, ""
@@ -274,6 +281,9 @@ def run_task(task: dict) -> dict:
             row["delta_v_error_kmh"] = dv_est[vid] - dv_meas[vid]
         if vid in rest_err:
             row["rest_error_m"], row["rest_yaw_error_deg"] = rest_err[vid]
+        elif vid in moving:
+            row["note"] = "; ".join(filter(None, (row["note"], f"{vid} is still moving at t_max = {case.t_max:g} s in "
+                                                  "the best fit: no rest error (raise simulation.t_max)")))
         if diag_json is not None:
             row["rest_error_before_m"] = diag_json["before"]["rest_distance_m"].get(vid)
             row["rest_error_after_m"] = diag_json["after"]["rest_distance_m"].get(vid)
@@ -360,6 +370,14 @@ def tyre_envelope_rows(results: list[dict]) -> list[dict]:
                 env["speed_status"] += "; a tyre model's profile is jagged (not one clean interval)"
             if not all(rec["speed"].get("settled", True) for rec, _ in recs):
                 env["speed_status"] += "; a tyre model's profiles did not settle"
+            # the tyre rows' own caveats carried over (session 35's validate probe: the envelope row dropped them)
+            held = sorted({t for t, (rec, _) in zip(tyres, recs)
+                           if any(rec["speed"]["speeds"][name].get("held_by_bounds_95", {}).values())})
+            if held:
+                env["speed_status"] += (f"; an end is held by a parameter at a bound for {', '.join(held)} "
+                                        "(the [parameters] ranges, not the data)")
+            if any((r.get("speed_status_scaled") or "").startswith("n/a: no degrees") for _, rows in recs for r in rows):
+                env["speed_status"] += "; no degrees of freedom (as many unknowns as numbers)"
             if not row["model_adequate"]:
                 env["speed_status"] += (f"; the best model does not fit (chi2 {row['chi2_min']:.0f} for "
                                         f"{row['n_residuals']} residuals): the interval is too narrow, and the "
@@ -431,7 +449,7 @@ def _finished(out_dir: Path, task: dict) -> dict | None:
 def summary_lines(rows: list[dict], records: list[dict]) -> list[str]:
     """The terminal table of ``workbench validate``: one line per estimated speed, then warnings
     (model inadequate, no degrees of freedom, a best-fit parameter on a bound, an interval that
-    runs to a bound, a jagged profile)."""
+    runs to a bound or has an end held by a parameter at a bound, a jagged profile)."""
     # the scaled interval beside the plain one: where the model does not fit it is the one to quote
     # (docs/interface.md), and the table showed the plain one alone (session 31's probe)
     head = f"{'case':<12} {'tyre':<24} {'car':<3} {'measured':>8} {'estimate':>8} {'95 % interval':>16} " \
@@ -463,6 +481,11 @@ def summary_lines(rows: list[dict], records: list[dict]) -> list[str]:
         elif not s["model_adequate"]:  # a record resumed from an older run
             warnings.append(f"{rec['case']} {rec['tire_model']}: model inadequate, chi2 {s['chi2_min']:.0f} for "
                             f"{s['n_residuals']} residuals: the intervals are too narrow")
+        # the profiles' own (speed prints them; validate's terminal did not: session 35's validate probe)
+        for name, sp in s.get("speeds", {}).items():
+            for side, names in sp.get("held_by_bounds_95", {}).items():
+                warnings.append(f"{rec['case']} {rec['tire_model']} {name}: the 95 % interval's {side} end is held "
+                                f"by {', '.join(names)} at a bound, not by the data")
     return lines + [f"warning: {w}" for w in warnings]
 
 
