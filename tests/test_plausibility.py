@@ -261,14 +261,35 @@ def test_an_impact_that_gains_energy_is_flagged(tmp_path):
 def test_step_size_check_flags_a_yaw_inertia_of_10(tmp_path):
     """The issue's probe: yaw inertia 10 kg m^2 (a car spins like a top) moves the rest position by metres
     between dt and dt/2; the check must say not converged. The example case at the default dt moves less
-    than the 0.1 m tolerance (measured: 1e-4 m), so the check is not a warning for everything."""
+    than the 0.1 m tolerance (measured: 1e-4 m), so the check is not a warning for everything, unless
+    the observed rest's sigma is tighter than that shift."""
     s = _simulate(tmp_path, _case(tmp_path, ("yaw_inertia = 1900.0", "yaw_inertia = 10.0")))
     assert s["step_size_check"]["converged"] is False
     assert s["step_size_check"]["vehicles"]["A"]["rest_shift_m"] > checks.STEP_TOLERANCE_M
     assert any("not converged in the step size" in w for w in s["warnings"])
     clean = _simulate(tmp_path, CASE)
     assert clean["step_size_check"]["converged"] is True
-    assert max(v["rest_shift_m"] for v in clean["step_size_check"]["vehicles"].values()) < checks.STEP_TOLERANCE_M
+    shift = clean["step_size_check"]["vehicles"]["A"]["rest_shift_m"]
+    assert shift < checks.STEP_TOLERANCE_M
+    # the tolerance is no looser than twice the observed rest's sigma_xy (session 35's validate probe: 0.1 m
+    # let a three-sigma integration error pass at RICSAC-3's 0.03 m): A's rest given a sigma of a third of
+    # its measured shift, the same run is not converged for A, B keeps the fixed tolerance. (The check is
+    # called directly: a sigma of ~3e-5 m is below the loader's 0.1 mm floor, docs/case-format.md.)
+    import dataclasses
+
+    from workbench.cases.case import load_case
+    from workbench.physics.model import CaseModel
+
+    case = load_case(CASE)
+    rests = tuple(dataclasses.replace(r, sigma_xy=shift / 3) if r.vehicle == "A" else r for r in case.observations.rest)
+    assert "B" not in {r.vehicle for r in rests} or next(r for r in rests if r.vehicle == "B").sigma_xy >= 0.05
+    tight = dataclasses.replace(case, observations=dataclasses.replace(case.observations, rest=rests))
+    model = CaseModel(tight, "gim", param_names=[])   # (the written values, as simulate runs them)
+    x = np.zeros(0)
+    s, warnings = checks.step_size_check(tight, model, x, model.simulate(np.atleast_2d(x), None), tight.dt)
+    assert s["converged"] is False and s["vehicles"]["A"]["tolerance_m"] == pytest.approx(2 * shift / 3)
+    assert s["vehicles"]["B"]["tolerance_m"] == checks.STEP_TOLERANCE_M and s["tolerance_m"] < shift
+    assert [w[:2] for w in warnings] == ["A:"]
 
 
 def test_estimate_is_not_a_success_when_every_candidate_is_penalised(tmp_path, capsys):

@@ -157,8 +157,10 @@ def answer_warnings(problem, x) -> list[str]:
     """What `simulate` and `estimate` say of a point and `speed`, `posterior` did not: the values
     outside their plausible ranges (workbench.cases.plausibility) and the motion itself (a car that
     never comes to rest before t_max, whose "rest position" is where it happens to be then; an impact
-    that gains energy; workbench.physics.checks). Why: on RICSAC-3 `speed`'s best fit had car B still
-    driving in circles at 20 km/h at t_max, with no word."""
+    that gains energy; a rest position that moves beyond its tolerance when the step is halved;
+    workbench.physics.checks). Why: on RICSAC-3 `speed`'s best fit had car B still driving in circles
+    at 20 km/h at t_max, with no word, and the dt/2 check ran in `simulate` and `estimate` only
+    (session 35's validate probe: that best fit's B moves 1.81 m at dt/2)."""
     from workbench.cases import addressing, plausibility
     from workbench.physics import checks
 
@@ -166,4 +168,5 @@ def answer_warnings(problem, x) -> list[str]:
     x = np.asarray(x, dtype=float)
     sim = problem.model.simulate(x[None, :])
     values = addressing.values_used(case, dict(zip(problem.names, map(float, x))))
-    return plausibility.warnings(case, values) + checks.outcome_warnings(case, sim, model=problem.model)
+    _, step = checks.step_size_check(case, problem.model, x, sim, case.dt)
+    return plausibility.warnings(case, values) + checks.outcome_warnings(case, sim, model=problem.model) + step

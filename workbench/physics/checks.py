@@ -31,21 +31,32 @@ def step_size_check(case, model, x: np.ndarray, result, dt: float) -> tuple[dict
     """
     half = model.simulate(np.atleast_2d(x), None, dt=dt / 2)
     per_vehicle, warnings = {}, []
+    rests = {r.vehicle: r for r in (case.observations.rest if case.observations is not None else ())}
     for i, v in enumerate(case.vehicles):
         a, b = result.rest[0, i], half.rest[0, i]
+        # no looser than the observed rest's own sigmas (twice sigma_xy, one sigma_yaw, as the defaults'
+        # 0.05 m and 1 deg give the fixed tolerances): RICSAC-3's rests have sigma 0.03 m, so 0.1 m let
+        # an integration error of three sigmas pass (session 35's validate probe)
+        tol_m, tol_deg = STEP_TOLERANCE_M, STEP_TOLERANCE_DEG
+        if v.id in rests:
+            tol_m = min(tol_m, 2.0 * rests[v.id].sigma_xy)
+            tol_deg = min(tol_deg, float(np.degrees(rests[v.id].sigma_yaw)))
         dist = float(math.hypot(b[0] - a[0], b[1] - a[1]))
         dyaw = float(np.degrees(abs(np.angle(np.exp(1j * (b[2] - a[2]))))))  # wrapped to [0, 180]
         same_state = bool(result.at_rest[0, i]) == bool(half.at_rest[0, i])
         per_vehicle[v.id] = {"rest_shift_m": dist if math.isfinite(dist) else None,
                              "yaw_shift_deg": dyaw if math.isfinite(dyaw) else None,
-                             "at_rest_at_half_dt": bool(half.at_rest[0, i])}
-        if not (dist <= STEP_TOLERANCE_M and dyaw <= STEP_TOLERANCE_DEG and same_state):
+                             "at_rest_at_half_dt": bool(half.at_rest[0, i]),
+                             "tolerance_m": tol_m, "tolerance_deg": tol_deg}
+        if not (dist <= tol_m and dyaw <= tol_deg and same_state):
             warnings.append(f"{v.id}: not converged in the step size: at dt/2 = {dt / 2:g} s its rest position "
-                            f"moves {dist:.3g} m and {dyaw:.3g} deg (tolerance {STEP_TOLERANCE_M:g} m, "
-                            f"{STEP_TOLERANCE_DEG:g} deg)" + ("" if same_state else
+                            f"moves {dist:.3g} m and {dyaw:.3g} deg (tolerance {tol_m:g} m, "
+                            f"{tol_deg:g} deg)" + ("" if same_state else
                                                              ", and whether it comes to rest changes")
                             + "; use a smaller dt")
-    record = {"dt": dt, "half_dt": dt / 2, "tolerance_m": STEP_TOLERANCE_M, "tolerance_deg": STEP_TOLERANCE_DEG,
+    record = {"dt": dt, "half_dt": dt / 2,   # (the tightest of the vehicles' tolerances)
+              "tolerance_m": min((p["tolerance_m"] for p in per_vehicle.values()), default=STEP_TOLERANCE_M),
+              "tolerance_deg": min((p["tolerance_deg"] for p in per_vehicle.values()), default=STEP_TOLERANCE_DEG),
               "converged": not warnings, "vehicles": per_vehicle}
     return record, warnings
 
