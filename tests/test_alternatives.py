@@ -426,3 +426,21 @@ def test_speed_and_posterior_say_when_the_best_fit_leaves_a_car_moving(monkeypat
     assert not any("never comes to rest" in w for w in answer_warnings(problem, x))
     x[problem.names.index("B.friction")] = 0.0
     assert any(w.startswith("B: never comes to rest before t_max") for w in answer_warnings(problem, x))
+
+
+def test_speed_and_posterior_rerun_their_best_fit_at_half_the_step(tmp_path):
+    """`simulate` and `estimate` rerun their answer at dt/2; `speed` and `posterior` did not (session 35's
+    validate probe: RICSAC-3's best fit has car B's rest move 1.81 m at dt/2, with no word). Reference:
+    test_plausibility's probe, a yaw inertia of 10 kg m^2 (the car spins like a top) moves a rest by
+    metres between dt and dt/2, while the written 1900 kg m^2 moves it by about 1e-4 m."""
+    from workbench.fit.adequacy import answer_warnings
+    from workbench.fit.objective import CaseProblem
+
+    src = ROOT / "experiments" / "cases" / "front-to-rear-dv-prior.toml"
+    spun = tmp_path / "spun.toml"
+    spun.write_text(src.read_text().replace("yaw_inertia = 1900.0", "yaw_inertia = 10.0", 1))
+    for path, flagged in ((src, False), (spun, True)):
+        case = load_case(path)
+        problem = CaseProblem(case, "gim", "wls")
+        x = np.array([case.truth[n] for n in problem.names])
+        assert any("A: not converged in the step size" in w for w in answer_warnings(problem, x)) is flagged
