@@ -4,6 +4,7 @@ What each test checks is in its docstring. The whole file runs in about 30-40 s 
 (the two regression fits are most of it).
 """
 
+import hashlib
 import json
 import math
 from pathlib import Path
@@ -442,6 +443,11 @@ diagnose = false
     assert row.speed_error_kmh == pytest.approx(row.speed_estimated_kmh - row.speed_measured_kmh)
     data = json.loads((out / "validation.json").read_text())
     assert {"provenance", "runs", "interval"} <= set(data)
+    # what made the rows, beside them (session 35's probe: the config file's name alone): the settings as
+    # the file gives them, and the sha256 of the config and of the case (an independent hashlib call)
+    assert data["settings"]["refit_evals"] == 200 and data["settings"]["tire_models"] == ["gim"]
+    assert hashlib.sha256(cfg.read_bytes()).hexdigest() in data["files"].values()
+    assert hashlib.sha256(case.read_bytes()).hexdigest() in data["files"].values()
     printed = capsys.readouterr().out
     assert sum(line.startswith("ricsac-7") for line in printed.splitlines()) == 2
     assert "warning: ricsac-7 gim: model inadequate" in printed
@@ -465,10 +471,13 @@ diagnose = false
     assert (out / "tables" / "validation.csv").read_bytes() == csv_before
     cfg.write_text(cfg.read_text().replace("refit_evals = 200", "refit_evals = 201"))
     assert main(["validate", str(cfg), "--out", str(out), "--resume"]) == 0
-    assert "resuming: 0 of 1 tasks already done" in capsys.readouterr().err
+    err = capsys.readouterr().err   # (and why: it said only "0 of 1", session 35's probe)
+    assert "resuming: 0 of 1 tasks already done" in err
+    assert "run again: ricsac-7 gim: its settings differ from the earlier run's (refit_evals)" in err
     case.write_text(case.read_text() + "\n# an edit of the case\n")
     assert main(["validate", str(cfg), "--out", str(out), "--resume"]) == 0
-    assert "resuming: 0 of 1 tasks already done" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "resuming: 0 of 1 tasks already done" in err and "(the case file's contents)" in err
     bad = tmp_path / "bad.toml"
     bad.write_text(cfg.read_text().replace('tire_models = ["gim"]', 'tire_models = ["gym"]'))
     assert main(["validate", str(bad), "--out", str(tmp_path / "o2")]) == 2

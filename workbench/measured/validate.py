@@ -48,6 +48,10 @@ from workbench.fit.search import speed_names
 from workbench.studies.execution import die_with_parent, local_workers
 from workbench.studies.settings import file_hashes
 
+#: the file's settings every task is run with (a task file made with others is run again on --resume)
+TASK_SETTINGS = ("estimator", "seed", "max_evals", "starts", "speed_scan", "profile_steps", "refit_evals",
+                 "diagnose", "diagnosis_max_evals")
+
 COLUMNS = [
     "case", "tire_model", "vehicle", "speed_parameter", "speed_measured_kmh", "speed_estimated_kmh",
     "speed_low_kmh", "speed_high_kmh", "speed_low68_kmh", "speed_high68_kmh", "speed_status",
@@ -433,17 +437,28 @@ def _task_file(out_dir: Path, task: dict) -> Path:
     return out_dir / "tasks" / f"{Path(task['case_path']).stem}__{task['tire']}.json"
 
 
-def _finished(out_dir: Path, task: dict) -> dict | None:
-    """A finished task's result from an earlier run with the same settings, else None (a file
-    from other settings, or a torn one, is run again)."""
+def _finished(out_dir: Path, task: dict) -> tuple[dict | None, str | None]:
+    """A finished task's result from an earlier run with the same settings, else None, and why it
+    is run again where a file was there (a file from other settings names the settings that differ;
+    a resumed run said only "0 of 1 tasks already done": session 35's validate probe)."""
     import json
 
+    from workbench.studies.settings import differences
+
     path = _task_file(out_dir, task)
+    if not path.exists():
+        return None, None
     try:
         data = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-    return data.get("result") if data.get("task") == task else None
+        old = data["task"]
+        result = data["result"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None, f"{path.name} is unreadable (torn by an interrupted run?)"
+    if old == task:
+        return result, None
+    changed = differences(old, task, growth=()) if isinstance(old, dict) else ["task"]
+    changed = ["the case file's contents" if c.startswith("files") else c for c in changed]
+    return None, f"its settings differ from the earlier run's ({', '.join(dict.fromkeys(changed))})"
 
 
 def summary_lines(rows: list[dict], records: list[dict]) -> list[str]:
@@ -507,11 +522,7 @@ def run_validation(config: str | Path, out: str | Path | None = None, workers: i
 
 def _validate(cfg: dict, outs, workers: int, progress, force: bool, resume: bool) -> tuple[Path, list[str]]:
     out_dir = outs.out_dir
-    tasks = [{"case_path": p, "tire": t, "estimator": cfg["estimator"], "seed": cfg["seed"],
-              "max_evals": cfg["max_evals"], "starts": cfg["starts"], "speed_scan": cfg["speed_scan"],
-              "profile_steps": cfg["profile_steps"],
-              "refit_evals": cfg["refit_evals"], "diagnose": cfg["diagnose"],
-              "diagnosis_max_evals": cfg["diagnosis_max_evals"],
+    tasks = [{"case_path": p, "tire": t, **{k: cfg[k] for k in TASK_SETTINGS},
               # the case's contents (and its trajectory's, its alternatives'): a --resume after an edit of
               # the data reran nothing and printed the old speeds (session 26)
               "files": file_hashes([p], Path(p).parent)}
@@ -522,10 +533,14 @@ def _validate(cfg: dict, outs, workers: int, progress, force: bool, resume: bool
                          "goes on from them (a task with other settings is run again), --force starts over",
                          key="--out")
     say = progress or (lambda msg: None)
-    results: list[dict | None] = [_finished(out_dir, t) if resume else None for t in tasks]
+    found = [_finished(out_dir, t) if resume else (None, None) for t in tasks]
+    results: list[dict | None] = [r for r, _ in found]
     todo = [k for k, r in enumerate(results) if r is None]
     if resume:
         say(f"resuming: {len(tasks) - len(todo)} of {len(tasks)} tasks already done")
+        for t, (_, why) in zip(tasks, found):
+            if why:
+                say(f"  run again: {Path(t['case_path']).stem} {t['tire']}: {why}")
     t0 = time.perf_counter()
 
     def done(k: int, result: dict, n: int) -> None:
@@ -545,7 +560,10 @@ def _validate(cfg: dict, outs, workers: int, progress, force: bool, resume: bool
     rows = [row for r in results for row in r["rows"]] + tyre_envelope_rows(results)
     frame = pd.DataFrame(rows, columns=COLUMNS)
     diag_available = diagnosis_function() is not None
+    # what made the rows, beside them (validation.json named the config file only: session 35's probe)
+    settings = {"tire_models": cfg["tire_models"], **{k: cfg[k] for k in TASK_SETTINGS}}
     data = {"name": cfg["name"], "title": cfg["title"] or cfg["name"], "config": str(cfg["path"]),
+            "settings": settings, "files": file_hashes([cfg["path"], *cfg["case_paths"]], Path(cfg["path"]).parent),
             "provenance": io.provenance(None), "diagnosis_available": diag_available,
             "interval": "95 % profile-likelihood interval (delta chi2 <= 3.84); 68 % (<= 1) beside it",
             "wall_time_s": time.perf_counter() - t0, "runs": [r["record"] for r in results]}
