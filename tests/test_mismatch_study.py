@@ -10,6 +10,7 @@ one-row-per-task file, ``--resume`` after an interrupted run and the summary fro
 from __future__ import annotations
 
 import json
+import tomllib
 from pathlib import Path
 
 import pandas as pd
@@ -394,3 +395,21 @@ def test_a_runs_csv_of_the_users_is_not_called_an_earlier_run(tmp_path, capsys):
     assert cli.main(["mismatch-study", CONFIG, "--smoke", "--out", str(out), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "already holds runs.csv of an earlier run" in err and "--force" in err, err
+
+
+def test_an_effect_its_tasks_could_not_declare_is_refused_on_loading(tmp_path, capsys):
+    """Session 35's probe: `road_grade` with `vehicle = "A"` passed the file's checks, and every task of
+    it then failed where synth declares the effect ("a property of the road: ... no 'vehicle'"). The
+    file's check now declares each effect on each scenario it runs in, as its tasks will: exit 2 naming
+    the entry's key and the scenario, nothing written. The file as shipped still loads (the control)."""
+    text = Path(CONFIG).read_text()
+    assert ms.load_config(CONFIG)["effects"]   # (the control: it raises on a problem)
+    graded = text.replace('name = "road_grade"\n', 'name = "road_grade"\nvehicle = "A"\n', 1)
+    assert graded != text
+    cfg = tmp_path / "grade.toml"
+    cfg.write_text(graded.replace('"cases/', f'"{(Path(CONFIG).parent / "cases").as_posix()}/'))
+    assert cli.main(["mismatch-study", str(cfg), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    k = next(i for i, e in enumerate(tomllib.loads(graded)["effects"]) if e["name"] == "road_grade")
+    assert f"effects[{k}].vehicle" in err and "property of the road" in err and "intersection-spin.toml)" in err, err
+    assert "Traceback" not in err and not (tmp_path / "o").exists()

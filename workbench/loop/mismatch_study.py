@@ -34,7 +34,7 @@ from pathlib import Path
 from workbench.cases.case import load_case
 from workbench.cases.plausibility import QUANTITIES, budget_problems
 from workbench.cases.schema import sigma_problem
-from workbench.errors import InputError
+from workbench.errors import InputError, Problem
 from workbench.loop.foreign_effects import EFFECTS as FOREIGN
 from workbench.loop.foreign_effects import available
 
@@ -200,6 +200,11 @@ def _problems(cfg: dict, file: str) -> list:
             try:
                 with available([name] if group == "foreign" else []):
                     check_effect_params(name, params, key=f"{where}.params")
+                    # declared on each scenario it runs in, as its tasks will declare it (session 35's probe:
+                    # a road_grade given a vehicle passed here, and every task of it failed later)
+                    for rel in ([e["scenario"]] if "scenario" in e else scen):
+                        if rel in cases:
+                            _declare_check(cases[rel], name, params, e.get("vehicle"), rel, where)
             except InputError as exc:
                 out += [Problem(file, q.key, q.message) for q in exc.problems]
             stand = e.get("stand_ins", [])
@@ -249,6 +254,18 @@ def load_config(path: str | Path, smoke: bool = False, seeds: int | None = None)
     if smoke:
         cfg["max_evals"] = int(cfg.get("smoke_settings", {}).get("max_evals", 500))
     return cfg
+
+
+def _declare_check(case, name: str, params: dict, vehicle, rel: str, key: str) -> None:
+    """InputError, naming the scenario, where synth would refuse to declare the effect on it (a road
+    effect given a vehicle, a vehicle the scenario lacks, a property it needs)."""
+    from workbench.loop.synth import EffectSpec, declare_effects
+
+    try:
+        declare_effects(case, [EffectSpec(name, dict(params), vehicle)], key=f"{key}.vehicle")
+    except InputError as exc:   # (a problem of the scenario's file, e.g. a property it lacks: the entry's name)
+        raise InputError([Problem("", q.key if q.key.startswith(key) else f"{key}.name",
+                                  f"{q.message} (in scenario {rel})") for q in exc.problems]) from None
 
 
 def tasks(cfg: dict) -> list[dict]:
