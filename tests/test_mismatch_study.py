@@ -236,7 +236,7 @@ def test_run_one_turns_a_diagnosis_into_the_studys_row(monkeypatch):
                          "consistent_with_noise": True}]]})
 
     ids = [("A", "B")]
-    monkeypatch.setattr(ms, "study_data", lambda task: SimpleNamespace(vehicle_ids=ids[0]))
+    monkeypatch.setattr(ms, "study_data", lambda task, with_inert=False: (SimpleNamespace(vehicle_ids=ids[0]), False))
     monkeypatch.setattr(diagnosis, "diagnose_case", fake_diagnosis)
     lib, foreign = pick["library"]["job"]["name"], pick["foreign"]["job"]
     for task, kept, after, outcome in [(pick["library"], [lib], 0.05, "found"),
@@ -413,3 +413,27 @@ def test_an_effect_its_tasks_could_not_declare_is_refused_on_loading(tmp_path, c
     k = next(i for i, e in enumerate(tomllib.loads(graded)["effects"]) if e["name"] == "road_grade")
     assert f"effects[{k}].vehicle" in err and "property of the road" in err and "intersection-spin.toml)" in err, err
     assert "Traceback" not in err and not (tmp_path / "o").exists()
+
+
+def test_an_effect_that_changes_nothing_in_the_data_is_not_scored(monkeypatch):
+    """Session 35's probe: a curb strike at 15 s, after both cars stopped, made data equal to clean
+    data, and the study scored the diagnosis's (right) silence as `missed`. Reference: the scenario's
+    cars are at rest by t_max (the same test's control strike at 1 s moves them), so a strike at
+    t_max changes no rest position or time (synth.changes_nothing); such a task is not diagnosed, its
+    outcome says so, and the rates leave it out (constructed rows, counts by hand)."""
+    from workbench.loop import diagnosis
+
+    cfg = ms.load_config(CONFIG, False, 1)
+    task = next(t for t in ms.tasks(cfg) if t["job"]["kind"] == "library" and t["job"]["name"] == "curb_strike")
+    case = ms.load_case(task["scenario"])
+    assert ms.study_data(task, with_inert=True)[1] is False     # the file's strike acts
+    late = dict(task, job=dict(task["job"], params=dict(task["job"]["params"], time_s=case.t_max)))
+    monkeypatch.setattr(diagnosis, "diagnose_case", lambda *a, **k: pytest.fail("an inert task was diagnosed"))
+    row = ms.run_one(late)
+    assert list(row) == ms.COLUMNS and row["outcome"] == ms.INERT and row["kind"] == "library"
+    rows = [{"kind": "library", "outcome": "found", "delta_bic_kept": "50.0", "mismatch": "m"},
+            {"kind": "library", "outcome": "missed", "delta_bic_kept": "", "mismatch": "m"},
+            {**row, "mismatch": "m"}]
+    s = ms.summarise(rows)
+    assert s["library_found_first_alone"] == {"count": 1, "of": 2, "rate": 0.5} and s["no_effect_in_the_data"] == 1
+    assert all(t["library_found_first_alone"]["of"] == 2 for t in s["threshold_table"])

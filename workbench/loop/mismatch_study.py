@@ -341,10 +341,12 @@ def data_case(case, m: dict, fit_tire: str = "gim"):
     return case, tire
 
 
-def study_data(task: dict):
+def study_data(task: dict, with_inert: bool = False):
     """The case the fit sees for ``task``: the scenario as written (the fit's own settings) with
-    the observations the study's generator made with the mismatch's settings and the task's effect."""
-    from workbench.loop.synth import EffectSpec, make_synthetic
+    the observations the study's generator made with the mismatch's settings and the task's effect.
+    ``with_inert``: also whether the effect changes nothing in the data's world (every rest position
+    and rest time as without it, synth.changes_nothing: e.g. it acts after the cars stop)."""
+    from workbench.loop.synth import EffectSpec, changes_nothing, make_synthetic
 
     case = load_case(task["scenario"])
     j, m = task["job"], task["mismatch"]
@@ -352,7 +354,9 @@ def study_data(task: dict):
     effects = [] if j["kind"] == "clean" else [EffectSpec(j["name"], dict(j.get("params", {})), j.get("vehicle"))]
     with available([j["name"]] if j["kind"] == "foreign" else []):
         syn = make_synthetic(world, effects, *task["noise"], task["rate"], seed=task["seed"], tire=data_tire)
-    return dataclasses.replace(case, observations=syn.case.observations)
+        inert = bool(effects) and with_inert and changes_nothing(world, effects, data_tire, None)
+    fit_case = dataclasses.replace(case, observations=syn.case.observations)
+    return (fit_case, inert) if with_inert else fit_case
 
 
 def run_one(task: dict) -> dict:
@@ -360,7 +364,12 @@ def run_one(task: dict) -> dict:
 
     t0 = time.perf_counter()
     j, m = task["job"], task["mismatch"]
-    fit_case = study_data(task)
+    fit_case, inert = study_data(task, with_inert=True)
+    if inert:   # the data hold no effect to find: not a test of finding it (session 35's probe scored a curb
+        # strike at 15 s, after both cars stopped, as "missed"); nothing diagnosed, the row says so
+        return {**{c: "" for c in COLUMNS}, "scenario": Path(task["scenario"]).stem, "mismatch": m["label"],
+                "kind": j["kind"], "effect": j.get("name", ""), "seed": task["seed"], "max_evals": task["max_evals"],
+                "outcome": INERT, "wall_time_s": round(time.perf_counter() - t0, 1)}
     d = diagnose_case(fit_case, task["tire"], task["estimator"], task["seed"], task["max_evals"])
     data = d.to_json()
     kept = [s["effect"] for s in data["selected"]]
@@ -405,6 +414,8 @@ def run_one(task: dict) -> dict:
 THRESHOLDS = (2.0, 6.0, 10.0, 20.0, 50.0, 100.0)
 #: what a task's outcome becomes when nothing is kept
 NOTHING_KEPT = {"clean": "right", "library": "missed", "foreign": "not kept"}
+#: the outcome of a task whose effect changes nothing in its data (not diagnosed, left out of the rates)
+INERT = "no effect in the data"
 
 
 def at_threshold(row: dict, threshold: float) -> str:
@@ -425,13 +436,15 @@ def summarise(rows: list[dict]) -> dict:
         k = sum(1 for r in sel if outcome(r) in what)
         return {"count": k, "of": n, "rate": k / n if n else None}
 
-    clean, library, foreign = ([r for r in rows if r["kind"] == kind] for kind in ("clean", "library", "foreign"))
+    clean, library, foreign = ([r for r in rows if r["kind"] == kind and r["outcome"] != INERT]
+                               for kind in ("clean", "library", "foreign"))
     table = [{"threshold": t,
               "clean_false_claims": rate(clean, {"false claim"}, lambda r: at_threshold(r, t)),
               "library_found_first_alone": rate(library, {"found"}, lambda r: at_threshold(r, t)),
               "foreign_wrong": rate(foreign, {"wrong"}, lambda r: at_threshold(r, t))} for t in THRESHOLDS]
     return {"clean_false_claims": rate(clean, {"false claim"}), "library_found_first_alone": rate(library, {"found"}),
             "foreign_wrong": rate(foreign, {"wrong"}), "threshold_table": table,
+            "no_effect_in_the_data": sum(1 for r in rows if r["outcome"] == INERT),
             "by_mismatch": {m: {o: sum(1 for r in rows if r["mismatch"] == m and r["outcome"] == o)
                                 for o in sorted({r["outcome"] for r in rows})}
                             for m in sorted({r["mismatch"] for r in rows})}}
@@ -520,9 +533,11 @@ def run_study(config: str, out: str | None = None, workers: int = 1, smoke: bool
                 fh.flush()
                 os.fsync(fh.fileno())
                 n_done += 1
-                if progress:
+                if progress:   # (with the time to go at this pace: a study runs for hours)
                     el = time.perf_counter() - t0
-                    print(f"{n_done}/{len(todo)} ({el / 60:.1f} min): {row['mismatch']} / {row['effect'] or 'clean'} "
+                    togo = el / n_done * (len(todo) - n_done)
+                    print(f"{n_done}/{len(todo)} ({el / 60:.1f} min, about {togo / 60:.0f} min to go): "
+                          f"{row['mismatch']} / {row['effect'] or 'clean'} "
                           f"seed {row['seed']}: {row['outcome']} (kept {row['kept'] or 'nothing'}, verdict "
                           f"{row['verdict']})", file=sys.stderr, flush=True)
 
