@@ -80,6 +80,10 @@ EFFECTS_PROBES = [
     ('scenarios = ["cases/diagnosis/intersection-spin.toml", "cases/diagnosis/intersection-rollaway.toml",\n'
      '             "cases/diagnosis/rear-end-straight.toml"]\nfirst_seed = 1000',
      "scenarios = []\nfirst_seed = 1000", "clean.scenarios: count = 20 runs on no scenario"),
+    # session 35's probe: a curb strike after the cars stop made clean data, scored as the effect missed
+    # (the scenario's cars rest within its t_max of 20 s; a strike at 19.9 s moves nothing)
+    ('label = "6 km/h at 1.0 s", time_s = 1.0', 'label = "6 km/h at 19.9 s", time_s = 19.9',
+     "study.toml: effects[8].sizes[0]: changes nothing in intersection-spin.toml"),
 ]
 
 

@@ -162,7 +162,7 @@ def load_study(path: str | Path) -> dict:
         if study[role]["count"] and not scen:   # runs asked for on no scenario: none made, without a word
             problems.append(Problem(file, f"{role}.scenarios", f"count = {study[role]['count']} runs on no scenario: "
                                     "give the scenarios (case paths), or count = 0"))
-    effects = []
+    effects, acting = [], []   # (acting: each size's key, scenario and effect, checked below to act at all)
     entries = data.get("effects", [])
     if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):
         problems.append(Problem(file, "effects", "must be an array of tables ([[effects]])"))
@@ -210,6 +210,7 @@ def load_study(path: str | Path) -> dict:
             try:
                 spec = check_effect_params(name, size, key=f"{where}sizes[{j}]")
                 checked.append((label, spec.params))
+                acting.append((f"{where}sizes[{j}]", p, spec))
             except InputError as exc:
                 problems.extend(Problem(file, q.key, q.message) for q in exc.problems)
         if p and name:
@@ -241,6 +242,16 @@ def load_study(path: str | Path) -> dict:
                                     f"t_max = {c.t_max:g} s could be {study['rate_hz'] * c.t_max:.3g} samples per vehicle, "
                                     f"over the work budget of {MAX_STEPS:,}; lower the rate"))
             break
+    if not problems:
+        # a size that changes nothing in its scenario (every rest position and time as without it: a curb
+        # strike after the cars stop) makes clean data scored as an effect missed (session 35's probe)
+        from workbench.loop.synth import changes_nothing
+
+        for key, sc, spec in acting:
+            if sc in cases and changes_nothing(cases[sc], [spec], study["tire_model"], None):
+                problems.append(Problem(file, key, f"changes nothing in {Path(sc).name} (every rest position and "
+                                        "rest time as without it, e.g. it acts after the cars stop): its runs would "
+                                        "score clean data as the effect missed"))
     if problems:
         raise InputError(problems)
     return study
