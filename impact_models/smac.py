@@ -184,11 +184,12 @@ def kernel(m, inertia, cg, vel, w, centre, normal, p, data, out_state, out_info)
         out_info[k, 0], out_info[k, 1], out_info[k, 2] = jx * nx + jy * ny, jx * tx + jy * ty, loss
         out_info[k, 3], out_info[k, 4] = gx * nx + gy * ny, gx * tx + gy * ty
         out_info[k, 5], out_info[k, 6] = hx * nx + hy * ny, hx * tx + hy * ty
-        # each car's share of the peak crush within its CG's distance from its face along n (at the impact)
-        lo0, hi0 = _extent(cg[0, 0], cg[0, 1], data[3], data[0], data[1], data[2], nx, ny)
-        lo1, hi1 = _extent(cg[1, 0], cg[1, 1], data[7], data[4], data[5], data[6], nx, ny)
-        within = (share * d_max < hi0 - (cg[0, 0] * nx + cg[0, 1] * ny)
-                  and (1.0 - share) * d_max < (cg[1, 0] * nx + cg[1, 1] * ny) - lo1)
+        # the peak crush within the sum of the CGs' distances from their faces along n (at the impact): no
+        # share of it can leave both cars short of their CGs beyond that; not per car by stiffness_share,
+        # which is reported only and would make this flag depend on a value nothing estimates (review)
+        hi0 = _extent(cg[0, 0], cg[0, 1], data[3], data[0], data[1], data[2], nx, ny)[1]
+        lo1 = _extent(cg[1, 0], cg[1, 1], data[7], data[4], data[5], data[6], nx, ny)[0]
+        within = d_max < (hi0 - (cg[0, 0] * nx + cg[0, 1] * ny)) + ((cg[1, 0] * nx + cg[1, 1] * ny) - lo1)
         out_info[k, 7] = 1.0 if (separated and within and loss >= -ENERGY_RTOL * ke_before) else 0.0
         residual = d_max * (1.0 - e * e)
         out_info[k, 8], out_info[k, 9] = share * residual, (1.0 - share) * residual
@@ -266,7 +267,7 @@ def reference(m, inertia, cg, vel, w, centre, normal, p, data):
         loss = ke(vel[k], w[k]) - ke(v, om)
         reach = ((_outline(cg[0], geo[0, 3], *geo[0, :3]) @ n).max() - cg[0] @ n,
                  cg[1] @ n - (_outline(cg[1], geo[1, 3], *geo[1, :3]) @ n).min())   # CG to its face along n
-        within = share * d_max < reach[0] and (1 - share) * d_max < reach[1]
+        within = d_max < reach[0] + reach[1]
         physical = separated and within and loss >= -ENERGY_RTOL * ke(vel[k], w[k])
         states[k] = np.column_stack([v, om])
         residual = d_max * (1 - e**2)

@@ -417,19 +417,23 @@ def test_smac_centred_impact_is_two_masses_on_a_spring(e):
 def test_smac_a_crush_past_a_cars_cg_is_not_physical(stiffness, physical):
     """Session 35's probe: two cars head-on at 25 m/s closing at smac's lowest stiffness crushed 5.1 m, past
     both CGs, and were reported physical. Reference: the spring closed form above, peak crush g / omega,
-    omega = sqrt(k w / mu) (w = 1.6 m, mu = 600 kg), each car taking half (share 0.5), against the
-    distance from its CG to its face along n (vehicle 0's front 1.1 + 0.9 = 2.0 m ahead of its CG,
-    vehicle 1's rear 4.5 - 2.0 = 2.5 m behind its own): at 1e4 N/m^2 the peak is 4.84 m, 2.42 m each,
-    past vehicle 0's CG (not physical); at 1e5 it is 1.53 m, 0.77 m each (physical), the closed form
-    holding both times (1e-3 for the softer spring's coarser step)."""
+    omega = sqrt(k w / mu) (w = 1.6 m, mu = 600 kg), against the sum of the distances from each CG to
+    its face along n (vehicle 0's front 1.1 + 0.9 = 2.0 m ahead of its CG, vehicle 1's rear 4.5 - 2.0 =
+    2.5 m behind its own: 4.5 m): at 1e4 N/m^2 the peak is 4.84 m (not physical), at 1e5 1.53 m
+    (physical), the closed form holding both times (1e-3 for the softer spring's coarser step). The
+    flag is the same at every stiffness_share (session 36's review: a per-car test made it depend on
+    that reported-only value, physical at 0.5 and not at 0.1 or 0.9 for one crush)."""
     m, inertia, cg, vel, w, centre, normal, vs = collinear(v=(25.0, 0.0))
-    r, x = smac.MODEL.solve(m, inertia, cg, vel, w, centre, normal, np.array([stiffness, 0.5, 0.5]), smac.pack(vs))
     peak = 25.0 / np.sqrt(stiffness * 1.6 / (m.prod() / m.sum()))
-    assert x["max_crush"][0] == pytest.approx(peak, rel=1e-3)
-    assert (0.5 * peak < 2.0) == physical
-    assert bool(r.physical[0]) == physical
-    ref = smac.reference(m, inertia, cg, vel, w, centre, normal, np.array([[stiffness, 0.5, 0.5]]), smac.pack(vs))
-    assert bool(ref[0].physical[0]) == physical   # the readable path judges alike
+    assert (peak < 4.5) == physical
+    for share in (0.1, 0.5, 0.9):
+        r, x = smac.MODEL.solve(m, inertia, cg, vel, w, centre, normal, np.array([stiffness, 0.5, share]),
+                                smac.pack(vs))
+        assert x["max_crush"][0] == pytest.approx(peak, rel=1e-3)
+        assert bool(r.physical[0]) == physical, share
+        ref = smac.reference(m, inertia, cg, vel, w, centre, normal, np.array([[stiffness, 0.5, share]]),
+                             smac.pack(vs))
+        assert bool(ref[0].physical[0]) == physical, share   # the readable path judges alike
 
 
 @pytest.mark.parametrize("offset", [0.0, 0.5])
