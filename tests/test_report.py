@@ -224,6 +224,17 @@ def test_a_run_ended_by_an_estimators_fault_is_an_unsuccessful_run_charged_its_b
         elif col.startswith("median_nfev_to"):
             assert with_fault[col] == pytest.approx(plain[col], rel=REL, nan_ok=True), col
     assert checked >= 1   # a target the group reached, so the charge shows in its aRT
+    # the budget not on record (an empty max_evals cell: a hand-made or older runs.csv): the table is made
+    # (it raised "boolean value of NA is ambiguous": session 36's review) and the aRT that would have to
+    # charge the unknown budget is unknown, NaN, not the sum without that run; the fractions are as above
+    blank = pd.concat([runs, fault], ignore_index=True)
+    blank["max_evals"] = math.nan
+    unknown = _one(report_tables.estimator_summary_table(blank), **{k: v for k, v in HAND.items() if k != "max_evals"})
+    for col in plain.index:
+        if col.startswith("art_nfev"):
+            assert np.isnan(unknown[col]), col
+        elif col.startswith("fraction_reached"):
+            assert unknown[col] == pytest.approx(with_fault[col], rel=REL, nan_ok=True), col
 
 
 def test_targets_keyword(runs):

@@ -401,7 +401,7 @@ def ecdf_runtime_figure(runs: pd.DataFrame, title: str, targets: Sequence[float]
     note = "; runs without history: final nfev (upper bound)" if upper_bound else ""
     if left_out:
         note += (f"; {left_out} problem{'s' if left_out > 1 else ''} left out: no run reached "
-                 f"{max(targets):.0e} there (an optimum above the targets)")
+                 f"{max(targets):.0e} there")
     ax.set_title(f"targets fun ≤ {targets_text}; ×: largest evaluation count of the runs{note}", fontsize=8,
                  pad=4)
     _outside_legend(ax)

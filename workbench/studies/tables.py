@@ -40,8 +40,9 @@ assessment, arXiv:1605.03560): the runtime of a run to a target is the number of
 objective evaluations when the best objective value so far first reaches
 ``fun <= target``; undefined (NaN) if the run never did. The runtime ECDF is, at
 each evaluation count, the fraction of all (run, target) pairs whose runtime is
-at most that count, pooled over every problem an estimator ran; pairs never
-reached keep it below 1. With evaluations measured in simplex gradients
+at most that count, pooled over the problems an estimator ran, leaving out a problem
+on which no run of any estimator reached the loosest target (there the targets say
+nothing of the estimators: a wls optimum above them); pairs never reached keep it below 1. With evaluations measured in simplex gradients
 (evaluations / (n + 1), n parameters) the same curve is Moré and Wild's data
 profile (SIAM J. Optim. 20:172-191, 2009), with absolute targets in place of their
 relative decrease test. The runs' ``history`` ("nfev:fun;...", improvements only)
@@ -468,16 +469,18 @@ def estimator_summary_table(runs: pd.DataFrame, targets: Sequence[float] = DEFAU
         # unsuccessful run, as in benchmarking (and in the ECDF figure), charged its whole budget: what it
         # spent is unknown, and it gave nothing for it (session 35's probe: leaving it out of both made an
         # estimator that crashed on one seed of three score 0.5 reached against 0.33 for the same one intact)
-        budgets = [float(r["max_evals"]) if "max_evals" in g and np.isfinite(r["max_evals"]) else math.nan
-                   for _, r in g.iterrows()]
-        spent = np.array([float(n[-1]) if len(n) else cap for (n, _, _), cap in zip(traces, budgets)])
+        # (max_evals is a group key: one budget per group; an empty cell, a budget unknown, is NaN)
+        cap = float(kv["max_evals"]) if "max_evals" in kv and pd.notna(kv["max_evals"]) else math.nan
+        spent = np.array([float(n[-1]) if len(n) else cap for n, _, _ in traces])
         for t in targets:
-            hits = np.array([evals_to_target(n, b, t) if len(n) else math.nan for n, b, _ in traces])
+            hits = np.array([evals_to_target(n, b, t) for n, b, _ in traces])
             reached = hits[~np.isnan(hits)]
             row[f"median_nfev_to_fun_le_{_target_name(t)}"] = float(np.median(reached)) if len(reached) else math.nan
             row[f"fraction_reached_fun_le_{_target_name(t)}"] = len(reached) / len(hits) if len(hits) else math.nan
+            # a run charged a budget not on record leaves the aRT unknown (NaN), not summed without it
+            charged = np.where(np.isnan(hits), spent, hits)
             row[f"art_nfev_to_fun_le_{_target_name(t)}"] = (
-                float(np.nansum(np.where(np.isnan(hits), spent, hits))) / len(reached) if len(reached) else math.nan)
+                float(charged.sum()) / len(reached) if len(reached) and not np.isnan(charged).any() else math.nan)
         rows.append(row)
     return _sort(pd.DataFrame(rows), keys)
 
