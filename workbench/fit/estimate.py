@@ -32,11 +32,19 @@ class Fit:
         return {n: float(v) for n, v in zip(self.problem.names, self.result.x)}
 
     def simulation(self, sample_times=None):
+        if sample_times is None:
+            return self.best_run
         return self.problem.model.simulate(self.result.x[None, :], sample_times)
+
+    @cached_property
+    def best_run(self):
+        """The answer simulated (no sample times), once: the verdict, the rest errors and the warnings
+        each simulated it again (session 36's review)."""
+        return self.problem.model.simulate(np.asarray(self.result.x, dtype=float)[None, :])
 
     def rest_error(self) -> dict[str, dict[str, float]]:
         """Distance (m) and yaw difference (deg, wrapped) of simulated minus observed rest, per vehicle."""
-        sim = self.simulation()
+        sim = self.best_run
         out = {}
         case = self.problem.case
         for r in case.observations.rest:
@@ -59,7 +67,7 @@ class Fit:
             return False, why
         from workbench.physics.checks import moving_where_rest_observed
 
-        moving = moving_where_rest_observed(self.problem.case, self.simulation()) if math.isfinite(self.result.fun) else []
+        moving = moving_where_rest_observed(self.problem.case, self.best_run)   # (fun is finite: not unusable)
         if moving:   # the estimator's own test passed on a match that is no rest (checks.moving_where_rest_observed)
             return False, (f"{', '.join(moving)} still moving at t_max = {self.problem.case.t_max:g} s where the case "
                            "observes a rest position: the fit matches it with a car passing through it, not at "
@@ -92,7 +100,7 @@ class Fit:
 
         case = self.problem.case
         x = np.asarray(self.result.x, dtype=float)
-        sim = self.problem.model.simulate(x[None, :])
+        sim = self.best_run
         step, step_warnings = checks.step_size_check(case, self.problem.model, x, sim, case.dt)
         fit = []
         if self.problem.objective_name == "wls" and math.isfinite(self.result.fun):

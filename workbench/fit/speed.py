@@ -52,6 +52,7 @@ import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -319,6 +320,12 @@ class SpeedResult:
     def chi2_min(self) -> float:
         return min([self.fit.chi2] + [p.chi2_min for p in self.profiles.values()])
 
+    @cached_property
+    def warnings_of_fit(self) -> list[str]:
+        """:func:`fit_warnings` of the finished result, once: as_dict and summary_lines each asked
+        it, as_dict twice, each time simulating the best fit at dt and at dt/2 (session 36's review)."""
+        return fit_warnings(self)
+
     @property
     def model_adequate(self) -> bool:
         """chi2_min within the 99 % range for the number of residuals (a generous test: dof unknown)."""
@@ -348,8 +355,8 @@ class SpeedResult:
                                        "intervals from D as for one case (workbench.fit.alternatives)"}
                if self.alternatives else {}),
             **({"tire_models_compared": self.tires} if len(self.tires) > 1 else {}),
-            "fit_warnings": fit_warnings(self),
-            "warnings": fit_warnings(self) + [w for p in self.profiles.values() for w in profile_warnings(p)],
+            "fit_warnings": self.warnings_of_fit,
+            "warnings": self.warnings_of_fit + [w for p in self.profiles.values() for w in profile_warnings(p)],
         }
         for name, p in self.profiles.items():
             d = p.as_dict()
@@ -546,7 +553,7 @@ def summary_lines(res: SpeedResult) -> tuple[list[str], list[str]]:
                 if len(res.tires) > 1 else "")
     lines = [f"{res.case.name}, {res.tire} tyres{compared}{which}: chi2_min {res.chi2_min:.2f} for {res.n_residuals} residuals, "
              f"{res.n_parameters} parameters" + (f" (chi2/dof {res.chi2_min / dof:.2f})" if dof > 0 else "")]
-    warnings = fit_warnings(res)
+    warnings = list(res.warnings_of_fit)
     if res.alternatives:
         lines.append(f"  discrete alternatives (best: {res.chosen}; delta = chi2_min + sigma term - 2 ln prior above "
                      "the best; profiled where delta <= 6):")
