@@ -583,8 +583,12 @@ def test_validate_profiles_the_tyre_model_out_of_its_rows(tmp_path, monkeypatch,
     # a tyre row's caveat carries over (session 35's validate probe: the envelope row dropped them): an end
     # held by a parameter at a bound in one model's profile, no degrees of freedom in one model's row
     results[1]["record"]["speed"]["speeds"]["A.speed_kmh"]["held_by_bounds_95"] = {"high": ["e_n"]}
-    results[1]["rows"][0]["speed_status_scaled"] = "n/a: no degrees of freedom (as many unknowns as numbers)"
+    keep = results[1]["rows"][0]["n_parameters"]
+    results[1]["rows"][0]["n_parameters"] = results[1]["rows"][0]["n_residuals"]
+    results[0]["rows"][0]["note"] = "A is still moving at t_max"   # (gim's row: the envelope's model)
     (caveats,) = validate.tyre_envelope_rows(results)
+    assert caveats["note"].endswith("; its model's row: A is still moving at t_max")
+    results[0]["rows"][0]["note"] = None
     assert caveats["speed_status"] == ("determined; an end is held by a parameter at a bound for sakai (the "
                                        "[parameters] ranges, not the data); no degrees of freedom (as many "
                                        "unknowns as numbers)")
@@ -592,7 +596,7 @@ def test_validate_profiles_the_tyre_model_out_of_its_rows(tmp_path, monkeypatch,
     assert [x for x in lines if "held" in x] == ["warning: c sakai A.speed_kmh: the 95 % interval's high end is held "
                                                  "by e_n at a bound, not by the data"]
     del results[1]["record"]["speed"]["speeds"]["A.speed_kmh"]["held_by_bounds_95"]
-    results[1]["rows"][0]["speed_status_scaled"] = None
+    results[1]["rows"][0]["n_parameters"] = keep
     # a fit's chi2_min below this speed's profile (another speed's profile found a lower point; the
     # nuisance validation of RICSAC failed with "min() arg is an empty sequence"): the bands are read
     # relative to this speed's own lowest profile point, as a single profile's are

@@ -236,7 +236,8 @@ def test_run_one_turns_a_diagnosis_into_the_studys_row(monkeypatch):
                          "consistent_with_noise": True}]]})
 
     ids = [("A", "B")]
-    monkeypatch.setattr(ms, "study_data", lambda task, with_inert=False: (SimpleNamespace(vehicle_ids=ids[0]), False))
+    monkeypatch.setattr(ms, "study_data", lambda task: SimpleNamespace(vehicle_ids=ids[0]))
+    monkeypatch.setattr(ms, "effect_is_inert", lambda task: False)
     monkeypatch.setattr(diagnosis, "diagnose_case", fake_diagnosis)
     lib, foreign = pick["library"]["job"]["name"], pick["foreign"]["job"]
     for task, kept, after, outcome in [(pick["library"], [lib], 0.05, "found"),
@@ -426,7 +427,7 @@ def test_an_effect_that_changes_nothing_in_the_data_is_not_scored(monkeypatch):
     cfg = ms.load_config(CONFIG, False, 1)
     task = next(t for t in ms.tasks(cfg) if t["job"]["kind"] == "library" and t["job"]["name"] == "curb_strike")
     case = ms.load_case(task["scenario"])
-    assert ms.study_data(task, with_inert=True)[1] is False     # the file's strike acts
+    assert ms.effect_is_inert(task) is False     # the file's strike acts
     late = dict(task, job=dict(task["job"], params=dict(task["job"]["params"], time_s=case.t_max)))
     monkeypatch.setattr(diagnosis, "diagnose_case", lambda *a, **k: pytest.fail("an inert task was diagnosed"))
     row = ms.run_one(late)

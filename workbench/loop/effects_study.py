@@ -242,9 +242,10 @@ def load_study(path: str | Path) -> dict:
                                     f"t_max = {c.t_max:g} s could be {study['rate_hz'] * c.t_max:.3g} samples per vehicle, "
                                     f"over the work budget of {MAX_STEPS:,}; lower the rate"))
             break
-    if not problems:
-        # a size that changes nothing in its scenario (every rest position and time as without it: a curb
-        # strike after the cars stop) makes clean data scored as an effect missed (session 35's probe)
+    # a size that changes nothing in its scenario (every rest position and time as without it: a curb
+    # strike after the cars stop) makes clean data scored as an effect missed (session 35's probe); each
+    # size whose scenario loaded and whose parameters passed is tried, whatever else the file has wrong
+    if acting and study["tire_model"] in registry.names("tire_models"):
         from workbench.loop.synth import changes_nothing
 
         for key, sc, spec in acting:

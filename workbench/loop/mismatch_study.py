@@ -341,22 +341,39 @@ def data_case(case, m: dict, fit_tire: str = "gim"):
     return case, tire
 
 
-def study_data(task: dict, with_inert: bool = False):
-    """The case the fit sees for ``task``: the scenario as written (the fit's own settings) with
-    the observations the study's generator made with the mismatch's settings and the task's effect.
-    ``with_inert``: also whether the effect changes nothing in the data's world (every rest position
-    and rest time as without it, synth.changes_nothing: e.g. it acts after the cars stop)."""
-    from workbench.loop.synth import EffectSpec, changes_nothing, make_synthetic
+def _world(task: dict):
+    """(the scenario as written, the data's world, the data's tyre model, the task's effects)."""
+    from workbench.loop.synth import EffectSpec
 
     case = load_case(task["scenario"])
-    j, m = task["job"], task["mismatch"]
-    world, data_tire = data_case(case, m, task["tire"])
+    j = task["job"]
+    world, data_tire = data_case(case, task["mismatch"], task["tire"])
     effects = [] if j["kind"] == "clean" else [EffectSpec(j["name"], dict(j.get("params", {})), j.get("vehicle"))]
+    return case, world, data_tire, effects
+
+
+def study_data(task: dict):
+    """The case the fit sees for ``task``: the scenario as written (the fit's own settings) with
+    the observations the study's generator made with the mismatch's settings and the task's effect."""
+    from workbench.loop.synth import make_synthetic
+
+    case, world, data_tire, effects = _world(task)
+    j = task["job"]
     with available([j["name"]] if j["kind"] == "foreign" else []):
         syn = make_synthetic(world, effects, *task["noise"], task["rate"], seed=task["seed"], tire=data_tire)
-        inert = bool(effects) and with_inert and changes_nothing(world, effects, data_tire, None)
-    fit_case = dataclasses.replace(case, observations=syn.case.observations)
-    return (fit_case, inert) if with_inert else fit_case
+    return dataclasses.replace(case, observations=syn.case.observations)
+
+
+def effect_is_inert(task: dict) -> bool:
+    """Whether the task's effect changes nothing in its data's world (every rest position and rest
+    time as without it, synth.changes_nothing: e.g. it acts after the cars stop); False for clean data.
+    Two runs of the world's base values, whatever the seed and noise."""
+    from workbench.loop.synth import changes_nothing
+
+    _, world, data_tire, effects = _world(task)
+    j = task["job"]
+    with available([j["name"]] if j["kind"] == "foreign" else []):
+        return bool(effects) and changes_nothing(world, effects, data_tire, None)
 
 
 def run_one(task: dict) -> dict:
@@ -364,12 +381,12 @@ def run_one(task: dict) -> dict:
 
     t0 = time.perf_counter()
     j, m = task["job"], task["mismatch"]
-    fit_case, inert = study_data(task, with_inert=True)
-    if inert:   # the data hold no effect to find: not a test of finding it (session 35's probe scored a curb
+    if effect_is_inert(task):   # the data hold no effect to find: not a test of finding it (session 35's probe scored a curb
         # strike at 15 s, after both cars stopped, as "missed"); nothing diagnosed, the row says so
         return {**{c: "" for c in COLUMNS}, "scenario": Path(task["scenario"]).stem, "mismatch": m["label"],
                 "kind": j["kind"], "effect": j.get("name", ""), "seed": task["seed"], "max_evals": task["max_evals"],
                 "outcome": INERT, "wall_time_s": round(time.perf_counter() - t0, 1)}
+    fit_case = study_data(task)
     d = diagnose_case(fit_case, task["tire"], task["estimator"], task["seed"], task["max_evals"])
     data = d.to_json()
     kept = [s["effect"] for s in data["selected"]]

@@ -369,7 +369,8 @@ def tyre_envelope_rows(results: list[dict]) -> list[dict]:
                        diagnosis_verdict=None, diagnosis_effects=None, diagnosis_detectable=None,
                        speed_after_diagnosis_kmh=None, speed_error_after_diagnosis_kmh=None,
                        note=f"tyre model profiled out over {', '.join(tyres)} (the others' lowest profile point "
-                            f"above this one: {others}): the envelope of their profiles, no refit")
+                            f"above this one: {others}): the envelope of their profiles, no refit"
+                            + (f"; its model's row: {row['note']}" if row.get("note") else ""))
             if env["speed_jagged"]:
                 env["speed_status"] += "; a tyre model's profile is jagged (not one clean interval)"
             if not all(rec["speed"].get("settled", True) for rec, _ in recs):
@@ -380,7 +381,8 @@ def tyre_envelope_rows(results: list[dict]) -> list[dict]:
             if held:
                 env["speed_status"] += (f"; an end is held by a parameter at a bound for {', '.join(held)} "
                                         "(the [parameters] ranges, not the data)")
-            if any((r.get("speed_status_scaled") or "").startswith("n/a: no degrees") for _, rows in recs for r in rows):
+            if any(r["n_residuals"] <= r["n_parameters"] for _, rows in recs for r in rows
+                   if r.get("n_residuals") is not None and r.get("n_parameters") is not None):
                 env["speed_status"] += "; no degrees of freedom (as many unknowns as numbers)"
             if not row["model_adequate"]:
                 env["speed_status"] += (f"; the best model does not fit (chi2 {row['chi2_min']:.0f} for "
