@@ -910,8 +910,10 @@ def test_the_reports_words_follow_their_numbers(results):
     before); "no candidate was refitted" above a table of refits; "Round 2, against the model with :"
     when nothing was kept. Checked on every diagnosis of this file: each sentence against the numbers
     of its own diagnosis.json."""
+    misfits = 0   # diagnoses whose base fit is not at the noise: the "could hide" branch is exercised
     for name, data in results.items():
         text, thr = data["_report"], data["delta_bic_threshold"]
+        misfits += data["before"]["consistent_with_noise"] is False
         first = data["rounds"][0] if data["rounds"] else []
         best = first[0]["delta_bic"] if first else None
         if "No candidate reached the threshold" in text:
@@ -933,6 +935,7 @@ def test_the_reports_words_follow_their_numbers(results):
             assert data["before"]["consistent_with_noise"], name
         if refitted:
             assert "BIC = chi2_eff + k ln n_eff" in text and "BIC = chi2 + k ln n;" not in text, name
+    assert misfits >= 1, "no diagnosis here has a base fit above its noise: the room check tests nothing"
 
 
 def test_a_share_absorbed_below_one_never_reads_100_percent():

@@ -49,7 +49,7 @@ def fit_adequacy_warnings(chi2: float, n_residuals: int, n_parameters: int, cons
     out = []
     if n_residuals - n_parameters <= 0:   # session 28's probe: RICSAC-7, 12 parameters for 12 residuals
         rest_on = "the priors and the [parameters] bounds" if n_priors else "the [parameters] bounds (the case has no priors)"
-        out.append(f"{n_parameters} parameters for {n_residuals} residuals{' (priors counted)' * bool(n_priors)}: no "
+        out.append(f"{n_parameters} parameters for {n_residuals} residuals{' (priors counted)' if n_priors else ''}: no "
                    f"degrees of freedom are left, so chi2 cannot test the model and the intervals rest on {rest_on}")
     bad = inadequacy_warning(chi2, n_residuals, n_parameters, consequence)
     return out + ([bad] if bad else []) + ([low] if (low := too_good_warning(chi2, n_residuals, n_parameters)) else [])

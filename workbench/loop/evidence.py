@@ -188,6 +188,14 @@ WINDOW_SHARE = 0.1
 LOCATION_MIN_SHARE = 0.05
 
 
+def sample_times(problem, idx: np.ndarray) -> np.ndarray:
+    """The tracked sample times of residuals ``idx`` of a tracked channel's block (residual_blocks:
+    the rest and delta-v residuals first, then x, y and yaw, each over every tracked row)."""
+    t_all = np.asarray(problem.traj.t, dtype=float)
+    n_before = 3 * len(problem.case.observations.rest) + len(problem.dv)
+    return t_all[(np.asarray(idx) - n_before) % len(t_all)]
+
+
 def residual_location(fit: "ModelFit") -> dict:
     """Where a fit's chi2 is: per vehicle and channel (x, y, yaw, rest, delta_v, priors) its chi2
     and share, for tracked channels the time window holding the middle 80 % of it and the time of
@@ -196,14 +204,11 @@ def residual_location(fit: "ModelFit") -> dict:
     r = fit.r
     r2 = r * r
     total = float(r2.sum())
-    tr = problem.traj
-    t_all = None if tr is None else np.asarray(tr.t, dtype=float)
-    n_rest, n_dv = 3 * len(problem.case.observations.rest), len(problem.dv)
     parts = []
     for vid, ch, idx in residual_blocks(problem):
         e = {"vehicle": vid, "channel": ch, "chi2": float(r2[idx].sum())}
         if ch in ("x", "y", "yaw"):
-            t = t_all[(idx - n_rest - n_dv) % len(t_all)]
+            t = sample_times(problem, idx)
             c = np.cumsum(r2[idx])
             if c[-1] > 0:
                 lo = t[int(np.searchsorted(c, WINDOW_SHARE * c[-1]))]
@@ -256,8 +261,6 @@ def isolated_spikes(fit: "ModelFit") -> list[dict]:
     if tr is None or total <= 0.0:
         return []
     limit = float(stats.norm.isf(OUTLIER_LEVEL / (2 * r.size)))
-    n_before = 3 * len(fit.problem.case.observations.rest) + len(fit.problem.dv)
-    t_all = np.asarray(tr.t, dtype=float)
     out = []
     for vid, ch, idx in residual_blocks(fit.problem):
         if ch not in ("x", "y", "yaw") or idx.size < 3:
@@ -266,6 +269,6 @@ def isolated_spikes(fit: "ModelFit") -> list[dict]:
         beyond = a > limit
         lone = beyond & ~np.r_[False, beyond[:-1]] & ~np.r_[beyond[1:], False]
         for k in np.flatnonzero(lone):   # (few: the loop is over flagged samples only)
-            out.append({"vehicle": vid, "channel": ch, "t_s": float(t_all[(idx[k] - n_before) % len(t_all)]),
+            out.append({"vehicle": vid, "channel": ch, "t_s": float(sample_times(fit.problem, idx[k])),
                         "sd": float(r[idx[k]]), "share": float(r[idx[k]] ** 2 / total), "limit_sd": limit})
     return out

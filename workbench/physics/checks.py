@@ -91,13 +91,14 @@ def outcome_warnings(case, result, k: int = 0, model=None) -> list[str]:
     """A car still moving at t_max; an impact that creates kinetic energy (none in a one-vehicle case).
     ``model``: the CaseModel that made ``result``, to name its plugins where a run diverged."""
     out = []
+    moving = moving_where_rest_observed(case, result, k)
     for i, v in enumerate(case.vehicles):
         if not np.all(np.isfinite(result.rest[k, i])):
             # (session 32's plugin probe: a tyre force NaN at some states made `estimate` say only "never
             # comes to rest ... check friction and slip ratios"): the run itself failed
             out.append(f"{v.id}: its run diverged (non-finite positions): the values are outside what the model "
                        f"can integrate, or {plugin_cause(model)}")
-        elif v.id in moving_where_rest_observed(case, result, k):
+        elif v.id in moving:
             out.append(f"{v.id}: never comes to rest before t_max = {case.t_max:g} s, yet the case observes its rest "
                        "position: a car still moving cannot match it, so any match there is of the car passing "
                        "through it (raise simulation.t_max so that it can stop, or check friction and slip ratios)")
