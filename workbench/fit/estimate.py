@@ -16,6 +16,19 @@ from workbench.errors import InputError
 from workbench.fit.objective import PENALTY_RESIDUAL, CaseProblem, penalised, wrap_angle
 
 
+def rest_errors(case, sim, k: int = 0) -> dict[str, dict[str, float]]:
+    """Per observed rest: distance (m) and yaw difference (deg, wrapped) of candidate ``k``'s simulated
+    rest minus the observed one. A car still moving at t_max gets the distance to where it is then
+    (an estimator benchmark charges the miss; ``validate`` leaves such a car out, naming it)."""
+    out = {}
+    for r in case.observations.rest:
+        i = case.vehicle_ids.index(r.vehicle)
+        x, y, yaw = sim.rest[k, i]
+        out[r.vehicle] = {"distance_m": float(math.hypot(x - r.x, y - r.y)),
+                          "yaw_deg": float(np.degrees(wrap_angle(yaw - r.yaw)))}
+    return out
+
+
 @dataclass
 class Fit:
     """An estimate with everything reported about it."""
@@ -44,15 +57,7 @@ class Fit:
 
     def rest_error(self) -> dict[str, dict[str, float]]:
         """Distance (m) and yaw difference (deg, wrapped) of simulated minus observed rest, per vehicle."""
-        sim = self.best_run
-        out = {}
-        case = self.problem.case
-        for r in case.observations.rest:
-            i = case.vehicle_ids.index(r.vehicle)
-            x, y, yaw = sim.rest[0, i]
-            out[r.vehicle] = {"distance_m": float(math.hypot(x - r.x, y - r.y)),
-                              "yaw_deg": float(np.degrees(wrap_angle(yaw - r.yaw)))}
-        return out
+        return rest_errors(self.problem.case, self.best_run)
 
     def verdict(self) -> tuple[bool, str]:
         """(success, message): the estimator's own, unless the answer cannot be trusted.

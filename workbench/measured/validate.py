@@ -168,20 +168,13 @@ def _rest_errors(problem, x: np.ndarray) -> tuple[dict[str, tuple[float, float]]
     """(distance m, yaw deg) from each observed rest at parameters x, and the cars left out because
     they are still moving at t_max: where such a car is at t_max is not a rest position, so its
     'rest error' would be a number that means nothing (session 35's validate probe)."""
-    from workbench.fit.objective import wrap_angle
+    from workbench.fit.estimate import rest_errors
     from workbench.physics.checks import moving_where_rest_observed
 
     res = problem.model.simulate(np.atleast_2d(x))
-    ids = problem.case.vehicle_ids
     moving = moving_where_rest_observed(problem.case, res)
-    out = {}
-    for r in problem.case.observations.rest:
-        if r.vehicle in moving:
-            continue
-        i = ids.index(r.vehicle)
-        xr, yr, yawr = res.rest[0, i]
-        out[r.vehicle] = (float(math.hypot(xr - r.x, yr - r.y)), float(np.degrees(wrap_angle(yawr - r.yaw))))
-    return out, moving
+    return {v: (e["distance_m"], e["yaw_deg"]) for v, e in rest_errors(problem.case, res).items()
+            if v not in moving}, moving
 
 
 def _status(p, level: str, unsettled: bool = False) -> str:
