@@ -444,3 +444,43 @@ def test_speed_and_posterior_rerun_their_best_fit_at_half_the_step(tmp_path):
         problem = CaseProblem(case, "gim", "wls")
         x = np.array([case.truth[n] for n in problem.names])
         assert any("A: not converged in the step size" in w for w in answer_warnings(problem, x)) is flagged
+
+
+def test_an_interval_end_no_approach_reaches_is_said(tmp_path):
+    """Session 35's probe 3: speed's intervals could run to speeds the case's own approach rules out (a
+    pre_impact start the car cannot get from to that impact speed), with nothing said. Reference: the
+    approach is a uniform change of speed over the straight line from the start (physics/approach.py),
+    so the highest impact speed it reaches is sqrt(v0^2 + 2 mu g d) with mu the friction's physical
+    limit (plausibility, 3.0) and d the line's length, here computed from the case's numbers; an end
+    2 % above it is warned of, one 2 % below is not (the 2 %: clear of the boundary, far above rounding)."""
+    import math
+    import re
+    import tomllib
+
+    from workbench.cases.plausibility import QUANTITIES
+    from workbench.fit.adequacy import end_approach_warnings
+    from workbench.fit.objective import CaseProblem
+
+    text = (ROOT / "experiments" / "cases" / "front-to-rear-dv-prior.toml").read_text()
+    assert "\ne_n = [-1.0, 1.0]\n" in text
+    path = tmp_path / "speeds.toml"   # (the example estimates no speed: both speeds added, as `speed` wants)
+    truths = "".join(f'\n"{v["id"]}.speed_kmh" = {v["impact_state"]["speed_kmh"]}'   # (the written speeds)
+                     for v in tomllib.loads(text)["vehicles"])
+    text = re.sub(r"(?m)^\[truth\].*$", lambda m: m.group(0) + truths, text, count=1)
+    path.write_text(text.replace("\ne_n = [-1.0, 1.0]\n", '\ne_n = [-1.0, 1.0]\n"A.speed_kmh" = [5.0, 200.0]\n'
+                                 '"B.speed_kmh" = [5.0, 200.0]\n', 1))
+    case = load_case(path)
+    problem = CaseProblem(case, "gim", "wls")
+    x = problem.model.x0   # (the written values)
+    checked = 0
+    for v in case.vehicles:
+        if v.pre_impact is None or f"{v.id}.speed_kmh" not in problem.names:
+            continue
+        d = math.hypot(v.impact_state.x - v.pre_impact.x, v.impact_state.y - v.pre_impact.y)
+        top = math.sqrt(v.pre_impact.speed ** 2 + 2 * QUANTITIES["friction"].hard[1] * case.gravity * d) * 3.6
+        name = f"{v.id}.speed_kmh"
+        (w,) = end_approach_warnings(case, problem.names, x, name, {"95 % interval's high": 1.02 * top})
+        assert w.startswith(f"{name}: the 95 % interval's high end {1.02 * top:.1f} is a speed no approach reaches")
+        assert end_approach_warnings(case, problem.names, x, name, {"95 % interval's high": 0.98 * top, "low": None}) == []
+        checked += 1
+    assert checked >= 1

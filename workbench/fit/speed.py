@@ -322,9 +322,17 @@ class SpeedResult:
 
     @cached_property
     def warnings_of_fit(self) -> list[str]:
-        """:func:`fit_warnings` of the finished result, once: as_dict and summary_lines each asked
-        it, as_dict twice, each time simulating the best fit at dt and at dt/2 (session 36's review)."""
+        """:func:`fit_warnings` of the finished result, once (as_dict asked it twice and summary_lines
+        again, each simulating the best fit at dt and dt/2: session 36's review)."""
         return fit_warnings(self)
+
+    @cached_property
+    def approach_warnings(self) -> list[str]:
+        """Each interval end no approach reaches (adequacy.interval_approach_warnings)."""
+        from workbench.fit.adequacy import interval_approach_warnings
+
+        return ([] if self.problem is None or self.case is None else
+                interval_approach_warnings(self.case, self.problem.names, self.fit.x, self.profiles))
 
     @property
     def model_adequate(self) -> bool:
@@ -356,7 +364,7 @@ class SpeedResult:
                if self.alternatives else {}),
             **({"tire_models_compared": self.tires} if len(self.tires) > 1 else {}),
             "fit_warnings": self.warnings_of_fit,
-            "warnings": self.warnings_of_fit + [w for p in self.profiles.values() for w in profile_warnings(p)],
+            "warnings": self.warnings_of_fit + [w for p in self.profiles.values() for w in profile_warnings(p)] + self.approach_warnings,
         }
         for name, p in self.profiles.items():
             d = p.as_dict()
@@ -577,6 +585,7 @@ def summary_lines(res: SpeedResult) -> tuple[list[str], list[str]]:
                 lines.append(f"    given {a['alternative']}: {a['estimate']:.1f}, 95 % [{'bound' if lo is None else f'{lo:.1f}'}, "
                              f"{'bound' if hi is None else f'{hi:.1f}'}] (delta {a['delta']:.2f})")
         warnings += profile_warnings(p)
+    warnings += res.approach_warnings
     if len(res.tires) <= 1:
         # measured: on ten noise seeds of a second simulator's data Gim's 95 % intervals covered 0 of 20
         # true speeds, the best of the three models' 14 of 20 (benchmarks/foreign_seeds.py)
