@@ -338,7 +338,7 @@ def test_a_parameter_the_walkers_never_move_is_named_not_a_nan_tau(monkeypatch):
     res = types.SimpleNamespace(problem=types.SimpleNamespace(case=types.SimpleNamespace(alternatives=[], priors={}),
                                                               n_residuals=20, names=["e_n", "A.friction"],
                                                               model=types.SimpleNamespace(bounds=lambda: None)),
-                                chain=chain, burn=100, tau=tau, names=["e_n", "A.friction"],
+                                chain=chain, burn=100, tau=tau, names=["e_n", "A.friction"], derived={},
                                 rhat=np.array([1.0, 1.0]), acceptance=np.full(16, 0.3),
                                 fit=types.SimpleNamespace(chi2=18.0, x=np.zeros(2)))
     w = posterior_warnings(res)
@@ -399,10 +399,20 @@ def test_the_posterior_says_what_speed_says_of_the_fit_it_starts_from(monkeypatc
                                                               model=types.SimpleNamespace(bounds=lambda: None)),
                                 chain=rng.normal(size=(400, 16, 2)), burn=100, tau=np.array([1.0, 1.0]),
                                 names=["e_n", "A.friction"], rhat=np.array([1.0, 1.0]), acceptance=np.full(16, 0.3),
+                                derived={},
                                 fit=types.SimpleNamespace(chi2=1.0, x=np.zeros(2)))
     w = posterior_warnings(res)
     assert any("no degrees of freedom are left" in m for m in w), w
     assert "the best fit: A.friction = 1 is at its bound" in w
+    # and, as speed does, each sampled speed's 95 % ends are checked against the approach (session 35's probe
+    # 3; the rule's own test is in test_alternatives): asked of the equal-tailed 2.5 and 97.5 % quantiles
+    asked = []
+    monkeypatch.setattr(adequacy, "end_approach_warnings", lambda case, names, x, name, ends: asked.append((name, ends))
+                        or [f"{name}: unreachable"])
+    res.names, res.derived = ["e_n", "A.speed_kmh"], {"A.speed_kmh": np.linspace(40.0, 60.0, 4001), "A.delta_v_kmh": np.ones(3)}
+    assert "A.speed_kmh: unreachable" in posterior_warnings(res)
+    ((name, ends),) = asked
+    assert name == "A.speed_kmh" and list(ends.values()) == pytest.approx([40.5, 59.5])
 
 
 def test_the_benchmark_refuses_bad_sampler_options_before_its_best_fit():

@@ -519,4 +519,11 @@ def posterior_warnings(res: PosteriorResult) -> list[str]:
     out += [f"the best fit: {w}" for w in answer_warnings(res.problem, res.fit.x)]
     out += [f"the best fit: {w}" for w in bound_warnings(res.problem.names, res.fit.x, res.problem.model.bounds(),
                                                          res.problem.case)]
+    from workbench.fit import adequacy   # (each sampled speed's 95 % ends that no approach reaches, as speed says)
+
+    for name, s in res.derived.items():
+        if name in res.names:   # (a speed sampled in km/h; derived speeds are km/h, a case's mph is not checked)
+            lo, hi = credible(s)["interval_95"]
+            out += adequacy.end_approach_warnings(res.problem.case, res.names, res.fit.x, name,
+                                                  {"95 % credible interval's low": lo, "95 % credible interval's high": hi})
     return out
