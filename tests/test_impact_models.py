@@ -413,7 +413,7 @@ def test_smac_centred_impact_is_two_masses_on_a_spring(e):
                                                                abs=5e-3 * 0.5 * mu * g * g)
 
 
-@pytest.mark.parametrize("stiffness,physical", [(1.0e4, False), (1.0e5, True)])
+@pytest.mark.parametrize("stiffness,physical", [(1.0e4, False), (2.6e4, True), (1.0e5, True)])
 def test_smac_a_crush_past_a_cars_cg_is_not_physical(stiffness, physical):
     """Session 35's probe: two cars head-on at 25 m/s closing at smac's lowest stiffness crushed 5.1 m, past
     both CGs, and were reported physical. Reference: the spring closed form above, peak crush g / omega,
@@ -422,7 +422,9 @@ def test_smac_a_crush_past_a_cars_cg_is_not_physical(stiffness, physical):
     2.5 m behind its own: 4.5 m): at 1e4 N/m^2 the peak is 4.84 m (not physical), at 1e5 1.53 m
     (physical), the closed form holding both times (1e-3 for the softer spring's coarser step). The
     flag is the same at every stiffness_share (session 36's review: a per-car test made it depend on
-    that reported-only value, physical at 0.5 and not at 0.1 or 0.9 for one crush)."""
+    that reported-only value, physical at 0.5 and not at 0.1 or 0.9 for one crush): at 2.6e4 the peak
+    is 3.0 m, which that rule called physical at share 0.5 (1.5 m each) and not at 0.9 (2.7 m in
+    vehicle 0, past its 2.0 m), and which is physical at every share now."""
     m, inertia, cg, vel, w, centre, normal, vs = collinear(v=(25.0, 0.0))
     peak = 25.0 / np.sqrt(stiffness * 1.6 / (m.prod() / m.sum()))
     assert (peak < 4.5) == physical

@@ -331,8 +331,8 @@ class SpeedResult:
         """Each interval end no approach reaches (adequacy.interval_approach_warnings)."""
         from workbench.fit.adequacy import interval_approach_warnings
 
-        return ([] if self.problem is None or self.case is None else
-                interval_approach_warnings(self.case, self.problem.names, self.fit.x, self.profiles))
+        case = getattr(self.problem, "case", None)   # (the best member's, with [[alternatives]]: its fit's)
+        return [] if case is None else interval_approach_warnings(case, self.problem.names, self.fit.x, self.profiles)
 
     @property
     def model_adequate(self) -> bool:
