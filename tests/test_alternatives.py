@@ -484,10 +484,11 @@ def test_an_interval_end_no_approach_reaches_is_said(tmp_path):
         assert w.startswith(f"{name}: the 95 % interval's high end {1.02 * top:.1f} is a speed no approach reaches")
         assert end_approach_warnings(case, problem.names, x, name, {"95 % interval's high": 0.98 * top, "low": None}) == []
         checked += 1
-        # through `speed`: a profile whose plain 95 % high end lies past that speed, the scaled one within it
+        # through `speed`: a profile whose plain 95 % high end lies past that speed, the scaled one further
+        # out (said once, of the plain end: review)
         prof = speed.SpeedProfile(name=name, vehicle=v.id, estimate=0.5 * top, chi2_min=1.0,
                                   low={"68": None, "95": 0.4 * top, "95s": 0.3 * top},
-                                  high={"68": None, "95": 1.02 * top, "95s": 0.98 * top},
+                                  high={"68": None, "95": 1.02 * top, "95s": 1.05 * top},
                                   low_at_bound={"68": False, "95": False, "95s": False},
                                   high_at_bound={"68": False, "95": False, "95s": False}, bounds=(5.0, 200.0))
         res = speed.SpeedResult(case=case, tire="gim", estimator="test", problem=problem, profiles={name: prof},

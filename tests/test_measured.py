@@ -592,9 +592,13 @@ def test_validate_profiles_the_tyre_model_out_of_its_rows(tmp_path, monkeypatch,
     assert caveats["speed_status"] == ("determined; an end is held by a parameter at a bound for sakai (the "
                                        "[parameters] ranges, not the data); no degrees of freedom (as many "
                                        "unknowns as numbers)")
+    results[1]["record"]["speed"]["approach_warnings"] = ["A.speed_kmh: the 95 % interval's high end 90.0 is a speed "
+                                                          "no approach reaches"]   # (speed.json's, printed too)
     lines = validate.summary_lines([r["rows"][0] for r in results], [r["record"] for r in results])
     assert [x for x in lines if "held" in x] == ["warning: c sakai A.speed_kmh: the 95 % interval's high end is held "
                                                  "by e_n at a bound, not by the data"]
+    assert "warning: c sakai A.speed_kmh: the 95 % interval's high end 90.0 is a speed no approach reaches" in lines
+    del results[1]["record"]["speed"]["approach_warnings"]
     del results[1]["record"]["speed"]["speeds"]["A.speed_kmh"]["held_by_bounds_95"]
     results[1]["rows"][0]["n_parameters"] = keep
     # a fit's chi2_min below this speed's profile (another speed's profile found a lower point; the

@@ -173,35 +173,42 @@ def answer_warnings(problem, x) -> list[str]:
 
 
 def interval_approach_warnings(case, names, x, profiles: dict) -> list[str]:
-    """Each 95 % interval end, plain and scaled, of the speed profiles (name -> fit.speed.SpeedProfile)
-    that no approach reaches (:func:`end_approach_warnings`)."""
-    return [w for name, p in profiles.items()
-            for w in end_approach_warnings(case, names, x, name, {
-                f"{lv} % interval's {side}": (p.low if side == "low" else p.high).get(key)
-                for lv, key in (("95", "95"), ("scaled 95", "95s")) for side in ("low", "high")})]
+    """Each 95 % interval end of the speed profiles (name -> fit.speed.SpeedProfile) that no approach
+    reaches (:func:`end_approach_warnings`): per side the plain end, else the scaled one (it lies
+    further out, so the plain end unreachable makes it so too: said once)."""
+    out = []
+    for name, p in profiles.items():
+        for side, ends in (("low", p.low), ("high", p.high)):
+            for label, key in (("95 %", "95"), ("scaled 95 %", "95s")):
+                said = end_approach_warnings(case, names, x, name, {f"{label} interval's {side}": ends.get(key)})
+                if said:
+                    out += said
+                    break
+    return out
 
 
 def end_approach_warnings(case, names, x, name: str, ends: dict[str, float | None]) -> list[str]:
     """Each interval end of the speed ``name`` (``ends``: label -> value, in the name's unit) that no
-    approach reaches: the best fit ``x`` (over ``names``) with the speed set to that end, its ``pre_impact`` line
-    (approach_checks.approach_problems: a uniform change of speed from the start's speed over the
-    line) needing more than a tyre's friction can give. Why: an interval read off the chi2 alone ran
-    to speeds the case's own approach rules out, with nothing said (session 35's probe 3). Only the
-    speed is changed: the rule depends on it, the start and the impact position (the best fit's)."""
+    approach reaches: the best fit ``x`` (over ``names``) with the speed set to that end, its
+    ``pre_impact`` line (approach_checks.approach_problems: a uniform change of speed from the start's
+    speed over the line from the start to the car's impact position, both as the case writes them)
+    needing more than a tyre's friction can give. Why: an interval read off the chi2 alone ran to
+    speeds the case's own approach rules out, with nothing said (session 35's probe 3). (An approach
+    line at 90 deg or more to the fitted course is refused before the speed is judged: no end is then.)"""
     from workbench.cases import addressing
     from workbench.cases.approach_checks import approach_problems
 
     vid = name.split(".", 1)[0]
     if case is None or not any(v.id == vid and v.pre_impact is not None for v in case.vehicles):
         return []
+    key = f"vehicles[{case.vehicle_ids.index(vid)}].pre_impact.speed_kmh"   # (approach_problems' key)
     base = dict(zip(names, map(float, np.asarray(x, dtype=float))))
     out = []
     for label, value in ends.items():
         if value is None or not np.isfinite(value):
             continue
         hard, _ = approach_problems(addressing.with_values(case, {**base, name: float(value)}))
-        why = [msg for where, msg in hard if where.endswith(".speed_kmh")
-               and case.vehicles[int(where.split("[")[1].split("]")[0])].id == vid]
+        why = [msg for where, msg in hard if where == key]
         if why:
             out.append(f"{name}: the {label} end {value:.1f} is a speed no approach reaches ({why[0]}): the "
                        "interval runs past what the case's pre_impact start allows")

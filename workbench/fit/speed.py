@@ -322,8 +322,8 @@ class SpeedResult:
 
     @cached_property
     def warnings_of_fit(self) -> list[str]:
-        """:func:`fit_warnings` of the finished result, once (as_dict asked it twice and summary_lines
-        again, each simulating the best fit at dt and dt/2: session 36's review)."""
+        """:func:`fit_warnings` of the finished result (read after it is built), once (as_dict asked it
+        twice and summary_lines again, each simulating the best fit at dt and dt/2: session 36's review)."""
         return fit_warnings(self)
 
     @cached_property
@@ -363,7 +363,7 @@ class SpeedResult:
                                        "intervals from D as for one case (workbench.fit.alternatives)"}
                if self.alternatives else {}),
             **({"tire_models_compared": self.tires} if len(self.tires) > 1 else {}),
-            "fit_warnings": self.warnings_of_fit,
+            "fit_warnings": list(self.warnings_of_fit), "approach_warnings": list(self.approach_warnings),
             "warnings": self.warnings_of_fit + [w for p in self.profiles.values() for w in profile_warnings(p)] + self.approach_warnings,
         }
         for name, p in self.profiles.items():

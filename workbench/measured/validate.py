@@ -491,6 +491,7 @@ def summary_lines(rows: list[dict], records: list[dict]) -> list[str]:
         elif not s["model_adequate"]:  # a record resumed from an older run
             warnings.append(f"{rec['case']} {rec['tire_model']}: model inadequate, chi2 {s['chi2_min']:.0f} for "
                             f"{s['n_residuals']} residuals: the intervals are too narrow")
+        warnings += [f"{rec['case']} {rec['tire_model']} {w}" for w in s.get("approach_warnings", [])]
         # the profiles' own (speed prints them; validate's terminal did not: session 35's validate probe)
         for name, sp in s.get("speeds", {}).items():
             for side, names in sp.get("held_by_bounds_95", {}).items():
