@@ -413,6 +413,12 @@ def test_the_posterior_says_what_speed_says_of_the_fit_it_starts_from(monkeypatc
     assert "A.speed_kmh: unreachable" in posterior_warnings(res)
     ((name, ends),) = asked
     assert name == "A.speed_kmh" and list(ends.values()) == pytest.approx([40.5, 59.5])
+    # a speed sampled in mph: asked by its own name, the km/h quantiles in mph (1 mph = 1.609344 km/h, exact)
+    asked.clear()
+    res.names = ["e_n", "A.speed_mph"]
+    assert "A.speed_mph: unreachable" in posterior_warnings(res)
+    ((name, ends),) = asked
+    assert name == "A.speed_mph" and list(ends.values()) == pytest.approx([40.5 / 1.609344, 59.5 / 1.609344])
 
 
 def test_the_benchmark_refuses_bad_sampler_options_before_its_best_fit():

@@ -519,11 +519,14 @@ def posterior_warnings(res: PosteriorResult) -> list[str]:
     out += [f"the best fit: {w}" for w in answer_warnings(res.problem, res.fit.x)]
     out += [f"the best fit: {w}" for w in bound_warnings(res.problem.names, res.fit.x, res.problem.model.bounds(),
                                                          res.problem.case)]
+    from workbench.cases.addressing import KMH, MPH
     from workbench.fit import adequacy   # (each sampled speed's 95 % ends that no approach reaches, as speed says)
 
-    for name, s in res.derived.items():
-        if name in res.names:   # (a speed sampled in km/h; derived speeds are km/h, a case's mph is not checked)
+    for name, s in res.derived.items():   # (derived speeds are km/h; a case may sample the speed in mph)
+        mph = name.removesuffix("_kmh") + "_mph"
+        own, f = (name, 1.0) if name in res.names else (mph, KMH / MPH) if mph in res.names else (None, None)
+        if own is not None and name.endswith(".speed_kmh"):
             lo, hi = credible(s)["interval_95"]
-            out += adequacy.end_approach_warnings(res.problem.case, res.names, res.fit.x, name,
-                                                  {"95 % credible interval's low": lo, "95 % credible interval's high": hi})
+            out += adequacy.end_approach_warnings(res.problem.case, res.names, res.fit.x, own, {
+                "95 % credible interval's low": lo * f, "95 % credible interval's high": hi * f})
     return out
