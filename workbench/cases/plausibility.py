@@ -438,7 +438,7 @@ def centre_bounds_problems(case, bounds: dict) -> list[tuple[str, str]]:
     d, i, cx, cy = worst
     if d <= CENTRE_OUTSIDE_HARD_M:
         return []
-    return [(f'parameters."{names[-1] if len(names) == 1 else "impact.x"}"',
+    return [(f'parameters."{names[0]}"',
              f"the bounds of {' and '.join(names)} let the impact centre reach ({cx:g}, {cy:g}), {d:.3g} m outside "
              f"vehicle {case.vehicles[i].id}'s outline at the impact: more than {CENTRE_OUTSIDE_HARD_M:g} m from a "
              "car none of it is there, and an estimator would try centres where no car is; narrow the bounds")]

@@ -514,19 +514,20 @@ def posterior_warnings(res: PosteriorResult) -> list[str]:
     out += fit_adequacy_warnings(res.fit.chi2, res.problem.n_residuals, len(res.names),
                                  "the credible intervals are too narrow by an unknown factor",
                                  n_priors=len(res.problem.case.priors))
-    from workbench.fit.adequacy import answer_warnings, bound_warnings   # of the best fit the chain starts from
+    from workbench.fit.adequacy import answer_warnings, bound_warnings, end_approach_warnings
 
     out += [f"the best fit: {w}" for w in answer_warnings(res.problem, res.fit.x)]
     out += [f"the best fit: {w}" for w in bound_warnings(res.problem.names, res.fit.x, res.problem.model.bounds(),
                                                          res.problem.case)]
     from workbench.cases.addressing import KMH, MPH
-    from workbench.fit import adequacy   # (each sampled speed's 95 % ends that no approach reaches, as speed says)
 
-    for name, s in res.derived.items():   # (derived speeds are km/h; a case may sample the speed in mph)
+    # each sampled speed's 95 % ends that no approach reaches, as speed says of its intervals (the derived
+    # speeds are km/h; a case may sample the speed in mph)
+    for name, s in res.derived.items():
         mph = name.removesuffix("_kmh") + "_mph"
-        own, f = (name, 1.0) if name in res.names else (mph, KMH / MPH) if mph in res.names else (None, None)
-        if own is not None and name.endswith(".speed_kmh"):
+        own, f = (name, 1.0) if name in res.names else (mph, KMH / MPH)
+        if name.endswith(".speed_kmh") and own in res.names:
             lo, hi = credible(s)["interval_95"]
-            out += adequacy.end_approach_warnings(res.problem.case, res.names, res.fit.x, own, {
+            out += end_approach_warnings(res.problem.case, res.names, res.fit.x, own, {
                 "95 % credible interval's low": lo * f, "95 % credible interval's high": hi * f})
     return out

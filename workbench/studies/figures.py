@@ -350,10 +350,9 @@ def ecdf_runtime_figure(runs: pd.DataFrame, title: str, targets: Sequence[float]
     left_out = 0
     if has_values(df, "fun"):
         problem_keys = present_keys(df, ("case", "truth_tire_model", "tire_model", *IMPACT_PAIR, "objective"))
-        loosest = max(targets)
-        reachable = df.groupby(problem_keys, dropna=False)["fun"].transform(lambda f: bool((f <= loosest).any())) \
-            if problem_keys else pd.Series(bool((df["fun"] <= loosest).any()), index=df.index)
-        reachable = reachable.astype(bool)
+        hit = df["fun"] <= max(targets)   # (per problem: any run of it at the loosest target)
+        reachable = (hit.groupby([df[k] for k in problem_keys], dropna=False).transform("any") if problem_keys
+                     else pd.Series(bool(hit.any()), index=df.index)).astype(bool)
         if not reachable.all():
             left_out = len(df[~reachable].drop_duplicates(problem_keys)) if problem_keys else 1
             df = df[reachable]
