@@ -201,6 +201,64 @@ def test_import_table_bad_specification_exit_2_names_file_and_key(tmp_path, caps
     assert out.read_text() == "keep me"
 
 
+def test_import_table_starts_and_defaults_are_checked_at_the_key_written(tmp_path, capsys):
+    """Session 38's probe. (1) A collinear front-into-rear test whose struck car moves could not be
+    imported: both cars started at speed_start_kmh, equal speeds on one heading do not approach, and
+    the case was refused as "not approaching" under tests."T-1"; the struck car now starts at half the
+    striker's speed (so the written case approaches), and a test's start."B.speed_kmh" is honoured.
+    (2) start keys that name nothing were dropped without a word (a typo "A.fricton"), a start outside
+    its bounds was written; both exit 2 at tests."X".start."KEY". (3) A start, priors or parameters
+    that is not a table was exit 1 (AttributeError). (4) An invalid id, dt or t_max in [defaults] was
+    blamed on the test (even as "a prior for a name that is not a parameter"). (5) A head-on collinear
+    row got the front-into-rear default and was refused as "not approaching"."""
+    table = tmp_path / "table.csv"
+    table.write_text(TABLE.read_text() + "T-1,collinear,1974 Ford Torino,1974 Ford Pinto,30,10,0,40,0,0,60,0,0,8,10\n"
+                     "T-2,collinear,1974 Ford Torino,1974 Ford Pinto,30,10,180,40,0,0,60,0,0,8,10\n")
+    text = SPECS.read_text()
+    out = tmp_path / "t1.toml"
+    assert main(["import-table", str(table), "--test", "T-1", "--vehicles", str(SPECS), "--out", str(out)]) == 0
+    case = load_case(out)
+    assert [v.impact_state.speed for v in case.vehicles] == pytest.approx([50.0 / 3.6, 25.0 / 3.6])
+    assert CaseModel(case, "gim").simulate(CaseModel(case, "gim").x0[None, :]).impact.g_n[0] < 0   # approaching
+    capsys.readouterr()
+
+    def spec(name, extra, base=text):
+        f = tmp_path / name
+        f.write_text(base + extra)
+        return f
+
+    s = spec("start.toml", '\n[tests."T-1"]\nstart = { "B.speed_kmh" = 15.0, "A.slip_rear" = 0.5 }\n')
+    out2 = tmp_path / "t1b.toml"
+    assert main(["import-table", str(table), "--test", "T-1", "--vehicles", str(s), "--out", str(out2)]) == 0
+    case = load_case(out2)
+    assert case.vehicles[1].impact_state.speed == pytest.approx(15.0 / 3.6) and case.vehicles[0].post_impact.slip_rear == 0.5
+    capsys.readouterr()
+    cases = [
+        ("typo.toml", 'start = { "A.fricton" = 0.3 }',
+         'tests."RICSAC-7".start."A.fricton": names no quantity the case starts from'),
+        ("outside.toml", 'start = { "A.friction" = 1.7 }',
+         'tests."RICSAC-7".start."A.friction": 1.7 (given) is outside the bounds [0, 1]'),
+        ("bounds.toml", 'parameters = { "A.speed_kmh" = [50.5, 100.0] }',   # (the measured 50.74 inside)
+         'tests."RICSAC-7".start."A.speed_kmh": 50 (the default start) is outside the bounds [50.5, 100]'),
+        ("list.toml", "start = [1, 2]", 'tests."RICSAC-7".start: must be a table'),
+        ("number.toml", "parameters = 5", 'tests."RICSAC-7".parameters: must be a table'),
+    ]
+    for name, line, want in cases:
+        f = spec(name, "", base=text.replace('[tests."RICSAC-7"]\n', f'[tests."RICSAC-7"]\n{line}\n', 1))
+        code, err = _bad(tmp_path, capsys, [TABLE, "--test", "RICSAC-7", "--vehicles", f, "--out", tmp_path / "x.toml"])
+        assert code == 2 and want in err and "Traceback" not in err, (name, err)
+    for old, new, want in (('ids = ["A", "B"]', 'ids = ["A.1", "B"]', "defaults.ids: 'A.1' is not a valid vehicle id"),
+                           ("t_max = ", "t_max = 1e5\n#", "defaults.t_max: 100000 is outside the physical limit"),
+                           ("dt = ", "dt = 0.2\n#", "defaults.dt: 0.2 is outside the physical limit")):
+        base = text if old in text else text.replace("[defaults]\n", f"[defaults]\n{old}0\n", 1)
+        f = spec("defaults.toml", "", base=base.replace(old, new, 1))
+        code, err = _bad(tmp_path, capsys, [TABLE, "--test", "RICSAC-7", "--vehicles", f, "--out", tmp_path / "x.toml"])
+        assert code == 2 and want in err and 'tests."RICSAC-7"' not in err, (want, err)
+    code, err = _bad(tmp_path, capsys, [table, "--test", "T-2", "--vehicles", SPECS, "--out", tmp_path / "x.toml"])
+    assert code == 2 and "heading 180 deg apart (head-on) needs its contact faces" in err, err
+    assert not (tmp_path / "x.toml").exists()
+
+
 @pytest.mark.parametrize("test", sorted(CASES))
 def test_reconstruction_error_stays_within_the_reported_bound(test):
     """The best fit (Gim tyres; box_complex, least squares from its result, the written start and

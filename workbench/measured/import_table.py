@@ -134,6 +134,12 @@ def import_test(table: str | Path, test: str, specs: str | Path, out: str | Path
                                 f"a {row['type']!r} test needs its impact geometry (heading_2_deg, contact_1, "
                                 "contact_2, normal) in the specification; only collinear front-to-rear tests "
                                 "have a default"))
+    elif row["type"] == "collinear" and abs(_wrap_deg(rel)) > 90 and not ({"contact_1", "contact_2"} & set(t)):
+        # (session 38's probe: a head-on row got the front-to-rear default and was refused as "not approaching")
+        problems.append(Problem(str(specs), f'tests."{test}"',
+                                f"a collinear test with the vehicles heading {rel:g} deg apart (head-on) needs its "
+                                "contact faces (contact_1, contact_2) in the specification; the default is "
+                                "front into rear"))
     parked = [n == "parked" for n in notes]
     for i, p in enumerate(parked):
         if p and row[f"v{i + 1}_impact_mph"] != 0:
@@ -192,11 +198,8 @@ def import_test(table: str | Path, test: str, specs: str | Path, out: str | Path
     rb = rest(2, xb, yb, psi_b)
     speeds_mph = [row["v1_impact_mph"], row["v2_impact_mph"]]
     dv_mph = [row["v1_delta_v_mph"], row["v2_delta_v_mph"]]
-    start = dict(t.get("start", {}))
-    for k, (mean, _) in t.get("priors", {}).items():   # a parameter with a prior starts at its mean
-        start.setdefault(k, mean)
-    e_n0 = start.pop("e_n", d["e_n_start"])
-    e_t0 = start.pop("e_t", d["e_t_start"])
+    start = starting_values(d, t, test, specs, parked, heading2, c1, c2)
+    e_n0, e_t0 = start["e_n"], start["e_t"]
 
     # ---------------------------------------------------------------- the text
     L: list[str] = []
@@ -297,15 +300,13 @@ def import_test(table: str | Path, test: str, specs: str | Path, out: str | Path
         if park:
             add("speed_kmh = 0.0                             # parked: known to be stationary, not estimated")
         else:
-            add(f"speed_kmh = {_fmt(d['speed_start_kmh'], 2)}                            "
+            add(f"speed_kmh = {_fmt(start[f'{vid}.speed_kmh'], 2)}                            "
                 "# the estimator's starting guess, NOT the measured speed (see [measured])")
         add("")
         add("[vehicles.post_impact]                      # starting guess of the estimator (a prior's mean where "
             "there is one)")
-        add(f"friction = {_fmt(start.get(f'{vid}.friction', d['friction_start']), 3)}")
-        add(f"steer_deg = {_fmt(start.get(f'{vid}.steer_deg', d['steer_start_deg']), 3)}")
-        add(f"slip_front = {_fmt(start.get(f'{vid}.slip_front', d['slip_start']), 3)}")
-        add(f"slip_rear = {_fmt(start.get(f'{vid}.slip_rear', d['slip_start']), 3)}")
+        for q in POST_IMPACT:
+            add(f"{q} = {_fmt(start[f'{vid}.{q}'], 3)}")
         states.append((vid, park))
     add("")
     add("[impact]")
@@ -347,17 +348,7 @@ def import_test(table: str | Path, test: str, specs: str | Path, out: str | Path
                            f"over a broad range [{_fmt(d['speed_bounds_kmh'][0], 1)}, "
                            f"{_fmt(d['speed_bounds_kmh'][1], 1)}] km/h: an interval that reaches a bound means "
                            "the data cannot determine the speed."))
-    extra = t.get("parameters", {})
-    params = {"e_n": d["e_n_bounds"], "e_t": d["e_t_bounds"]}
-    for vid, park in states:
-        if not park:
-            params[f"{vid}.speed_kmh"] = d["speed_bounds_kmh"]
-    for vid, _ in states:
-        params[f"{vid}.friction"] = d["friction_bounds"]
-        params[f"{vid}.steer_deg"] = d["steer_bounds_deg"]
-        params[f"{vid}.slip_front"] = d["slip_bounds"]
-        params[f"{vid}.slip_rear"] = d["slip_bounds"]
-    params.update(extra)
+    params = parameter_bounds(d, t, parked)
     for k, (lo, hi) in params.items():
         add(f"{_quote(k)} = [{_fmt(lo, 3)}, {_fmt(hi, 3)}]")
     add("")
@@ -390,6 +381,71 @@ def import_test(table: str | Path, test: str, specs: str | Path, out: str | Path
                 raise InputError([Problem(str(specs), f'tests."{test}"', "the generated case does not load: "
                                           + p.message + (f" (key {p.key})" if p.key else "")) for p in e.problems])
     return text
+
+
+#: the post-impact inputs of each vehicle, with their keys in the specification's [defaults]
+POST_IMPACT = {"friction": ("friction_start", "friction_bounds"), "steer_deg": ("steer_start_deg", "steer_bounds_deg"),
+               "slip_front": ("slip_start", "slip_bounds"), "slip_rear": ("slip_start", "slip_bounds")}
+
+
+def parameter_bounds(d: dict, t: dict, parked: list[bool]) -> dict:
+    """The case's [parameters]: e_n, e_t, each moving car's speed, every car's post-impact inputs
+    (the [defaults] bounds), then the test's own ``parameters``."""
+    params = {"e_n": d["e_n_bounds"], "e_t": d["e_t_bounds"]}
+    for vid, park in zip(d["ids"], parked):
+        if not park:
+            params[f"{vid}.speed_kmh"] = d["speed_bounds_kmh"]
+    for vid in d["ids"]:
+        for q, (_, bounds) in POST_IMPACT.items():
+            params[f"{vid}.{q}"] = d[bounds]
+    params.update(t.get("parameters", {}))
+    return params
+
+
+def starting_values(d: dict, t: dict, test: str, specs: Path, parked: list[bool], heading2: float,
+                    c1: dict, c2: dict) -> dict:
+    """The estimator's start of every quantity the case writes (e_n, e_t, ``<id>.speed_kmh`` of a
+    moving car, ``<id>.friction`` ...): the test's ``start``, else a prior's mean, else [defaults].
+
+    A ``start`` key that names nothing the case writes, or a start outside its bounds, is an error
+    (session 38's probe: ``start."A.speed_kmh"`` and a typo ``"A.fricton"`` were dropped without a word).
+    In a collinear front-into-rear test (the default geometry) with both cars moving, the struck car
+    starts at half the striker's speed unless a start is given: at equal speeds they do not approach, and
+    the case was refused (the same probe)."""
+    ida, idb = d["ids"]
+    out = {"e_n": d["e_n_start"], "e_t": d["e_t_start"]}
+    for vid, park in zip(d["ids"], parked):
+        if not park:
+            out[f"{vid}.speed_kmh"] = d["speed_start_kmh"]
+        for q, (key, _) in POST_IMPACT.items():
+            out[f"{vid}.{q}"] = d[key]
+    if not any(parked) and abs(_wrap_deg(heading2)) <= 90 and c1["face"] == "front" and c2["face"] == "rear":
+        out[f"{idb}.speed_kmh"] = 0.5 * d["speed_start_kmh"]
+    bounds = parameter_bounds(d, t, parked)
+    problems = []
+    source = dict.fromkeys(out, "the default start")
+    for k, (mean, _) in t.get("priors", {}).items():   # a parameter with a prior starts at its mean
+        if k in out:
+            out[k], source[k] = mean, f'the mean of tests."{test}".priors."{k}"'
+    for k, v in t.get("start", {}).items():
+        if k not in out:
+            known = ", ".join(out)
+            problems.append(Problem(str(specs), f'tests."{test}".start."{k}"',
+                                    "names no quantity the case starts from"
+                                    + (" (the vehicle is parked: its speed is 0, not estimated)"
+                                       if k.endswith(".speed_kmh") and k.split(".")[0] in d["ids"] else "")
+                                    + f"; known: {known}"))
+            continue
+        out[k], source[k] = float(v), "given"
+    for k, v in out.items():
+        lo, hi = bounds.get(k, (-math.inf, math.inf))
+        if not lo <= v <= hi:
+            problems.append(Problem(str(specs), f'tests."{test}".start."{k}"',
+                                    f"{v:g} ({source[k]}) is outside the bounds [{lo:g}, {hi:g}] of {k}: the "
+                                    "estimators start inside the bounds; give a start inside them"))
+    if problems:
+        raise InputError(problems)
+    return out
 
 
 def _unknown_names(params: dict, priors: dict, specs: Path, test: str) -> list[Problem]:

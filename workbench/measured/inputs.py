@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from workbench.cases.addressing import MPH
+from workbench.cases.loader import ID_RE
 from workbench.cases.plausibility import QUANTITIES
 from workbench.cases.schema import cell_number, number_text, read_toml, sigma_problem
 from workbench.cases.vehicle_table import DEFAULT_TABLE, parse_vehicles, read_vehicle_table
@@ -210,11 +211,19 @@ def read_specs(path: Path) -> dict:
         bad("defaults.displacement_frame", "must be 'vehicle' or 'global'")
     if len(defaults["ids"]) != 2 or len(set(defaults["ids"])) != 2:
         bad("defaults.ids", "must be two distinct vehicle ids")
+    for v in defaults["ids"]:
+        # here, as the case loader would judge them (session 38's probe: an id 'A.1' was reported as
+        # "a prior for a name that is not a parameter" of the test, the id itself never named)
+        if isinstance(v, str) and not ID_RE.fullmatch(v):
+            bad("defaults.ids", f"{v!r} is not a valid vehicle id (a letter, then letters, digits, _ or -)")
     # the observation model and the search ranges as the case loader will judge them (a start of
     # 500 km/h in bounds of 5-100 and a delta-V sigma of -10 % were written into the case)
-    for k in ("delta_v_sigma_percent", "delta_v_sigma_min_kmh", "dt", "t_max"):
+    for k in ("delta_v_sigma_percent", "delta_v_sigma_min_kmh"):
         if k in given and _num(defaults[k]) and not defaults[k] > 0:
             bad(f"defaults.{k}", f"must be positive, not {defaults[k]!r}")
+    for k in ("dt", "t_max"):   # the case's physical limits, at the key the user wrote (not the case's)
+        if k in given and _num(defaults[k]) and (msg := QUANTITIES[k].hard_problem(defaults[k])):
+            bad(f"defaults.{k}", msg)
     for k, unit in (("rest_sigma_xy_m", "m"), ("rest_sigma_yaw_deg", "deg")):
         if k in given and _num(defaults[k]) and sigma_problem(defaults[k], unit):
             bad(f"defaults.{k}", sigma_problem(defaults[k], unit))
@@ -267,6 +276,11 @@ def read_specs(path: Path) -> dict:
                 bad(f"{where}.{c}.offset_m", "must be a number (m)")
         if "normal" in t and not (t["normal"] in ("face_1", "face_2") or _num(t["normal"])):
             bad(f"{where}.normal", "must be 'face_1', 'face_2' or a direction in degrees")
+        for tab in ("priors", "parameters", "start"):
+            if not isinstance(t.get(tab, {}), dict):   # (a list or a number here was exit 1, AttributeError)
+                bad(f"{where}.{tab}", "must be a table of parameter names, e.g. "
+                                      + ('{ "A.speed_kmh" = 40.0 }' if tab == "start" else '{ "A.friction" = [0.75, 0.05] }'))
+                t = {**t, tab: {}}
         for tab in ("priors", "parameters"):
             for k, v in t.get(tab, {}).items():
                 if not _pair(v):
