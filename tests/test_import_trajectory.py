@@ -520,6 +520,44 @@ def test_a_yaw_column_named_in_degrees_gives_no_radians_warning(tmp_path, capsys
         assert ("every heading read lies within" in capsys.readouterr().err) == warned, header
 
 
+def test_a_unit_in_a_column_name_is_not_overruled_by_the_default(tmp_path, capsys):
+    """Session 38's probe: columns x_ft, y_ft were read as metres (exit 0, no word; `speed` then gave
+    119.9 km/h for a slide at 45) and a spin in yaw_rad was read as degrees, silent. A column whose
+    name states a unit other than the one it would be read in is exit 2 naming the column and the
+    option, where no --units was given; given, the data are read as the user said, with a warning.
+    Also: a file with no header (line 1 is data) says so, not "give --vehicle"; a 'Vehicle' column
+    beside --vehicle is named (every car's rows were read as one car's)."""
+    rows = _slide_rows()
+    data = tmp_path / "feet.csv"
+    data.write_text("t_s,x_ft,y_ft,yaw_deg\n" + "".join(f"{t},{x / FT},{y / FT},{w}\n" for t, x, y, w in rows))
+    out = tmp_path / "feet.toml"
+    args = ["import-trajectory", str(data), "--case", str(SLIDE), "--vehicle", "A", "--columns", "t=t_s,x=x_ft,y=y_ft"]
+    assert main(args + ["--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "column 'x_ft' says ft, but x would be read in m (the default): give --units x=ft,y=ft" in err, err
+    assert not out.exists()
+    assert main(args + ["--out", str(out), "--units", "x=ft,y=ft"]) == 0          # read as the name says
+    np.testing.assert_allclose(load_case(out).observations.trajectory.x, [r[1] for r in rows], atol=1e-6)
+    assert main(args + ["--out", str(tmp_path / "m.toml"), "--units", "x=m,y=m"]) == 0   # the user's word, warned
+    assert "column 'x_ft' says ft, but --units x=m reads it in m" in capsys.readouterr().err
+    rad = tmp_path / "rad.csv"
+    rad.write_text("t,x,y,yaw_rad\n" + "".join(f"{t},{x},{y},{math.radians(w)}\n" for t, x, y, w in rows))
+    assert main(["import-trajectory", str(rad), "--case", str(SLIDE), "--vehicle", "A", "--columns", "yaw=yaw_rad",
+                 "--out", str(tmp_path / "rad.toml")]) == 2
+    assert "column 'yaw_rad' says rad, but yaw would be read in deg (the default): give --units yaw=rad" in \
+        capsys.readouterr().err
+    bare = tmp_path / "bare.csv"
+    bare.write_text("".join(f"A,{t},{x},{y},{w}\n" for t, x, y, w in rows))
+    assert main(["import-trajectory", str(bare), "--case", str(SLIDE), "--out", str(tmp_path / "bare.toml")]) == 2
+    err = capsys.readouterr().err
+    assert "line 1 is data, not a header" in err and "--vehicle" not in err, err
+    cap = tmp_path / "cap.csv"
+    cap.write_text("Vehicle,t,x,y,yaw\n" + "".join(f"A,{t},{x},{y},{w}\n" for t, x, y, w in rows))
+    assert main(["import-trajectory", str(cap), "--case", str(SLIDE), "--vehicle", "A",
+                 "--out", str(tmp_path / "cap.toml")]) == 2
+    assert "the file has a 'Vehicle' column: --vehicle is for a file of one vehicle" in capsys.readouterr().err
+
+
 def test_digit_separators_are_no_number_and_a_decimal_comma_is_named(tmp_path, capsys):
     """Session 30's probe: `2_1.23` was read as 21.23 (Python's float() takes PEP 515 digit
     separators), and a decimal comma `0,743` was refused with no hint. Both importers and the case

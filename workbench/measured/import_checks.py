@@ -10,6 +10,7 @@ along the x axis has headings of a few degrees).
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 
@@ -165,3 +166,47 @@ def approach_warnings(case, samples: dict[str, np.ndarray], impact_time: float) 
                        f"before the impact read as after it? give --impact-time (the impact's time on the data's "
                        f"clock; the closest approach is at {s[k, 0] + impact_time:.6g} s there)")
     return out
+
+
+#: a unit a column's name states (its last word: x_ft, "X [ft]", yaw(rad), time-ms), per quantity, as
+#: the importer's unit names (--units); other endings say nothing
+NAMED_UNITS = {
+    "t": {"s": "s", "sec": "s", "ms": "ms", "msec": "ms"},
+    "x": {"m": "m", "metres": "m", "meters": "m", "ft": "ft", "feet": "ft", "in": "in", "inch": "in",
+          "cm": "cm", "mm": "mm"},
+    "yaw": {"deg": "deg", "degrees": "deg", "rad": "rad", "radians": "rad"},
+}
+NAMED_UNITS["y"] = NAMED_UNITS["x"]
+_UNIT_WORD = re.compile(r"(?:^|[\s_\-\[\(/])([A-Za-z]+)[\]\)]?\s*$")
+DEFAULT_UNITS = {"t": "s", "x": "m", "y": "m", "yaw": "deg"}
+
+
+def named_unit(quantity: str, column: str) -> str | None:
+    """The unit the column's name states for ``quantity`` (an importer unit name), or None."""
+    m = _UNIT_WORD.search(column)
+    if m is None or m.group(1).lower() == column.lower():
+        return None
+    return NAMED_UNITS.get(quantity, {}).get(m.group(1).lower())
+
+
+def named_unit_problems(names: dict[str, str], units: dict[str, str]) -> tuple[list[str], list[str]]:
+    """(errors, warnings): where a column's name states a unit other than the one it is read in.
+    Not given with --units, the default unit would be applied against what the file says: an error
+    (session 38's probe: x_ft, y_ft read as metres gave 119.9 km/h for a slide at 45, exit 0 and no
+    word at the import; a spin in yaw_rad read as degrees, silent). Given with --units, the user said
+    so: a warning, since a column's name can be stale."""
+    errors, warnings = [], []
+    for q, default in DEFAULT_UNITS.items():
+        said = named_unit(q, names.get(q, q))
+        read = units.get(q, default)
+        if said is None or said == read:
+            continue
+        if q in units:
+            warnings.append(f"column {names[q]!r} says {said}, but --units {q}={read} reads it in {read}: check "
+                            "which is right")
+        else:
+            pair, keep = ((f"x={said},y={said}", f"x={read},y={read}") if q in ("x", "y") else
+                          (f"{q}={said}", f"{q}={read}"))
+            errors.append(f"column {names[q]!r} says {said}, but {q} would be read in {read} (the default): give "
+                          f"--units {pair}, or --units {keep} to read it in {read}")
+    return errors, warnings

@@ -35,7 +35,7 @@ from workbench.cases.schema import cell_number, number_text, read_limited, sigma
 from workbench.cases.trajectory_file import jump_problem
 from workbench.errors import InputError, Problem
 from workbench.measured.import_checks import (approach_warnings, degrees_as_radians_warnings, first_sample_warnings,
-                                             implied_speed_warnings, radians_warnings)
+                                             implied_speed_warnings, named_unit_problems, radians_warnings)
 
 #: the importer's quantities -> the units they may be given in (factor to the case's unit)
 UNITS = {
@@ -144,8 +144,10 @@ def read_time_history(path: Path, columns: dict[str, str], units: dict[str, str]
     names = column_names(columns, header)
     if vehicle is not None:
         names.pop("vehicle")
-        if columns.get("vehicle", "vehicle") in header:   # its other cars' rows were all read as this one's
-            raise InputError(f"the file has a {columns.get('vehicle', 'vehicle')!r} column: --vehicle is for a file "
+        # its other cars' rows were all read as this one's (a 'Vehicle' column too: session 38's probe)
+        same = [h for h in header if h.lower() == columns.get("vehicle", "vehicle").lower()]
+        if same:
+            raise InputError(f"the file has a {same[0]!r} column: --vehicle is for a file "
                              "of one vehicle; leave it out (or map the column with --columns vehicle=NAME)",
                              key="--vehicle", file=file)
     seen: dict[str, str] = {}
@@ -155,6 +157,11 @@ def read_time_history(path: Path, columns: dict[str, str], units: dict[str, str]
                              "reads the column of its own name)", key="--columns")
         seen[c] = q
     missing = [f"{q} (column {c!r})" for q, c in names.items() if c not in header]
+    if missing and any(map(_is_number, header)) and all(_is_number(c) or c in vehicle_ids for c in header if c):
+        # (the hint was to give --vehicle: session 38's probe)
+        raise InputError(f"line 1 is data, not a header (numbers and vehicle ids: {','.join(header)}): the file "
+                         "needs a first line naming its columns (vehicle,t,x,y,yaw, or names that --columns maps)",
+                         file=file)
     if missing:
         hint = "" if vehicle is not None or "vehicle" not in [m.split()[0] for m in missing] else \
             "; give --vehicle ID for a file of one vehicle, or map its column with --columns vehicle=NAME"
@@ -164,6 +171,9 @@ def read_time_history(path: Path, columns: dict[str, str], units: dict[str, str]
     if twice:   # which copy is the data? (the case loader's trajectory reader refuses the same)
         raise InputError(f"line 1: column(s) {', '.join(map(repr, twice))} appear more than once", file=file,
                          key="--columns")
+    errors, named_warnings = named_unit_problems(names, units)
+    if errors:
+        raise InputError([Problem(file, "--units", e) for e in errors])
     index = {q: header.index(c) for q, c in names.items()}
     problems: list[Problem] = []
     n_bad, bad_lines = 0, set()   # problems, and the lines they are on (a row of 4 bad cells is one bad row)
@@ -227,7 +237,15 @@ def read_time_history(path: Path, columns: dict[str, str], units: dict[str, str]
         raise InputError(problems)
     if not samples:
         raise InputError("no samples (a header but no rows)", file=file)
-    return {vid: np.array(rows, dtype=float) for vid, rows in samples.items()}, header
+    return {vid: np.array(rows, dtype=float) for vid, rows in samples.items()}, header, named_warnings
+
+
+def _is_number(cell: str) -> bool:
+    try:
+        cell_number(cell.strip())
+        return True
+    except ValueError:
+        return False
 
 
 def too_short(s: np.ndarray, window: float = REST_WINDOW_S) -> bool:
@@ -385,8 +403,8 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
     if vehicle is not None and vehicle not in case.vehicle_ids:
         raise InputError(f"no vehicle of the case has id {vehicle!r} (vehicles: {', '.join(case.vehicle_ids)})",
                          key="--vehicle")
-    samples, header = read_time_history(Path(data), cols, unit, vehicle, case.vehicle_ids, impact_time, sigma_xy,
-                                        sigma_yaw_deg)
+    samples, header, named_warnings = read_time_history(Path(data), cols, unit, vehicle, case.vehicle_ids,
+                                                        impact_time, sigma_xy, sigma_yaw_deg)
     check_within_t_max(samples, case, data, cols, unit)
     declared = [v.strip() for v in (at_rest_ids or "").split(",") if v.strip()]
     unknown = [v for v in declared if v not in samples]
@@ -407,8 +425,8 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
     if not imp.rows:
         raise InputError("no samples at or after the impact (t >= 0; see --impact-time)", file=str(data))
     imp.dropped_before_impact += sum(before.values())
-    imp.warnings = ([f"{vid}: all {n} of its samples are before the impact (t < 0): not imported; the case's "
-                     f"observations of {vid} are kept" for vid, n in before.items()]
+    imp.warnings = (named_warnings + [f"{vid}: all {n} of its samples are before the impact (t < 0): not imported; "
+                                      f"the case's observations of {vid} are kept" for vid, n in before.items()]
                     + radians_warnings(samples, unit, column_names(cols, header)["yaw"])
                     + degrees_as_radians_warnings(samples, unit, column_names(cols, header)["yaw"])
                     + first_sample_warnings(case, imp.rows) + implied_speed_warnings(case, samples)
