@@ -194,6 +194,47 @@ def test_bad_experiment_files_exit_2(kind, tmp_path):
     assert [p.name for p in out.iterdir()] == ["runs.csv"]
 
 
+def test_a_case_a_run_refuses_leaves_the_folder_resumable(tmp_path, monkeypatch):
+    """Session 38's probe: a case with no [parameters] passed the experiment's checks and failed in
+    its first run (exit 2), after settings.json had merged its hash; then neither the mended case nor
+    the old experiment file could --resume the folder's rows. (1) Such a case is now refused with the
+    others' problems, naming the experiment file and cases[i], nothing written. (2) Any other input a
+    run refuses before a row is written puts settings.json back as it was (here a stand-in run that
+    refuses the second case), so the earlier experiment resumes the folder."""
+    import workbench.studies.experiment as experiment
+
+    text = CASE.read_text()
+    bare = tmp_path / "bare.toml"
+    bare.write_text(text.split("[parameters]", 1)[0])   # (its [truth], last, goes with it)
+    assert "[parameters]" not in bare.read_text()
+    exp = write_experiment(tmp_path, cases=f'["{CASE}", "{bare}"]')
+    r = subprocess.run([sys.executable, "-m", "workbench.cli", "run", str(exp), "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "exp.toml: cases[1]: bare.toml has no [parameters] to estimate" in r.stderr, r.stderr
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+    one = write_experiment(tmp_path, seeds="[0]")
+    out = run_experiment(one, tmp_path / "a", progress=False, plots=False)
+    settings, rows = (out / "settings.json").read_bytes(), (out / "runs.csv").read_bytes()
+    other = tmp_path / "other.toml"
+    other.write_text(text.replace('name = "', 'name = "other-', 1))
+    grown = write_experiment(tmp_path, seeds="[0]", cases=f'["{CASE}", "{other}"]')   # (exp.toml again)
+    real = experiment.run_one
+
+    def refusing(task):
+        if Path(task["case_path"]).name == "other.toml":
+            raise experiment.InputError("refused by the stand-in", file=task["case_path"], key="parameters")
+        return real(task)
+
+    monkeypatch.setattr(experiment, "run_one", refusing)
+    with pytest.raises(experiment.InputError, match="refused by the stand-in"):
+        run_experiment(grown, out, resume=True, progress=False, plots=False)
+    assert (out / "settings.json").read_bytes() == settings and (out / "runs.csv").read_bytes() == rows
+    monkeypatch.setattr(experiment, "run_one", real)
+    one = write_experiment(tmp_path, seeds="[0]")
+    run_experiment(one, out, resume=True, progress=False, plots=False)   # the folder resumes
+    assert (out / "runs.csv").read_bytes() == rows
+
+
 def test_existing_runs_csv_is_not_overwritten_without_resume(tmp_path):
     """A second run into the same folder without --resume refuses (exit 2) instead of losing rows."""
     exp = write_experiment(tmp_path, seeds="[0]")
@@ -382,7 +423,7 @@ def test_a_short_row_inside_runs_csv_is_refused(tmp_path):
     """Probe (session 26): a row cut short in the middle of runs.csv (an edit, a bad copy) was
     skipped on --resume, its run made again and appended, and the tables counted 21 rows for 20
     runs. Only a torn last line is a kill's (cut off); a short row inside is exit 2 naming the
-    line, the file left as it was."""
+    line, the file left as it was; so is a whole row repeated."""
     from workbench.errors import InputError
 
     exp = write_experiment(tmp_path, seeds="[0, 1]")
@@ -392,6 +433,15 @@ def test_a_short_row_inside_runs_csv_is_refused(tmp_path):
     (out / "runs.csv").write_text("".join(lines))
     before = (out / "runs.csv").read_bytes()
     with pytest.raises(InputError, match="line 2 has 5 values"):
+        run_experiment(exp, out, resume=True, progress=False, plots=False)
+    assert (out / "runs.csv").read_bytes() == before
+    # session 38's probe: a whole row repeated (two files joined) was resumed and counted twice
+    whole = (tmp_path / "o2")
+    out = run_experiment(exp, whole, progress=False, plots=False)
+    lines = (out / "runs.csv").read_text().splitlines(keepends=True)
+    (out / "runs.csv").write_text("".join(lines + [lines[1]]))
+    before = (out / "runs.csv").read_bytes()
+    with pytest.raises(InputError, match=f"line {len(lines) + 1} is the run of line 2 again"):
         run_experiment(exp, out, resume=True, progress=False, plots=False)
     assert (out / "runs.csv").read_bytes() == before
 

@@ -14,9 +14,7 @@ alone (workbench.studies.report).
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import io as _io
 import math
 import os
 import sys
@@ -34,11 +32,10 @@ from workbench.errors import InputError, Problem
 from workbench.fit.objective import OBJECTIVES, default_objective, wrap_angle
 from workbench.studies import impact_cross
 from workbench.studies.execution import check_executor, dask_security, die_with_parent, execute, local_workers
+from workbench.studies.runs_file import (FAULT, IMPACT_KEYS, KEY_COLUMNS, _line, drop_fault_rows,  # noqa: F401
+                                         read_done, task_key)  # (re-exported: report, summary, the studies)
 from workbench.studies.settings import check_and_record, dotted_options, estimator_option_problems
 
-KEY_COLUMNS = ["case", "truth_tire_model", "tire_model", "estimator", "seed", "max_evals", "objective"]
-#: key columns an experiment that crosses impact models adds after tire_model (workbench.studies.impact_cross)
-IMPACT_KEYS = ["truth_impact_model", "impact_model"]
 CROSS = ("same", "full")
 
 
@@ -230,6 +227,10 @@ def load_experiment(path: str | Path) -> Experiment:
                                         f"every parameter; {p.name} lacks {', '.join(missing)}"))
         if case.observations is None or not case.observations.rest:
             problems.append(Problem(file, f"cases[{i}]", f"{p.name} has no rest observations to fit"))
+        if not case.parameters and not d["impact_models"]:
+            # (session 38's probe: found only by the first run, after settings.json and the header were
+            # written; on --resume the folder's good rows could then not be resumed at all)
+            problems.append(Problem(file, f"cases[{i}]", f"{p.name} has no [parameters] to estimate"))
         if str(p) in loaded:
             problems.append(Problem(file, f"cases[{i}]", f"{rel} is listed twice"))
         cases.append(p)
@@ -354,10 +355,6 @@ def _case_for(case_path: str, truth: str, noise_key: tuple, seed: int, truth_imp
     return case, case
 
 
-#: the start of a row's message where the estimator broke its contract (run_one; summary.run_lines)
-FAULT = "estimator fault"
-
-
 def run_one(task: dict) -> dict:
     """One run of an experiment: estimate, then measure; returns one flat row."""
     from workbench.fit.estimate import fit_case
@@ -420,108 +417,8 @@ def run_one(task: dict) -> dict:
     return row
 
 
-# --------------------------------------------------------------------------- runs.csv
-
-def _format(v) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, (bool, np.bool_)):
-        return "True" if v else "False"
-    if isinstance(v, (float, np.floating)):
-        return "" if math.isnan(v) else repr(float(v))
-    return str(v)
-
-
-def _line(columns: list[str], row: dict) -> str:
-    buf = _io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerow([_format(row.get(c)) for c in columns])
-    return buf.getvalue()
-
-
-def task_key(row: dict) -> tuple:
-    """A run's identity; the impact models are part of it only where the experiment crosses them."""
-    imp = tuple(str(row.get(k) or "") for k in IMPACT_KEYS)
-    return ((str(row["case"]), str(row["truth_tire_model"] or ""), str(row["tire_model"])) + (imp if any(imp) else ())
-            + (str(row["estimator"]), int(row["seed"]), int(row["max_evals"])))
-
-
-def _first_difference(found: list[str], wanted: list[str]) -> str:
-    """Where a runs.csv header first differs from the experiment's, for the refusal's message (the
-    order of impact models or cases listed decides the order of their parameter columns)."""
-    for k, (a, b) in enumerate(zip(found, wanted)):
-        if a != b:
-            return (f": column {k + 1} is {a!r} there, {b!r} here; the order of the cases and impact models "
-                    "listed sets it")
-    if len(found) != len(wanted):
-        return f": {len(found)} columns there, {len(wanted)} here"
-    return ""
-
-
-def read_done(runs_csv: Path, columns: list[str], keys: set[tuple] | None = None, key=None,
-              what: str = "experiment") -> set[tuple]:
-    """Keys of the whole rows of an existing runs.csv; a torn last line is cut off the file.
-
-    The file is checked to be this experiment's first (its header is ``columns``
-    and every whole row is one of its runs, ``keys``): a foreign file is refused
-    untouched. ``key``: a run's identity from its row (default :func:`task_key`; the mismatch
-    study passes its own, and ``what`` = "study" for its messages).
-    """
-    key_of = task_key if key is None else key
-    raw = runs_csv.read_bytes()
-    whole = raw[: raw.rfind(b"\n") + 1]
-    header = ",".join(columns).encode() + b"\n"
-    if not whole and header.startswith(raw):
-        rows = []  # empty, or our own header torn by a kill
-    else:
-        try:
-            rows = list(csv.reader(_io.StringIO(whole.decode("utf-8"))))
-        except (UnicodeDecodeError, csv.Error):
-            rows = None
-        if not rows or rows[0] != columns:
-            where = _first_difference(rows[0] if rows else [], columns)
-            raise InputError(f"{runs_csv} was not written by this {what} (its columns differ{where}); "
-                             "left as it is: move it away or choose another --out", key="--resume")
-    done = set()
-    for n, values in enumerate(rows[1:], 2):
-        if len(values) != len(columns):
-            # only the last line can be torn by a kill (cut off above); a short row inside the file was
-            # skipped, its run made again and appended, and the tables then counted both
-            raise InputError(f"{runs_csv} line {n} has {len(values)} values for {len(columns)} columns: the file was "
-                             "edited or damaged; left as it is: mend or remove that line, or choose another --out",
-                             key="--resume")
-        try:
-            row_key = key_of(dict(zip(columns, values)))
-        except ValueError:
-            row_key = None
-        if keys is not None and row_key not in keys:
-            raise InputError(f"{runs_csv} line {n} is not a run of this {what}; left as it is: move it away "
-                             "or choose another --out", key="--resume")
-        done.add(row_key)
-    if raw != whole:
-        with open(runs_csv, "r+b") as fh:
-            fh.truncate(len(whole) if rows else 0)
-    return done
-
-
 #: more runs than this are announced before they start (the paper's artificial study has 90)
 LARGE_RUN_COUNT = 10_000
-
-
-def drop_fault_rows(runs_csv: Path, columns: list[str]) -> set[tuple]:
-    """The rows of runs that ended in an estimator's fault (FAULT), taken out of runs.csv (rewritten
-    whole, atomically) so that a resume runs them again, after the plugin was mended; their keys."""
-    with open(runs_csv, encoding="utf-8", newline="") as fh:
-        rows = list(csv.reader(fh))
-    k = columns.index("message")
-    faulty = [len(r) > k and r[k].startswith(FAULT) for r in rows[1:]]
-    if not any(faulty):
-        return set()
-    keep = [r for r, f in zip(rows[1:], faulty) if not f]
-    dropped = {task_key(dict(zip(columns, r))) for r, f in zip(rows[1:], faulty) if f}
-    buf = _io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerows([rows[0]] + keep)
-    io.write_text(runs_csv, buf.getvalue())
-    return dropped
 
 
 def run_experiment(path: str | Path, out: str | Path | None = None, *, resume: bool = False, workers: int = 1,
@@ -542,8 +439,6 @@ def run_experiment(path: str | Path, out: str | Path | None = None, *, resume: b
 
 def _run_locked(exp: Experiment, out_dir: Path, resume: bool, workers: int, executor: str, scheduler: str | None,
                 sec, progress: bool, force: bool, plots: bool = True) -> Path:
-    from tqdm import tqdm
-
     runs_csv = out_dir / "runs.csv"
     columns = exp.columns()
     tasks = exp.tasks()
@@ -552,8 +447,35 @@ def _run_locked(exp: Experiment, out_dir: Path, resume: bool, workers: int, exec
         raise InputError(f"{runs_csv} exists: add --resume to continue it, or choose another --out",
                          key="--out")
     done = read_done(runs_csv, columns, {task_key(t) for t in tasks}) if runs_csv.exists() else set()
+    settings_json = out_dir / "settings.json"
+    before = settings_json.read_bytes() if settings_json.exists() else None
+    size = runs_csv.stat().st_size if runs_csv.exists() else 0
     check_and_record(out_dir, "run", exp.row_settings(), exp.cases, exp.path.parent, rows=bool(done), key="--resume",
                      growth=Experiment.GROWTH)
+    try:
+        return _run_tasks(exp, out_dir, runs_csv, columns, tasks, done, workers, executor, scheduler, sec, progress,
+                          force, plots)
+    except InputError:
+        if runs_csv.exists() and runs_csv.stat().st_size > max(size, len(",".join(columns)) + 1):
+            raise   # rows of this command's runs are in runs.csv: they were made with the settings recorded
+        # a run refused its input (a case the checks above let through): the folder's record is put back as
+        # it was, so that the rows already there can still be resumed (session 38's probe: the refused case's
+        # hash was merged into settings.json, and neither the mended case nor the old experiment file could
+        # resume the folder); a folder this command created holds nothing then
+        if before is not None:
+            io.write_text(settings_json, before.decode("utf-8"))
+        elif runs_csv.exists() and runs_csv.read_bytes() in (b"", (",".join(columns) + "\n").encode()):
+            settings_json.unlink(missing_ok=True)
+            runs_csv.unlink()
+        raise
+
+
+def _run_tasks(exp: Experiment, out_dir: Path, runs_csv: Path, columns: list[str], tasks: list, done: set,
+               workers: int, executor: str, scheduler: str | None, sec, progress: bool, force: bool,
+               plots: bool) -> Path:
+    """The runs not done, appended to runs.csv one row at a time, then the report."""
+    from tqdm import tqdm
+
     if done:
         done -= drop_fault_rows(runs_csv, columns)
     todo = [t for t in tasks if task_key(t) not in done]
