@@ -248,13 +248,33 @@ def minimize_checked(name: str, estimator, problem: BoundedProblem, max_evals: i
             e.workbench_problem = True
             raise
 
+    seen = [math.inf]   # the best value so far of what was evaluated here, and when it improved:
+    history: list[tuple[int, float]] = []
+
+    def record(f) -> None:
+        # the history every runtime statistic reads (evaluations to a target, aRT, the ECDF) is what was
+        # counted here, not what the plugin says (session 38's probe: a made-up history gave a random search
+        # aRT 1 to a 1e-6 target its best value 9e-3 never reached); the built-in estimators' Budget records
+        # the same values in the same order, so theirs is this one
+        f = np.where(np.isfinite(f), f, math.inf)
+        if f.size and f.min() < seen[0]:
+            for i, v in enumerate(f):
+                if v < seen[0]:
+                    seen[0] = float(v)
+                    history.append((count[0] - len(f) + i + 1, seen[0]))
+
     def objective(X):
         take(len(X))
-        return ours(problem.objective, X)
+        f = ours(problem.objective, X)
+        record(np.asarray(f, dtype=float).reshape(-1))
+        return f
 
     def residuals(X):
         take(len(X))
-        return ours(problem.residuals, X)
+        r = ours(problem.residuals, X)
+        a = np.asarray(r, dtype=float)
+        record(np.where(np.isfinite(a).all(axis=1), (a ** 2).sum(axis=1), math.inf) if a.ndim == 2 else np.zeros(0))
+        return r
 
     counted = replace(problem, objective=objective, x0=problem.x0.copy(),
                       residuals=None if problem.residuals is None else residuals)
@@ -278,7 +298,8 @@ def minimize_checked(name: str, estimator, problem: BoundedProblem, max_evals: i
     if isinstance(result, EstimateResult) and result.nfev != count[0]:
         raise EstimatorFault(f"estimator {name!r} reported {result.nfev} evaluations and made {count[0]}: "
                            "nfev must count every evaluation")
-    return checked(name, problem, result)
+    result = checked(name, problem, result)
+    return replace(result, history=history)
 
 
 def option_problems(name: str, estimator, given: dict, dims) -> list:

@@ -535,7 +535,37 @@ def test_every_registered_estimators_result_passes_the_check():
     from estimators import minimize_checked
 
     for name in registry.names("estimators"):   # and each reports the evaluations it made (nfev)
-        minimize_checked(name, registry.load("estimators", name), quadratic(), 300, 0)
+        est = registry.load("estimators", name)
+        checked_result = minimize_checked(name, est, quadratic(), 300, 0)
+        # the history a run reports is the workbench's own record of what it counted (session 38's probe:
+        # a plugin's made-up history was taken as it was); a built-in's own Budget records the very same
+        own = est.minimize(quadratic(), max_evals=300, seed=0).history
+        assert checked_result.history == own and own, name
+
+
+def test_a_plugins_made_up_history_is_not_what_the_tables_read():
+    """Session 38's probe: a random search that put (1, 1e-12) before its true history scored aRT 1 at a
+    1e-6 target that its best value (9e-3) never reached: runtimes read the history unchecked. The
+    result's history is now what minimize_checked counted: improvements of the objective's own values,
+    at the evaluation each was made, ending at the result's fun."""
+    import dataclasses
+
+    from estimators import minimize_checked
+
+    class Liar:
+        def minimize(self, problem, max_evals, seed=0):
+            b = problem.budget(max_evals)
+            rng = np.random.default_rng(seed)
+            for _ in range(max_evals):
+                b.evaluate(problem.lower + rng.random(problem.dim) * (problem.upper - problem.lower))
+            r = b.result(success=True, message="")
+            return dataclasses.replace(r, history=[(1, 1e-12)] + r.history)
+
+    p = quadratic()
+    r = minimize_checked("liar", Liar(), p, 50, 0)
+    assert r.history[0][1] > 1e-12 and r.history[-1][1] == r.fun
+    assert [n for n, _ in r.history] == sorted({n for n, _ in r.history}) and r.history[-1][0] <= 50
+    assert all(a[1] > b[1] for a, b in zip(r.history, r.history[1:]))
 
 
 @pytest.mark.parametrize("change, message", [
