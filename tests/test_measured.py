@@ -748,15 +748,17 @@ def test_speed_json_says_whether_an_interval_can_be_relied_on(monkeypatch):
 
 def test_a_second_valley_within_the_band_widens_the_profile_interval():
     """Probe (session 29): data with a 4 % grade the fit lacks (our simulator, front-to-rear tracked
-    case with its nuisances, 2 cm / 0.5 deg at 10 Hz, seed 7: `workbench synth ... --effect
-    road_grade:grade_percent=4,direction_deg=90`). The search's best fit (chi2 86.82, e_t 0.8) and a
-    second valley 1.7 above it (e_t = -1, B.friction = 1) both fit; the profile walked only the first,
-    so its 95 % interval for A, [50.3, 64.2], excluded the true 50 km/h, where the second valley's
-    refit is 3.04 above the minimum (inside 3.84; the probe's own least squares from 16 starts).
-    Here both valleys come from least squares from two starts (the written values with e_t 0.8,
-    B.friction 0.85, B.slip_rear 1, and with e_t = -1, B.friction = 1), the deeper one the fit,
-    the other its basin: the profile with the basin covers 50 km/h; reference: the one without
-    excludes it (the probe's miss, reproduced)."""
+    case with its nuisances, 2 cm / 0.5 deg at 10 Hz: `workbench synth ... --effect
+    road_grade:grade_percent=4,direction_deg=90`) have two valleys (e_t near +1 and near -1) within
+    the profile's band; the profile walked only the best one, so its 95 % interval for A excluded the
+    true 50 km/h there (seed 7), which the second valley's refits reach. Here both valleys come from
+    least squares from two starts (the written values with e_t 0.8, B.friction 0.85, B.slip_rear 1, and
+    with e_t = -1, B.friction = 1), the deeper one the fit, the other its basin; the profile that also
+    refits from the basin reaches speeds the plain one does not (its upper end higher by more than
+    1 km/h), never a narrower interval, and its lowest point is no higher. The seed: since session 38's
+    slip-angle regularisation (sqrt(u^2 + V_REG^2)) the probe's seed 7 has its two valleys 0.3 apart and
+    one profile covers both; of seeds 1-29, 20 is the first whose plain profile ends short of what the
+    basin reaches (56.9 against 58.4 km/h), chosen for that, as a scenario in which the mechanism acts."""
     import dataclasses
 
     from workbench.fit.search import BestFit, basins, local
@@ -764,7 +766,7 @@ def test_a_second_valley_within_the_band_widens_the_profile_interval():
 
     case = load_case(ROOT / "experiments" / "cases" / "front-to-rear-tracked-nuisance.toml")
     syn = make_synthetic(case, [EffectSpec("road_grade", {"grade_percent": 4.0, "direction_deg": 90.0})],
-                         0.02, 0.5, 10.0, seed=7)
+                         0.02, 0.5, 10.0, seed=20)
     problem = CaseProblem(syn.case, "gim", "wls")
     bp = problem.bounded_problem()
     fits = []
@@ -777,7 +779,7 @@ def test_a_second_valley_within_the_band_widens_the_profile_interval():
         fits.append((float(r.fun), np.asarray(r.x)))
     fits.sort(key=lambda t: t[0])
     (c0, x0), (c1, x1) = fits
-    assert 0.5 < c1 - c0 < 6.0                               # a second valley, within the profile's band
+    assert 0.5 < c1 - c0 < 3.84                              # a second valley, within the profile's band
     found = basins(problem, fits, x0)
     assert len(found) == 1 and found[0][0] == c1
     plain = BestFit(x=x0, chi2=c0, nfev=0, estimator="least squares", message="")
@@ -785,8 +787,8 @@ def test_a_second_valley_within_the_band_widens_the_profile_interval():
     kw = dict(max_steps=12, refit_evals=600)
     p0 = profile(problem, "A.speed_kmh", plain, **kw)
     p1 = profile(problem, "A.speed_kmh", with_basin, **kw)
-    assert not p0.low["95"] <= 50.0 <= p0.high["95"], (p0.low, p0.high)       # the probe's miss, reproduced
-    assert p1.low["95"] <= 50.0 <= p1.high["95"], (p1.low, p1.high)
+    assert p1.high["95"] > p0.high["95"] + 1.0, (p0.high, p1.high)      # the basin's refits reach further
+    assert p1.low["95"] <= p0.low["95"] + 1e-9 and p1.low["95"] <= 50.0 <= p1.high["95"], (p1.low, p1.high)
     assert p1.chi2_min <= p0.chi2_min + 1e-9
 
 

@@ -90,7 +90,7 @@ def test_a_tracked_yaw_of_eight_turns_exits_2(tmp_path, capsys):
     def turn(r):
         r["yaw_deg"] = f"{float(r['yaw_deg']) + 2880.0:.2f}"
         return r
-    _exit_2(tmp_path, capsys, _tracked(tmp_path, turn), "yaw 2881.93 deg of vehicle A at 0.1 s is beyond +-1800 deg")
+    _exit_2(tmp_path, capsys, _tracked(tmp_path, turn), "yaw 2881.92 deg of vehicle A at 0.1 s is beyond +-1800 deg")
 
 
 def test_both_cars_tracked_at_one_place_warns(tmp_path):
@@ -109,11 +109,11 @@ def test_both_cars_tracked_at_one_place_warns(tmp_path):
 
 
 def test_two_cars_resting_on_top_of_each_other_warn(tmp_path):
-    """B's rest position written as A's (5.936, 0.335, 7.49 deg): the outlines overlap by A's and B's
+    """B's rest position written as A's (5.938, 0.338, 7.50 deg): the outlines overlap by A's and B's
     widths' worth (the smaller projection, 1.70 m across for identical headings): a warning; the
     example's own rest positions, 6.5 m apart, none."""
     warns = _simulated_warnings(tmp_path, CASES / "front-to-rear.toml",
-                                ("x = 12.408\ny = 0.489\nyaw_deg = -2.74", "x = 5.936\ny = 0.335\nyaw_deg = 7.49"))
+                                ("x = 12.409\ny = 0.486\nyaw_deg = -2.75", "x = 5.938\ny = 0.338\nyaw_deg = 7.50"))
     assert any("the two cars' outlines at rest overlap by 1.70 m" in m for m in warns), warns
     own = _simulated_warnings(tmp_path, CASES / "front-to-rear.toml", name="own.toml")
     assert not any("observations" in m for m in own), own

@@ -467,7 +467,7 @@ def test_estimate_warns_where_the_fit_misses_or_a_bound_holds_it(tmp_path, capsy
     the terminal and in result.json: A's rest missed by more than 5 sigma (the default 0.05 m),
     and the parameters the fit drove to a bound named. The example itself (its rest positions made
     by the model) gives none of these warnings."""
-    case = _case(tmp_path, ("x = 5.936", "x = -80.0"))
+    case = _case(tmp_path, ("x = 5.938", "x = -80.0"))
     out = tmp_path / "est"
     assert main(["estimate", str(case), "--max-evals", "300", "--out", str(out)]) == 0
     err = capsys.readouterr().err
@@ -497,11 +497,11 @@ def test_a_bound_that_is_a_physical_limit_is_named_as_one():
 
 
 OBSERVATION_PROBES = [  # each loaded and ran with exit 0 before
-    ("observed rest 30 km away", ("x = 5.936", "x = 3.0e4"),
+    ("observed rest 30 km away", ("x = 5.938", "x = 3.0e4"),
      ("observations.rest[0]", "vehicle A rests 3e+04 m from where it starts, more than 2778 m")),
-    ("observed rest 300,000 km away", ("x = 5.936", "x = 3.0e8"),
+    ("observed rest 300,000 km away", ("x = 5.938", "x = 3.0e8"),
      ("observations.rest[0].x", "3e+08 is outside the physical limit [-100000, 100000] m")),
-    ("a rest yaw of 3607 deg (compared as 7 deg)", ("yaw_deg = 7.49", "yaw_deg = 3607.0"),
+    ("a rest yaw of 3607 deg (compared as 7 deg)", ("yaw_deg = 7.50", "yaw_deg = 3607.0"),
      ("observations.rest[0].yaw_deg", "3607 is outside the physical limit [-720, 720] deg")),
     ("a delta-V of 1450 km/h", ('[[observations.rest]]\nvehicle = "A"', '[[observations.delta_v]]\nvehicle = "A"\n'
                                 'kmh = 1450.0\nsigma_kmh = 2.0\n\n[[observations.rest]]\nvehicle = "A"'),

@@ -67,6 +67,35 @@ def test_locked_wheel_slide_stops_at_closed_form_distance(tire):
     assert abs(final[0, 2] - yaw) < 1e-9
 
 
+@pytest.mark.parametrize("tire", TIRES)
+@pytest.mark.parametrize("crab_deg", [10.0, 45.0, 80.0])
+def test_a_locked_slide_with_a_crab_angle_stays_on_its_course(tire, crab_deg):
+    """A car on locked wheels whose heading is off its course (crab angle), no yaw rate: both axles
+    slide with the CG velocity, Coulomb friction acts against it on each, and the yaw moment is zero
+    (F_zf l_f = F_zr l_r for static loads), so the slide is straight along the course and as long as
+    the straight slide above (reference: that closed form, integral of v / (mu_L(v) g)). Session 38's
+    probe: with the slip angle regularised as v / (|u| + V_REG) the force was off the sliding
+    direction by V_REG / |u| of the angle and the path bent by 2.7, 11.2 and 15.3 cm at 10, 45, 80 deg
+    (at any dt). With sqrt(u^2 + V_REG^2) the error is (V_REG / u)^2 / 2 of the angle: measured 0.04,
+    0.23, 0.95 cm; tolerance 1.5 cm off the course line (the old kernel fails at 10 deg too: 2.7),
+    and the slide's length within 2 cm (as above)."""
+    model = registry.load("tire_models", tire)
+    v0, mu, crab = 20.0, 0.8, math.radians(crab_deg)
+    p = tyre_params(model)
+
+    def mu_lock(v):
+        f = [math.hypot(*model.force(1.0, 0.0, FZ[k], mu, v, p[k])) for k in (0, 1)]
+        return sum(f) / FZ.sum()
+
+    expected, _ = quad(lambda v: v / (mu_lock(v) * G), 0.0, v0)
+    final, t_rest, _ = run(model, [0, 0, 0.0, v0 * math.cos(crab), v0 * math.sin(crab), 0], [mu, 0, 1, 1])
+    assert np.isfinite(t_rest[0])
+    along = math.cos(crab) * final[0, 0] + math.sin(crab) * final[0, 1]
+    off = -math.sin(crab) * final[0, 0] + math.cos(crab) * final[0, 1]
+    assert abs(off) < 0.015, off
+    assert along == pytest.approx(expected, abs=0.02)
+
+
 POST_IMPACT_STATES = [
     # x, y, yaw, VX, VY, R: forward and spinning; sideways; backwards; beyond 90 deg sideslip
     [0, 0, 0.0, 8.0, 3.0, 2.0],

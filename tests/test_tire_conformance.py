@@ -11,8 +11,8 @@ Inputs are made consistent with the kernel's kinematics: the wheel centre
 moves at ``SPEED`` m/s in the direction of the slip angle, (u, v) = SPEED
 (cos alpha, sin alpha) with tan alpha = tan_a, and the contact patch slides at
 v_slip = sqrt((s u)^2 + v^2) <= SPEED, so a model whose friction depends on
-sliding speed sees what the simulator would give it. (Taking v = tan_a (u +
-V_REG) at a fixed u instead would make tan_a = 1e6 a slide at 1e7 m/s: no
+sliding speed sees what the simulator would give it. (Taking v = tan_a sqrt(u^2
++ V_REG^2) at a fixed u instead would make tan_a = 1e6 a slide at 1e7 m/s: no
 simulated car does that; |tan_a| is huge only when u is near zero.) Parameters are each
 model's defaults resolved at a static axle load FZ_STATIC; the dynamic load
 ``fz`` is varied around it (load transfer) and, for the finiteness test, far

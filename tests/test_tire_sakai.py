@@ -334,19 +334,20 @@ def test_full_sliding_force_opposes_slip_velocity(model):
 
     Reference: Coulomb friction against the sliding velocity (docs/physics.md:
     derive signs from the physics). The wheel centre moves at (u, v) with
-    u = 20 m/s; the kernel passes tan_a = v / (|u| + V_REG). The force is
+    u = 20 m/s; the kernel passes tan_a = v / sqrt(u^2 + V_REG^2). The force is
     antiparallel to (s, tan_a) to round-off (1e-12 rad), hence to (s u, v) to within
-    the regularisation, atan(V_REG / u) = 5e-3 rad at most.
+    the regularisation: tan_a = (v / u) c with c = (1 + (V_REG / u)^2)^-1/2, and
+    atan(t) - atan(c t) <= (1 - c) / 2 <= (V_REG / u)^2 / 4 = 6.25e-6 rad (1e-12 added for rounding).
     """
     fz, mu, u = 4000.0, 0.8, 20.0
     p = model.defaults(4000.0)
     for s in (0.0, 0.3, 0.7, 1.0):
         for v in (-15.0, -4.0, 3.0, 9.0, 30.0):
-            tan_a = v / (abs(u) + V_REG)
+            tan_a = v / math.sqrt(u * u + V_REG * V_REG)
             v_slip = math.hypot(s * u, v)
             fx, fy = model.force(s, tan_a, fz, mu, v_slip, p)
             f = resultant(fx, fy)
-            for dx, dy, tol in ((s, tan_a, 1e-12), (s * u, v, math.atan(V_REG / u))):
+            for dx, dy, tol in ((s, tan_a, 1e-12), (s * u, v, (V_REG / u) ** 2 / 4 + 1e-12)):
                 d = math.hypot(dx, dy)
                 angle = math.atan2(abs(fx * dy - fy * dx) / (f * d), -(fx * dx + fy * dy) / (f * d))
                 assert angle <= tol, (s, v, angle)

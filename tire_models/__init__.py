@@ -55,7 +55,9 @@ from workbench.errors import InputError, Problem
 from workbench.params import ParamSpec
 from workbench.registry import suggest
 
-#: regularising speed in the slip-angle denominator |u| + V_REG (docs/physics.md)
+#: regularising speed in the slip-angle denominator sqrt(u^2 + V_REG^2) (docs/physics.md): a wheel moving
+#: sideways or standing still keeps a finite slip angle; at |u| = 10 m/s the angle is off by 5e-5 of it
+#: (with |u| + V_REG, as before session 38, by 1 %, which bent a locked car's slide by 11 cm at 45 deg)
 V_REG = 0.1
 
 

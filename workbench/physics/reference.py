@@ -45,7 +45,7 @@ def _reference_derivative(t, state, veh, inp, fz, tire_py, tire_p, dt, effects, 
         # velocity of the axle centre: v_cg + r e_z x (offset, 0)
         v_axle = v_body + r * np.array([0.0, offset])
         u, v = _rot(angle).T @ v_axle
-        tan_a = v / (abs(u) + V_REG)
+        tan_a = v / math.hypot(u, V_REG)
         v_slip = math.hypot(slip * u, v)
         fx, fy = tire_py(slip, tan_a, load, mu, v_slip, tire_p[axle])
         direction = u / math.sqrt(u * u + U_EPS * U_EPS)

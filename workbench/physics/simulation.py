@@ -16,7 +16,7 @@ ratio; constant after the impact, as in the seed), axle normal loads
 Axle forces (seed eqs. 27-29, with the signs derived from the physics rather
 than taken from the OCR text, docs/physics.md): each axle's velocity is
 turned into its wheel frame; the slip angle comes from that axle's own velocity
-vector, tan(alpha) = v / (|u| + 0.1 m/s) (regularised so that a wheel moving
+vector, tan(alpha) = v / sqrt(u^2 + (0.1 m/s)^2) (regularised so that a wheel moving
 sideways, backwards or not at all stays finite); the tyre model gives the
 braking force against the direction of travel and the side force against the
 lateral sliding; the forces are turned back into the body frame::
@@ -93,7 +93,7 @@ def _axle_force(u, v, s, fz, mu, p, tire, cap):
     ``cap`` = m_eff / dt bounds each component by what would stop that
     component of the axle's velocity within one step (see LOW-SPEED CAP).
     """
-    tan_a = v / (abs(u) + V_REG)
+    tan_a = v / math.sqrt(u * u + V_REG * V_REG)
     su = s * u
     v_slip = math.sqrt(su * su + v * v)
     fx, fy = tire(s, tan_a, fz, mu, v_slip, p)
