@@ -464,6 +464,25 @@ def test_ecdf_leaves_out_the_problems_no_run_reached_and_says_so():
     assert lines(both) != lines(alone)
 
 
+def test_an_ecdf_with_a_faulted_run_names_it_and_keeps_the_simplex_axis():
+    """Session 38's probe: a run that ended in an estimator's fault (no fun, no nfev, no history, no x)
+    set off the note "runs without history: final nfev (upper bound)", which it is not, and took away
+    the simplex-gradient axis (n read as the count of estimates in every row). Now the note says a run
+    without a result counts as reaching no target, and n is the unknowns of the runs that have them."""
+    from workbench.studies.figures import ecdf_runtime_figure
+
+    rows = [_row("front-to-rear", "gim", "gim", est, s) for est in ESTIMATORS for s in SEEDS]
+    fault = {**rows[0], "seed": 99, "fun": float("nan"), "nfev": float("nan"), "history": "",
+             "message": "estimator fault: raised ValueError"}
+    for p in PARAMS:
+        fault[f"x.{p}"] = float("nan")
+    fig = ecdf_runtime_figure(pd.DataFrame(rows + [fault]), "t")
+    title = fig.axes[0].get_title()
+    assert "1 run without a result (a fault): counted as reaching no target" in title, title
+    assert "upper bound" not in title
+    assert any(f"n = {len(PARAMS)}" in a.get_xlabel() for a in fig.axes[0].child_axes), "no simplex axis"
+
+
 def test_beyond_ten_series_the_paired_shades_differ_in_line_style():
     """Session 31's probe: in the 20-estimator benchmark's ECDF the dark and light shade of one tab20
     hue could not be told apart. Each pair (2k, 2k + 1) now differs in colour AND line style; ten or

@@ -328,11 +328,14 @@ def _line_label(kv: dict) -> str:
 
 
 def _n_params(df: pd.DataFrame) -> int | None:
+    """The number of unknowns where every run that has an estimate has the same (a run that ended in a
+    fault has none: it took the axis away, session 38's probe)."""
     cols = [c for c in df.columns if c.startswith("x.")]
     if not cols:
         return None
     n = df[cols].notna().sum(axis=1)
-    return int(n.iloc[0]) if n.nunique() == 1 and n.iloc[0] > 0 else None
+    n = n[n > 0]
+    return int(n.iloc[0]) if len(n) and n.nunique() == 1 else None
 
 
 def ecdf_runtime_figure(runs: pd.DataFrame, title: str, targets: Sequence[float] = DEFAULT_TARGETS) -> Figure | None:
@@ -367,13 +370,14 @@ def ecdf_runtime_figure(runs: pd.DataFrame, title: str, targets: Sequence[float]
     dashes = _series_dashes([_line_label(kv) for kv, _ in groups])
     fig = Figure(figsize=(8.4 if len(groups) > 16 else 7.4, 4.6), layout="constrained")
     ax = fig.subplots()
-    upper_bound = False
+    upper_bound, no_result = False, 0
     xmax = 1.0
     for kv, g in groups:
         runtimes, budget = [], 1.0
         for _, r in g.iterrows():
             n, b, had = run_trace(r)
-            upper_bound |= not had
+            upper_bound |= not had and len(n) > 0
+            no_result += not len(n)   # (an estimator's fault: no nfev, no fun; it reaches no target)
             runtimes += [evals_to_target(n, b, t) for t in targets]
             if len(n):
                 budget = max(budget, float(n[-1]))
@@ -398,6 +402,8 @@ def ecdf_runtime_figure(runs: pd.DataFrame, title: str, targets: Sequence[float]
         sec.set_xlabel(f"simplex gradients, evaluations / (n + 1), n = {n} (count)")
     targets_text = ", ".join(f"{t:.0e}" for t in targets)
     note = "; runs without history: final nfev (upper bound)" if upper_bound else ""
+    if no_result:
+        note += f"; {no_result} run{'s' if no_result > 1 else ''} without a result (a fault): counted as reaching no target"
     if left_out:
         note += (f"; {left_out} problem{'s' if left_out > 1 else ''} left out: no run reached "
                  f"{max(targets):.0e} there")
