@@ -401,6 +401,18 @@ def test_resume_with_other_settings_is_refused_and_growth_is_not(tmp_path):
     run_experiment(write_experiment(tmp_path, seeds="[0, 1]", estimators='["box_complex", "scipy.nelder_mead"]'),
                    out, resume=True, progress=False, plots=False)
     assert len(pd.read_csv(out / "runs.csv")) == 4
+    # session 38's probe: one setting spelt another way (MLSL's local solver 1, "sbplx", "LN_SBPLX": the
+    # same rows) was refused as other settings; settings.json records the value the estimator resolves
+    mlsl = tmp_path / "mlsl"
+    for k, spelling in enumerate(("1", '"sbplx"', '"LN_SBPLX"')):
+        exp = write_experiment(tmp_path, f'[estimator_options."nlopt.g_mlsl_lds"]\nlocal_solver = {spelling}\n',
+                               seeds=str(list(range(k + 1))), estimators='["nlopt.g_mlsl_lds"]', budgets="[60]")
+        run_experiment(exp, mlsl, resume=k > 0, progress=False, plots=False)
+    assert len(pd.read_csv(mlsl / "runs.csv")) == 3
+    with pytest.raises(InputError, match=r"local_solver differ"):   # another solver is another setting
+        run_experiment(write_experiment(tmp_path, '[estimator_options."nlopt.g_mlsl_lds"]\nlocal_solver = "cobyla"\n',
+                                        seeds="[0, 1, 2, 3]", estimators='["nlopt.g_mlsl_lds"]', budgets="[60]"),
+                       mlsl, resume=True, progress=False, plots=False)
 
 
 def test_a_runs_csv_with_its_header_alone_is_no_earlier_run(tmp_path):

@@ -34,7 +34,8 @@ from workbench.studies import impact_cross
 from workbench.studies.execution import check_executor, dask_security, die_with_parent, execute, local_workers
 from workbench.studies.runs_file import (FAULT, IMPACT_KEYS, KEY_COLUMNS, _line, drop_fault_rows,  # noqa: F401
                                          read_done, task_key)  # (re-exported: report, summary, the studies)
-from workbench.studies.settings import check_and_record, dotted_options, estimator_option_problems
+from workbench.studies.settings import (check_and_record, dotted_options, estimator_option_problems,
+                                       recorded_options)
 
 CROSS = ("same", "full")
 
@@ -116,7 +117,7 @@ class Experiment:
         the options of every estimator run and the parameters of every impact model used, each
         written ({} where none is given), so that one given on a resume is a change, not growth."""
         out = {k: getattr(self, k) for k in ("objective", "physical_only", "identifiability", "noise", "cross")}
-        out["estimator_options"] = {e: dict(self.estimator_options.get(e, {})) for e in self.estimators}
+        out["estimator_options"] = {e: recorded_options(e, self.estimator_options.get(e, {})) for e in self.estimators}
         models = list(dict.fromkeys(self.truth_impact_models + self.impact_models))
         out["impact_truth"] = {m: dict(self.impact_truth.get(m, {})) for m in self.truth_impact_models}
         out["impact_fit"] = {m: dict(self.impact_fit.get(m, {})) for m in models}

@@ -230,3 +230,23 @@ def estimator_option_problems(options: dict, run: list[str], file: str, dims) ->
             out += [Problem(file, f"estimator_options.{q.key}", q.message)
                     for q in option_problems(name, registry.load("estimators", name), opts, dims)]
     return out
+
+
+def recorded_options(name: str, given: dict) -> dict:
+    """An estimator's options as settings.json records them: the keys given, each at the value the
+    estimator resolves it to (its ``check_options``, else the declared options). Why: NLopt's MLSL takes
+    ``local_solver = 1``, ``"sbplx"`` and ``"LN_SBPLX"`` for one setting, with identical rows, and a
+    resume with another spelling was refused as other settings (session 38's probe). Only the keys
+    given: one given on a resume that the first run left at its default is still a change."""
+    from estimators._common import resolve_options
+    from workbench import registry
+
+    if not given or name not in registry.names("estimators"):
+        return dict(given)
+    est = registry.load("estimators", name)
+    try:
+        resolved = est.check_options(dict(given), None) if hasattr(est, "check_options") else \
+            resolve_options(name, est.options, given)
+    except Exception:   # (refused values are reported by estimator_option_problems before this)
+        return dict(given)
+    return {k: resolved.get(k, v) for k, v in given.items()}
