@@ -235,6 +235,26 @@ def test_a_case_a_run_refuses_leaves_the_folder_resumable(tmp_path, monkeypatch)
     assert (out / "runs.csv").read_bytes() == rows
 
 
+def test_run_warns_of_implausible_values_and_starts_outside_the_bounds(tmp_path, capsys):
+    """Session 38's probe: `run` said nothing of a written friction of 1.25 (above the plausible 1.2),
+    nor that every estimator then started from 1, the nearest bound of [0, 1], where `simulate` and
+    `estimate` warn of both. Now once per case file, before the runs (and a case without such values
+    gets none: the shipped example)."""
+    from workbench.cli import main
+
+    case = tmp_path / "slippery.toml"
+    case.write_text(CASE.read_text().replace("friction = 0.6", "friction = 1.25", 1))
+    assert "friction = 1.25" in case.read_text()
+    exp = write_experiment(tmp_path, seeds="[0]", budgets="[20]", cases=f'["{case}"]')
+    assert main(["run", str(exp), "--out", str(tmp_path / "o"), "--no-plots", "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: slippery.toml: A.friction: 1.25 is outside the plausible range [0.05, 1.2]" in err, err
+    assert "slippery.toml: A.friction: the case's value 1.25, the estimators' start, is outside its range" in err, err
+    exp = write_experiment(tmp_path, seeds="[0]", budgets="[20]")
+    assert main(["run", str(exp), "--out", str(tmp_path / "p"), "--no-plots", "--no-progress"]) == 0
+    assert "warning" not in capsys.readouterr().err
+
+
 def test_existing_runs_csv_is_not_overwritten_without_resume(tmp_path):
     """A second run into the same folder without --resume refuses (exit 2) instead of losing rows."""
     exp = write_experiment(tmp_path, seeds="[0]")

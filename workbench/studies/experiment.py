@@ -422,6 +422,24 @@ def run_one(task: dict) -> dict:
 LARGE_RUN_COUNT = 10_000
 
 
+def case_warnings(exp: Experiment) -> list[str]:
+    """Each case's warnings as `simulate` and `estimate` give them, once per case file: values outside the
+    plausible ranges, and a written value (every run's start) outside its [parameters] range, which the
+    estimators start from the nearest bound. `run` said nothing of either (session 38's probe: friction
+    1.25 written, every estimator started from a clipped 1.0, and runs.csv recorded nothing of it)."""
+    from workbench.fit.adequacy import start_warnings
+    from workbench.measured.import_trajectory import case_warnings as plausibility_warnings
+    from workbench.physics.model import CaseModel
+
+    out = []
+    for p in exp.cases:
+        case = load_case(p)
+        model = CaseModel(case, exp.tire_models[0])
+        out += [f"{p.name}: {w}" for w in plausibility_warnings(case)
+                + start_warnings(model.param_names, model.x0, model.bounds())]
+    return out
+
+
 def run_experiment(path: str | Path, out: str | Path | None = None, *, resume: bool = False, workers: int = 1,
                    executor: str = "local", scheduler: str | None = None, progress: bool = True,
                    security: str | None = None, force: bool = False, plots: bool = True) -> Path:
@@ -430,7 +448,11 @@ def run_experiment(path: str | Path, out: str | Path | None = None, *, resume: b
     workers = local_workers(workers, local=not (executor == "dask" and scheduler))
     exp = load_experiment(path)
     sec = dask_security(scheduler, security) if executor == "dask" else None
+    from workbench.errors import warn
     from workbench.studies.report import REPORT_FILES, TABLE_FILES
+
+    for w in case_warnings(exp):
+        warn(w)
 
     out_dir = io.output_set(Path(out) if out else Path("results") / exp.name, REPORT_FILES if plots else TABLE_FILES,
                             force=force).out_dir
