@@ -138,7 +138,8 @@ class BoxComplex:
             else:
                 message = (f"evaluation budget of {budget.max_evals} used up after {run.nit} iterations "
                            "before the spread of the complex converged")
-        return budget.result(success=success, message=message, nit=run.nit)
+        # named, as every NLopt and SciPy message is (runs.csv's message column read alike: session 38's probe)
+        return budget.result(success=success, message=f"{self.name}: {message}", nit=run.nit)
 
     def check_options(self, options: dict, dim: int | None = None) -> dict:
         """The options resolved over their defaults (the contract's check, which `workbench run`

@@ -255,6 +255,20 @@ def test_run_warns_of_implausible_values_and_starts_outside_the_bounds(tmp_path,
     assert "warning" not in capsys.readouterr().err
 
 
+def test_estimators_written_as_a_table_point_to_estimator_options(tmp_path, capsys):
+    """Session 38's probe: [estimators.box_complex] (a natural guess for options) gave a bare TOML error
+    beside `estimators = [...]`, or "must be a list of strings, not a table" alone; both now name
+    [estimator_options.NAME]."""
+    from workbench.cli import main
+
+    for extra, over in (("[estimators.box_complex]\nreflection = 1.2\n", {}),
+                        ("[estimators.box_complex]\nreflection = 1.2\n", {"estimators": None})):
+        exp = write_experiment(tmp_path, extra, **over)
+        assert main(["run", str(exp), "--out", str(tmp_path / "o")]) == 2
+        err = capsys.readouterr().err
+        assert "an estimator's options go under [estimator_options.NAME]" in err and "Traceback" not in err, err
+
+
 def test_existing_runs_csv_is_not_overwritten_without_resume(tmp_path):
     """A second run into the same folder without --resume refuses (exit 2) instead of losing rows."""
     exp = write_experiment(tmp_path, seeds="[0]")

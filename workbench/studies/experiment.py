@@ -205,6 +205,9 @@ def load_experiment(path: str | Path) -> Experiment:
     # one round of messages: the cross-checks below run on every key the walk found valid
     # (an invalid value is None or empty there), so all problems are reported together
     problems: list[Problem] = list(w.problems)
+    if isinstance(data.get("estimators"), dict):   # [estimators.NAME] for options (session 38's probe)
+        problems.append(Problem(file, "estimators", "an estimator's options go under [estimator_options.NAME]; "
+                                "estimators is the list of names to run, e.g. estimators = [\"box_complex\"]"))
     for kind, key in (("tire_models", "tire_models"), ("tire_models", "truth_tire_models"),
                       ("estimators", "estimators")):
         known = registry.names(kind)
