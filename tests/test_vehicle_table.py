@@ -125,6 +125,14 @@ def test_one_axle_distance_given_keeps_the_tables_wheelbase(tmp_path):
     assert a.cg_to_front_axle == 1.4 and a.cg_to_rear_axle == pytest.approx(L - 1.4, rel=1e-12)
     a = load_case(_with_spec(tmp_path, extra="cg_to_front_axle = 1.4\ncg_to_rear_axle = 1.45\n")).vehicles[0]
     assert (a.cg_to_front_axle, a.cg_to_rear_axle) == (1.4, 1.45)
+    # session 38's probe: one distance past the wheelbase kept the table's other (the wheelbase became
+    # 4.31 m) and the error named cg_to_rear_axle, which the user had not written: now its own key, alone
+    from workbench.errors import InputError
+
+    with pytest.raises(InputError) as exc:
+        load_case(_with_spec(tmp_path, extra="cg_to_front_axle = 3.5\n"))
+    assert [p.key for p in exc.value.problems] == ["vehicles[0].cg_to_front_axle"], exc.value.problems
+    assert "is not shorter than" in str(exc.value) and "wheelbase 2.946 m" in str(exc.value)
 
 
 def test_a_refused_entry_or_value_says_only_its_own_problem(tmp_path, capsys):

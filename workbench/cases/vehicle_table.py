@@ -248,6 +248,13 @@ def expand_specs(data: dict, case_path: Path, add: Callable[[str, str], None]) -
             # other distance follows from it; the table's own other distance changed the wheelbase, silently
             if one in v and other not in v and _num(v[one]) and 0 < v[one] < spec.wheelbase:
                 values[other] = spec.wheelbase - v[one]
+            elif one in v and other not in v and _num(v[one]) and v[one] >= spec.wheelbase:
+                # (session 38's probe: 3.0 m against a 2.388 m wheelbase kept the table's other distance,
+                # the wheelbase became 4.31 m, and the error named the key the user had not written)
+                add(f"vehicles[{i}].{one}", f"{v[one]:g} m is not shorter than {name!r}'s wheelbase "
+                    f"{spec.wheelbase:.4g} m ({table_path}), which a single axle distance keeps; give both "
+                    f"{lf} and {lr} for another wheelbase")
+                v[one] = values[one]   # (the table's, so that the geometry checks do not say it again)
         for key, value in values.items():
             v.setdefault(key, value)
         if "yaw_inertia" not in v:
