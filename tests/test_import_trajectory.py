@@ -526,7 +526,8 @@ def test_a_unit_in_a_column_name_is_not_overruled_by_the_default(tmp_path, capsy
     name states a unit other than the one it would be read in is exit 2 naming the column and the
     option, where no --units was given; given, the data are read as the user said, with a warning.
     Also: a file with no header (line 1 is data) says so, not "give --vehicle"; a 'Vehicle' column
-    beside --vehicle is named (every car's rows were read as one car's)."""
+    beside --vehicle is named (every car's rows were read as one car's); a heading past the case
+    format's +-1800 deg is named at its line, not in a staged file of the case being made."""
     rows = _slide_rows()
     data = tmp_path / "feet.csv"
     data.write_text("t_s,x_ft,y_ft,yaw_deg\n" + "".join(f"{t},{x / FT},{y / FT},{w}\n" for t, x, y, w in rows))
@@ -556,6 +557,16 @@ def test_a_unit_in_a_column_name_is_not_overruled_by_the_default(tmp_path, capsy
     assert main(["import-trajectory", str(cap), "--case", str(SLIDE), "--vehicle", "A",
                  "--out", str(tmp_path / "cap.toml")]) == 2
     assert "the file has a 'Vehicle' column: --vehicle is for a file of one vehicle" in capsys.readouterr().err
+    # headings past the case format's +-1800 deg: said at the input's line and column (the message named
+    # the staged trajectory file, which does not exist)
+    spin = tmp_path / "spin.csv"
+    spin.write_text("t,x,y,yaw\n" + "".join(f"{t},{x},{y},{w + (1800.0 if k == 3 else 0.0)}\n"
+                                            for k, (t, x, y, w) in enumerate(rows)))
+    assert main(["import-trajectory", str(spin), "--case", str(SLIDE), "--vehicle", "A",
+                 "--out", str(tmp_path / "spin.toml")]) == 2
+    err = capsys.readouterr().err
+    assert "spin.csv: line 5: column 'yaw': heading" in err and "is beyond +-1800 deg" in err, err
+    assert "spin.trajectory.csv" not in err
 
 
 def test_digit_separators_are_no_number_and_a_decimal_comma_is_named(tmp_path, capsys):

@@ -33,6 +33,7 @@ from workbench import io
 from workbench.cases.case import load_case
 from workbench.cases.schema import cell_number, number_text, read_limited, sigma_problem
 from workbench.cases.trajectory_file import jump_problem
+from workbench.cases.observation_checks import TRACKED_YAW_LIMIT_DEG
 from workbench.errors import InputError, Problem
 from workbench.measured.import_checks import (approach_warnings, degrees_as_radians_warnings, first_sample_warnings,
                                              implied_speed_warnings, named_unit_problems, radians_warnings)
@@ -212,6 +213,12 @@ def read_time_history(path: Path, columns: dict[str, str], units: dict[str, str]
                 bad(line, f"column {names[q]!r}: {cell!r} is not a finite number")
                 ok = False
             vals.append(v * factors[q])
+        if ok and abs(vals[3]) > TRACKED_YAW_LIMIT_DEG:
+            # the case loader's limit, said here at the input's line (it named the staged file: session 38's probe)
+            bad(line, f"column {names['yaw']!r}: heading {row[index['yaw']].strip()} ({vals[3]:.6g} deg) is beyond "
+                      f"+-{TRACKED_YAW_LIMIT_DEG:g} deg, the case format's limit (five turns of an unwrapped spin): "
+                      "a typo, an offset of whole turns, or a unit (--units yaw=)")
+            ok = False
         if not ok:
             continue
         vals[0] = round(vals[0] - impact_time, 9)   # ns: no "0.09999999999999998" in the file written
