@@ -430,7 +430,11 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
         samples = {vid: s for vid, s in samples.items() if vid not in before}
     imp = import_samples(samples, sigma_xy, sigma_yaw_deg, rest_speed, rest_window, declared)
     if not imp.rows:
-        raise InputError("no samples at or after the impact (t >= 0; see --impact-time)", file=str(data))
+        # with the data's clock span (session 38's probe: --impact-time 500 meant as ms with --units t=ms)
+        t = np.concatenate([s_[:, 0] for s_ in samples.values()]) + impact_time if samples else np.zeros(0)
+        span = f"; the data's clock runs {t.min():g} to {t.max():g} s" if t.size else ""
+        raise InputError(f"no samples at or after the impact (t >= 0; see --impact-time, in seconds of the data's "
+                         f"clock whatever --units t= says{span})", file=str(data))
     imp.dropped_before_impact += sum(before.values())
     imp.warnings = (named_warnings + [f"{vid}: all {n} of its samples are before the impact (t < 0): not imported; "
                                       f"the case's observations of {vid} are kept" for vid, n in before.items()]
