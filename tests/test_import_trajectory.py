@@ -567,6 +567,13 @@ def test_a_unit_in_a_column_name_is_not_overruled_by_the_default(tmp_path, capsy
     err = capsys.readouterr().err
     assert "spin.csv: line 5: column 'yaw': heading" in err and "is beyond +-1800 deg" in err, err
     assert "spin.trajectory.csv" not in err
+    # an impact time past the data (meant in ms): the option's unit and the data's clock span are named
+    assert main(["import-trajectory", str(cap).replace("cap", "feet"), "--case", str(SLIDE), "--vehicle", "A",
+                 "--columns", "t=t_s,x=x_ft,y=y_ft", "--units", "x=ft,y=ft", "--impact-time", "500",
+                 "--out", str(tmp_path / "late.toml")]) == 2
+    err = capsys.readouterr().err
+    assert f"--impact-time, in seconds of the data's clock whatever --units t= says; the data's clock runs " \
+           f"{rows[0][0]:g} to {rows[-1][0]:g} s" in err, err
 
 
 def test_digit_separators_are_no_number_and_a_decimal_comma_is_named(tmp_path, capsys):
