@@ -232,14 +232,24 @@ def test_import_table_starts_and_defaults_are_checked_at_the_key_written(tmp_pat
     assert main(["import-table", str(table), "--test", "T-1", "--vehicles", str(s), "--out", str(out2)]) == 0
     case = load_case(out2)
     assert case.vehicles[1].impact_state.speed == pytest.approx(15.0 / 3.6) and case.vehicles[0].post_impact.slip_rear == 0.5
+    # half the striker's start, whichever way it was set (the session's review: half the default made B
+    # faster than a striker started at 20), at least the bound (5 km/h)
+    for extra, want in (('start = { "A.speed_kmh" = 20.0 }', 10.0), ('start = { "A.speed_kmh" = 8.0 }', 5.0)):
+        s = spec("a20.toml", f'\n[tests."T-1"]\n{extra}\n')
+        out3 = tmp_path / f"t1-{want:g}.toml"
+        assert main(["import-table", str(table), "--test", "T-1", "--vehicles", str(s), "--out", str(out3)]) == 0
+        assert load_case(out3).vehicles[1].impact_state.speed == pytest.approx(want / 3.6)
     capsys.readouterr()
     cases = [
         ("typo.toml", 'start = { "A.fricton" = 0.3 }',
          'tests."RICSAC-7".start."A.fricton": names no quantity the case starts from'),
         ("outside.toml", 'start = { "A.friction" = 1.7 }',
-         'tests."RICSAC-7".start."A.friction": 1.7 (given) is outside the bounds [0, 1]'),
+         'tests."RICSAC-7".start."A.friction": the start 1.7 of A.friction (tests."RICSAC-7".start."A.friction") '
+         'is outside its bounds [0, 1]'),
+        # said at the key holding the value, here the default, with the test's bounds named
         ("bounds.toml", 'parameters = { "A.speed_kmh" = [50.5, 100.0] }',   # (the measured 50.74 inside)
-         'tests."RICSAC-7".start."A.speed_kmh": 50 (the default start) is outside the bounds [50.5, 100]'),
+         'defaults.speed_start_kmh: the start 50 of A.speed_kmh (defaults.speed_start_kmh) is outside its bounds '
+         '[50.5, 100] (tests."RICSAC-7".parameters)'),
         ("list.toml", "start = [1, 2]", 'tests."RICSAC-7".start: must be a table'),
         ("number.toml", "parameters = 5", 'tests."RICSAC-7".parameters: must be a table'),
     ]
@@ -248,10 +258,10 @@ def test_import_table_starts_and_defaults_are_checked_at_the_key_written(tmp_pat
         code, err = _bad(tmp_path, capsys, [TABLE, "--test", "RICSAC-7", "--vehicles", f, "--out", tmp_path / "x.toml"])
         assert code == 2 and want in err and "Traceback" not in err, (name, err)
     for old, new, want in (('ids = ["A", "B"]', 'ids = ["A.1", "B"]', "defaults.ids: 'A.1' is not a valid vehicle id"),
-                           ("t_max = ", "t_max = 1e5\n#", "defaults.t_max: 100000 is outside the physical limit"),
-                           ("dt = ", "dt = 0.2\n#", "defaults.dt: 0.2 is outside the physical limit")):
-        base = text if old in text else text.replace("[defaults]\n", f"[defaults]\n{old}0\n", 1)
-        f = spec("defaults.toml", "", base=base.replace(old, new, 1))
+                           ("t_max = 20.0", "t_max = 1e5", "defaults.t_max: 100000 is outside the physical limit"),
+                           ("dt = 0.01", "dt = 0.2", "defaults.dt: 0.2 is outside the physical limit")):
+        assert old in text, old
+        f = spec("defaults.toml", "", base=text.replace(old, new, 1))
         code, err = _bad(tmp_path, capsys, [TABLE, "--test", "RICSAC-7", "--vehicles", f, "--out", tmp_path / "x.toml"])
         assert code == 2 and want in err and 'tests."RICSAC-7"' not in err, (want, err)
     code, err = _bad(tmp_path, capsys, [table, "--test", "T-2", "--vehicles", SPECS, "--out", tmp_path / "x.toml"])

@@ -134,10 +134,10 @@ def import_test(table: str | Path, test: str, specs: str | Path, out: str | Path
                                 f"a {row['type']!r} test needs its impact geometry (heading_2_deg, contact_1, "
                                 "contact_2, normal) in the specification; only collinear front-to-rear tests "
                                 "have a default"))
-    elif row["type"] == "collinear" and abs(_wrap_deg(rel)) > 90 and not ({"contact_1", "contact_2"} & set(t)):
+    elif row["type"] == "collinear" and abs(_wrap_deg(heading2)) > 90 and not ({"contact_1", "contact_2"} & set(t)):
         # (session 38's probe: a head-on row got the front-to-rear default and was refused as "not approaching")
         problems.append(Problem(str(specs), f'tests."{test}"',
-                                f"a collinear test with the vehicles heading {rel:g} deg apart (head-on) needs its "
+                                f"a collinear test with the vehicles heading {heading2:g} deg apart (head-on) needs its "
                                 "contact faces (contact_1, contact_2) in the specification; the default is "
                                 "front into rear"))
     parked = [n == "parked" for n in notes]
@@ -198,7 +198,10 @@ def import_test(table: str | Path, test: str, specs: str | Path, out: str | Path
     rb = rest(2, xb, yb, psi_b)
     speeds_mph = [row["v1_impact_mph"], row["v2_impact_mph"]]
     dv_mph = [row["v1_delta_v_mph"], row["v2_delta_v_mph"]]
-    start = starting_values(d, t, test, specs, parked, heading2, c1, c2)
+    params = parameter_bounds(d, t, parked)
+    front_into_rear = (row["type"] == "collinear" and not ({"contact_1", "contact_2"} & set(t))
+                       and abs(_wrap_deg(heading2)) <= 90)
+    start = starting_values(d, t, test, specs, parked, params, front_into_rear)
     e_n0, e_t0 = start["e_n"], start["e_t"]
 
     # ---------------------------------------------------------------- the text
@@ -348,7 +351,6 @@ def import_test(table: str | Path, test: str, specs: str | Path, out: str | Path
                            f"over a broad range [{_fmt(d['speed_bounds_kmh'][0], 1)}, "
                            f"{_fmt(d['speed_bounds_kmh'][1], 1)}] km/h: an interval that reaches a bound means "
                            "the data cannot determine the speed."))
-    params = parameter_bounds(d, t, parked)
     for k, (lo, hi) in params.items():
         add(f"{_quote(k)} = [{_fmt(lo, 3)}, {_fmt(hi, 3)}]")
     add("")
@@ -402,47 +404,52 @@ def parameter_bounds(d: dict, t: dict, parked: list[bool]) -> dict:
     return params
 
 
-def starting_values(d: dict, t: dict, test: str, specs: Path, parked: list[bool], heading2: float,
-                    c1: dict, c2: dict) -> dict:
+def starting_values(d: dict, t: dict, test: str, specs: Path, parked: list[bool], bounds: dict,
+                    front_into_rear: bool) -> dict:
     """The estimator's start of every quantity the case writes (e_n, e_t, ``<id>.speed_kmh`` of a
     moving car, ``<id>.friction`` ...): the test's ``start``, else a prior's mean, else [defaults].
 
-    A ``start`` key that names nothing the case writes, or a start outside its bounds, is an error
-    (session 38's probe: ``start."A.speed_kmh"`` and a typo ``"A.fricton"`` were dropped without a word).
-    In a collinear front-into-rear test (the default geometry) with both cars moving, the struck car
-    starts at half the striker's speed unless a start is given: at equal speeds they do not approach, and
-    the case was refused (the same probe)."""
-    ida, idb = d["ids"]
-    out = {"e_n": d["e_n_start"], "e_t": d["e_t_start"]}
+    A ``start`` key that names nothing the case writes, or a start outside its ``bounds``, is an error
+    at the key that holds the value (session 38's probe: ``start."A.speed_kmh"`` and a typo
+    ``"A.fricton"`` were dropped without a word). ``front_into_rear``: the default geometry of a
+    collinear test, the cars on one heading; where both move and neither the test's start nor a prior
+    gives the struck car's speed, it starts at half the striker's start (at equal speeds they do not
+    approach, and the case was refused: the same probe), at least its lower bound."""
+    idb = d["ids"][1]
+    where = f'tests."{test}"'
+    out, source = {"e_n": d["e_n_start"], "e_t": d["e_t_start"]}, {"e_n": "defaults.e_n_start",
+                                                                    "e_t": "defaults.e_t_start"}
     for vid, park in zip(d["ids"], parked):
         if not park:
-            out[f"{vid}.speed_kmh"] = d["speed_start_kmh"]
+            out[f"{vid}.speed_kmh"], source[f"{vid}.speed_kmh"] = d["speed_start_kmh"], "defaults.speed_start_kmh"
         for q, (key, _) in POST_IMPACT.items():
-            out[f"{vid}.{q}"] = d[key]
-    if not any(parked) and abs(_wrap_deg(heading2)) <= 90 and c1["face"] == "front" and c2["face"] == "rear":
-        out[f"{idb}.speed_kmh"] = 0.5 * d["speed_start_kmh"]
-    bounds = parameter_bounds(d, t, parked)
+            out[f"{vid}.{q}"], source[f"{vid}.{q}"] = d[key], f"defaults.{key}"
     problems = []
-    source = dict.fromkeys(out, "the default start")
     for k, (mean, _) in t.get("priors", {}).items():   # a parameter with a prior starts at its mean
         if k in out:
-            out[k], source[k] = mean, f'the mean of tests."{test}".priors."{k}"'
+            out[k], source[k] = mean, f'{where}.priors."{k}"'
     for k, v in t.get("start", {}).items():
         if k not in out:
-            known = ", ".join(out)
-            problems.append(Problem(str(specs), f'tests."{test}".start."{k}"',
+            problems.append(Problem(str(specs), f'{where}.start."{k}"',
                                     "names no quantity the case starts from"
                                     + (" (the vehicle is parked: its speed is 0, not estimated)"
                                        if k.endswith(".speed_kmh") and k.split(".")[0] in d["ids"] else "")
-                                    + f"; known: {known}"))
+                                    + f"; known: {', '.join(out)}"))
             continue
-        out[k], source[k] = float(v), "given"
+        out[k], source[k] = float(v), f'{where}.start."{k}"'
+    struck, striker = f"{idb}.speed_kmh", f"{d['ids'][0]}.speed_kmh"
+    if front_into_rear and not any(parked) and source[struck].startswith("defaults."):
+        out[struck] = max(0.5 * out[striker], bounds[struck][0])
+        source[struck] = f"half the striker's start {out[striker]:g}, at least the bound"
     for k, v in out.items():
         lo, hi = bounds.get(k, (-math.inf, math.inf))
         if not lo <= v <= hi:
-            problems.append(Problem(str(specs), f'tests."{test}".start."{k}"',
-                                    f"{v:g} ({source[k]}) is outside the bounds [{lo:g}, {hi:g}] of {k}: the "
-                                    "estimators start inside the bounds; give a start inside them"))
+            key = source[k] if source[k].startswith(("defaults.", where)) else f'{where}.start."{k}"'
+            problems.append(Problem(str(specs), key,
+                                    f"the start {v:g} of {k} ({source[k]}) is outside its bounds [{lo:g}, {hi:g}]"
+                                    + (f' ({where}.parameters)' if k in t.get("parameters", {}) else "")
+                                    + f': the estimators start inside the bounds; give {where}.start."{k}" inside '
+                                    "them"))
     if problems:
         raise InputError(problems)
     return out
