@@ -226,7 +226,8 @@ def minimize_checked(name: str, estimator, problem: BoundedProblem, max_evals: i
     Why: a Budget is created by the estimator itself, so a plugin that called the objective
     directly, or made a Budget of its own size, was held to nothing, and a wrong ``nfev`` skews
     every evaluations-to-target comparison. RuntimeError (exit 1, a fault of the plugin) names the
-    estimator. The built-in estimators evaluate only through their Budget, which refuses first."""
+    estimator. The built-in estimators evaluate only through their Budget, which refuses first. The
+    result's history is this function's own record of the improvements it counted, not the estimator's."""
     count = [0, 0]                                   # evaluations, refusals
 
     def take(n: int) -> None:
@@ -248,32 +249,34 @@ def minimize_checked(name: str, estimator, problem: BoundedProblem, max_evals: i
             e.workbench_problem = True
             raise
 
-    seen = [math.inf]   # the best value so far of what was evaluated here, and when it improved:
-    history: list[tuple[int, float]] = []
+    # the history every runtime statistic reads (evaluations to a target, aRT, the ECDF) is what was counted
+    # here, not what the plugin says (session 38's probe: a made-up history gave a random search aRT 1 at a 1e-6
+    # target its best value 9e-3 never reached). Recorded by a Budget's own rule (Budget._record), so that a
+    # built-in estimator's history, which its Budget records from the same values in the same order, is this one
+    rec = Budget(problem, max_evals)
 
-    def record(f) -> None:
-        # the history every runtime statistic reads (evaluations to a target, aRT, the ECDF) is what was
-        # counted here, not what the plugin says (session 38's probe: a made-up history gave a random search
-        # aRT 1 to a 1e-6 target its best value 9e-3 never reached); the built-in estimators' Budget records
-        # the same values in the same order, so theirs is this one
-        f = np.where(np.isfinite(f), f, math.inf)
-        if f.size and f.min() < seen[0]:
-            for i, v in enumerate(f):
-                if v < seen[0]:
-                    seen[0] = float(v)
-                    history.append((count[0] - len(f) + i + 1, seen[0]))
+    def record(X, f) -> None:
+        rec.nfev = count[0]
+        if len(f) == 1:   # one point (Box's complex): no array work unless it improves
+            v = float(f[0])
+            if math.isfinite(v) and v < rec.best_f:
+                rec._record(X, np.array([v]))
+            return
+        f = np.asarray(f, dtype=float).reshape(-1)
+        rec._record(X, np.where(np.isfinite(f), f, math.inf))
 
     def objective(X):
         take(len(X))
         f = ours(problem.objective, X)
-        record(np.asarray(f, dtype=float).reshape(-1))
+        record(X, f)
         return f
 
     def residuals(X):
         take(len(X))
         r = ours(problem.residuals, X)
         a = np.asarray(r, dtype=float)
-        record(np.where(np.isfinite(a).all(axis=1), (a ** 2).sum(axis=1), math.inf) if a.ndim == 2 else np.zeros(0))
+        if a.ndim == 2:
+            record(X, np.where(np.isfinite(a).all(axis=1), (a ** 2).sum(axis=1), math.inf))
         return r
 
     counted = replace(problem, objective=objective, x0=problem.x0.copy(),
@@ -299,7 +302,7 @@ def minimize_checked(name: str, estimator, problem: BoundedProblem, max_evals: i
         raise EstimatorFault(f"estimator {name!r} reported {result.nfev} evaluations and made {count[0]}: "
                            "nfev must count every evaluation")
     result = checked(name, problem, result)
-    return replace(result, history=history)
+    return replace(result, history=rec.history)
 
 
 def option_problems(name: str, estimator, given: dict, dims) -> list:

@@ -535,7 +535,8 @@ def test_a_unit_in_a_column_name_is_not_overruled_by_the_default(tmp_path, capsy
     args = ["import-trajectory", str(data), "--case", str(SLIDE), "--vehicle", "A", "--columns", "t=t_s,x=x_ft,y=y_ft"]
     assert main(args + ["--out", str(out)]) == 2
     err = capsys.readouterr().err
-    assert "column 'x_ft' says ft, but x would be read in m (the default): give --units x=ft,y=ft" in err, err
+    assert "columns 'x_ft' and 'y_ft' say ft, but the positions would be read in m (the default): give " \
+           "--units x=ft,y=ft" in err and err.count("say ft") == 1, err
     assert not out.exists()
     assert main(args + ["--out", str(out), "--units", "x=ft,y=ft"]) == 0          # read as the name says
     np.testing.assert_allclose(load_case(out).observations.trajectory.x, [r[1] for r in rows], atol=1e-6)
@@ -568,12 +569,27 @@ def test_a_unit_in_a_column_name_is_not_overruled_by_the_default(tmp_path, capsy
     assert "spin.csv: line 5: column 'yaw': heading" in err and "is beyond +-1800 deg" in err, err
     assert "spin.trajectory.csv" not in err
     # an impact time past the data (meant in ms): the option's unit and the data's clock span are named
-    assert main(["import-trajectory", str(cap).replace("cap", "feet"), "--case", str(SLIDE), "--vehicle", "A",
+    assert main(["import-trajectory", str(data), "--case", str(SLIDE), "--vehicle", "A",
                  "--columns", "t=t_s,x=x_ft,y=y_ft", "--units", "x=ft,y=ft", "--impact-time", "500",
                  "--out", str(tmp_path / "late.toml")]) == 2
     err = capsys.readouterr().err
     assert f"--impact-time, in seconds of the data's clock whatever --units t= says; the data's clock runs " \
            f"{rows[0][0]:g} to {rows[-1][0]:g} s" in err, err
+
+
+@pytest.mark.parametrize("quantity, column, unit", [
+    ("x", "X_m", "m"), ("y", "Y position", None), ("x", "pos_x", None), ("t", "time", None), ("t", "t", None),
+    ("yaw", "yaw(deg)", "deg"), ("yaw", "heading rad", "rad"), ("yaw", "heading_radian", "rad"),
+    ("yaw", "gradient", None), ("x", "x_in", None), ("x", "X (in)", "in"), ("x", "X [ft]", "ft"),
+    ("x", "x_metre", "m"), ("t", "time_seconds", "s"), ("t", "t_milliseconds", "ms"), ("t", "timestamp_us", "us"),
+])
+def test_the_unit_a_column_name_states(quantity, column, unit):
+    """import_checks.named_unit: the unit a column's last word states (the session's review listed real
+    names: no unit where none is written, 'in' only in brackets, long forms read, a unit the importer does
+    not read, us, named as itself so that the import refuses it)."""
+    from workbench.measured.import_checks import named_unit
+
+    assert named_unit(quantity, column) == unit
 
 
 def test_digit_separators_are_no_number_and_a_decimal_comma_is_named(tmp_path, capsys):

@@ -12,7 +12,7 @@ Arguments (SI; forces and stiffnesses are per axle, both tyres together):
     braking slip ratio of the axle in [0, 1], the seed's S.F / S.R: 0 free
     rolling, 1 locked. Practical definition s = (u - omega R) / u.
 ``tan_a``
-    signed tangent of the slip angle, v / (|u| + 0.1 m/s), with (u, v) the
+    signed tangent of the slip angle, v / sqrt(u^2 + (0.1 m/s)^2), with (u, v) the
     velocity of the wheel centre in the wheel frame (x along the wheel's heading,
     y to its left). Positive when the wheel slides to its left. It can be huge
     (a wheel sliding sideways at u = 0): the function must stay finite.

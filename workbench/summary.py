@@ -245,7 +245,7 @@ def import_table_lines(case_file: Path) -> tuple[list[str], list[str]]:
     if case.parameters:
         lines.append(f"  {len(case.parameters)} parameters to estimate: {', '.join(case.parameters)}")
     lines.append(f"wrote {case_file}")
-    from workbench.measured.import_trajectory import case_warnings
+    from workbench.cases.plausibility import case_warnings
 
     # what `simulate` would say of it (a curb weight of 24,000 lb for a Pinto: momenta 8 x apart)
     return lines, [f"workbench import-table: warning: {w}" for w in case_warnings(case)]

@@ -493,6 +493,12 @@ def budget_problems(case, dt: float) -> list[tuple[str, str]]:
     return out
 
 
+def case_warnings(case) -> list[str]:
+    """The warnings of a case as written (its own values), as `simulate` gives them (import-trajectory,
+    import-table and `run` say them of the cases they write or run)."""
+    return warnings(case, addressing.values_used(case, {}), dt=case.dt)
+
+
 def warnings(case, values: dict[str, float], *, dt: float | None = None) -> list[str]:
     """Values (parameter names, their names' units) and vehicle data outside the plausible ranges.
 

@@ -68,7 +68,7 @@ def radians_warnings(samples: dict[str, np.ndarray], units: dict[str, str], yaw_
     cannot catch (it catches the opposite mistake). Also where no car turns: headings of 2-8 deg read
     as 0.03-0.13 deg were silent and the estimate's speeds came out 38 and 32 km/h against 50 and 20,
     with a chi2 that looked adequate (session 34's probe); ``--units yaw=deg`` says they are degrees."""
-    if "yaw" in units or "deg" in yaw_column.lower():
+    if "yaw" in units or named_unit("yaw", yaw_column) == "deg":
         # a column named in degrees (yaw_deg: `simulate`'s own trajectory.csv) says its unit: a nearly
         # straight slide in degrees was said to be radians (session 30's probe)
         return []
@@ -87,7 +87,7 @@ def degrees_as_radians_warnings(samples: dict[str, np.ndarray], units: dict[str,
     reach beyond a full turn, +-2 pi, from the frame's x axis, from a column whose name does not say
     radians. Degrees read as radians are 57 times too large: headings of 0-9 deg became a 515-deg
     spin, exit 0 (session 32's probe); a car that really turns more than a turn is rarer."""
-    if units.get("yaw", "deg") != "rad" or "rad" in yaw_column.lower():
+    if units.get("yaw", "deg") != "rad" or named_unit("yaw", yaw_column) == "rad":
         return []
     top = max(float(np.max(np.abs(s[:, 3]))) for s in samples.values())   # (in degrees by now)
     if top <= 360.0:
@@ -169,24 +169,33 @@ def approach_warnings(case, samples: dict[str, np.ndarray], impact_time: float) 
 
 
 #: a unit a column's name states (its last word: x_ft, "X [ft]", yaw(rad), time-ms), per quantity, as
-#: the importer's unit names (--units); other endings say nothing
+#: the importer's unit names (--units); other endings say nothing. "in" (inches) only in brackets, "X (in)":
+#: as a last word it is as often the English word (x_in, an input series)
 NAMED_UNITS = {
-    "t": {"s": "s", "sec": "s", "ms": "ms", "msec": "ms"},
-    "x": {"m": "m", "metres": "m", "meters": "m", "ft": "ft", "feet": "ft", "in": "in", "inch": "in",
-          "cm": "cm", "mm": "mm"},
-    "yaw": {"deg": "deg", "degrees": "deg", "rad": "rad", "radians": "rad"},
+    "t": {"s": "s", "sec": "s", "secs": "s", "second": "s", "seconds": "s",
+          "ms": "ms", "msec": "ms", "millisecond": "ms", "milliseconds": "ms"},
+    "x": {"m": "m", "metre": "m", "metres": "m", "meter": "m", "meters": "m", "ft": "ft", "foot": "ft",
+          "feet": "ft", "inch": "in", "inches": "in", "cm": "cm", "mm": "mm"},
+    "yaw": {"deg": "deg", "degree": "deg", "degrees": "deg", "rad": "rad", "radian": "rad", "radians": "rad"},
 }
 NAMED_UNITS["y"] = NAMED_UNITS["x"]
-_UNIT_WORD = re.compile(r"(?:^|[\s_\-\[\(/])([A-Za-z]+)[\]\)]?\s*$")
+#: units a column's name may state that the importer does not read (convert the column first)
+UNREAD_UNITS = {"t": {"us", "min", "h"}, "x": {"km", "mi", "yd"}, "y": {"km", "mi", "yd"}, "yaw": {"grad", "rev"}}
+_UNIT_WORD = re.compile(r"(?:^|[\s_\-\[\(/])([A-Za-z]+)([\]\)]?)\s*$")
+#: the unit each quantity is read in where --units does not say (import_trajectory.unit_factors)
 DEFAULT_UNITS = {"t": "s", "x": "m", "y": "m", "yaw": "deg"}
 
 
 def named_unit(quantity: str, column: str) -> str | None:
-    """The unit the column's name states for ``quantity`` (an importer unit name), or None."""
+    """The unit the column's name states for ``quantity``: an importer unit name, a unit of
+    UNREAD_UNITS as itself, or None."""
     m = _UNIT_WORD.search(column)
-    if m is None or m.group(1).lower() == column.lower():
+    if m is None or m.group(1).lower() == column.strip().lower():
         return None
-    return NAMED_UNITS.get(quantity, {}).get(m.group(1).lower())
+    word = m.group(1).lower()
+    if word == "in":
+        return "in" if m.group(2) else None
+    return NAMED_UNITS.get(quantity, {}).get(word) or (word if word in UNREAD_UNITS.get(quantity, ()) else None)
 
 
 def named_unit_problems(names: dict[str, str], units: dict[str, str]) -> tuple[list[str], list[str]]:
@@ -194,19 +203,32 @@ def named_unit_problems(names: dict[str, str], units: dict[str, str]) -> tuple[l
     Not given with --units, the default unit would be applied against what the file says: an error
     (session 38's probe: x_ft, y_ft read as metres gave 119.9 km/h for a slide at 45, exit 0 and no
     word at the import; a spin in yaw_rad read as degrees, silent). Given with --units, the user said
-    so: a warning, since a column's name can be stale."""
-    errors, warnings = [], []
+    so: a warning, since a column's name can be stale. A unit the importer does not read: an error.
+    The positions x and y are said once where both columns say the same unit."""
+    errors, warnings, said = [], [], {}
     for q, default in DEFAULT_UNITS.items():
-        said = named_unit(q, names.get(q, q))
-        read = units.get(q, default)
-        if said is None or said == read:
+        u = named_unit(q, names.get(q, q))
+        if u is None or u == units.get(q, default):
             continue
-        if q in units:
-            warnings.append(f"column {names[q]!r} says {said}, but --units {q}={read} reads it in {read}: check "
-                            "which is right")
+        if u in UNREAD_UNITS[q]:
+            errors.append(f"column {names[q]!r} says {u}, a unit the importer does not read ({q} in "
+                          f"{', '.join(dict.fromkeys(NAMED_UNITS[q].values()))}"
+                          "): convert the column")
         else:
-            pair, keep = ((f"x={said},y={said}", f"x={read},y={read}") if q in ("x", "y") else
-                          (f"{q}={said}", f"{q}={read}"))
-            errors.append(f"column {names[q]!r} says {said}, but {q} would be read in {read} (the default): give "
-                          f"--units {pair}, or --units {keep} to read it in {read}")
+            said[q] = u
+    pair = {"x", "y"} <= set(said) and said["x"] == said["y"] and "x" not in units and "y" not in units
+    for q, u in said.items():
+        read = units.get(q, DEFAULT_UNITS[q])
+        if q in units:
+            warnings.append(f"column {names[q]!r} says {u}, but --units {q}={read} reads it in {read}: check "
+                            "which is right")
+        elif pair and q == "y":
+            continue
+        elif pair:
+            errors.append(f"columns {names['x']!r} and {names['y']!r} say {u}, but the positions would be read "
+                          f"in {read} (the default): give --units x={u},y={u}, or --units x={read},y={read} to "
+                          f"read them in {read}")
+        else:
+            errors.append(f"column {names[q]!r} says {u}, but {q} would be read in {read} (the default): give "
+                          f"--units {q}={u}, or --units {q}={read} to read it in {read}")
     return errors, warnings

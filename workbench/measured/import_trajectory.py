@@ -34,9 +34,11 @@ from workbench.cases.case import load_case
 from workbench.cases.schema import cell_number, number_text, read_limited, sigma_problem
 from workbench.cases.trajectory_file import jump_problem
 from workbench.cases.observation_checks import TRACKED_YAW_LIMIT_DEG
+from workbench.cases.plausibility import case_warnings
 from workbench.errors import InputError, Problem
-from workbench.measured.import_checks import (approach_warnings, degrees_as_radians_warnings, first_sample_warnings,
-                                             implied_speed_warnings, named_unit_problems, radians_warnings)
+from workbench.measured.import_checks import (DEFAULT_UNITS, approach_warnings, degrees_as_radians_warnings,
+                                             first_sample_warnings, implied_speed_warnings, named_unit_problems,
+                                             radians_warnings)
 
 #: the importer's quantities -> the units they may be given in (factor to the case's unit)
 UNITS = {
@@ -102,7 +104,7 @@ def parse_mapping(text: str | None, option: str, allowed) -> dict[str, str]:
 def unit_factors(units: dict[str, str]) -> dict[str, float]:
     out = {}
     for q in UNITS:
-        u = units.get(q, "deg" if q == "yaw" else ("s" if q == "t" else "m"))
+        u = units.get(q, DEFAULT_UNITS[q])
         if u not in UNITS[q]:
             raise InputError(f"unit {u!r} of {q} not known (known: {', '.join(UNITS[q])})", key="--units")
         out[q] = UNITS[q][u]
@@ -530,10 +532,3 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
         # what `simulate` would say of the case made (a sigma of 30 m: centimetres typed as metres?)
         imp.warnings += [w for w in case_warnings(made) if w not in imp.warnings]
     return out_path, imp
-
-
-def case_warnings(case) -> list[str]:
-    """The plausibility warnings of a case as written (its own values), as `simulate` gives them."""
-    from workbench.cases import addressing, plausibility
-
-    return plausibility.warnings(case, addressing.values_used(case, {}), dt=case.dt)

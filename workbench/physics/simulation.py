@@ -27,7 +27,7 @@ lateral sliding; the forces are turned back into the body frame::
                                                           "eq. (12)" is a typo)
 
 LOW-SPEED CAP. Below about 1-2 m/s the linear range of a tyre acts on the
-slip velocity like a damper of rate C / (m_axle (|u| + 0.1 m/s)), hundreds per
+slip velocity like a damper of rate C / (m_axle sqrt(u^2 + (0.1 m/s)^2)), hundreds per
 second: an explicit step of 0.01 s overshoots it and the run chatters around
 zero velocity instead of coming to rest (seen in the first version, a car
 spinning at +-0.8 deg/s for ever). Each wheel-frame force component is

@@ -28,14 +28,14 @@ import numpy as np
 from workbench import io, registry
 from workbench.cases.case import Case, load_case
 from workbench.cases.schema import Key, Walker, listed_once, read_toml
-from workbench.errors import InputError, Problem
+from workbench.errors import InputError, Problem, warn
 from workbench.fit.objective import OBJECTIVES, default_objective, wrap_angle
 from workbench.studies import impact_cross
 from workbench.studies.execution import check_executor, dask_security, die_with_parent, execute, local_workers
 from workbench.studies.runs_file import (FAULT, IMPACT_KEYS, KEY_COLUMNS, _line, drop_fault_rows,  # noqa: F401
                                          read_done, task_key)  # (re-exported: report, summary, the studies)
 from workbench.studies.settings import (check_and_record, dotted_options, estimator_option_problems,
-                                       recorded_options)
+                                       recorded_options, run_canonical)
 
 CROSS = ("same", "full")
 
@@ -430,13 +430,13 @@ def case_warnings(exp: Experiment) -> list[str]:
     plausible ranges, and a written value (every run's start) outside its [parameters] range, which the
     estimators start from the nearest bound. `run` said nothing of either (session 38's probe: friction
     1.25 written, every estimator started from a clipped 1.0, and runs.csv recorded nothing of it)."""
+    from workbench.cases.plausibility import case_warnings as plausibility_warnings
     from workbench.fit.adequacy import start_warnings
-    from workbench.measured.import_trajectory import case_warnings as plausibility_warnings
     from workbench.physics.model import CaseModel
 
     out = []
     for p in exp.cases:
-        case = load_case(p)
+        case = exp.loaded.get(str(p)) or load_case(p)
         model = CaseModel(case, exp.tire_models[0])
         out += [f"{p.name}: {w}" for w in plausibility_warnings(case)
                 + start_warnings(model.param_names, model.x0, model.bounds())]
@@ -451,11 +451,7 @@ def run_experiment(path: str | Path, out: str | Path | None = None, *, resume: b
     workers = local_workers(workers, local=not (executor == "dask" and scheduler))
     exp = load_experiment(path)
     sec = dask_security(scheduler, security) if executor == "dask" else None
-    from workbench.errors import warn
     from workbench.studies.report import REPORT_FILES, TABLE_FILES
-
-    for w in case_warnings(exp):
-        warn(w)
 
     out_dir = io.output_set(Path(out) if out else Path("results") / exp.name, REPORT_FILES if plots else TABLE_FILES,
                             force=force).out_dir
@@ -467,39 +463,42 @@ def _run_locked(exp: Experiment, out_dir: Path, resume: bool, workers: int, exec
                 sec, progress: bool, force: bool, plots: bool = True) -> Path:
     runs_csv = out_dir / "runs.csv"
     columns = exp.columns()
+    header = (",".join(columns) + "\n").encode()
     tasks = exp.tasks()
     # a runs.csv holding our header alone (a run that failed before its first row) holds nothing to keep
-    if runs_csv.exists() and not resume and runs_csv.read_bytes() not in (b"", (",".join(columns) + "\n").encode()):
+    if runs_csv.exists() and not resume and runs_csv.read_bytes() not in (b"", header):
         raise InputError(f"{runs_csv} exists: add --resume to continue it, or choose another --out",
                          key="--out")
     done = read_done(runs_csv, columns, {task_key(t) for t in tasks}) if runs_csv.exists() else set()
+    for w in case_warnings(exp):
+        warn(w)
     settings_json = out_dir / "settings.json"
     before = settings_json.read_bytes() if settings_json.exists() else None
-    size = runs_csv.stat().st_size if runs_csv.exists() else 0
     check_and_record(out_dir, "run", exp.row_settings(), exp.cases, exp.path.parent, rows=bool(done), key="--resume",
-                     growth=Experiment.GROWTH)
+                     growth=Experiment.GROWTH, canonical=run_canonical)
+    written = [0]
     try:
         return _run_tasks(exp, out_dir, runs_csv, columns, tasks, done, workers, executor, scheduler, sec, progress,
-                          force, plots)
-    except InputError:
-        if runs_csv.exists() and runs_csv.stat().st_size > max(size, len(",".join(columns)) + 1):
-            raise   # rows of this command's runs are in runs.csv: they were made with the settings recorded
-        # a run refused its input (a case the checks above let through): the folder's record is put back as
-        # it was, so that the rows already there can still be resumed (session 38's probe: the refused case's
-        # hash was merged into settings.json, and neither the mended case nor the old experiment file could
-        # resume the folder); a folder this command created holds nothing then
-        if before is not None:
-            io.write_text(settings_json, before.decode("utf-8"))
-        elif runs_csv.exists() and runs_csv.read_bytes() in (b"", (",".join(columns) + "\n").encode()):
-            settings_json.unlink(missing_ok=True)
-            runs_csv.unlink()
+                          force, plots, written)
+    except BaseException:
+        # nothing run before the command ended (an input a run refused, a case the checks above let through;
+        # Ctrl-C; a fault): the folder's record is put back as it was, so that the rows already there can still
+        # be resumed (session 38's probe: the refused case's hash was merged into settings.json, and neither the
+        # mended case nor the old experiment file could resume the folder); a folder this command started holds
+        # nothing then. Once a row is written, it was made with the settings recorded, which stay.
+        if not written[0]:
+            if before is not None:
+                io.write_text(settings_json, before.decode("utf-8"))
+            elif runs_csv.exists() and runs_csv.read_bytes() in (b"", header):
+                settings_json.unlink(missing_ok=True)
+                runs_csv.unlink()
         raise
 
 
 def _run_tasks(exp: Experiment, out_dir: Path, runs_csv: Path, columns: list[str], tasks: list, done: set,
                workers: int, executor: str, scheduler: str | None, sec, progress: bool, force: bool,
-               plots: bool) -> Path:
-    """The runs not done, appended to runs.csv one row at a time, then the report."""
+               plots: bool, written: list[int]) -> Path:
+    """The runs not done, appended to runs.csv one row at a time (``written[0]`` counts them), then the report."""
     from tqdm import tqdm
 
     if done:
@@ -523,6 +522,7 @@ def _run_tasks(exp: Experiment, out_dir: Path, runs_csv: Path, columns: list[str
             fh.write(_line(columns, row))  # one write per row, then flush: a kill loses no whole row
             fh.flush()
             os.fsync(fh.fileno())
+            written[0] += 1
             bar.update(1)
 
         # one pool for the runs and then the figures: its workers have imported everything once

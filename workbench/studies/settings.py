@@ -247,6 +247,17 @@ def recorded_options(name: str, given: dict) -> dict:
     try:
         resolved = est.check_options(dict(given), None) if hasattr(est, "check_options") else \
             resolve_options(name, est.options, given)
-    except Exception:   # (refused values are reported by estimator_option_problems before this)
+    except InputError:   # (refused values are reported by estimator_option_problems before this)
         return dict(given)
     return {k: resolved.get(k, v) for k, v in given.items()}
+
+
+def run_canonical(settings: dict) -> dict:
+    """An older settings.json's `run` settings as this version records them (check_and_record's
+    ``canonical``): estimator options recorded as written before session 38 ("sbplx") compared as
+    resolved, so a folder made then still resumes with its own experiment file."""
+    opts = settings.get("estimator_options")
+    if not isinstance(opts, dict):
+        return settings
+    return {**settings, "estimator_options": {e: recorded_options(e, o) if isinstance(o, dict) else o
+                                              for e, o in opts.items()}}
