@@ -198,7 +198,7 @@ def run_lines(out: Path, plots_drawn: bool = True) -> tuple[list[str], list[str]
     lines.append(f"  tables in {out}/tables/: {', '.join(tables) or 'none'}")
     lines.append(f"  plots in {out}/plots/: {', '.join(plots) or 'none'}" if plots_drawn else
                  f"  plots: none drawn (--no-plots)" + (f"; {out}/plots/ holds an earlier report's" if plots else ""))
-    from workbench.studies.experiment import FAULT
+    from workbench.studies.runs_file import FAULT
 
     if not {"message", "estimator"} <= set(runs.columns):
         return lines, []

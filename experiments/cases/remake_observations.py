@@ -23,10 +23,8 @@ import math
 import re
 from pathlib import Path
 
-import numpy as np
-
 from workbench.cases.case import load_case
-from workbench.physics.model import CaseModel
+from workbench.studies.experiment import synthesize
 
 HERE = Path(__file__).resolve().parent
 #: the cases whose rest positions (and trajectory file) were simulated from [truth] with Gim
@@ -38,23 +36,16 @@ REST_BLOCK = re.compile(r"(\[\[observations\.rest\]\]\s*\nvehicle = \"(?P<v>[^\"
                         r"x = (?P<x>\S+)\ny = (?P<y>\S+)\nyaw_deg = (?P<yaw>\S+)")
 
 
-def truth_run(case, sample_times=None):
-    """The case simulated at its [truth] (a parameter without a truth value at its written value)."""
-    model = CaseModel(case, "gim", [n for n in case.parameters if n in case.truth])
-    x = np.array([[case.truth[n] for n in model.param_names]])
-    return model.simulate(x, sample_times=sample_times) if sample_times is not None else model.simulate(x)
-
-
-def remake_rest(path: Path, check: bool) -> list[str]:
+def remake_rest(path: Path, syn, check: bool) -> list[str]:
+    """The rest positions written in ``path`` set to those of ``syn`` (the case synthesized from its truth)."""
     case = load_case(path)
-    out = truth_run(case)
     text = path.read_text()
     said = []
+    rest = {r.vehicle: r for r in syn.observations.rest}
 
     def new(m):
-        i = case.vehicle_ids.index(m["v"])
-        x, y, yaw = out.rest[0, i]
-        vals = (f"{x:.3f}", f"{y:.3f}", f"{math.degrees(yaw):.2f}")
+        r = rest[m["v"]]
+        vals = (f"{r.x:.3f}", f"{r.y:.3f}", f"{math.degrees(r.yaw):.2f}")
         old = (m["x"], m["y"], m["yaw"])
         if tuple(float(a) for a in old) != tuple(float(b) for b in vals):
             said.append(f"{path.relative_to(HERE)} {m['v']}: rest {', '.join(old)} -> {', '.join(vals)}")
@@ -63,39 +54,36 @@ def remake_rest(path: Path, check: bool) -> list[str]:
     text2, n = REST_BLOCK.subn(new, text)
     if n != len(case.observations.rest):
         raise SystemExit(f"{path}: {n} rest blocks matched, the case has {len(case.observations.rest)}")
+    for dv_old, dv_new in zip(case.observations.delta_v, syn.observations.delta_v):
+        if abs(dv_old.delta_v - dv_new.delta_v) * 3.6 > 0.0051:   # (written to 0.01 km/h; the impact's: not remade here, said)
+            said.append(f"{path.relative_to(HERE)} {dv_old.vehicle}: delta-V {dv_old.delta_v * 3.6:.3f} -> "
+                        f"{dv_new.delta_v * 3.6:.3f} km/h: remake it by hand")
     if not check and text2 != text:
         path.write_text(text2)
     return said
 
 
-def remake_trajectory(path: Path, check: bool) -> list[str]:
-    case = load_case(path)
-    file = Path(case.observations.trajectory.file)
+def remake_trajectory(path: Path, syn, check: bool) -> list[str]:
+    """The trajectory file's x, y, yaw_deg set to those of ``syn`` (its tracked points: each row's
+    point_x, point_y applied by synthesize), rows matched by vehicle and time."""
+    tr = syn.observations.trajectory
+    file = Path(tr.file)
     file = file if file.is_absolute() else path.parent / file
     rows = list(csv.DictReader(io.StringIO(file.read_text())))
-    times = np.array(sorted({float(r["t"]) for r in rows}))
-    out = truth_run(case, times)
-    said, changed = [], 0
+    made = {(v, round(float(t), 9)): (x, y, w) for v, t, x, y, w in zip(tr.vehicle, tr.t, tr.x, tr.y, tr.yaw)}
+    changed = 0
     for r in rows:
-        i, k = case.vehicle_ids.index(r["vehicle"]), int(np.searchsorted(times, float(r["t"])))
-        x, y, yaw = out.samples[0, i, k, :3]
+        x, y, yaw = made[(r["vehicle"], round(float(r["t"]), 9))]
         vals = {"x": f"{x:.3f}", "y": f"{y:.3f}", "yaw_deg": f"{math.degrees(yaw):.2f}"}
-        if any(float(r[c]) != float(v) for c, v in vals.items()):
-            changed += 1
+        changed += any(float(r[c]) != float(v) for c, v in vals.items())
         r.update(vals)
-    t_rest = out.t_rest[0]
-    late = [f"{v} at {t:g} s" for v, t in ((r["vehicle"], float(r["t"])) for r in rows)
-            if np.isfinite(t_rest[case.vehicle_ids.index(v)]) and t > t_rest[case.vehicle_ids.index(v)] + 0.1]
-    if late:
-        said.append(f"{file.name}: rows after the car's rest (+0.1 s): {', '.join(late[:4])}")
-    if changed:
-        said.append(f"{file.name}: {changed} of {len(rows)} rows change")
-        if not check:
-            buf = io.StringIO()
-            w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
-            w.writeheader()
-            w.writerows(rows)
-            file.write_text(buf.getvalue())
+    said = [f"{file.name}: {changed} of {len(rows)} rows change"] if changed else []
+    if changed and not check:
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+        w.writeheader()
+        w.writerows(rows)
+        file.write_text(buf.getvalue())
     return said
 
 
@@ -106,12 +94,14 @@ def main() -> None:
     done_files = set()
     for name in CASES:
         path = HERE / name
-        for line in remake_rest(path, args.check):
+        case = load_case(path)
+        syn = synthesize(case, "gim")   # noise-free: the truth simulated at the case's dt, its tracked points
+        for line in remake_rest(path, syn, args.check):
             print(line)
-        tr = load_case(path).observations.trajectory
+        tr = case.observations.trajectory
         if tr is not None and Path(tr.file).resolve() not in done_files:   # (a file several cases read: once)
             done_files.add(Path(tr.file).resolve())
-            for line in remake_trajectory(path, args.check):
+            for line in remake_trajectory(path, syn, args.check):
                 print(line)
 
 

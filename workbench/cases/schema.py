@@ -470,10 +470,7 @@ def read_toml(path: Path, what: str) -> tuple[bytes, dict]:
     except UnicodeDecodeError as e:
         raise InputError(Problem(file, "", f"not UTF-8 text (byte {e.start})")) from None
     except tomllib.TOMLDecodeError as e:
-        hint = ""
-        if what == "experiment" and "('estimators'," in str(e):   # [estimators.NAME] beside estimators = [...]
-            hint = "; an estimator's options go under [estimator_options.NAME]"
-        raise InputError(Problem(file, "", f"TOML syntax error: {e}{hint}")) from None
+        raise InputError(Problem(file, "", f"TOML syntax error: {e}")) from None
     except RecursionError:
         raise InputError(Problem(file, "", "arrays or tables nested too deeply")) from None
     fmt = data.get("format")

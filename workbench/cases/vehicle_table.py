@@ -246,9 +246,11 @@ def expand_specs(data: dict, case_path: Path, add: Callable[[str, str], None]) -
         for one, other in ((lf, lr), (lr, lf)):
             # one axle distance given (the CG moved: a loaded car): the table's wheelbase is kept and the
             # other distance follows from it; the table's own other distance changed the wheelbase, silently
-            if one in v and other not in v and _num(v[one]) and 0 < v[one] < spec.wheelbase:
+            if not (one in v and other not in v and _num(v[one])):
+                continue
+            if 0 < v[one] < spec.wheelbase:
                 values[other] = spec.wheelbase - v[one]
-            elif one in v and other not in v and _num(v[one]) and v[one] >= spec.wheelbase:
+            elif v[one] >= spec.wheelbase:
                 # (session 38's probe: 3.0 m against a 2.388 m wheelbase kept the table's other distance,
                 # the wheelbase became 4.31 m, and the error named the key the user had not written)
                 add(f"vehicles[{i}].{one}", f"{v[one]:g} m is not shorter than {name!r}'s wheelbase "

@@ -503,7 +503,7 @@ def run_study(config: str, out: str | None = None, workers: int = 1, smoke: bool
     """
     from workbench import io
     from workbench.studies.execution import execute, local_workers
-    from workbench.studies.experiment import read_done
+    from workbench.studies.runs_file import read_done
     from workbench.studies.settings import check_and_record, recorded_by
 
     workers = local_workers(workers)

@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import re
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -32,8 +33,7 @@ from workbench.errors import InputError, Problem, warn
 from workbench.fit.objective import OBJECTIVES, default_objective, wrap_angle
 from workbench.studies import impact_cross
 from workbench.studies.execution import check_executor, dask_security, die_with_parent, execute, local_workers
-from workbench.studies.runs_file import (FAULT, IMPACT_KEYS, KEY_COLUMNS, _line, drop_fault_rows,  # noqa: F401
-                                         read_done, task_key)  # (re-exported: report, summary, the studies)
+from workbench.studies.runs_file import FAULT, IMPACT_KEYS, KEY_COLUMNS, _line, drop_fault_rows, read_done, task_key
 from workbench.studies.settings import (check_and_record, dotted_options, estimator_option_problems,
                                        recorded_options, run_canonical)
 
@@ -194,10 +194,22 @@ class Experiment:
         return cols
 
 
+#: where an experiment file writes [estimators.NAME] (session 38's probe)
+OPTIONS_TABLE_HINT = ("an estimator's options go under [estimator_options.NAME]; estimators is the list of names to "
+                      "run, e.g. estimators = [\"box_complex\"]")
+
+
 def load_experiment(path: str | Path) -> Experiment:
     path = Path(path)
     file = str(path)
-    text, data = read_toml(path, "experiment")
+    try:
+        text, data = read_toml(path, "experiment")
+    except InputError as exc:
+        # [estimators.NAME] for options beside estimators = [...] is a TOML error (session 38's probe)
+        raw = path.read_bytes() if path.is_file() else b""
+        if re.search(rb"(?m)^\s*\[estimators\.", raw):
+            raise InputError(exc.problems + [Problem(file, "estimators", OPTIONS_TABLE_HINT)]) from None
+        raise
     if not text.strip():
         raise InputError("the experiment file is empty", file=file)
     w = Walker(file)
@@ -205,9 +217,8 @@ def load_experiment(path: str | Path) -> Experiment:
     # one round of messages: the cross-checks below run on every key the walk found valid
     # (an invalid value is None or empty there), so all problems are reported together
     problems: list[Problem] = list(w.problems)
-    if isinstance(data.get("estimators"), dict):   # [estimators.NAME] for options (session 38's probe)
-        problems.append(Problem(file, "estimators", "an estimator's options go under [estimator_options.NAME]; "
-                                "estimators is the list of names to run, e.g. estimators = [\"box_complex\"]"))
+    if isinstance(data.get("estimators"), dict):   # [estimators.NAME] for options: said instead of "a table"
+        problems = [Problem(file, "estimators", OPTIONS_TABLE_HINT) if q.key == "estimators" else q for q in problems]
     for kind, key in (("tire_models", "tire_models"), ("tire_models", "truth_tire_models"),
                       ("estimators", "estimators")):
         known = registry.names(kind)
@@ -231,9 +242,11 @@ def load_experiment(path: str | Path) -> Experiment:
                                         f"every parameter; {p.name} lacks {', '.join(missing)}"))
         if case.observations is None or not case.observations.rest:
             problems.append(Problem(file, f"cases[{i}]", f"{p.name} has no rest observations to fit"))
-        if not case.parameters and not d["impact_models"]:
+        if not case.parameters and (not d["impact_models"] or any(
+                m == case.impact.model and not d["impact_fit"].get(m) for m in d["impact_models"])):
             # (session 38's probe: found only by the first run, after settings.json and the header were
-            # written; on --resume the folder's good rows could then not be resumed at all)
+            # written; on --resume the folder's good rows could then not be resumed at all). An impact model
+            # the case is fitted with other than its own adds that model's parameters (impact_cross.fit_case)
             problems.append(Problem(file, f"cases[{i}]", f"{p.name} has no [parameters] to estimate"))
         if str(p) in loaded:
             problems.append(Problem(file, f"cases[{i}]", f"{rel} is listed twice"))

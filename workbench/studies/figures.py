@@ -376,7 +376,8 @@ def ecdf_runtime_figure(runs: pd.DataFrame, title: str, targets: Sequence[float]
         runtimes, budget = [], 1.0
         for _, r in g.iterrows():
             n, b, had = run_trace(r)
-            upper_bound |= not had and len(n) > 0
+            # (a run that saw no finite value has no history either: it reached nothing, no bound to note)
+            upper_bound |= not had and len(n) > 0 and bool(np.isfinite(b).any())
             no_result += not len(n)   # (an estimator's fault: no nfev, no fun; it reaches no target)
             runtimes += [evals_to_target(n, b, t) for t in targets]
             if len(n):

@@ -23,7 +23,7 @@ def read_runs(runs_csv: Path) -> pd.DataFrame:
     run killed mid-write) is dropped. Why the order: rows arrive as runs finish (other orders with
     --workers 2 or after --resume), and a table's mean summed in arrival order differed in its last
     digit between two runs of one experiment."""
-    from workbench.studies.experiment import IMPACT_KEYS, KEY_COLUMNS
+    from workbench.studies.runs_file import IMPACT_KEYS, KEY_COLUMNS
 
     text = Path(runs_csv).read_text(encoding="utf-8")
     if text and not text.endswith("\n"):

@@ -97,7 +97,7 @@ def read_done(runs_csv: Path, columns: list[str], keys: set[tuple] | None = None
         if keys is not None and row_key not in keys:
             raise InputError(f"{runs_csv} line {n} is not a run of this {what}; left as it is: move it away "
                              "or choose another --out", key="--resume")
-        if row_key in first:
+        if row_key is not None and row_key in first:
             # (two files joined, a line pasted twice: every table counted the run twice, session 38's probe)
             raise InputError(f"{runs_csv} line {n} is the run of line {first[row_key]} again: the file was edited "
                              "or joined; left as it is: remove one of the two lines, or choose another --out",
