@@ -456,7 +456,9 @@ def test_one_vehicle_data_not_starting_at_the_initial_state_warn(tmp_path, capsy
     assert main(["import-trajectory", str(data), "--case", str(SLIDE), "--out", str(tmp_path / "b.toml"),
                  "--impact-time", "0.9"]) == 0
     err = capsys.readouterr().err
-    assert "warning: A: its first sample (t = 0.1 s) is at (21.57, 0.4002) m" in err and "at t = 0: 21.6 m" in err, err
+    first = next(r for r in _slide_rows() if r[0] >= 0.9 + 0.1 - 1e-9)   # the data's own sample at t = 0.1 s
+    assert f"warning: A: its first sample (t = 0.1 s) is at ({first[1]:.4g}, {first[2]:.4g}) m" in err, err
+    assert "at t = 0: 21.6 m" in err, err
 
 
 @pytest.mark.parametrize("text,needle", [
