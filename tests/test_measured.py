@@ -756,6 +756,26 @@ def test_speed_json_says_whether_an_interval_can_be_relied_on(monkeypatch):
     assert out(205.0)["speeds"]["A.speed_kmh"]["determined_95"]          # while still "determined"
 
 
+def test_an_interval_of_a_car_still_moving_at_t_max_is_not_reliable(tmp_path):
+    """Session 38's probe: with t_max 1 s (the cars need seconds to stop) the rest residuals compare
+    where the cars are at 1 s with where they rest; `speed` warned, yet marked both 95 % intervals
+    `reliable_95`, A's [52.1, 56.3] excluding the true 50. The best fit's cars still moving where a rest is
+    observed (physics.checks.moving_where_rest_observed, as `estimate`'s verdict) now make every
+    interval unreliable and are listed under `still_moving_at_t_max`; at t_max 20 s none is."""
+    from workbench.fit.speed import reconstruct_speeds
+
+    text = (ROOT / "experiments" / "cases" / "front-to-rear-rest.toml").read_text()
+    head = text.split("[parameters]", 1)[0]   # (its [truth], of the parameters left out, goes too)
+    body = head + '[parameters]\n"A.speed_kmh" = [30.0, 80.0]\n"B.speed_kmh" = [5.0, 40.0]\ne_n = [0.0, 0.5]\n'
+    out = {}
+    for t_max in (1.0, 20.0):
+        case = tmp_path / f"t{t_max:g}.toml"
+        case.write_text(body.replace("t_max = 20.0", f"t_max = {t_max}", 1))
+        out[t_max] = reconstruct_speeds(load_case(case), "gim", max_evals=300).as_dict()
+    assert out[1.0]["still_moving_at_t_max"] == ["A", "B"] and out[20.0]["still_moving_at_t_max"] == []
+    assert not any(s["reliable_95"] for s in out[1.0]["speeds"].values())
+
+
 def test_a_second_valley_within_the_band_widens_the_profile_interval():
     """Probe (session 29): data with a 4 % grade the fit lacks (our simulator, front-to-rear tracked
     case with its nuisances, 2 cm / 0.5 deg at 10 Hz: `workbench synth ... --effect

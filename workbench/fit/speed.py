@@ -1,49 +1,38 @@
 """Impact-speed reconstruction with an uncertainty interval (profile likelihood).
 
-The question a court asks is "how fast was each car going?". A case that
-lists ``<id>.speed_kmh`` under ``[parameters]`` estimates it with the other
-unknowns; this module adds the interval. Method: the **profile of the wls
-objective** (chi-square, residuals over their stated sigmas, priors
-included). For each vehicle's speed parameter and each speed v on a grid
-walked outwards from the best fit, every other parameter is refitted with
-``scipy.least_squares`` (through the estimators registry, from two starts:
-the neighbouring grid point's solution and the best fit's), giving
-chi2_p(v). With Gaussian errors and an adequate model, the set
-{v : chi2_p(v) - chi2_min <= 1} is a 68 % interval and <= 3.84 a 95 %
-interval (Wilks; one parameter of interest). The reported interval is the hull
-of that set on the grid (crossings bisected to 0.25 % of the range and to a tenth of their
-distance from the estimate, then interpolated in sqrt(delta chi2)): where refits stop
-in local minima the profile is bumpy and the set can have gaps. Both are reported; the
-``speed_low_kmh`` / ``speed_high_kmh`` of the validation table are the 95 %
-ones.
+The question a court asks is "how fast was each car going?". A case that lists ``<id>.speed_kmh`` under
+``[parameters]`` estimates it with the other unknowns; this module adds the interval. Method: the **profile
+of the wls objective** (chi-square, residuals over their stated sigmas, priors included). For each vehicle's
+speed parameter and each speed v on a grid walked outwards from the best fit, every other parameter is
+refitted with ``scipy.least_squares`` (through the estimators registry, from two starts: the neighbouring
+grid point's solution and the best fit's), giving chi2_p(v). With Gaussian errors and an adequate model,
+the set {v : chi2_p(v) - chi2_min <= 1} is a 68 % interval and <= 3.84 a 95 % interval (Wilks; one
+parameter of interest). The reported interval is the hull of that set on the grid (crossings bisected to
+0.25 % of the range and to a tenth of their distance from the estimate, then interpolated in
+sqrt(delta chi2)): where refits stop in local minima the profile is bumpy and the set can have gaps. Both
+are reported; the ``speed_low_kmh`` / ``speed_high_kmh`` of the validation table are the 95 % ones.
 
-A one-vehicle case has no impact: its ``<id>.speed_kmh`` is the car's initial
-speed at t = 0 (docs/case-format.md), profiled in the same way; the output says
-which speed it is (``speed_is``).
+A one-vehicle case has no impact: its ``<id>.speed_kmh`` is the car's initial speed at t = 0
+(docs/case-format.md), profiled in the same way; the output says which speed it is (``speed_is``).
 
-Where the profile stays below the threshold up to a parameter bound, the
-interval "runs to the bound": the data cannot determine the speed on that
-side, and ``determined`` is false (a bound is the case author's search range,
-not a physical limit, so an interval that reaches it is no interval).
+Where the profile stays below the threshold up to a parameter bound, the interval "runs to the bound": the
+data cannot determine the speed on that side, and ``determined`` is false (a bound is the case author's
+search range, not a physical limit, so an interval that reaches it is no interval).
 
-Caveat (reported, not hidden): the interval measures the information in the
-data *given the model*. Where chi2_min exceeds the degrees of freedom
-(residuals minus parameters), a second 95 % interval is reported with the
-threshold scaled by chi2_min/dof (the "Birge ratio" rule of the Particle Data
-Group for inconsistent data: the stated sigmas are taken to be too small by
-that common factor); with no degrees of freedom it cannot be formed. Where the best fit's chi-square is far above the
-number of residuals, the model does not explain the data at the stated
-noise, and the interval is too narrow by an unknown factor; the output then
-carries ``model_adequate: false``. Sampling the posterior over every parameter
-and nuisance (``workbench posterior``, :mod:`workbench.fit.posterior`) answers
-the same question by integrating instead of refitting, at a higher cost and
-with the same caveat.
+Caveat (reported, not hidden): the interval measures the information in the data *given the model*. Where
+chi2_min exceeds the degrees of freedom (residuals minus parameters), a second 95 % interval is reported
+with the threshold scaled by chi2_min/dof (the "Birge ratio" rule of the Particle Data Group for
+inconsistent data: the stated sigmas are taken to be too small by that common factor); with no degrees of
+freedom it cannot be formed. Where the best fit's chi-square is far above the number of residuals, the
+model does not explain the data at the stated noise, and the interval is too narrow by an unknown factor;
+the output then carries ``model_adequate: false``. Sampling the posterior over every parameter and
+nuisance (``workbench posterior``, :mod:`workbench.fit.posterior`) answers the same question by
+integrating instead of refitting, at a higher cost and with the same caveat.
 
-The best fit itself comes from :func:`workbench.fit.search.best_fit`: the
-chosen estimator polished by ``scipy.least_squares``, least squares from the
-written start, Latin-hypercube starts and a scan of every speed across its
-range (measured cases have narrow valleys a global estimator rarely enters,
-and basins in the speed itself).
+The best fit itself comes from :func:`workbench.fit.search.best_fit`: the chosen estimator polished by
+``scipy.least_squares``, least squares from the written start, Latin-hypercube starts and a scan of every
+speed across its range (measured cases have narrow valleys a global estimator rarely enters, and basins in
+the speed itself).
 """
 
 from __future__ import annotations
@@ -334,6 +323,16 @@ class SpeedResult:
         case = getattr(self.problem, "case", None)   # (the best member's, with [[alternatives]]: its fit's)
         return [] if case is None else interval_approach_warnings(case, self.problem.names, self.fit.x, self.profiles)
 
+    @cached_property
+    def still_moving(self) -> list[str]:
+        """The cars of the best fit still moving at t_max whose rest the case observes: the fit matches a place
+        they pass through, so no interval of theirs is reliable (session 38's probe: t_max 1 s, 'reliable'
+        [52.1, 56.3] for a true 50; `estimate` calls such an answer no success, estimate.Estimate.verdict)."""
+        from workbench.physics.checks import moving_where_rest_observed
+
+        case = getattr(self.problem, "case", None)
+        return [] if case is None else moving_where_rest_observed(case, self.problem.model.simulate(self.fit.x[None, :]))
+
     @property
     def model_adequate(self) -> bool:
         """chi2_min within the 99 % range for the number of residuals (a generous test: dof unknown)."""
@@ -354,7 +353,8 @@ class SpeedResult:
                       "68 % where delta chi2 <= 1, 95 % where <= 3.84",
             "provenance": io.provenance(case.sha256),
             "chi2_min": self.chi2_min, "n_residuals": self.n_residuals, "n_parameters": self.n_parameters,
-            "model_adequate": self.model_adequate, "best_fit": self.x_best(), "fit_message": self.fit.message,
+            "model_adequate": self.model_adequate, "still_moving_at_t_max": self.still_moving,
+            "best_fit": self.x_best(), "fit_message": self.fit.message,
             "wall_time_s": self.wall_time_s,
             "speed_is": case.speed_is,
             "speeds": {},
@@ -379,7 +379,7 @@ class SpeedResult:
             # determined_95 says only that both ends lie inside the bounds; reliable_95 also asks that the
             # profile is smooth and settled and the model fits: RICSAC-3's [66.0, 66.5] was "determined"
             # with its low end on a jump of chi2 from 752 to 0 (session 28's posterior probe)
-            d["reliable_95"] = bool(p.determined("95") and not p.jagged and not self.unsettled
+            d["reliable_95"] = bool(p.determined("95") and not p.jagged and not self.unsettled and not self.still_moving
                                     and self.model_adequate and not any(p.held.values()))
             d["scale_of_chi2"] = p.scale_chi2   # the fit it was walked from
             out["speeds"][name] = d
