@@ -628,8 +628,17 @@ def test_a_truth_outside_its_bounds_warns(tmp_path):
 
     case = _case(tmp_path, ('"A.friction" = [0.0, 1.0]', '"A.friction" = [0.0, 0.5]'))
     w = plausibility.warnings(load_case(case), {})
-    assert any("truth.A.friction = 0.75 lies outside its [parameters] bounds [0, 0.5]" in m for m in w), w
+    assert any("truth.A.friction = 0.75 lies outside the [parameters] bounds of A.friction [0, 0.5]" in m for m in w), w
     assert not any("[parameters] bounds" in m for m in plausibility.warnings(load_case(CASE), {}))
+    # session 38's probe: a [measured] speed in the other unit was compared with nothing (by name only)
+    text = CASE.read_text()
+    assert '"A.speed_kmh"' not in text.split("[parameters]", 1)[1].split("\n[", 1)[0]
+    mph = tmp_path / "mph.toml"
+    mph.write_text(text.replace("[parameters]", '[parameters]\n"A.speed_mph" = [18.0, 50.0]', 1)
+                   + '"A.speed_mph" = 31.07\n\n[measured]\n"A.speed_kmh" = 100.0\n')   # ([truth] is the last table)
+    w = plausibility.warnings(load_case(mph), {})
+    assert any("measured.A.speed_kmh = 100 (62.14 in A.speed_mph's unit) lies outside the [parameters] bounds of "
+               "A.speed_mph [18, 50]" in m for m in w), w
 
 
 def test_a_dimensionless_parameter_prints_no_unit_1():

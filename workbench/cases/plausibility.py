@@ -542,12 +542,16 @@ def warnings(case, values: dict[str, float], *, dt: float | None = None) -> list
             out.append(f"{v.id}: moves backwards at {speed:.3g} km/h (course {math.degrees(st.course):.3g} deg, "
                        f"heading {math.degrees(st.yaw):.3g} deg) at its {case.state_table}: no car reverses "
                        f"faster than about {REVERSING_PLAUSIBLE_KMH:g} km/h; check course_deg and yaw_deg")
+    from .case import in_unit
+
     for table, given in (("truth", case.truth), ("measured", case.measured)):
-        for name, value in given.items():
-            lo, hi = case.parameters.get(name, (-math.inf, math.inf))
-            if not lo <= value <= hi:   # the estimate cannot reach it: every comparison with it is off
-                out.append(f"{table}.{name} = {value:g} lies outside its [parameters] bounds [{lo:g}, {hi:g}]: no "
-                           "estimate can reach it; widen the bounds")
+        for name, (lo, hi) in case.parameters.items():
+            value = in_unit(given, name)   # (a speed in the other unit converted: session 38's probe)
+            if value is not None and not lo <= value <= hi:   # no estimate can reach it: every comparison is off
+                written = name if name in given else next(k for k in given if in_unit({k: 1.0}, name) is not None)
+                unit = "" if written == name else f" ({value:.4g} in {name}'s unit)"
+                out.append(f"{table}.{written} = {given[written]:g}{unit} lies outside the [parameters] bounds of "
+                           f"{name} [{lo:g}, {hi:g}]: no estimate can reach it; widen the bounds")
     out += geometry_warnings(case, values)
     from .observation_checks import observation_warnings
 
