@@ -776,6 +776,19 @@ def test_an_interval_of_a_car_still_moving_at_t_max_is_not_reliable(tmp_path):
     assert not any(s["reliable_95"] for s in out[1.0]["speeds"].values())
 
 
+def test_a_narrow_interval_is_printed_with_the_digits_its_width_needs():
+    """Session 38's probe: [49.987, 50.020] printed as [50.0, 50.0], read as an interval of no width. Below a
+    width of 1 the ends get the decimals of a hundredth of the width; from 1 on, one decimal as before."""
+    from workbench.fit.speed import format_interval
+
+    def prof(lo, hi):
+        return SpeedProfile(name="A.speed_kmh", vehicle="A", estimate=50.0, chi2_min=0.0,
+                            low={"95": lo}, high={"95": hi}, low_at_bound={"95": False}, high_at_bound={"95": False},
+                            bounds=(5.0, 100.0), jagged=False, scale=1.0, scale_chi2=0.0)
+    assert format_interval(prof(49.987, 50.020)) == "[49.9870, 50.0200]"
+    assert format_interval(prof(48.04, 52.23)) == "[48.0, 52.2]"
+
+
 def test_a_second_valley_within_the_band_widens_the_profile_interval():
     """Probe (session 29): data with a 4 % grade the fit lacks (our simulator, front-to-rear tracked
     case with its nuisances, 2 cm / 0.5 deg at 10 Hz: `workbench synth ... --effect

@@ -325,9 +325,8 @@ class SpeedResult:
 
     @cached_property
     def still_moving(self) -> list[str]:
-        """The cars of the best fit still moving at t_max whose rest the case observes: the fit matches a place
-        they pass through, so no interval of theirs is reliable (session 38's probe: t_max 1 s, 'reliable'
-        [52.1, 56.3] for a true 50; `estimate` calls such an answer no success, estimate.Estimate.verdict)."""
+        """Cars of the best fit moving at t_max whose rest is observed: no interval is reliable (session 38's probe:
+        t_max 1 s, a 'reliable' [52.1, 56.3] for a true 50; `estimate` calls it no success, Estimate.verdict)."""
         from workbench.physics.checks import moving_where_rest_observed
 
         case = getattr(self.problem, "case", None)
@@ -557,8 +556,7 @@ def summary_lines(res: SpeedResult) -> tuple[list[str], list[str]]:
     stderr."""
     dof = res.n_residuals - res.n_parameters
     which = " (initial speeds at t = 0: one vehicle, no impact)" if res.case.one_vehicle else ""
-    compared = (f" (the best fit of the tyre models {', '.join(res.tires)}, compared as alternatives)"
-                if len(res.tires) > 1 else "")
+    compared = f" (the best fit of the tyre models {', '.join(res.tires)}, compared as alternatives)" if len(res.tires) > 1 else ""
     lines = [f"{res.case.name}, {res.tire} tyres{compared}{which}: chi2_min {res.chi2_min:.2f} for {res.n_residuals} residuals, "
              f"{res.n_parameters} parameters" + (f" (chi2/dof {res.chi2_min / dof:.2f})" if dof > 0 else "")]
     warnings = list(res.warnings_of_fit)
@@ -587,14 +585,16 @@ def summary_lines(res: SpeedResult) -> tuple[list[str], list[str]]:
         warnings += profile_warnings(p)
     warnings += res.approach_warnings
     if len(res.tires) <= 1:
-        # measured: on ten noise seeds of a second simulator's data Gim's 95 % intervals covered 0 of 20
-        # true speeds, the best of the three models' 14 of 20 (benchmarks/foreign_seeds.py)
+        # on ten noise seeds of a second simulator's data Gim's 95 % intervals covered 0 of 20, the best model's 14
         lines.append(f"  (the intervals hold for the {res.tire} tyre model; `--tire all` profiles the choice of "
                      "tyre model too)")
     return lines, warnings
 
 
 def format_interval(p: SpeedProfile, level: str = "95") -> str:
-    lo = "bound" if p.low_at_bound[level] else (f"{p.low[level]:.1f}" if p.low[level] is not None else "?")
-    hi = "bound" if p.high_at_bound[level] else (f"{p.high[level]:.1f}" if p.high[level] is not None else "?")
+    """[lo, hi] to 0.1, or to 0.01 of the width where that is under 1 ([50.0, 50.0] read as no width: session 38)."""
+    w = (p.high[level] - p.low[level]) if p.low[level] is not None and p.high[level] is not None else 1.0
+    d = 1 if w >= 1.0 else min(6, 2 - math.floor(math.log10(max(w, 1e-12))))
+    lo = "bound" if p.low_at_bound[level] else (f"{p.low[level]:.{d}f}" if p.low[level] is not None else "?")
+    hi = "bound" if p.high_at_bound[level] else (f"{p.high[level]:.{d}f}" if p.high[level] is not None else "?")
     return f"[{lo}, {hi}]"
