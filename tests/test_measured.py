@@ -754,6 +754,20 @@ def test_speed_json_says_whether_an_interval_can_be_relied_on(monkeypatch):
     assert not unsettled["settled"] and not unsettled["speeds"]["A.speed_kmh"]["reliable_95"]
     assert not out(205.0)["speeds"]["A.speed_kmh"]["reliable_95"]        # chi2 205 for 16 residuals
     assert out(205.0)["speeds"]["A.speed_kmh"]["determined_95"]          # while still "determined"
+    # session 38's probe: a nuisance held at a bound of its range at the minimum (B.friction at 0.5 of
+    # [0.5, 1]) left the interval "reliable"; a bound that is the parameter's physical limit does not count
+    from workbench.fit.adequacy import held_by_range
+
+    names = ["B.friction", "B.slip_rear", "A.friction"]
+    bounds = np.array([[0.5, 1.0], [0.0, 1.0], [0.0, 1.0]])
+    assert held_by_range(names, np.array([0.5, 0.0, 0.7]), bounds, case) == ["B.friction"]
+    monkeypatch.setattr(speed, "_held_by_range", lambda *a: ["B.friction"])
+    fit = BestFit(x=np.array([40.0]), chi2=4.0, nfev=0, estimator="test", message="")
+    res = SpeedResult(case=case, tire="gim", estimator="test", fit=fit, profiles={"A.speed_kmh": prof(False, 4.0)},
+                      n_residuals=16, n_parameters=11, wall_time_s=0.0,
+                      problem=types.SimpleNamespace(names=["A.speed_kmh"],
+                                                    model=types.SimpleNamespace(bounds=lambda: np.array([[5.0, 100.0]]))))
+    assert not res.as_dict()["speeds"]["A.speed_kmh"]["reliable_95"]
 
 
 def test_an_interval_of_a_car_still_moving_at_t_max_is_not_reliable(tmp_path):

@@ -83,25 +83,37 @@ def bound_warnings(names, x, bounds, case=None) -> list[str]:
     """One warning per parameter of the fit ``x`` at a bound (within :func:`_end_tolerance`). With
     ``case``, a bound that is the parameter's physical limit (a slip of 0, a friction of 0) is
     said to be one: there the model, not the range, is what stops the fit."""
-    from workbench.cases.plausibility import physical_limits
-
     out = []
-    for name, v, (lo, hi) in zip(names, np.asarray(x, dtype=float), np.asarray(bounds, dtype=float)):
-        side = at_bound(v, lo, hi)
-        if side is None:
-            continue
-        low = side == "low"
-        end = lo if low else hi
-        tol = _end_tolerance(lo, hi, end)
-        limits = physical_limits(case, name) if case is not None else None
+    for name, v, (lo, hi), low, physical in _at_bounds(names, x, bounds, case):
         what = f"{name} = {v:.4g} is at the {'low' if low else 'high'} end of its range [{lo:g}, {hi:g}] in the best fit"
-        if limits is not None and abs(end - (limits[0] if low else limits[1])) <= tol:
+        if physical:
             out.append(f"{what}, its physical limit: the data push it there and the model cannot follow "
                        "(an effect it lacks, or an observation it cannot explain), or the search stopped "
                        "there (another seed or estimator tells which)")
         else:
             out.append(f"{what}: the data push it there and the bound, not the data, holds it")
     return out
+
+
+def _at_bounds(names, x, bounds, case=None):
+    """(name, value, (lo, hi), at the low end, that end its physical limit) of each parameter of ``x`` at a bound."""
+    from workbench.cases.plausibility import physical_limits
+
+    for name, v, (lo, hi) in zip(names, np.asarray(x, dtype=float), np.asarray(bounds, dtype=float)):
+        side = at_bound(v, lo, hi)
+        if side is not None:
+            low = side == "low"
+            end = lo if low else hi
+            limits = physical_limits(case, name) if case is not None else None
+            physical = limits is not None and abs(end - (limits[0] if low else limits[1])) <= _end_tolerance(lo, hi, end)
+            yield name, float(v), (float(lo), float(hi)), low, physical
+
+
+def held_by_range(names, x, bounds, case=None) -> list[str]:
+    """The parameters of ``x`` at a bound that is not their physical limit: the case author's range, not the
+    data, holds them there (:func:`bound_warnings` says so), so an interval resting on that fit rests on it
+    (session 38's probe: B.friction at its bound 0.5 left a speed's interval 'reliable')."""
+    return [name for name, _, _, _, physical in _at_bounds(names, x, bounds, case) if not physical]
 
 
 def at_bound(v: float, lo: float, hi: float) -> str | None:

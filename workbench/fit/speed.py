@@ -10,29 +10,26 @@ the set {v : chi2_p(v) - chi2_min <= 1} is a 68 % interval and <= 3.84 a 95 % in
 parameter of interest). The reported interval is the hull of that set on the grid (crossings bisected to
 0.25 % of the range and to a tenth of their distance from the estimate, then interpolated in
 sqrt(delta chi2)): where refits stop in local minima the profile is bumpy and the set can have gaps. Both
-are reported; the ``speed_low_kmh`` / ``speed_high_kmh`` of the validation table are the 95 % ones.
-
-A one-vehicle case has no impact: its ``<id>.speed_kmh`` is the car's initial speed at t = 0
+are reported; the ``speed_low_kmh`` / ``speed_high_kmh`` of the validation table are the 95 % ones. A
+one-vehicle case has no impact: its ``<id>.speed_kmh`` is the car's initial speed at t = 0
 (docs/case-format.md), profiled in the same way; the output says which speed it is (``speed_is``).
 
 Where the profile stays below the threshold up to a parameter bound, the interval "runs to the bound": the
 data cannot determine the speed on that side, and ``determined`` is false (a bound is the case author's
-search range, not a physical limit, so an interval that reaches it is no interval).
+search range, not a physical limit, so an interval that reaches it is no interval). Caveat (reported, not
+hidden): the interval measures the information in the data *given the model*. Where chi2_min exceeds the
+degrees of freedom (residuals minus parameters), a second 95 % interval is reported with the threshold
+scaled by chi2_min/dof (the "Birge ratio" rule of the Particle Data Group for inconsistent data: the stated
+sigmas are taken to be too small by that common factor); with no degrees of freedom it cannot be formed.
+Where the best fit's chi-square is far above the number of residuals, the model does not explain the data at
+the stated noise, and the interval is too narrow by an unknown factor; the output then carries
+``model_adequate: false``. Sampling the posterior over every parameter and nuisance (``workbench
+posterior``, :mod:`workbench.fit.posterior`) answers the same question by integrating instead of refitting,
+at a higher cost and with the same caveat.
 
-Caveat (reported, not hidden): the interval measures the information in the data *given the model*. Where
-chi2_min exceeds the degrees of freedom (residuals minus parameters), a second 95 % interval is reported
-with the threshold scaled by chi2_min/dof (the "Birge ratio" rule of the Particle Data Group for
-inconsistent data: the stated sigmas are taken to be too small by that common factor); with no degrees of
-freedom it cannot be formed. Where the best fit's chi-square is far above the number of residuals, the
-model does not explain the data at the stated noise, and the interval is too narrow by an unknown factor;
-the output then carries ``model_adequate: false``. Sampling the posterior over every parameter and
-nuisance (``workbench posterior``, :mod:`workbench.fit.posterior`) answers the same question by
-integrating instead of refitting, at a higher cost and with the same caveat.
-
-The best fit itself comes from :func:`workbench.fit.search.best_fit`: the chosen estimator polished by
-``scipy.least_squares``, least squares from the written start, Latin-hypercube starts and a scan of every
-speed across its range (measured cases have narrow valleys a global estimator rarely enters, and basins in
-the speed itself).
+The best fit comes from :func:`workbench.fit.search.best_fit`: the estimator polished by least squares, least
+squares from the written start, Latin-hypercube starts and a scan of every speed across its range (measured
+cases have narrow valleys a global estimator rarely enters, and basins in the speed itself).
 """
 
 from __future__ import annotations
@@ -48,6 +45,8 @@ import numpy as np
 from workbench import registry
 from workbench.cases.case import Case
 from workbench.errors import InputError
+from workbench.fit.adequacy import held_by_range as _held_by_range
+from workbench.physics.checks import moving_where_rest_observed
 from workbench.fit.objective import CaseProblem, penalised
 from workbench.fit.profile_bands import _jagged, at_bounds, hull  # noqa: F401 (hull: alternatives.py's too)
 # the best-fit search lives in search.py; its names are re-exported here for the callers of speed.py
@@ -327,10 +326,13 @@ class SpeedResult:
     def still_moving(self) -> list[str]:
         """Cars of the best fit moving at t_max whose rest is observed: no interval is reliable (session 38's probe:
         t_max 1 s, a 'reliable' [52.1, 56.3] for a true 50; `estimate` calls it no success, Estimate.verdict)."""
-        from workbench.physics.checks import moving_where_rest_observed
-
         case = getattr(self.problem, "case", None)
         return [] if case is None else moving_where_rest_observed(case, self.problem.model.simulate(self.fit.x[None, :]))
+
+    @property
+    def held_by_range(self) -> list[str]:   # (adequacy.held_by_range)
+        model = getattr(self.problem, "model", None)
+        return [] if model is None or self.case is None else _held_by_range(self.problem.names, self.fit.x, model.bounds(), self.case)
 
     @property
     def model_adequate(self) -> bool:
@@ -375,11 +377,9 @@ class SpeedResult:
                 d["measured_in_95"] = bool((p.low["95"] is None or p.low["95"] <= m)
                                            and (p.high["95"] is None or m <= p.high["95"]))
             d["unit"] = unit
-            # determined_95 says only that both ends lie inside the bounds; reliable_95 also asks that the
-            # profile is smooth and settled and the model fits: RICSAC-3's [66.0, 66.5] was "determined"
-            # with its low end on a jump of chi2 from 752 to 0 (session 28's posterior probe)
+            # reliable: determined, smooth, settled, fitting, no end or minimum held by a range (sessions 28, 38)
             d["reliable_95"] = bool(p.determined("95") and not p.jagged and not self.unsettled and not self.still_moving
-                                    and self.model_adequate and not any(p.held.values()))
+                                    and self.model_adequate and not any(p.held.values()) and not self.held_by_range)
             d["scale_of_chi2"] = p.scale_chi2   # the fit it was walked from
             out["speeds"][name] = d
         out["settled"] = not self.unsettled
