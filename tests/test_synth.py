@@ -107,6 +107,20 @@ def test_same_seed_same_files(tmp_path):
     assert (a / "new.toml").read_text() == (b / "new.toml").read_text()
 
 
+def test_an_effect_outside_its_plausible_range_or_at_its_bound_is_warned_of(capsys):
+    """Session 38's probe: `synth --effect road_grade:grade_percent=25` (plausible +-15 %) and 30 (its bound)
+    said nothing, where the same grade in a case file warns; the diagnosis then flags such a fit and keeps
+    nothing, which looked like its failure. Now a warning at the option; a plausible value none."""
+    from workbench.loop.synth import check_effect_params
+
+    check_effect_params("road_grade", {"grade_percent": 25.0})
+    assert "road_grade.grade_percent = 25 % is outside the plausible range [-15, 15]" in capsys.readouterr().err
+    check_effect_params("road_grade", {"grade_percent": 30.0})
+    assert "road_grade.grade_percent = 30 % is at the bound of its range [-30, 30]" in capsys.readouterr().err
+    check_effect_params("road_grade", {"grade_percent": 5.0})
+    assert capsys.readouterr().err == ""
+
+
 def test_parse_effect_option():
     assert parse_effect_option("road_grade:grade_percent=5,direction_deg=90") == EffectSpec(
         "road_grade", {"grade_percent": 5.0, "direction_deg": 90.0})

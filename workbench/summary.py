@@ -130,7 +130,8 @@ def diagnose_lines(out: Path) -> tuple[list[str], list[str]]:
         if co and co.get("effect"):
             lines.append(f"  weighed against the best effect on the written base model, {co['effect']}: delta BIC "
                          f"{co['effect_delta_bic']:.1f} against the change's {co['change_delta_bic']:.1f}; "
-                         f"the {co['winner']} is kept")
+                         + ("the change is set aside and the effects are judged on the written base model"
+                            if co["winner"] == "effect" else "the change is kept"))   # (what is kept: below)
     if d["selected"]:
         for s in d["selected"]:
             params = ", ".join(f"{k} = {_num(v, '.3g', unit_of(k))}" for k, v in s["params"].items())

@@ -304,7 +304,8 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
                          f"change's {co['change_delta_bic']:.1f}" + (", at the noise" if co[
                              "effect_consistent_with_noise"] else ", above the noise") if co["effect"] else
                          "no refitted, unflagged effect")
-                      + f": the {'effect' if co['winner'] == 'effect' else 'change'} is kept.", ""]
+                      + (": the change is set aside and the effects are judged on the written base model (what they"
+                         " keep, if anything, below)." if co["winner"] == "effect" else ": the change is kept."), ""]
         for s in data["selected"]:
             bc = s.get("base_model_change")
             if bc:

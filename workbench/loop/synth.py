@@ -35,7 +35,8 @@ from workbench import io, registry
 from workbench.cases.case import Case, EffectDecl, RestObservation, Trajectory, load_case
 from workbench.cases.addressing import TIME_OFFSET
 from workbench.cases.plausibility import MAX_STEPS
-from workbench.errors import InputError, Problem
+from workbench.errors import InputError, Problem, warn
+from workbench.params import unit_suffix
 from workbench.physics.model import CaseModel
 from workbench.fit.objective import wrap_angle
 
@@ -80,6 +81,17 @@ def check_effect_params(name: str, params: dict[str, float], key: str = "--effec
                                     + registry.suggest(k, list(specs))))
         elif (msg := specs[k].check(v)) is not None:
             problems.append(Problem("", key, f"{name}.{k}: {msg}"))
+        else:
+            # as a case file's [[effects]] are warned of (session 38's probe: synth, effects-study and
+            # mismatch-study made data with a 25 % grade without a word; the diagnosis flags such a fit)
+            lo, hi = specs[k].plausible_range()
+            blo, bhi = specs[k].bounds
+            if v in (blo, bhi) and specs[k].plausible is not None:
+                warn(f"{key}: {name}.{k} = {v:g}{unit_suffix(specs[k].unit)} is at the bound of its range [{blo:g}, "
+                     f"{bhi:g}]: a diagnosis flags a fit there and does not keep it")
+            elif not lo <= v <= hi:
+                warn(f"{key}: {name}.{k} = {v:g}{unit_suffix(specs[k].unit)} is outside the plausible range "
+                     f"[{lo:g}, {hi:g}]: a diagnosis flags a fit there and does not keep it")
     if problems:
         raise InputError(problems)
     return EffectSpec(name, dict(params))
