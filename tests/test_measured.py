@@ -758,9 +758,9 @@ def test_speed_json_says_whether_an_interval_can_be_relied_on(monkeypatch):
     # [0.5, 1]) left the interval "reliable"; a bound that is the parameter's physical limit does not count
     from workbench.fit.adequacy import held_by_range
 
-    names = ["B.friction", "B.slip_rear", "A.friction"]
-    bounds = np.array([[0.5, 1.0], [0.0, 1.0], [0.0, 1.0]])
-    assert held_by_range(names, np.array([0.5, 0.0, 0.7]), bounds, case) == ["B.friction"]
+    names = ["B.friction", "B.slip_rear", "A.friction", "e_n"]   # (e_n 0 of [0, 0.5]: the plausible end, plastic)
+    bounds = np.array([[0.5, 1.0], [0.0, 1.0], [0.0, 1.0], [0.0, 0.5]])
+    assert held_by_range(names, np.array([0.5, 0.0, 0.7, 0.0]), bounds, case) == ["B.friction"]
     monkeypatch.setattr(speed, "_held_by_range", lambda *a: ["B.friction"])
     fit = BestFit(x=np.array([40.0]), chi2=4.0, nfev=0, estimator="test", message="")
     res = SpeedResult(case=case, tire="gim", estimator="test", fit=fit, profiles={"A.speed_kmh": prof(False, 4.0)},
@@ -780,6 +780,11 @@ def test_an_interval_of_a_car_still_moving_at_t_max_is_not_reliable(tmp_path):
 
     text = (ROOT / "experiments" / "cases" / "front-to-rear-rest.toml").read_text()
     head = text.split("[parameters]", 1)[0]   # (its [truth], of the parameters left out, goes too)
+    # the post-impact inputs written at the [truth] that made the data, so that the model fits (the probe's case)
+    old_a = "friction = 0.6\nsteer_deg = 0.0\nslip_front = 0.2\nslip_rear = 0.2"
+    assert head.count(old_a) == 2
+    head = head.replace(old_a, "friction = 0.75\nsteer_deg = 3.0\nslip_front = 0.3\nslip_rear = 0.2", 1)
+    head = head.replace(old_a, "friction = 0.75\nsteer_deg = -2.0\nslip_front = 0.1\nslip_rear = 0.4", 1)
     body = head + '[parameters]\n"A.speed_kmh" = [30.0, 80.0]\n"B.speed_kmh" = [5.0, 40.0]\ne_n = [0.0, 0.5]\n'
     out = {}
     for t_max in (1.0, 20.0):
@@ -787,7 +792,14 @@ def test_an_interval_of_a_car_still_moving_at_t_max_is_not_reliable(tmp_path):
         case.write_text(body.replace("t_max = 20.0", f"t_max = {t_max}", 1))
         out[t_max] = reconstruct_speeds(load_case(case), "gim", max_evals=300).as_dict()
     assert out[1.0]["still_moving_at_t_max"] == ["A", "B"] and out[20.0]["still_moving_at_t_max"] == []
-    assert not any(s["reliable_95"] for s in out[1.0]["speeds"].values())
+    # every other condition of reliable_95 holds at t_max 1 s (the fit is adequate, smooth, settled, nothing
+    # held): the cars still moving are what makes it false; at 20 s the same intervals are reliable
+    one = out[1.0]
+    assert one["model_adequate"] and one["settled"]
+    assert all(s["determined_95"] and not s["jagged"] and not any(s["held_by_bounds_95"].values())
+               for s in one["speeds"].values())
+    assert not any(s["reliable_95"] for s in one["speeds"].values())
+    assert all(s["reliable_95"] for s in out[20.0]["speeds"].values())
 
 
 def test_a_narrow_interval_is_printed_with_the_digits_its_width_needs():

@@ -110,14 +110,16 @@ def test_same_seed_same_files(tmp_path):
 def test_an_effect_outside_its_plausible_range_or_at_its_bound_is_warned_of(capsys):
     """Session 38's probe: `synth --effect road_grade:grade_percent=25` (plausible +-15 %) and 30 (its bound)
     said nothing, where the same grade in a case file warns; the diagnosis then flags such a fit and keeps
-    nothing, which looked like its failure. Now a warning at the option; a plausible value none."""
+    nothing, which looked like its failure. Now a warning at the option; a plausible value none (a curb
+    strike of 0 km/h, at its bound but plausible, none either: the review's false alarm)."""
     from workbench.loop.synth import check_effect_params
 
     check_effect_params("road_grade", {"grade_percent": 25.0})
     assert "road_grade.grade_percent = 25 % is outside the plausible range [-15, 15]" in capsys.readouterr().err
-    check_effect_params("road_grade", {"grade_percent": 30.0})
-    assert "road_grade.grade_percent = 30 % is at the bound of its range [-30, 30]" in capsys.readouterr().err
+    check_effect_params("road_grade", {"grade_percent": 30.0})      # (its bound, outside the plausible range too)
+    assert "road_grade.grade_percent = 30 % is outside the plausible range [-15, 15]" in capsys.readouterr().err
     check_effect_params("road_grade", {"grade_percent": 5.0})
+    check_effect_params("curb_strike", {"delta_v_kmh": 0.0})         # at its bound, the documented "off": no alarm
     assert capsys.readouterr().err == ""
 
 

@@ -185,6 +185,16 @@ def physical_limits(case, name: str) -> tuple[float, float] | None:
     return lo / factor, hi / factor
 
 
+def plausible_limits(case, name: str) -> tuple[float, float] | None:
+    """The plausible range [lo, hi] of parameter ``name`` in its name's unit, as :func:`physical_limits`."""
+    found = _spec(case, name)
+    if found is None:
+        return None
+    spec, factor, _ = found
+    lo, hi = spec.plausible if isinstance(spec, Quantity) else spec.plausible_range()
+    return lo / factor, hi / factor
+
+
 def check_value(case, name: str, value: float) -> str | None:
     """Message when parameter ``name`` (in its name's unit) is outside its physical limit."""
     found = _spec(case, name)

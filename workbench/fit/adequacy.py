@@ -110,10 +110,20 @@ def _at_bounds(names, x, bounds, case=None):
 
 
 def held_by_range(names, x, bounds, case=None) -> list[str]:
-    """The parameters of ``x`` at a bound that is not their physical limit: the case author's range, not the
+    """The parameters of ``x`` at a bound that is neither their physical limit nor an end of their plausible range:
+    the case author's range, not the
     data, holds them there (:func:`bound_warnings` says so), so an interval resting on that fit rests on it
     (session 38's probe: B.friction at its bound 0.5 left a speed's interval 'reliable')."""
-    return [name for name, _, _, _, physical in _at_bounds(names, x, bounds, case) if not physical]
+    from workbench.cases.plausibility import plausible_limits
+
+    out = []
+    for name, _, (lo, hi), low, physical in _at_bounds(names, x, bounds, case):
+        end = lo if low else hi
+        pl = plausible_limits(case, name) if case is not None else None
+        # a bound at an end of the plausible range (e_n 0 of [0, 0.5]: a plastic impact) is the physics' too
+        if not physical and not (pl is not None and abs(end - (pl[0] if low else pl[1])) <= _end_tolerance(lo, hi, end)):
+            out.append(name)
+    return out
 
 
 def at_bound(v: float, lo: float, hi: float) -> str | None:

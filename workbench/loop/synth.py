@@ -85,11 +85,7 @@ def check_effect_params(name: str, params: dict[str, float], key: str = "--effec
             # as a case file's [[effects]] are warned of (session 38's probe: synth, effects-study and
             # mismatch-study made data with a 25 % grade without a word; the diagnosis flags such a fit)
             lo, hi = specs[k].plausible_range()
-            blo, bhi = specs[k].bounds
-            if v in (blo, bhi) and specs[k].plausible is not None:
-                warn(f"{key}: {name}.{k} = {v:g}{unit_suffix(specs[k].unit)} is at the bound of its range [{blo:g}, "
-                     f"{bhi:g}]: a diagnosis flags a fit there and does not keep it")
-            elif not lo <= v <= hi:
+            if not lo <= v <= hi:
                 warn(f"{key}: {name}.{k} = {v:g}{unit_suffix(specs[k].unit)} is outside the plausible range "
                      f"[{lo:g}, {hi:g}]: a diagnosis flags a fit there and does not keep it")
     if problems:
