@@ -119,7 +119,12 @@ def test_small_coverage_study(tmp_path, capsys):
     assert (rows["truth.impact.x"] != 2.0).all() and rows["truth.A.mass"].std() > 0
     assert record["coverage"]["95"]["covered"] >= 5
     assert (out / "coverage.png").stat().st_size > 10_000
-    assert "95 % intervals" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "95 % intervals" in printed
+    # session 38's probe: the verdicts read as the method's with every chain unconverged; the summary now
+    # says what they rest on whenever a chain is not converged (400 steps here: some are, some are not)
+    n = record["chains_not_converged"]
+    assert (f"these rates rest on {n} of 3 chains not converged" in printed) == (n > 0), printed
 
 
 def test_bad_coverage_study_exits_2_naming_every_problem(tmp_path, capsys):

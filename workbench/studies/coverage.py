@@ -448,7 +448,7 @@ def _run(study: Study, case, outs, force: bool, progress, resume: bool) -> tuple
               "speed_is": case.speed_is,
               # wall_time_s is this run's (a resumed one's covers only the cases it ran: session 28's
               # probe saw "2 s" for a 6-case study); sampling_time_s sums every case's own time
-              "sampling_time_s": float(sum(sampled)), "warnings": warnings}
+              "sampling_time_s": float(sum(sampled)), "warnings": warnings, "chains_not_converged": not_converged}
     with outs:
         outs.write_csv("coverage.csv", pd.DataFrame(rows))
         outs.write_json("coverage.json", record)
@@ -476,4 +476,7 @@ def summary_lines(record: dict) -> list[str]:
                      f"{100 * t_lo:.0f}-{100 * t_hi:.0f} %{'' if c['meets_target'] else ', not met'}; "
                      f"{'consistent' if c.get('consistent_with_nominal', True) else 'NOT consistent'} with "
                      f"{level} % at this number of intervals)")
+    if record.get("chains_not_converged"):   # (the verdicts above said nothing of it: session 38's probe)
+        lines.append(f"  these rates rest on {record['chains_not_converged']} of {record['cases']} chains not converged: "
+                     "their intervals are not yet the posterior's, so neither verdict is one on the method")
     return lines
