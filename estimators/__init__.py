@@ -263,7 +263,9 @@ def minimize_checked(name: str, estimator, problem: BoundedProblem, max_evals: i
                 rec._record(X, np.array([v]))
             return
         f = np.asarray(f, dtype=float).reshape(-1)
-        rec._record(X, np.where(np.isfinite(f), f, math.inf))
+        f = np.where(np.isfinite(f), f, math.inf)
+        if f.size and f.min() < rec.best_f:   # (Budget._record loops over the batch: only where one improves)
+            rec._record(X, f)
 
     def objective(X):
         take(len(X))

@@ -245,10 +245,16 @@ def in_unit(table: dict, name: str) -> float | None:
     """``table[name]``, or a speed's twin in the other unit (km/h or mph) converted to ``name``'s."""
     if name in table:
         return float(table[name])
+    twin = unit_twin(name)
+    return float(table[twin[0]]) * twin[1] if twin is not None and twin[0] in table else None
+
+
+def unit_twin(name: str) -> tuple[str, float] | None:
+    """A speed parameter's name in the other unit and the factor from it to ``name``'s ("A.speed_mph" for
+    "A.speed_kmh", 1.609344); None for any other name."""
     from workbench.cases.addressing import KMH, MPH
 
     for mine, other, f in (("_kmh", "_mph", MPH / KMH), ("_mph", "_kmh", KMH / MPH)):
-        twin = name[: -len(mine)] + other if name.endswith(".speed" + mine) else None
-        if twin in table:
-            return float(table[twin]) * f
+        if name.endswith(".speed" + mine):
+            return name[: -len(mine)] + other, f
     return None

@@ -177,21 +177,23 @@ def _hard(spec, si, factor, unit):
 def physical_limits(case, name: str) -> tuple[float, float] | None:
     """The physical limit [lo, hi] of parameter ``name`` in its name's unit (a quantity's hard
     range, an effect or impact-model parameter's bounds), or None if unknown."""
-    found = _spec(case, name)
-    if found is None:
-        return None
-    spec, factor, _ = found
-    lo, hi = spec.hard if isinstance(spec, Quantity) else spec.bounds
-    return lo / factor, hi / factor
+    return _limits(case, name, plausible=False)
 
 
 def plausible_limits(case, name: str) -> tuple[float, float] | None:
     """The plausible range [lo, hi] of parameter ``name`` in its name's unit, as :func:`physical_limits`."""
+    return _limits(case, name, plausible=True)
+
+
+def _limits(case, name: str, plausible: bool) -> tuple[float, float] | None:
     found = _spec(case, name)
     if found is None:
         return None
     spec, factor, _ = found
-    lo, hi = spec.plausible if isinstance(spec, Quantity) else spec.plausible_range()
+    if isinstance(spec, Quantity):
+        lo, hi = spec.plausible if plausible else spec.hard
+    else:
+        lo, hi = spec.plausible_range() if plausible else spec.bounds
     return lo / factor, hi / factor
 
 
@@ -552,13 +554,13 @@ def warnings(case, values: dict[str, float], *, dt: float | None = None) -> list
             out.append(f"{v.id}: moves backwards at {speed:.3g} km/h (course {math.degrees(st.course):.3g} deg, "
                        f"heading {math.degrees(st.yaw):.3g} deg) at its {case.state_table}: no car reverses "
                        f"faster than about {REVERSING_PLAUSIBLE_KMH:g} km/h; check course_deg and yaw_deg")
-    from .case import in_unit
+    from .case import in_unit, unit_twin
 
     for table, given in (("truth", case.truth), ("measured", case.measured)):
         for name, (lo, hi) in case.parameters.items():
             value = in_unit(given, name)   # (a speed in the other unit converted: session 38's probe)
             if value is not None and not lo <= value <= hi:   # no estimate can reach it: every comparison is off
-                written = name if name in given else next(k for k in given if in_unit({k: 1.0}, name) is not None)
+                written = name if name in given else unit_twin(name)[0]
                 unit = "" if written == name else f" ({value:.4g} in {name}'s unit)"
                 out.append(f"{table}.{written} = {given[written]:g}{unit} lies outside the [parameters] bounds of "
                            f"{name} [{lo:g}, {hi:g}]: no estimate can reach it; widen the bounds")

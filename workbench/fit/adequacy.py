@@ -84,7 +84,7 @@ def bound_warnings(names, x, bounds, case=None) -> list[str]:
     ``case``, a bound that is the parameter's physical limit (a slip of 0, a friction of 0) is
     said to be one: there the model, not the range, is what stops the fit."""
     out = []
-    for name, v, (lo, hi), low, physical in _at_bounds(names, x, bounds, case):
+    for name, v, (lo, hi), low, physical, _ in _at_bounds(names, x, bounds, case):
         what = f"{name} = {v:.4g} is at the {'low' if low else 'high'} end of its range [{lo:g}, {hi:g}] in the best fit"
         if physical:
             out.append(f"{what}, its physical limit: the data push it there and the model cannot follow "
@@ -96,34 +96,32 @@ def bound_warnings(names, x, bounds, case=None) -> list[str]:
 
 
 def _at_bounds(names, x, bounds, case=None):
-    """(name, value, (lo, hi), at the low end, that end its physical limit) of each parameter of ``x`` at a bound."""
-    from workbench.cases.plausibility import physical_limits
+    """(name, value, (lo, hi), at the low end, that end the physical limit, that end the plausible range's end) of
+    each parameter of ``x`` at a bound."""
+    from workbench.cases.plausibility import physical_limits, plausible_limits
 
     for name, v, (lo, hi) in zip(names, np.asarray(x, dtype=float), np.asarray(bounds, dtype=float)):
         side = at_bound(v, lo, hi)
         if side is not None:
             low = side == "low"
-            end = lo if low else hi
-            limits = physical_limits(case, name) if case is not None else None
-            physical = limits is not None and abs(end - (limits[0] if low else limits[1])) <= _end_tolerance(lo, hi, end)
-            yield name, float(v), (float(lo), float(hi)), low, physical
+            yield (name, float(v), (float(lo), float(hi)), low,
+                   _is_end(physical_limits(case, name) if case is not None else None, low, lo, hi),
+                   _is_end(plausible_limits(case, name) if case is not None else None, low, lo, hi))
+
+
+def _is_end(limits, low: bool, lo: float, hi: float) -> bool:
+    """Whether the bound at that end of [lo, hi] is the same end of ``limits`` (within :func:`_end_tolerance`)."""
+    end = lo if low else hi
+    return limits is not None and abs(end - (limits[0] if low else limits[1])) <= _end_tolerance(lo, hi, end)
 
 
 def held_by_range(names, x, bounds, case=None) -> list[str]:
-    """The parameters of ``x`` at a bound that is neither their physical limit nor an end of their plausible range:
-    the case author's range, not the
-    data, holds them there (:func:`bound_warnings` says so), so an interval resting on that fit rests on it
+    """The parameters of ``x`` at a bound that is neither their physical limit nor an end of their plausible
+    range (e_n 0 of [0, 0.5], a plastic impact, is the physics' too): the case author's range, not the data,
+    holds them there (:func:`bound_warnings` says so), so an interval resting on that fit rests on it
     (session 38's probe: B.friction at its bound 0.5 left a speed's interval 'reliable')."""
-    from workbench.cases.plausibility import plausible_limits
-
-    out = []
-    for name, _, (lo, hi), low, physical in _at_bounds(names, x, bounds, case):
-        end = lo if low else hi
-        pl = plausible_limits(case, name) if case is not None else None
-        # a bound at an end of the plausible range (e_n 0 of [0, 0.5]: a plastic impact) is the physics' too
-        if not physical and not (pl is not None and abs(end - (pl[0] if low else pl[1])) <= _end_tolerance(lo, hi, end)):
-            out.append(name)
-    return out
+    return [name for name, _, _, _, physical, plausible in _at_bounds(names, x, bounds, case)
+            if not (physical or plausible)]
 
 
 def at_bound(v: float, lo: float, hi: float) -> str | None:

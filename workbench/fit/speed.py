@@ -329,8 +329,8 @@ class SpeedResult:
         case = getattr(self.problem, "case", None)
         return [] if case is None else moving_where_rest_observed(case, self.problem.model.simulate(self.fit.x[None, :]))
 
-    @property
-    def held_by_range(self) -> list[str]:   # (adequacy.held_by_range)
+    @cached_property
+    def held_by_range(self) -> list[str]:   # (adequacy.held_by_range; asked once per speed)
         model = getattr(self.problem, "model", None)
         return [] if model is None or self.case is None else _held_by_range(self.problem.names, self.fit.x, model.bounds(), self.case)
 
@@ -585,7 +585,7 @@ def summary_lines(res: SpeedResult) -> tuple[list[str], list[str]]:
         warnings += profile_warnings(p)
     warnings += res.approach_warnings
     if len(res.tires) <= 1:
-        # on ten noise seeds of a second simulator's data Gim's 95 % intervals covered 0 of 20, the best model's 14
+        # ten noise seeds of a second simulator's data: Gim's 95 % covered 0 of 20, the best model's 14 (benchmarks/foreign_seeds.py)
         lines.append(f"  (the intervals hold for the {res.tire} tyre model; `--tire all` profiles the choice of "
                      "tyre model too)")
     return lines, warnings

@@ -122,9 +122,9 @@ def column_names(columns: dict[str, str], header: list[str]) -> dict[str, str]:
 
 def read_time_history(path: Path, columns: dict[str, str], units: dict[str, str], vehicle: str | None,
                       vehicle_ids: list[str], impact_time: float = 0.0, sigma_xy: float = SIGMA_XY,
-                      sigma_yaw_deg: float = SIGMA_YAW_DEG) -> tuple[dict[str, np.ndarray], list[str]]:
+                      sigma_yaw_deg: float = SIGMA_YAW_DEG) -> tuple[dict[str, np.ndarray], list[str], list[str]]:
     """The CSV's samples per vehicle as arrays (t s from the impact, x m, y m, yaw deg), in time
-    order, and its header's column names; every bad cell is a problem naming the file, line and column
+    order, its header's column names, and the warnings of its columns' named units (named_unit_problems); every bad cell is a problem naming the file, line and column
     (at most MAX_ROW_PROBLEMS), and so is a sample the car could not reach from its previous one
     (:func:`jump_problem`)."""
     file = str(path)
