@@ -519,13 +519,13 @@ def posterior_warnings(res: PosteriorResult) -> list[str]:
     out += [f"the best fit: {w}" for w in answer_warnings(res.problem, res.fit.x)]
     out += [f"the best fit: {w}" for w in bound_warnings(res.problem.names, res.fit.x, res.problem.model.bounds(),
                                                          res.problem.case)]
-    from workbench.cases.addressing import KMH, MPH
+    from workbench.cases.case import unit_twin
 
     # each sampled speed's 95 % ends that no approach reaches, as speed says of its intervals (the derived
-    # speeds are km/h; a case may sample the speed in mph)
+    # speeds are km/h; a case may sample the speed in mph: its twin, unit_twin's factor turns mph into km/h)
     for name, s in res.derived.items():
-        mph = name.removesuffix("_kmh") + "_mph"
-        own, f = (name, 1.0) if name in res.names else (mph, KMH / MPH)
+        twin = unit_twin(name)
+        own, f = (name, 1.0) if name in res.names or twin is None else (twin[0], 1.0 / twin[1])
         if name.endswith(".speed_kmh") and own in res.names:
             lo, hi = credible(s)["interval_95"]
             out += end_approach_warnings(res.problem.case, res.names, res.fit.x, own, {
