@@ -251,9 +251,45 @@ def test_rest_is_told_from_noisy_tracking():
     parked = creeping = 0
     for _ in range(200):
         noise = rng.normal(0.0, 0.03, (2, len(t)))
-        parked += at_rest(np.column_stack([t, 5.0 + noise[0], 2.0 + noise[1], np.zeros_like(t)]))
-        creeping += at_rest(np.column_stack([t, 5.0 + 0.3 * t + noise[0], 2.0 + noise[1], np.zeros_like(t)]))
+        parked += at_rest(np.column_stack([t, 5.0 + noise[0], 2.0 + noise[1], np.zeros_like(t)]), sigma_xy=0.03)
+        creeping += at_rest(np.column_stack([t, 5.0 + 0.3 * t + noise[0], 2.0 + noise[1], np.zeros_like(t)]),
+                            sigma_xy=0.03)
     assert parked >= 198 and creeping == 0
+
+
+def test_the_rest_rules_speed_limit_scales_with_the_samples_noise(tmp_path, capsys):
+    """Session 40's probe: at the importer's default 10 cm of noise and 10 Hz a parked car read as at rest in
+    45 % of draws (the fixed 0.1 m/s is 3 standard errors of its slope only near 3 cm), and its surveyed rest
+    position was dropped. The limit is 3 sigma / sqrt(sum (t - mean t)^2) where that is more than --rest-speed:
+    0.286 m/s at 10 cm over 11 samples (sum 1.1 s^2). A parked car's 2-D slope exceeds it with probability
+    exp(-9/2) = 1.1 % (a Rayleigh tail), so over 400 seeded records at least 97 % are at rest (the expected
+    98.9 % less 4 binomial sd); a car rolling at 1 m/s (10 standard errors) never is. And 1-Hz data (two samples in
+    the default 1-s window) is said as too few samples in the window, naming --rest-window, not as "still moving"
+    beside a warning saying "too short"."""
+    from workbench.measured.import_trajectory import speed_limit
+
+    rng = np.random.default_rng(11)
+    t = np.round(np.arange(0.0, 3.0001, 0.1), 10)
+    last = t[t >= t[-1] - 1.0 - 1e-9]
+    assert speed_limit(np.column_stack([t, t, t, t]), 0.10) == pytest.approx(
+        3 * 0.10 / math.sqrt(((last - last.mean()) ** 2).sum()))
+    assert speed_limit(np.column_stack([t, t, t, t]), 0.03) == 0.1     # 0.086 < --rest-speed: the option's
+    parked = rolling = 0
+    for _ in range(400):
+        noise = rng.normal(0.0, 0.10, (2, len(t)))
+        parked += at_rest(np.column_stack([t, 5.0 + noise[0], 2.0 + noise[1], np.zeros_like(t)]), sigma_xy=0.10)
+        rolling += at_rest(np.column_stack([t, 5.0 + 1.0 * t + noise[0], 2.0 + noise[1], np.zeros_like(t)]),
+                           sigma_xy=0.10)
+    assert parked >= 388 and rolling == 0, (parked, rolling)
+    data = tmp_path / "onehz.csv"     # a slide of 3 s, then standing for 6 s, one sample a second
+    data.write_text("t,x,y,yaw\n" + "".join(f"{k},{min(k, 3) * 4.0},0,0\n" for k in range(0, 10)))
+    assert main(["import-trajectory", str(data), "--case", str(SLIDE), "--vehicle", "A",
+                 "--out", str(tmp_path / "onehz.toml")]) == 0
+    out = capsys.readouterr().out
+    assert "fewer than 3 samples in the last --rest-window" in out and "still moving" not in out, out
+    assert main(["import-trajectory", str(data), "--case", str(SLIDE), "--vehicle", "A", "--rest-window", "3",
+                 "--out", str(tmp_path / "onehz3.toml")]) == 0
+    assert "at rest at the end of its data" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("what,args,needle", [
@@ -577,6 +613,22 @@ def test_a_unit_in_a_column_name_is_not_overruled_by_the_default(tmp_path, capsy
     err = capsys.readouterr().err
     assert f"--impact-time, in seconds of the data's clock whatever --units t= says; the data's clock runs " \
            f"{rows[0][0]:g} to {rows[-1][0]:g} s" in err, err
+
+
+def test_every_column_named_in_a_unit_gets_its_own_message_beside_a_pair():
+    """Session 40's probe: with x and y in ft (one message for the pair), the time column 'time-ms' and
+    the heading 'yaw [rad]' were also said as "columns 'x_ft' and 'y_ft' say ms ... give --units
+    x=ms,y=ms", a hint that the next run refuses ('unit ms of x not known'). Reference: each message
+    names its own column and the --units of its own quantity (docs/interface.md, import-trajectory)."""
+    from workbench.measured.import_checks import named_unit_problems
+
+    names = {"t": "time-ms", "x": "x_ft", "y": "y_ft", "yaw": "yaw [rad]"}
+    errors, warnings = named_unit_problems(names, {})
+    assert warnings == [] and len(errors) == 3, errors
+    assert sum("columns 'x_ft' and 'y_ft' say ft" in e and "--units x=ft,y=ft" in e for e in errors) == 1, errors
+    assert any("column 'time-ms' says ms" in e and "--units t=ms" in e for e in errors), errors
+    assert any("column 'yaw [rad]' says rad" in e and "--units yaw=rad" in e for e in errors), errors
+    assert not any("x=ms" in e or "x=rad" in e for e in errors), errors
 
 
 @pytest.mark.parametrize("quantity, column, unit", [

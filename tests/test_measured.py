@@ -667,6 +667,19 @@ def test_validate_profiles_the_tyre_model_out_of_its_rows(tmp_path, monkeypatch,
                                                  "by e_n at a bound, not by the data"]
     assert "warning: c sakai A.speed_kmh: the 95 % interval's high end 90.0 is a speed no approach reaches" in lines
     del results[1]["record"]["speed"]["approach_warnings"]
+    # ... but not from a model whose profile lies wholly above the 95 % band, which shapes no interval (session
+    # 40's probe: Gim +165.6 above Sakai had its held end and "still moving" listed in the envelope's status)
+    far = _fake_result("c", "modified_sakai", 46.0, 1.0 + LEVELS["95"] + 0.5, measured=48.0)
+    far["record"]["speed"]["speeds"]["A.speed_kmh"].update(held_by_bounds_95={"low": ["e_t"]}, jagged=True)
+    far["record"]["speed"]["still_moving_at_t_max"] = ["B"]
+    (three,) = validate.tyre_envelope_rows(results + [far])
+    assert "modified_sakai +4.3" in three["note"] and "modified_sakai:" not in three["speed_status"], three
+    assert "for sakai (the" in three["speed_status"] and not three["speed_jagged"], three["speed_status"]
+    far["record"]["speed"]["chi2_min"] = 1.0 + LEVELS["95"] - 0.5       # now inside: its caveats count
+    far["record"]["speed"]["speeds"]["A.speed_kmh"]["profile"] = [
+        {"value": q["value"], "chi2": q["chi2"] - 1.0} for q in far["record"]["speed"]["speeds"]["A.speed_kmh"]["profile"]]
+    (inside,) = validate.tyre_envelope_rows(results + [far])
+    assert "modified_sakai: B still moving at t_max" in inside["speed_status"] and inside["speed_jagged"], inside
     del results[1]["record"]["speed"]["speeds"]["A.speed_kmh"]["held_by_bounds_95"]
     results[1]["rows"][0]["n_parameters"] = keep
     # a fit's chi2_min below this speed's profile (another speed's profile found a lower point; the

@@ -113,6 +113,21 @@ def test_same_seed_same_chain_and_one_batch_per_half_step(tiny, monkeypatch):
     assert all(kernel <= 1 for _, kernel in sampling)
 
 
+def test_a_chain_of_a_few_steps_is_never_converged(tiny):
+    """Session 40's probe: on a 4-step chain emcee's integrated_time (tol=0) came out 0 or +-2e-16 steps,
+    counted as finite and "long enough", so a 4-step chain was reported converged with intervals of the
+    walkers' starting spread (10x too narrow against a 3000-step chain). Reference: an integrated
+    autocorrelation time, 1 + 2 sum(rho), is at least 1 step for a Metropolis chain; below that it is no
+    estimate (None in posterior.json, named in a warning). Seeds 0-5: at every one, not converged."""
+    problem, fit = tiny
+    for seed in range(6):
+        res = sample(problem, walkers=8, steps=4, burn=0, seed=seed, fit=fit)
+        d = res.as_dict()["convergence"]
+        assert not res.converged and d["converged"] is False, (seed, res.tau)
+        assert all(t is None or t >= 1.0 for t in d["tau_steps"].values()), d["tau_steps"]
+        assert any("autocorrelation time" in w for w in res.warnings), res.warnings
+
+
 def test_ctrl_c_inside_the_sampler_prints_no_traceback(tiny, monkeypatch, capfd):
     """Session 31's probe: a coverage run interrupted while the kernel ran printed emcee's traceback and
     the walkers' array (emcee reports any exception from inside its target before re-raising it). The

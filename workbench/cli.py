@@ -269,14 +269,9 @@ def _cmd_import_trajectory(args) -> int:
                                  sigma_yaw_deg=args.sigma_yaw_deg, rest_speed=args.rest_speed,
                                  rest_window=args.rest_window, at_rest_ids=args.at_rest, force=args.force)
     declared = {v.strip() for v in (args.at_rest or "").split(",")}
-    for vid, rest in imp.at_rest.items():
+    for vid in imp.at_rest:
         n = sum(r["vehicle"] == vid for r in imp.rows)
-        print(f"{vid}: {n} tracked samples; " + ("declared at rest (--at-rest): its last sample is its rest position"
-                                                  if vid in declared else
-                                                  "at rest at the end of its data: its last sample is its rest position" if rest
-                                                  else "too short a record to tell whether it stopped: no rest position"
-                                                  if imp.short.get(vid) else
-                                                  "still moving at the end of its data: no rest position"))
+        print(f"{vid}: {n} tracked samples; {imp.end_summary(vid, declared)}")
     print("".join(f"{vid}: {n} tracked samples kept from the case (not in these data)\n" for vid, n in imp.carried.items()), end="")
     if imp.dropped_before_impact:
         print(f"dropped {imp.dropped_before_impact} samples before the impact (t < 0)")
@@ -335,7 +330,8 @@ def _add_measured_commands(sub) -> None:
                     help=f"heading sigma, deg (default {it.SIGMA_YAW_DEG:g})")
     sp.add_argument("--rest-speed", type=float, default=it.REST_SPEED, metavar="M_PER_S",
                     help="a car is at rest where its speed stays below this over the last --rest-window "
-                         f"seconds of its data (default {it.REST_SPEED:g} m/s)")
+                         f"seconds of its data (default {it.REST_SPEED:g} m/s; more where --sigma-xy makes a parked "
+                         "car's speed more: 3 standard errors)")
     sp.add_argument("--rest-window", type=float, default=it.REST_WINDOW_S, metavar="S",
                     help=f"default {it.REST_WINDOW_S:g} s")
     sp.add_argument("--at-rest", default=None, metavar="ID,...",

@@ -461,6 +461,10 @@ def sample(problem: CaseProblem, *, walkers: int | None = None, steps: int = STE
     post = chain[burn:]
     with np.errstate(invalid="ignore", divide="ignore"):   # a parameter that never moves: 0 / 0, NaN (said below)
         tau = emcee.autocorr.integrated_time(post, tol=0, quiet=True)
+    # an integrated autocorrelation time is 1 + 2 sum(rho) >= 1 for a chain whose steps correlate positively,
+    # as a Metropolis chain's do; below 1 step (0, or -2e-16, from a 4-step chain) is no estimate: a 4-step
+    # chain was "converged" with intervals of the walkers' starting spread (session 40's probe)
+    tau = np.where(tau >= 1.0, tau, np.nan)
     rhat = split_rhat(post)
     derived, fixed = derived_quantities(problem, post.reshape(-1, post.shape[2]))
     res = PosteriorResult(problem=problem, fit=fit, chain=chain, log_prob=log_prob,
@@ -493,8 +497,8 @@ def posterior_warnings(res: PosteriorResult) -> list[str]:
                    "interval is no posterior")
     if short:
         out.append(f"the chain of {', '.join(short)} has no autocorrelation time although walkers moved it after "
-                   f"burn-in: some walker never moved it in the {n_post} post-burn steps (a chain too short, or a "
-                   "walker stuck); the intervals are not converged; run more --steps")
+                   f"burn-in: the {n_post} post-burn steps are too few to estimate one (it came out below 1 step), or "
+                   "some walker never moved it; the intervals are not converged; run more --steps")
     finite = res.tau[np.isfinite(res.tau)]
     tau_max = float(np.max(finite)) if finite.size else math.nan
     if finite.size and n_post < MIN_TAU_MULTIPLE * tau_max:

@@ -56,11 +56,13 @@ def convergence_figure(res: PosteriorResult):
     ax.barh(y, res.tau, color="tab:orange", label="integrated autocorrelation time tau")
     ax.axvline(n_post / MIN_TAU_MULTIPLE, color="k", ls="--",
                label=f"post-burn chain / {MIN_TAU_MULTIPLE} = {n_post / MIN_TAU_MULTIPLE:.0f} steps")
+    for j in np.flatnonzero(~np.isfinite(res.tau)):   # no bar is not a short one: said on the bar's row
+        ax.text(0, j, " no estimate (chain too short, or not moving)", va="center", fontsize=8, color="tab:red")
     ax.set_yticks(y, names)
     # two empty rows below the last bar, where the legend goes (it covered the last parameter's bar,
     # the one read against the line: session 32's probe); the axis inverted, parameters top down
     ax.set_ylim(len(names) + 1.5, -0.6)
-    ax.set(xlabel="tau, steps", title="Autocorrelation time per parameter (converged: every bar left of the line)")
+    ax.set(xlabel="tau, steps", title="Autocorrelation time per parameter (converged: every bar drawn and left of the line)")
     ax.legend(loc="lower right", fontsize=8)
     ax = axes[1, 0]
     ax.bar(np.arange(len(res.acceptance)), res.acceptance, color="tab:green", label="walker")

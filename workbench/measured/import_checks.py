@@ -224,7 +224,7 @@ def named_unit_problems(names: dict[str, str], units: dict[str, str]) -> tuple[l
                             "which is right")
         elif pair and q == "y":
             continue
-        elif pair:
+        elif pair and q == "x":   # (the pair's one message; t and yaw have their own: session 40's probe)
             errors.append(f"columns {names['x']!r} and {names['y']!r} say {u}, but the positions would be read "
                           f"in {read} (the default): give --units x={u},y={u}, or --units x={read},y={read} to "
                           f"read them in {read}")

@@ -49,8 +49,8 @@ UNITS = {
 }
 QUANTITIES = ("vehicle", "t", "x", "y", "yaw")
 #: a car is at rest where its speed over the last REST_WINDOW_S of its data (the slope of its
-#: positions, see at_rest) is below this (m/s): well above what tracking noise of a few cm makes of
-#: a parked car's slope, and far under a rolling car's speed
+#: positions, see at_rest) is below this (m/s): 3 standard errors of a parked car's slope at 3 cm of
+#: noise and 10 Hz (more where the samples' sigma makes more: speed_limit), far under a rolling car's speed
 REST_SPEED = 0.1
 REST_WINDOW_S = 1.0
 #: ... and its yaw rate below this (deg/s): 3 standard errors of the slope of a parked car's headings
@@ -74,6 +74,20 @@ class Imported:
     dropped_before_impact: int
     warnings: list[str] = field(default_factory=list)
     short: dict[str, bool] = field(default_factory=dict)   # vehicle -> too short a record to tell a stop
+    sparse: dict[str, bool] = field(default_factory=dict)  # ... for too few samples in the last window
+
+    def end_summary(self, vid: str, declared) -> str:
+        """What the import made of the end of ``vid``'s data, for the terminal."""
+        if vid in declared:
+            return "declared at rest (--at-rest): its last sample is its rest position"
+        if self.at_rest[vid]:
+            return "at rest at the end of its data: its last sample is its rest position"
+        if self.sparse.get(vid):
+            return ("fewer than 3 samples in the last --rest-window, too few to tell whether it stopped: no rest "
+                    "position (a longer --rest-window tells)")
+        if self.short.get(vid):
+            return "too short a record to tell whether it stopped: no rest position"
+        return "still moving at the end of its data: no rest position"
 
     @property
     def carried(self) -> dict[str, int]:
@@ -259,8 +273,17 @@ def _is_number(cell: str) -> bool:
 
 def too_short(s: np.ndarray, window: float = REST_WINDOW_S) -> bool:
     """Whether samples (t, ...) are too few, or span too short a time, to tell a stop: fewer than
-    3, or less than ``window`` seconds."""
-    return len(s) < 3 or s[-1, 0] - s[0, 0] < window - 1e-9
+    3, less than ``window`` seconds, or fewer than 3 in the last ``window`` seconds (1-Hz data in the
+    default 1-s window: a stopped car was summed up as "still moving", its warning beside it saying "too
+    short": session 40's probe)."""
+    return len(s) < 3 or s[-1, 0] - s[0, 0] < window - 1e-9 or int((s[:, 0] >= s[-1, 0] - window - 1e-9).sum()) < 3
+
+
+def sparse_window(s: np.ndarray, window: float = REST_WINDOW_S) -> bool:
+    """Whether a record long enough to tell a stop has fewer than 3 samples in its last ``window`` seconds
+    (sparse data: a longer --rest-window tells)."""
+    return (len(s) >= 3 and s[-1, 0] - s[0, 0] >= window - 1e-9
+            and int((s[:, 0] >= s[-1, 0] - window - 1e-9).sum()) < 3)
 
 
 def _last(s: np.ndarray, window: float) -> tuple[np.ndarray, np.ndarray]:
@@ -273,12 +296,10 @@ def _last(s: np.ndarray, window: float) -> tuple[np.ndarray, np.ndarray]:
 def rest_motion(s: np.ndarray, window: float = REST_WINDOW_S) -> tuple[float, float] | None:
     """(CG speed in m/s, yaw rate in deg/s) over the last ``window`` seconds of samples (t, x, y, yaw
     in deg): the least-squares slopes of x(t), y(t) and yaw(t); None where the data are too short
-    to tell (:func:`too_short`, or fewer than 3 samples in the window)."""
+    to tell (:func:`too_short`)."""
     if too_short(s, window):
         return None
     w, yaw = _last(s, window)
-    if len(w) < 3:
-        return None
     tk = w[:, 0] - w[:, 0].mean()
     vx, vy, r = ((tk @ q) / (tk @ tk) for q in (w[:, 1], w[:, 2], yaw))
     return math.hypot(vx, vy), abs(r)
@@ -300,6 +321,19 @@ def end_motion(s: np.ndarray, window: float, sigma_xy: float, sigma_yaw_deg: flo
             3.0 * sigma_yaw_deg * se)
 
 
+def speed_limit(s: np.ndarray, sigma_xy: float, speed: float = REST_SPEED, window: float = REST_WINDOW_S) -> float:
+    """m/s: ``speed`` (--rest-speed), or 3 standard errors of a parked car's speed over the window at the
+    samples' noise where that is more (3 sigma / sqrt(sum (t - mean t)^2), the standard error of each of
+    the two slopes; a parked car's speed, the length of two such slopes, exceeds it with probability
+    exp(-9/2) = 1.1 %). Why: 0.1 m/s is 3 of them only near 3 cm at 10 Hz; at the default 10 cm a
+    parked car read as at rest in 45 % of draws and its surveyed rest position was dropped (session 40's
+    probe: 99.5 % at 3 cm, 89.8 % at 5 cm). With noise that large a car creeping at under the limit
+    cannot be told from a parked one by its data."""
+    t = _last(s, window)[0][:, 0]
+    tk = t - t.mean()
+    return max(speed, 3.0 * sigma_xy / math.sqrt(tk @ tk)) if tk @ tk > 0 else speed
+
+
 def yaw_rate_limit(s: np.ndarray, sigma_yaw_deg: float, window: float = REST_WINDOW_S) -> float:
     """deg/s: REST_YAW_RATE, or 3 standard errors of the heading slope over the window at the samples'
     noise where that is more (3 sigma / sqrt(sum (t - mean t)^2)): 6 deg/s is 3 of them only at
@@ -310,11 +344,13 @@ def yaw_rate_limit(s: np.ndarray, sigma_yaw_deg: float, window: float = REST_WIN
 
 
 def at_rest(s: np.ndarray, speed: float = REST_SPEED, window: float = REST_WINDOW_S,
-            sigma_yaw_deg: float = 2.0) -> bool:
+            sigma_yaw_deg: float = SIGMA_YAW_DEG, sigma_xy: float = 0.0) -> bool:
     """Whether samples (t, x, y, yaw) end at rest: the data span at least ``window`` seconds and,
     over the last ``window`` seconds, the CG speed (the least-squares slope of x(t) and y(t)) is
-    below ``speed`` and the yaw rate (the slope of yaw(t)) below :func:`yaw_rate_limit` (deg/s). A car whose
-    data end while it moves or turns, or that has too short a record to tell, is not at rest.
+    below :func:`speed_limit` (``speed`` or more at the samples' noise) and the yaw rate (the slope of
+    yaw(t)) below :func:`yaw_rate_limit` (deg/s). A car whose data end while it moves or turns, or that
+    has too short a record to tell, is not at rest. ``sigma_xy`` 0 (the default here; the import passes
+    --sigma-xy): the speed limit is ``speed`` alone.
 
     Why a slope and not sample-to-sample speeds: tracking noise of sigma per sample makes a
     parked car's sample-to-sample speed sqrt(2) sigma / dt (0.42 m/s at 3 cm and 10 Hz), while
@@ -324,7 +360,8 @@ def at_rest(s: np.ndarray, speed: float = REST_SPEED, window: float = REST_WINDO
     rate too: a car whose spin outlasts its slide stood still turning at 40 deg/s, and its last
     heading became its rest heading (session 34's probe)."""
     motion = rest_motion(s, window)
-    return motion is not None and motion[0] < speed and motion[1] < yaw_rate_limit(s, sigma_yaw_deg, window)
+    return (motion is not None and motion[0] < speed_limit(s, sigma_xy, speed, window)
+            and motion[1] < yaw_rate_limit(s, sigma_yaw_deg, window))
 
 
 def import_samples(samples: dict[str, np.ndarray], sigma_xy: float, sigma_yaw_deg: float,
@@ -333,16 +370,17 @@ def import_samples(samples: dict[str, np.ndarray], sigma_xy: float, sigma_yaw_de
     """The rows of the new trajectory; a car ends at rest where its data show it (:func:`at_rest`)
     or the user declares it (``declared_at_rest``, --at-rest: seen to stop, or an export whose rows
     end at the stop, as `workbench simulate`'s trajectory.csv does)."""
-    rows, rest, short, dropped = [], {}, {}, 0
+    rows, rest, short, sparse, dropped = [], {}, {}, {}, 0
     for vid, s in samples.items():
         keep = s[:, 0] >= 0.0
         dropped += int((~keep).sum())
         s = s[keep]
-        rest[vid] = len(s) > 0 and (vid in declared_at_rest or at_rest(s, rest_speed, rest_window, sigma_yaw_deg))
+        rest[vid] = len(s) > 0 and (vid in declared_at_rest or at_rest(s, rest_speed, rest_window, sigma_yaw_deg, sigma_xy))
         short[vid] = too_short(s, rest_window)
+        sparse[vid] = sparse_window(s, rest_window)
         rows += [{"vehicle": vid, "t": float(t), "x": float(x), "y": float(y), "yaw_deg": float(yaw),
                   "sigma_xy": sigma_xy, "sigma_yaw_deg": sigma_yaw_deg} for t, x, y, yaw in s]
-    return Imported(rows=rows, at_rest=rest, dropped_before_impact=dropped, short=short)
+    return Imported(rows=rows, at_rest=rest, dropped_before_impact=dropped, short=short, sparse=sparse)
 
 
 def check_within_t_max(samples: dict[str, np.ndarray], case, data, cols: dict, unit: dict) -> None:
@@ -459,7 +497,10 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
         if r.get("vehicle") in samples and not imp.at_rest[r["vehicle"]]:
             # dropped, and none in its place: said, since it may be a surveyed position of these data
             motion = rest_motion(samples[r["vehicle"]][samples[r["vehicle"]][:, 0] >= 0.0], rest_window)
-            why = ("its record is too short to tell whether it stopped" if motion is None else
+            s_ = samples[r["vehicle"]][samples[r["vehicle"]][:, 0] >= 0.0]
+            why = (f"its last {rest_window:g} s hold fewer than 3 samples, too few to tell whether it stopped (a "
+                   "longer --rest-window tells)" if sparse_window(s_, rest_window) else
+                   "its record is too short to tell whether it stopped" if motion is None else
                    f"its data do not end at rest (over their last {rest_window:g} s it moves at {motion[0]:.3g} "
                    f"m/s and turns at {motion[1]:.3g} deg/s)")
             imp.warnings.append(

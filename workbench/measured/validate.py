@@ -372,7 +372,7 @@ def tyre_envelope_rows(results: list[dict]) -> list[dict]:
                        speed_low_kmh=bands["95"][0], speed_high_kmh=bands["95"][1], speed_low68_kmh=bands["68"][0],
                        speed_high68_kmh=bands["68"][1],
                        speed_status="determined" if None not in bands["95"] else "not determined: runs to a bound",
-                       speed_jagged=any(j for *_, j in grids), speed_scale=None, speed_low_scaled_kmh=None,
+                       speed_scale=None, speed_low_scaled_kmh=None,
                        speed_high_scaled_kmh=None, speed_status_scaled="n/a: tyre models profiled (no common scale)",
                        measured_in_95_scaled=None, rest_error_before_m=None, rest_error_after_m=None,
                        diagnosis_verdict=None, diagnosis_effects=None, diagnosis_detectable=None,
@@ -380,17 +380,21 @@ def tyre_envelope_rows(results: list[dict]) -> list[dict]:
                        note=f"tyre model profiled out over {', '.join(tyres)} (the others' lowest profile point "
                             f"above this one: {others}): the envelope of their profiles, no refit"
                             + (f"; its model's row: {row['note']}" if row.get("note") else ""))
+            # the caveats are those of the models whose profile reaches into the 95 % band: one that lies wholly
+            # above it shapes no interval (session 40's probe: Gim, +165.6 above Sakai, had its caveats listed)
+            inside = [i for i, low in enumerate(lows) if low - ref <= LEVELS["95"]]
+            env["speed_jagged"] = any(grids[i][2] for i in inside)
             if env["speed_jagged"]:
                 env["speed_status"] += "; a tyre model's profile is jagged (not one clean interval)"
-            if not all(rec["speed"].get("settled", True) for rec, _ in recs):
+            if not all(recs[i][0]["speed"].get("settled", True) for i in inside):
                 env["speed_status"] += "; a tyre model's profiles did not settle"
             # the tyre rows' own caveats carried over (session 35's validate probe: the envelope row dropped them)
-            held = sorted({t for t, (rec, _) in zip(tyres, recs)
-                           if any(rec["speed"]["speeds"][name].get("held_by_bounds_95", {}).values())})
+            held = sorted({tyres[i] for i in inside
+                           if any(recs[i][0]["speed"]["speeds"][name].get("held_by_bounds_95", {}).values())})
             if held:
                 env["speed_status"] += (f"; an end is held by a parameter at a bound for {', '.join(held)} "
                                         "(the [parameters] ranges, not the data)")
-            env["speed_status"] += "".join(f"; {t}: {c}" for t, (rec, _) in zip(tyres, recs) for c in _fit_caveats(rec["speed"]))
+            env["speed_status"] += "".join(f"; {tyres[i]}: {c}" for i in inside for c in _fit_caveats(recs[i][0]["speed"]))
             if any(r["n_residuals"] <= r["n_parameters"] for _, rows in recs for r in rows
                    if r.get("n_residuals") is not None and r.get("n_parameters") is not None):
                 env["speed_status"] += "; no degrees of freedom (as many unknowns as numbers)"
