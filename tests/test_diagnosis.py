@@ -178,6 +178,12 @@ def test_identifiable_effect_is_found_and_recovered(name, diagnoses):
     assert before["rms_position_m"] > after["rms_position_m"]
     assert after["rms_position_m"] <= 1.5 * after["noise_rms_position_m"]
     assert data["selected"][0]["delta_bic"] == pytest.approx(before["bic"] - after["bic"], rel=1e-9)
+    # after.x gives the kept effect's parameters as `selected` does (session 40's probe: a grade was -5.6 %
+    # towards -42 deg in after.x and the report's table, 5.6 % towards 138 in `selected`)
+    sel = data["selected"][0]
+    for p, v in sel["params"].items():
+        if (key := f"{sel['id']}.{p}") in after["x"]:
+            assert after["x"][key] == pytest.approx(v, rel=1e-12), (key, after["x"][key], v)
 
 
 def test_friction_zone_crossed_by_one_car_is_found_from_default_starts(diagnoses):
@@ -214,6 +220,9 @@ def test_rest_positions_only_cannot_detect_anything(diagnoses):
     assert data["residual_verdict"] == "unexplained"
     assert data["detectable"] is False and data["selected"] == []
     assert any("no missing effect can be detected" in n for n in data["notes"])
+    # what the case has is named (session 40's probe: "rest positions only" of a case with delta-v too)
+    assert any("(rest positions only: tracked positions over time, delta-v or measured friction" in n
+               for n in data["notes"]), data["notes"]
     assert "Nothing can be detected here" in diagnoses["rest-only"]["report"]
 
 

@@ -32,7 +32,7 @@ def test_a_fit_held_by_a_bound_is_said(tmp_path, capsys):
     assert held, (d["residual_verdict"], d["warnings"])
     err = capsys.readouterr().err
     assert any(f"workbench diagnose: warning: {w}" in err for w in held), err
-    assert "Warnings (the final fit's parameters at a bound" in (out / "report.md").read_text()
+    assert "the final fit's parameters at a bound" in (out / "report.md").read_text()
 
 
 def test_the_report_says_which_noise_test_passes_and_what_a_far_fit_or_a_perfect_one_means(tmp_path, capsys):
@@ -86,6 +86,31 @@ def clean_spin(tmp_path_factory):
     assert main(["synth", str(spin), "--noise", "0.03,0.5", "--rate", "10", "--seed", "2", "--out", str(case)]) == 0
     diag = diagnose_case(load_case(case))
     return diag, diag.to_json()
+
+
+def test_the_diagnosis_says_what_simulate_says_of_the_case_and_names_its_alternatives(clean_spin):
+    """Session 40's probe: with sigmas of 5 m `diagnose` said `none` ("fits the observations to their stated
+    noise") where `estimate` warned "centimetres typed as metres?", and a case's [[alternatives]] were fitted
+    as its own configuration alone without a word. The diagnosis's warnings now hold the case's plausibility
+    warnings at the final fit's values (plausibility.warnings, the rule `estimate` uses: an independent
+    computation here) and name the alternatives. Reference: the clean fixture has none of either; the same
+    diagnosis with its tracked sigmas x100 (3 m, over the 2 m plausible limit) and one alternative has both."""
+    import dataclasses
+
+    from workbench.cases import addressing, plausibility
+    from workbench.cases.case import Alternative
+
+    diag, d = clean_spin
+    assert not any("alternatives" in w or "sigma" in w for w in d["warnings"]), d["warnings"]
+    tr = diag.case.observations.trajectory
+    loud = dataclasses.replace(diag.case, observations=dataclasses.replace(
+        diag.case.observations, trajectory=dataclasses.replace(tr, sigma_xy=tr.sigma_xy * 100.0)),
+        alternatives=(Alternative("other", diag.case.path, 0.5),))
+    said = dataclasses.replace(diag, case=loud)._case_warnings()
+    values = dict(zip(diag.final.problem.names, map(float, diag.final.x)))
+    expected = plausibility.warnings(loud, addressing.values_used(loud, values))
+    assert any("sigma" in w for w in expected) and all(w in said for w in expected), (expected, said)
+    assert any(w.startswith("the case lists 1 discrete alternatives") for w in said), said
 
 
 def test_what_the_data_could_hide_leaves_out_effects_that_would_show(clean_spin):
@@ -143,6 +168,14 @@ def test_an_isolated_bad_sample_is_named_and_a_persistent_residual_is_not(clean_
     assert spikes[0]["t_s"] == pytest.approx(np.sort(np.asarray(tr.t)[np.asarray(tr.vehicle) == "A"])[len(idx) // 2])
     r[idx[[len(idx) // 2 - 1, len(idx) // 2 + 1]]] = -12.0   # its neighbours in A's y, in time order
     assert isolated_spikes(dataclasses.replace(fit, r=r)) == []
+    # session 40's probe: one sample of a smooth misfit near the limit is no glitch: -6.5 sd between -3.7
+    # and -4.0 (the probe's missing grade) stands 2.7 sd out of its neighbours' level, under the limit;
+    # the same sample at -12 does stand out (8 sd) and is named
+    r = fit.r.copy()
+    r[idx[len(idx) // 2 - 1: len(idx) // 2 + 2]] = (-3.7, -6.5, -3.96)
+    assert isolated_spikes(dataclasses.replace(fit, r=r)) == []
+    r[k] = -12.0
+    assert [s["sd"] for s in isolated_spikes(dataclasses.replace(fit, r=r))] == [-12.0]
 
 
 def test_a_none_with_a_correlated_channel_says_so(clean_spin):

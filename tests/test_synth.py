@@ -321,3 +321,20 @@ def test_a_required_effect_parameter_left_out_and_a_run_that_diverges_exit_2(tmp
     err = capsys.readouterr().err
     assert code == 2 and "the simulation of vehicle(s) B diverged" in err and "effects 'road_grade'" in err, err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_negative_noise_is_named_and_a_synth_of_a_synth_marks_its_title_once(tmp_path, capsys):
+    """Session 40's probe: (1) `--noise -1,0.5` was "argument --noise: expected one argument" (argparse takes
+    a value starting with '-' for an option unless it is one plain negative number); joined to its option,
+    the option's own check names the value, exit 2, nothing written. (2) A synth made from a synth-made case
+    ended its title "(synthetic observations, workbench synth)" twice."""
+    out = tmp_path / "neg.toml"
+    assert main(["synth", str(SPIN), "--noise", "-1,0.5", "--rate", "10", "--seed", "1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--noise: '-1,0.5'" in err and "must be positive" in err and "expected one argument" not in err, err
+    assert not out.exists()
+    first, second = tmp_path / "one.toml", tmp_path / "two.toml"
+    assert main(["synth", str(SPIN), "--noise", "0.03,0.5", "--rate", "10", "--seed", "1", "--out", str(first)]) == 0
+    assert main(["synth", str(first), "--noise", "0.03,0.5", "--rate", "10", "--seed", "2", "--out", str(second)]) == 0
+    title = load_case(second).title
+    assert title.count("(synthetic observations, workbench synth)") == 1, title

@@ -7,6 +7,7 @@ import errno
 import json
 import logging
 import os
+import re
 import sys
 import traceback
 import warnings
@@ -85,22 +86,13 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_tire_curves(args) -> int:
-    from workbench.cases.plausibility import QUANTITIES
     from workbench.fit.speed import tire_list
     from workbench.io import check_out_file, figure_formats, output_set
-    from workbench.physics.tire_curves import plot_tire_curves
+    from workbench.physics.tire_curves import check_options, plot_tire_curves
 
     # each --tire one name, a comma list or `all`, as speed's (`gim,sakai` was "did you mean 'sakai'?": session 34)
     names = list(dict.fromkeys(n for t in args.tire or ["all"] for n in tire_list(t)))   # a repeat is drawn once
-    # an axle carries at most the whole weight of the heaviest vehicle the limits allow
-    fz_max = QUANTITIES["mass"].hard[1] * QUANTITIES["gravity"].hard[1]
-    mu_max = QUANTITIES["friction"].hard[1]   # the case's own physical limit, one place for it
-    bad = ([Problem("", "--fz", f"must be in (0, {fz_max:.3g}] N (the weight of the heaviest vehicle the limits "
-                                f"allow), not {args.fz!r}")] if not 0 < args.fz <= fz_max else []) \
-        + ([Problem("", "--friction", f"must be in (0, {mu_max:g}] (the physical limit of a case's friction), not "
-                                      f"{args.friction!r}")] if not 0 < args.friction <= mu_max else [])
-    if bad:
-        raise InputError(bad)
+    check_options(args.fz, args.friction)
     out = check_out_file(args.out, formats=figure_formats(), example="tire-curves.png")
     # through an output set like every command's files: a file of the user's (or one changed since
     # workbench drew it) is not replaced without --force, and a drawing that fails leaves the old one
@@ -525,7 +517,7 @@ def _main(argv: list[str] | None) -> int:
         # a non-UTF-8 terminal (LC_ALL=C) failed on a non-ASCII file name, exit 1: such characters print as escapes
         if (getattr(stream, "encoding", None) or "utf-8").lower().replace("-", "") != "utf8" and hasattr(stream, "reconfigure"):
             stream.reconfigure(errors="backslashreplace")
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(_negative_lists_joined(sys.argv[1:] if argv is None else argv))
 
     def show(message, category, filename, lineno, file=None, line=None):
         # a library's warning (numpy, matplotlib, corner) in the command's own format, one line, on stderr
@@ -582,6 +574,17 @@ def _main(argv: list[str] | None) -> int:
     finally:
         warnings.showwarning, errors.COMMAND = shown, ""
         logging.getLogger().removeHandler(logged)
+
+
+def _negative_lists_joined(argv: list[str]) -> list[str]:
+    """``--noise -1,0.5`` as ``--noise=-1,0.5``: argparse takes a value starting with '-' for an option unless it
+    is one plain negative number, and said "expected one argument" (session 40's probe); joined, the option's
+    own check names the bad value."""
+    out = list(argv)
+    for i in range(len(out) - 1, 0, -1):
+        if out[i - 1].startswith("--") and "=" not in out[i - 1] and re.fullmatch(r"-[\d.][^,\s]*(,[^,\s]*)+", out[i]):
+            out[i - 1:i + 1] = [f"{out[i - 1]}={out[i]}"]
+    return out
 
 
 def _failed(args, exc: BaseException) -> int:

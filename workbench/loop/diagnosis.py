@@ -159,8 +159,10 @@ def diagnose_case(case: Case, tire: str = "gim", estimator: str = "box_complex",
         notes.append(f"the case has {n_obs} observed numbers"
                      + (f" (and {len(base.problem.prior_index)} priors)" if len(base.problem.prior_index) else "")
                      + f" for {base.k} unknowns{reach}, so no missing effect can be detected from these data"
-                     + ("" if obs.trajectory is not None else " (rest positions only: tracked positions over "
-                        "time, delta-v or measured friction would add the information)"))
+                     + ("" if obs.trajectory is not None else
+                        # (what the case has, named: "rest positions only" was said of a case with delta-v too)
+                        f" ({_observed_kinds(obs)} only: tracked positions over time"
+                        + ("" if obs.delta_v else ", delta-v") + " or measured friction would add the information)"))
     before = fit_summary(base)
     if detectable and before["consistent_with_noise"]:
         notes.append("the base fit is consistent with the noise (correlation-corrected chi-square test): "
@@ -472,3 +474,9 @@ def diagnose(case_path: str, tire: str = "gim", estimator: str = "box_complex", 
         outs.write_json("diagnosis.json", data)
         outs.write_text("report.md", text)
     return outs.out_dir
+
+
+def _observed_kinds(obs) -> str:
+    """The kinds of observation a case without tracked positions has, for the note on detectability."""
+    kinds = [k for k, have in (("rest positions", obs.rest), ("delta-v values", obs.delta_v)) if have]
+    return " and ".join(kinds) or "no tracked positions"

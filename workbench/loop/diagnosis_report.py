@@ -468,7 +468,8 @@ def report_markdown(d: Diagnosis, data: dict) -> str:
     if other:
         lines += ["Notes:", ""] + [f"- {n}" for n in other] + [""]
     if data.get("warnings"):
-        lines += ["Warnings (the final fit's parameters at a bound; a base fit far below the noise):", ""] + [
+        lines += ["Warnings (the case's values and observations; the final fit's parameters at a bound; the data):",
+                  ""] + [
             f"- {w}" for w in data["warnings"]] + [""]
 
     ne = data.get("nested_evidence") or {}

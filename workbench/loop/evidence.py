@@ -251,10 +251,14 @@ OUTLIER_LEVEL = 0.01
 
 
 def isolated_spikes(fit: "ModelFit") -> list[dict]:
-    """Tracked samples of ``fit`` beyond the Bonferroni limit whose neighbours are within it: vehicle,
-    channel, time, residual (sd) and share of chi2. Why: session 35's probe put one 40 cm glitch into
-    a clean track; it held 60 % of chi2, the verdict was `unexplained` with a 1 km/h curb strike at the
-    bad sample as the best suggestion, and nothing said that one observation carried it."""
+    """Tracked samples of ``fit`` beyond the Bonferroni limit whose neighbours are within it and which stand
+    out from them by more than the limit too (|r_k - mean of its neighbours| > limit): vehicle, channel,
+    time, residual (sd) and share of chi2. Why: session 35's probe put one 40 cm glitch into a clean track;
+    it held 60 % of chi2, the verdict was `unexplained` with a 1 km/h curb strike at the bad sample as the
+    best suggestion, and nothing said that one observation carried it. Why the jump too: a smooth misfit
+    near the limit, noise on top, has lone samples beyond it (session 40's probe: B x at -6.5 sd between
+    -3.7 and -4.0 in a missing grade's residual was called a tracking glitch, eight such warnings in a run
+    that ended `explained` at the noise); a glitch jumps from its neighbours' level, a misfit does not."""
     r = fit.r
     total = float(r @ r)
     tr = fit.problem.traj
@@ -265,9 +269,12 @@ def isolated_spikes(fit: "ModelFit") -> list[dict]:
     for vid, ch, idx in residual_blocks(fit.problem):
         if ch not in ("x", "y", "yaw") or idx.size < 3:
             continue
-        a = np.abs(r[idx])
-        beyond = a > limit
+        v = r[idx]
+        beyond = np.abs(v) > limit
         lone = beyond & ~np.r_[False, beyond[:-1]] & ~np.r_[beyond[1:], False]
+        # the neighbours' level (one neighbour at either end of the block)
+        level = np.r_[v[1], 0.5 * (v[:-2] + v[2:]), v[-2]]
+        lone &= np.abs(v - level) > limit
         for k in np.flatnonzero(lone):   # (few: the loop is over flagged samples only)
             out.append({"vehicle": vid, "channel": ch, "t_s": float(sample_times(fit.problem, idx[k])),
                         "sd": float(r[idx[k]]), "share": float(r[idx[k]] ** 2 / total), "limit_sd": limit})

@@ -325,8 +325,21 @@ def fit_summary(fit: ModelFit) -> dict:
         # the fit's own (after an adopted tyre-model change not the one the diagnosis was asked for:
         # after.x read with diagnosis.json's tire_model gave chi2 143,822 for 112.8, session 32's probe)
         "tire_model": fit.problem.model.tire.name,
-        "x": fit.values(),
+        "x": reported_values(fit),
     }
+
+
+def reported_values(fit: ModelFit) -> dict[str, float]:
+    """The fit's values, its added effects' parameters in the form ``selected`` reports them
+    (:func:`canonical_params`: a grade rising, directions wrapped), the same model. Why: after.x and the
+    report's parameter table gave -5.6 % towards -42 deg where the kept effect said 5.6 % towards 138
+    (session 40's probe)."""
+    x = fit.values()
+    for added in fit.added:
+        shown = effect_params(fit, added)
+        for n in added.free:
+            x[n] = shown[n.split(".", 1)[1]]
+    return x
 
 
 def lag1_autocorrelation(v: np.ndarray) -> float | None:

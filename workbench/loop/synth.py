@@ -402,7 +402,8 @@ def case_toml(original_text: str, syn: Synthetic, name: str, trajectory_file: st
     c = syn.case
     d["name"] = name
     title = d.get("title", d.get("name", ""))
-    d["title"] = f"{title} (synthetic observations, workbench synth)"
+    mark = " (synthetic observations, workbench synth)"
+    d["title"] = title if title.endswith(mark) else title + mark   # (a synth of a synth said it twice)
     obs = dict(d.get("observations", {}))
     obs["rest"] = [{"vehicle": r.vehicle, "x": round(r.x, 6), "y": round(r.y, 6),
                     "yaw_deg": round(math.degrees(r.yaw), 5), "sigma_xy": r.sigma_xy,

@@ -135,10 +135,25 @@ class Diagnosis:
             "notes": self.notes,
             # the final fit's parameters held by a bound (verdict `none` with B.friction at 1.0 for a truth
             # of 0.75 said nothing): the base model at the noise, but bent to get there
-            "warnings": bound_warnings(self.final.problem.names, self.final.x, self.final.problem.model.bounds(),
-                                       self.case) + self._too_good() + self._data_warnings(),
+            "warnings": self._case_warnings() + bound_warnings(self.final.problem.names, self.final.x,
+                                                               self.final.problem.model.bounds(), self.case)
+                        + self._too_good() + self._data_warnings(),
             "wall_time_s": self.wall_time_s,
         }
+
+    def _case_warnings(self) -> list[str]:
+        """What `simulate` and `estimate` say of the case at the values used (the final fit's): plausibility of
+        its values, sigmas, step and span, and the alternatives it lists. Why: with 5 m sigmas `diagnose` said
+        `none`, "fits to the stated noise", where `estimate` warned "centimetres typed as metres?" (session 40's
+        probe); a case's [[alternatives]] were fitted as its own configuration alone without a word."""
+        from workbench.cases import addressing, plausibility
+
+        values = dict(zip(self.final.problem.names, (float(v) for v in self.final.x)))
+        out = plausibility.warnings(self.case, addressing.values_used(self.case, values))
+        if alts := self.case.alternatives:
+            out.append(f"the case lists {len(alts)} discrete alternatives ([[alternatives]]): the diagnosis fits the "
+                       "case's own configuration only; `workbench speed` profiles the choice among them")
+        return out
 
     def _data_warnings(self) -> list[str]:
         """What the data themselves may hold (session 35's probe of odd tracking data): an isolated bad

@@ -82,6 +82,22 @@ def curve_warnings(table: pd.DataFrame, fz: float, mu: float) -> list[str]:
     return out
 
 
+def check_options(fz: float, friction: float) -> None:
+    """InputError naming --fz or --friction outside what a case allows (`workbench tire-curves`)."""
+    from workbench.cases.plausibility import QUANTITIES
+    from workbench.errors import InputError, Problem
+
+    # an axle carries at most the whole weight of the heaviest vehicle the limits allow
+    fz_max = QUANTITIES["mass"].hard[1] * QUANTITIES["gravity"].hard[1]
+    mu_max = QUANTITIES["friction"].hard[1]   # the case's own physical limit, one place for it
+    bad = ([Problem("", "--fz", f"must be in (0, {fz_max:.3g}] N (the weight of the heaviest vehicle the limits "
+                                f"allow), not {fz!r}")] if not 0 < fz <= fz_max else []) \
+        + ([Problem("", "--friction", f"must be in (0, {mu_max:g}] (the physical limit of a case's friction), not "
+                                      f"{friction!r}")] if not 0 < friction <= mu_max else [])
+    if bad:
+        raise InputError(bad)
+
+
 def plot_tire_curves(model_names: list[str], out_path, fz: float = 4000.0, mu: float = 0.8,
                      speed: float = 10.0) -> tuple[Path, list[str]]:
     """Plot braking, cornering and combined-slip curves of each model to ``out_path`` (PNG).
