@@ -522,3 +522,12 @@ def test_identifiability_counts_a_run_repeated_by_seeds_once(runs):
     r = _one(t, case="front-to-rear", truth_tire_model="gim", tire_model="gim")
     assert r["n_equally_good"] == 4 and r["n_distinct_equally_good"] == 2
     assert r["std.e_n"] == pytest.approx(np.std([0.30, 0.50], ddof=1), rel=REL)
+    # ... and the Jacobian medians are over the distinct ones too (session 40's probe: the copies outvoted
+    # the other solution): the other solution's first singular value set to 3, the best's is 1: median 2
+    other = g[(g["fun"] <= 10 * g["fun"].min()) & (g.index != best.index[0])].index
+    assert len(other) == 1
+    more = runs.copy()
+    more.loc[other, "jac_sv.1"] = 3.0
+    t = report_tables.identifiability_table(pd.concat([more, copies], ignore_index=True))
+    r = _one(t, case="front-to-rear", truth_tire_model="gim", tire_model="gim")
+    assert r["median_jac_sv.1"] == pytest.approx(2.0, rel=REL)

@@ -300,6 +300,8 @@ def cross_tire_figure(runs: pd.DataFrame, title: str) -> Figure | None:
                     bright = norm(m[i, j]) > 0.6
                     ax.text(j, i, f"{m[i, j]:.3g}", ha="center", va="center", fontsize=8,
                             color="black" if bright else "white")
+                else:   # a blank cell said as one (cross = "same" fits each truth with its own model only)
+                    ax.text(j, i, "not run", ha="center", va="center", fontsize=7, color="0.5")
         ax.set_xticks(range(len(tires)), [tire_label(t) for t in tires])
         ax.set_yticks(range(len(truths)), [tire_label(t) for t in truths])
         ax.set_xlabel("estimating tyre model")
@@ -459,7 +461,13 @@ def convergence_figure(runs: pd.DataFrame, title: str) -> Figure | None:
         ax.set_ylabel("best objective so far (dimensionless)")
         ax.set_title(_problem_label(kv, varying) or "all runs", fontsize=9)
         ax.grid(alpha=0.3, which="both")
-        _legend(ax)
+    # the series are the same in every panel (colours by series): one legend below them; inside, the
+    # benchmark's 20 entries covered the first decades of every curve (session 40's probe)
+    if len(colours) > 1:
+        _figure_legend(fig, axes)
+    else:
+        for ax in axes:
+            _legend(ax)
     _suptitle(fig, f"{title}: convergence, best objective vs evaluations\n"
                  "line: median over seeds; band: interquartile range", fontsize=10)
     return fig
@@ -501,8 +509,9 @@ def identifiability_figure(runs: pd.DataFrame, title: str, factor: float = GOOD_
         ax.set_yscale("log")
         if any(len(z) for _, z in zeros):   # a zero singular value has no place on a log axis: mark it at the bottom
             bottom = ax.get_ylim()[0]
-            for t, z in zeros:
-                ax.plot(z, np.full(len(z), bottom), "v", color=colours[t], ms=7, clip_on=False)
+            for k, (t, z) in enumerate(zeros):   # side by side: at one place only the last model's showed
+                shift = (k - (len(zeros) - 1) / 2) * 0.2 if len(zeros) > 1 else 0.0
+                ax.plot(z + shift, np.full(len(z), bottom), "v", color=colours[t], ms=7, clip_on=False)
             ax.plot([], [], "v", color="0.4", label="singular value 0 (marked at the axis)")
             ax.set_ylim(bottom=bottom)
         ax.set_xticks(index)

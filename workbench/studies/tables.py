@@ -508,7 +508,7 @@ def identifiability_table(runs: pd.DataFrame, factor: float = GOOD_FACTOR,
     one run three times); ``std.<P>`` (sample standard deviation over the distinct
     ones, NaN for one) and ``range.<P>`` (max - min) are the spread of their estimates
     of parameter P, in P's unit; ``median_jac_sv.<i>``, ``median_jac_rank`` and
-    ``median_jac_cond`` are medians over the same runs of the observation
+    ``median_jac_cond`` are medians over the same distinct runs of the observation
     Jacobian's singular values (parameters scaled to their bound ranges), rank and
     condition number.
     """
@@ -532,8 +532,8 @@ def identifiability_table(runs: pd.DataFrame, factor: float = GOOD_FACTOR,
             v = column_values(distinct, f"x.{p}")
             row[f"std.{p}"] = float(np.std(v, ddof=1)) if len(v) > 1 else math.nan
             row[f"range.{p}"] = float(np.ptp(v)) if len(v) else math.nan
-        for c in svs + jac:
-            row[f"median_{c}"] = _median(good, c)
+        for c in svs + jac:   # over the distinct ones too (a repeated run counted once per seed: session 40's probe)
+            row[f"median_{c}"] = _median(distinct, c)
         rows.append(row)
     return _sort(pd.DataFrame(rows), keys)
 
