@@ -238,3 +238,37 @@ def test_tire_curves_takes_a_comma_list_or_all_as_speed_does(tmp_path, capsys):
     assert main(["tire-curves", "--tire", "gim,,sakai", "--out", str(tmp_path / "c.png")]) == 2
     assert "--tire: 'gim,,sakai': an empty name in the list" in capsys.readouterr().err
     assert not (tmp_path / "c.png").exists()
+
+
+def test_provenance_records_the_workbenchs_own_commit_not_that_of_a_repository_it_is_installed_in(tmp_path):
+    """Session 40's installation probe: with the package installed in a venv inside a user's own git repository,
+    every output's git_commit was the user's project's commit (and +dirty by the user's files). Reference: a
+    copy of workbench/provenance.py in <repo>/venv/site-packages/workbench of a fresh git repository gives
+    None; the same file where the repository's top level is the package's parent (a clone) gives that
+    repository's HEAD."""
+    import importlib.util
+    import shutil
+    import subprocess
+
+    src = Path(__file__).resolve().parents[1] / "workbench" / "provenance.py"
+
+    def commit_of(package_dir: Path):
+        package_dir.mkdir(parents=True)
+        shutil.copy(src, package_dir / "provenance.py")
+        spec = importlib.util.spec_from_file_location(f"prov_{abs(hash(package_dir))}", package_dir / "provenance.py")
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        return mod.git_commit()
+
+    def repo(root: Path) -> str:
+        root.mkdir(parents=True, exist_ok=True)
+        git = ["git", "-c", "user.email=t@t", "-c", "user.name=t"]
+        subprocess.run(git + ["init", "-q", str(root)], check=True)
+        subprocess.run(git + ["-C", str(root), "commit", "-q", "--allow-empty", "-m", "x"], check=True)
+        return subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
+                              check=True).stdout.strip()
+
+    repo(tmp_path / "project")
+    assert commit_of(tmp_path / "project" / "venv" / "site-packages" / "workbench") is None
+    head = repo(tmp_path / "clone")
+    assert commit_of(tmp_path / "clone" / "workbench") in (head, head + "+dirty")

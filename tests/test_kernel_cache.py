@@ -23,6 +23,8 @@ import os
 import subprocess
 import sys
 import textwrap
+
+import pytest
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -222,3 +224,86 @@ def test_a_constant_or_package_path_helper_a_plugin_uses_is_in_its_cache_key(tmp
     real = specialise._file_digest
     monkeypatch.setattr(specialise, "_file_digest", lambda path: "edited" if path.endswith("helpers.py") else real(path))
     assert specialise.fingerprint((tyre.force,)) != before
+
+
+DAMAGED = '''
+import sys, warnings
+import numba
+from workbench.physics.numba_cache import compiled_call
+
+@numba.njit(cache=True)
+def twice(x):
+    return 2.0 * x
+
+def fault(e):
+    return RuntimeError("a plugin's fault: " + type(e).__name__)
+
+with warnings.catch_warnings(record=True) as said:
+    warnings.simplefilter("always")
+    print(compiled_call(lambda: twice(21.0), fault))
+print("mended" if any("was damaged" in str(w.message) for w in said) else "clean")
+'''
+
+
+def test_a_damaged_cache_file_is_removed_and_compiled_again_and_a_full_cache_is_named(tmp_path, monkeypatch):
+    """Session 40's installation probe: a cache file torn (truncated to 0 bytes, as a power cut or a full disk
+    leaves it) failed every later command with "EOFError raised inside the compiled simulation ... a plugin's
+    is the likely source", and deleting the cache by hand was the only mend; a full disk under the cache was a
+    plugin fault too. Reference: a real numba cache of a one-line function (its own module in a temporary
+    folder, its own NUMBA_CACHE_DIR): first process compiles and saves (clean), then its data file (.nbc) and
+    then its index (.nbi) are truncated, and each next process gets the right value 42 with the damaged file
+    removed and said (mended), and the one after loads clean. An OSError inside numba's cache (no space left)
+    is a CacheFault naming the folder, not a plugin's fault."""
+    import errno
+
+    from workbench.physics import numba_cache
+
+    (tmp_path / "damaged_mod.py").write_text(DAMAGED)
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache"), "PYTHONPATH": f"{tmp_path}{os.pathsep}{ROOT}"}
+
+    def run():
+        out = subprocess.run([sys.executable, "-c", "import damaged_mod"], cwd=tmp_path, env=env,
+                             capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stderr
+        return out.stdout.split()
+
+    assert run() == ["42.0", "clean"]
+    for pattern in ("*.nbc", "*.nbi"):
+        (hit,) = list((tmp_path / "cache").rglob(f"damaged_mod.twice-*{pattern[1:]}"))
+        hit.write_bytes(b"")
+        assert run() == ["42.0", "mended"], pattern
+        assert run() == ["42.0", "clean"], pattern
+
+    # an OSError raised in numba's cache code: a frame of a file named numba/core/caching.py whose `self`
+    # holds the folder, as numba's IndexDataCacheFile does
+    src = ("def save(self):\n    raise OSError(28, 'No space left on device')\n")
+    scope = {}
+    exec(compile(src, str(tmp_path / "numba" / "core" / "caching.py"), "exec"), scope)
+    holder = type("IndexDataCacheFile", (), {"_cache_path": "/cache/folder", "_index_path": "/cache/folder/x.nbi"})()
+    with pytest.raises(numba_cache.CacheFault, match=r"numba could not use its cache in /cache/folder: .*No space"):
+        numba_cache.compiled_call(lambda: scope["save"](holder), lambda e: RuntimeError("plugin"))
+    with pytest.raises(RuntimeError, match="plugin"):   # raised elsewhere: a plugin's, as before
+        numba_cache.compiled_call(lambda: 1 / 0, lambda e: RuntimeError("plugin"))
+    assert errno.ENOSPC == 28
+
+
+def test_a_cache_folder_numba_cannot_write_is_replaced_before_numba_is_imported(tmp_path):
+    """Session 40's installation probe: where numba can write no cache folder (a read-only install run by a
+    user with no home, or an unwritable NUMBA_CACHE_DIR) the first @njit(cache=True) raised at import, so every
+    command, --version too, ended in a traceback. workbench/__init__.py picks a folder of the user's in the
+    temporary directory then, and says so on stderr. Reference: NUMBA_CACHE_DIR inside a regular file (no
+    folder can be made there, whatever the user's rights: the test may run as root) is replaced, and the
+    command runs; a writable one is kept, without a word."""
+    afile = tmp_path / "afile"
+    afile.write_text("")
+    probe = "import os, workbench; print(os.environ['NUMBA_CACHE_DIR'])"
+    for given, kept in ((afile / "cache", False), (tmp_path / "fine" / "cache", True)):
+        env = {**os.environ, "NUMBA_CACHE_DIR": str(given), "PYTHONPATH": str(ROOT)}
+        out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, timeout=120)
+        assert out.returncode == 0, out.stderr
+        assert (out.stdout.strip() == str(given)) == kept, out.stdout
+        assert ("cannot be written" in out.stderr) == (not kept), out.stderr
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(afile / "cache"), "PYTHONPATH": str(ROOT)}
+    out = subprocess.run([sys.executable, "-m", "workbench.cli", "--version"], env=env, capture_output=True,
+                         text=True, timeout=300)
+    assert out.returncode == 0 and "Traceback" not in out.stderr, out.stderr

@@ -996,7 +996,7 @@ def test_an_interrupted_study_says_resume_goes_on(tmp_path, monkeypatch, capsys)
     study = ROOT / "experiments" / "undeclared-effects.toml"
     assert main(["effects-study", str(study), "--smoke", "--only", "clean", "--no-progress", "--out",
                  str(tmp_path / "o3")]) == 130
-    assert "workbench effects-study: interrupted; run the same command again to go on from the finished runs" in capsys.readouterr().err
+    assert "workbench effects-study: interrupted; run the same command again to go on from any finished runs" in capsys.readouterr().err
 
 
 def test_an_interrupt_while_the_parser_is_built_is_one_line_too(monkeypatch, capsys):
@@ -1066,9 +1066,11 @@ def test_provenance_says_when_the_source_tree_is_edited(monkeypatch):
 
     from workbench import io as wio
 
+    root = str(Path(wio.__file__).resolve().parents[1])   # the repository's top level: the package's parent
+
     def fake(status):
         def run(cmd, **kw):
-            out = "abc123\n" if cmd[1] == "rev-parse" else status
+            out = (root + "\n" if "--show-toplevel" in cmd else "abc123\n") if cmd[1] == "rev-parse" else status
             return types.SimpleNamespace(returncode=0, stdout=out)
         return run
 

@@ -552,8 +552,8 @@ def _main(argv: list[str] | None) -> int:
     except KeyboardInterrupt as exc:
         # the commands that keep their finished tasks say how to go on (effects-study goes on from
         # its runs.csv by itself, without --resume)
-        how = ("; run the same command with --resume to go on from the finished tasks" if hasattr(args, "resume")
-               else "; run the same command again to go on from the finished runs" if args.command == "effects-study"
+        how = ("; run the same command with --resume to go on from any finished tasks" if hasattr(args, "resume")
+               else "; run the same command again to go on from any finished runs" if args.command == "effects-study"
                else "")
         return interrupted(exc, args.command, how)
     except OSError as exc:

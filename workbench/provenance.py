@@ -18,10 +18,16 @@ from workbench import __version__
 def git_commit() -> str | None:
     """The commit of the installed source tree, with ``+dirty`` where tracked files differ from it
     (the outputs of an edited tree are not that commit's: session 28's determinism probe found
-    diagnoses run with a modified verdict.py recorded as the commit alone); None outside a git
-    checkout."""
+    diagnoses run with a modified verdict.py recorded as the commit alone); None outside the
+    workbench's own git checkout (an install inside another repository is not that repository's commit)."""
     here = Path(__file__).resolve().parent
     try:
+        # the workbench's own repository only: an install (site-packages) inside a user's project repository
+        # recorded that project's commit, and +dirty by the user's files (session 40's installation probe)
+        top = subprocess.run(["git", "rev-parse", "--show-toplevel"], cwd=here, capture_output=True, text=True,
+                             timeout=5)
+        if top.returncode != 0 or Path(top.stdout.strip()).resolve() != here.parent:
+            return None
         out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5)
         commit = out.stdout.strip() or None if out.returncode == 0 else None
         if commit is None:

@@ -212,7 +212,8 @@ def expand_specs(data: dict, case_path: Path, add: Callable[[str, str], None]) -
     uses = isinstance(vehicles, list) and any(isinstance(v, dict) and "spec" in v for v in vehicles)
     if not table_path.is_file() and (given or uses):  # a table named but absent is a typo, used or not
         add("vehicle_table" if given else "vehicles", f"vehicle table {str(table_path)!r} not found"
-            + ("" if given else "; give vehicle_table = \"path\" in the case"))
+            + ("" if given else "; give vehicle_table = \"path\" in the case (the shipped table is a clone's "
+                                "experiments/vehicles.toml: a non-editable install carries no experiments/)"))
         _not_looked_up(vehicles if uses else (), add, "missing")
         return
     if not uses and not given:   # (a table the case names is read, used or not: /etc/passwd passed unread)

@@ -183,12 +183,10 @@ class CaseProblem:
         X = np.atleast_2d(np.asarray(X, dtype=float))
         if X.ndim != 2 or X.shape[1] != len(self.names):   # the kernel reads rows of this width (and a
             raise ValueError(f"candidates of shape {X.shape}: expected (N, {len(self.names)})")   # wider one crashed)
-        try:
-            return self._compiled(X)
-        except (InputError, MemoryError):
-            raise
-        except Exception as e:   # raised inside a plugin's compiled code: named (CaseModel.plugin_fault)
-            raise self.model.plugin_fault(e) from e
+        # raised inside a plugin's compiled code: named (CaseModel.plugin_fault); numba's cache: told apart
+        from workbench.physics.numba_cache import compiled_call
+
+        return compiled_call(lambda: self._compiled(X), self.model.plugin_fault)
 
     def residuals_reference(self, X: np.ndarray) -> np.ndarray:
         """The same as :meth:`residuals` through the readable numpy path (CaseModel.simulate, residuals_from)."""

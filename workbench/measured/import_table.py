@@ -47,8 +47,8 @@ import math
 import re
 from pathlib import Path
 
+from workbench.cases.vehicle_table import DEFAULT_TABLE, LB
 from workbench.errors import InputError, Problem
-from workbench.cases.vehicle_table import LB
 from workbench.measured.inputs import FACE_NORMAL, FT, MPH_KMH, TABLE_COLUMNS, read_specs, read_table, split_name
 
 # --------------------------------------------------------------------------- geometry
@@ -120,7 +120,10 @@ def import_test(table: str | Path, test: str, specs: str | Path, out: str | Path
         if model not in spec["vehicles"]:
             problems.append(Problem(str(specs), f'vehicles."{model}"',
                                     f"no specification for the table's {k} {model!r} ({table.name} line "
-                                    f"{row['_line']}); known: {', '.join(spec['vehicles']) or 'none'}"))
+                                    f"{row['_line']}); known: {', '.join(spec['vehicles']) or 'none'}"
+                                    + ("" if DEFAULT_TABLE.is_file() else f" (the shipped vehicle table {DEFAULT_TABLE} "
+                                       "is not in this installation: a non-editable install carries no experiments/; "
+                                       "use a clone, or give the vehicles in the specification file)")))
     t = spec["tests"].get(test, {})
     rel = row["relative_heading_deg"]
     heading2 = float(t.get("heading_2_deg", rel))

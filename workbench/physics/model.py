@@ -23,6 +23,7 @@ from workbench.cases import addressing
 from workbench.cases.case import Case
 from workbench.errors import InputError, have_none
 from workbench.physics.impact import ImpactResult, impact_kernel, impact_kernel_masses
+from workbench.physics.numba_cache import compiled_call
 from workbench.physics.simulation import effect_offsets, run_batch
 
 
@@ -267,27 +268,20 @@ class CaseModel:
     def simulate(self, X: np.ndarray, sample_times: np.ndarray | None = None, *, dt: float | None = None) -> BatchResult:
         """Impact and post-impact simulation of every row of X (N, P)."""
         v = self.value_matrix(X)
-        try:   # the compiled calls only (the impact model's kernel, the run): a plugin raising there is named
-            res, post = self.impact(v)
-        except (InputError, MemoryError):
-            raise
-        except Exception as e:
-            raise self.plugin_fault(e) from e
+        # the compiled calls only (the impact model's kernel, the run): a plugin raising there is named, a fault
+        # of numba's cache told apart (and a damaged cache file mended: workbench.physics.numba_cache)
+        res, post = compiled_call(lambda: self.impact(v), self.plugin_fault)
         n = post.shape[0]
         inp = v[:, self._cols["inputs"]]                                       # (N, V, 4)
         nv = self.n_vehicles
         m = nv * n
         veh, fz, tire_p = self.vehicle_constants(v)
         packed = self.effect_params(v)   # (the effects' pack: Python, its own exit-2 checks)
-        try:
-            final, t_rest, samples = run_batch(self.tire, post.reshape(m, 6), veh, inp.reshape(m, 4), fz,
-                                               tire_p, self.case.dt if dt is None else dt, self.case.t_max,
-                                               sample_times, self.case.gravity, [e for e, _ in self.effects],
-                                               packed, self.effect_on if self.effects else None)
-        except (InputError, MemoryError):
-            raise
-        except Exception as e:   # (run_batch's own code raises nothing)
-            raise self.plugin_fault(e) from e
+        final, t_rest, samples = compiled_call(   # (run_batch's own code raises nothing)
+            lambda: run_batch(self.tire, post.reshape(m, 6), veh, inp.reshape(m, 4), fz, tire_p,
+                              self.case.dt if dt is None else dt, self.case.t_max, sample_times, self.case.gravity,
+                              [e for e, _ in self.effects], packed, self.effect_on if self.effects else None),
+            self.plugin_fault)
         final = final.reshape(n, nv, 6)
         t_rest = t_rest.reshape(n, nv)
         return BatchResult(rest=final[..., :3].copy(), t_rest=t_rest, at_rest=~np.isnan(t_rest), post_impact=post,
