@@ -272,3 +272,13 @@ def test_provenance_records_the_workbenchs_own_commit_not_that_of_a_repository_i
     assert commit_of(tmp_path / "project" / "venv" / "site-packages" / "workbench") is None
     head = repo(tmp_path / "clone")
     assert commit_of(tmp_path / "clone" / "workbench") in (head, head + "+dirty")
+
+
+def test_a_negative_comma_list_is_joined_to_its_option_but_not_after_a_double_dash():
+    """Session 40's probe: `--noise -1,0.5` was "expected one argument"; joined, the option's own check names
+    the value. Its review: after `--` every word is a positional (a file named `-1,2.toml`), left alone."""
+    from workbench.cli import _negative_lists_joined
+
+    assert _negative_lists_joined(["synth", "c.toml", "--noise", "-1,0.5"]) == ["synth", "c.toml", "--noise=-1,0.5"]
+    assert _negative_lists_joined(["simulate", "--", "-1,2.toml"]) == ["simulate", "--", "-1,2.toml"]
+    assert _negative_lists_joined(["x", "--set", "A=-1"]) == ["x", "--set", "A=-1"]     # not a list: as it was

@@ -110,7 +110,7 @@ def test_the_diagnosis_says_what_simulate_says_of_the_case_and_names_its_alterna
     values = dict(zip(diag.final.problem.names, map(float, diag.final.x)))
     expected = plausibility.warnings(loud, addressing.values_used(loud, values))
     assert any("sigma" in w for w in expected) and all(w in said for w in expected), (expected, said)
-    assert any(w.startswith("the case lists 1 discrete alternatives") for w in said), said
+    assert any(w.startswith("the case lists 1 discrete alternative ([[alternatives]])") for w in said), said
 
 
 def test_what_the_data_could_hide_leaves_out_effects_that_would_show(clean_spin):
@@ -198,3 +198,29 @@ def test_a_none_with_a_correlated_channel_says_so(clean_spin):
     shifted = dataclasses.replace(diag, final=dataclasses.replace(diag.final, r=r))
     said = [w for w in shifted._data_warnings() if "correlated beyond what white noise gives" in w]
     assert len(said) == 1 and said[0].startswith("the residual of A.position (lag-1 rho"), said
+
+
+def test_a_kept_grade_is_reported_rising_in_after_x_and_the_undetectable_note_names_the_cases_data():
+    """Session 40's probe and its review. (1) after.x gave a kept grade as fitted (-5.605 % towards -42.05 deg)
+    where `selected` gave it rising (5.605 % towards 137.95): refit.reported_values gives an added effect's free
+    parameters as canonical_params does (the same plane: a grade falling towards d rises towards d + 180),
+    the base parameters untouched. (2) The note on a case without tracked positions said "rest positions only"
+    of a case with delta-v too: it names what the case has."""
+    import types
+
+    from workbench.cases.case import EffectDecl
+    from workbench.effects import road_grade
+    from workbench.loop.diagnosis import _observed_kinds
+    from workbench.loop.refit import AddedEffect, reported_values
+
+    added = AddedEffect(effect=road_grade.EFFECT,
+                        decl=EffectDecl("road_grade", "grade", {"grade_percent": 0.0, "direction_deg": 0.0}),
+                        free=["grade.grade_percent", "grade.direction_deg"])
+    values = {"e_n": 0.3, "grade.grade_percent": -5.605, "grade.direction_deg": -42.05}
+    fit = types.SimpleNamespace(values=lambda: dict(values), added=[added])
+    x = reported_values(fit)
+    assert x["grade.grade_percent"] == pytest.approx(5.605) and x["grade.direction_deg"] == pytest.approx(137.95)
+    assert x["e_n"] == 0.3
+    obs = types.SimpleNamespace(rest=(1,), delta_v=(1,))
+    assert _observed_kinds(obs) == "rest positions and delta-v values"
+    assert _observed_kinds(types.SimpleNamespace(rest=(1,), delta_v=())) == "rest positions"

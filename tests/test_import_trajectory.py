@@ -290,6 +290,21 @@ def test_the_rest_rules_speed_limit_scales_with_the_samples_noise(tmp_path, caps
     assert main(["import-trajectory", str(data), "--case", str(SLIDE), "--vehicle", "A", "--rest-window", "3",
                  "--out", str(tmp_path / "onehz3.toml")]) == 0
     assert "at rest at the end of its data" in capsys.readouterr().out
+    # a rest told at a limit above --rest-speed is said with the limit (the review of this change: at 1 m of noise
+    # a car rolling at 2 m/s read as at rest); at --sigma-xy 0.03 the limit is --rest-speed's and nothing is said
+    noisy = tmp_path / "parked.csv"
+    e = np.random.default_rng(3).normal(0.0, 0.10, (2, 31))
+    noisy.write_text("t,x,y,yaw\n" + "".join(f"{0.1 * k:.1f},{4.0 + e[0, k]},{e[1, k]},0\n" for k in range(31)))
+    # (0.1: the limit 0.29 m/s said in the summary, no warning: slowing at 0.1 g a car at 0.29 m/s goes 4 cm, under
+    # the 10 cm sigma; 0.5: 1.4 m/s, 1.0 m more, over the 0.5 m sigma: warned; 0.03: --rest-speed's, nothing said)
+    for sigma, limit, warned in (("0.1", "0.29", False), ("0.5", "1.4", True), ("0.03", None, False)):
+        main(["import-trajectory", str(noisy), "--case", str(SLIDE), "--vehicle", "A", "--sigma-xy", sigma,
+              "--force", "--out", str(tmp_path / "parked.toml")])
+        cap = capsys.readouterr()
+        assert "at rest at the end of its data" in cap.out, cap.out
+        assert (limit is not None and f"(speed under {limit} m/s, the rest test's limit" in cap.out) == \
+            (limit is not None), (sigma, cap.out)
+        assert (f"which cannot tell a car moving at under {limit} m/s" in cap.err) == warned, (sigma, cap.err)
 
 
 @pytest.mark.parametrize("what,args,needle", [

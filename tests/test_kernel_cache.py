@@ -232,8 +232,12 @@ import numba
 from workbench.physics.numba_cache import compiled_call
 
 @numba.njit(cache=True)
-def twice(x):
+def inner(x):
     return 2.0 * x
+
+@numba.njit(cache=True)
+def twice(x):
+    return inner(x)
 
 def fault(e):
     return RuntimeError("a plugin's fault: " + type(e).__name__)
@@ -241,7 +245,8 @@ def fault(e):
 with warnings.catch_warnings(record=True) as said:
     warnings.simplefilter("always")
     print(compiled_call(lambda: twice(21.0), fault))
-print("mended" if any("was damaged" in str(w.message) for w in said) else "clean")
+print("mended" if any("was damaged" in str(w.message) for w in said) else "clean",
+      sum("was damaged" in str(w.message) for w in said))
 '''
 
 
@@ -252,8 +257,9 @@ def test_a_damaged_cache_file_is_removed_and_compiled_again_and_a_full_cache_is_
     plugin fault too. Reference: a real numba cache of a one-line function (its own module in a temporary
     folder, its own NUMBA_CACHE_DIR): first process compiles and saves (clean), then its data file (.nbc) and
     then its index (.nbi) are truncated, and each next process gets the right value 42 with the damaged file
-    removed and said (mended), and the one after loads clean. An OSError inside numba's cache (no space left)
-    is a CacheFault naming the folder, not a plugin's fault."""
+    removed and said (mended), and the one after loads clean; with both kernels' indexes torn (one calls the
+    other), one process mends both. An OSError inside numba's cache is no plugin's fault: reading, a CacheFault
+    naming the folder; saving (no space left), the kernel runs uncached with a warning."""
     import errno
 
     from workbench.physics import numba_cache
@@ -267,21 +273,34 @@ def test_a_damaged_cache_file_is_removed_and_compiled_again_and_a_full_cache_is_
         assert out.returncode == 0, out.stderr
         return out.stdout.split()
 
-    assert run() == ["42.0", "clean"]
+    assert run() == ["42.0", "clean", "0"]
     for pattern in ("*.nbc", "*.nbi"):
         (hit,) = list((tmp_path / "cache").rglob(f"damaged_mod.twice-*{pattern[1:]}"))
         hit.write_bytes(b"")
-        assert run() == ["42.0", "mended"], pattern
-        assert run() == ["42.0", "clean"], pattern
+        assert run() == ["42.0", "mended", "1"], pattern
+        assert run() == ["42.0", "clean", "0"], pattern
+    # both kernels' indexes torn (a kernel calls a kernel: the review of this change mended one per command)
+    for hit in (tmp_path / "cache").rglob("damaged_mod.*.nbi"):
+        hit.write_bytes(b"")
+    assert run() == ["42.0", "mended", "2"]
+    assert run() == ["42.0", "clean", "0"]
 
     # an OSError raised in numba's cache code: a frame of a file named numba/core/caching.py whose `self`
     # holds the folder, as numba's IndexDataCacheFile does
-    src = ("def save(self):\n    raise OSError(28, 'No space left on device')\n")
+    # (reading: exit 1 naming the folder; saving: numba has the kernel in memory already, so the call made again
+    # runs, uncached, with a warning)
+    src = ("def _load_index(self):\n    raise OSError(13, 'Permission denied')\n"
+           "def _save_data(self, calls):\n    calls.append(1)\n    if len(calls) == 1:\n"
+           "        raise OSError(28, 'No space left on device')\n    return 42\n")
     scope = {}
     exec(compile(src, str(tmp_path / "numba" / "core" / "caching.py"), "exec"), scope)
     holder = type("IndexDataCacheFile", (), {"_cache_path": "/cache/folder", "_index_path": "/cache/folder/x.nbi"})()
-    with pytest.raises(numba_cache.CacheFault, match=r"numba could not use its cache in /cache/folder: .*No space"):
-        numba_cache.compiled_call(lambda: scope["save"](holder), lambda e: RuntimeError("plugin"))
+    with pytest.raises(numba_cache.CacheFault, match=r"numba could not use its cache in /cache/folder: .*Permission"):
+        numba_cache.compiled_call(lambda: scope["_load_index"](holder), lambda e: RuntimeError("plugin"))
+    calls = []
+    with pytest.warns(numba_cache.CacheMended, match="could not save a compiled kernel in /cache/folder"):
+        assert numba_cache.compiled_call(lambda: scope["_save_data"](holder, calls), lambda e: RuntimeError()) == 42
+    assert calls == [1, 1]
     with pytest.raises(RuntimeError, match="plugin"):   # raised elsewhere: a plugin's, as before
         numba_cache.compiled_call(lambda: 1 / 0, lambda e: RuntimeError("plugin"))
     assert errno.ENOSPC == 28
@@ -290,20 +309,33 @@ def test_a_damaged_cache_file_is_removed_and_compiled_again_and_a_full_cache_is_
 def test_a_cache_folder_numba_cannot_write_is_replaced_before_numba_is_imported(tmp_path):
     """Session 40's installation probe: where numba can write no cache folder (a read-only install run by a
     user with no home, or an unwritable NUMBA_CACHE_DIR) the first @njit(cache=True) raised at import, so every
-    command, --version too, ended in a traceback. workbench/__init__.py picks a folder of the user's in the
-    temporary directory then, and says so on stderr. Reference: NUMBA_CACHE_DIR inside a regular file (no
-    folder can be made there, whatever the user's rights: the test may run as root) is replaced, and the
-    command runs; a writable one is kept, without a word."""
+    command, --version too, ended in a traceback. workbench/__init__.py sets an unwritable NUMBA_CACHE_DIR aside
+    for numba's own folders where one can be written, else picks a private folder of the user's in the
+    temporary directory, and says so on stderr. Reference: NUMBA_CACHE_DIR inside a regular file (no folder can
+    be made there, whatever the user's rights: the test may run as root) is set aside, this checkout's own
+    __pycache__ being writable, and the command runs; a writable one, relative and not made yet, is kept
+    without a word. The temporary folder is used only where it is this user's, a real folder and closed to
+    others (numba loads its files with pickle: the review of this change)."""
+    from workbench import _own_private_folder
+
     afile = tmp_path / "afile"
     afile.write_text("")
-    probe = "import os, workbench; print(os.environ['NUMBA_CACHE_DIR'])"
-    for given, kept in ((afile / "cache", False), (tmp_path / "fine" / "cache", True)):
-        env = {**os.environ, "NUMBA_CACHE_DIR": str(given), "PYTHONPATH": str(ROOT)}
-        out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, timeout=120)
+    probe = "import os, workbench; print(os.environ.get('NUMBA_CACHE_DIR'))"
+    for given, kept in ((str(afile / "cache"), False), ("relative-cache-not-made-yet", True)):
+        env = {**os.environ, "NUMBA_CACHE_DIR": given, "PYTHONPATH": str(ROOT)}
+        out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, timeout=120,
+                             cwd=tmp_path)
         assert out.returncode == 0, out.stderr
-        assert (out.stdout.strip() == str(given)) == kept, out.stdout
+        assert out.stdout.strip() == (given if kept else "None"), out.stdout
         assert ("cannot be written" in out.stderr) == (not kept), out.stderr
     env = {**os.environ, "NUMBA_CACHE_DIR": str(afile / "cache"), "PYTHONPATH": str(ROOT)}
     out = subprocess.run([sys.executable, "-m", "workbench.cli", "--version"], env=env, capture_output=True,
                          text=True, timeout=300)
     assert out.returncode == 0 and "Traceback" not in out.stderr, out.stderr
+    mine = tmp_path / "private"
+    assert _own_private_folder(str(mine)) and (mine.stat().st_mode & 0o777) == 0o700
+    mine.chmod(0o777)
+    assert not _own_private_folder(str(mine))                     # open to others: not used
+    (tmp_path / "link").symlink_to(tmp_path / "elsewhere", target_is_directory=True)
+    (tmp_path / "elsewhere").mkdir(mode=0o700)
+    assert not _own_private_folder(str(tmp_path / "link"))        # a symlink: not used

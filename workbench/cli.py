@@ -581,7 +581,7 @@ def _negative_lists_joined(argv: list[str]) -> list[str]:
     is one plain negative number, and said "expected one argument" (session 40's probe); joined, the option's
     own check names the bad value."""
     out = list(argv)
-    for i in range(len(out) - 1, 0, -1):
+    for i in range((out.index("--") if "--" in out else len(out)) - 1, 0, -1):   # (options only: not after --)
         if out[i - 1].startswith("--") and "=" not in out[i - 1] and re.fullmatch(r"-[\d.][^,\s]*(,[^,\s]*)+", out[i]):
             out[i - 1:i + 1] = [f"{out[i - 1]}={out[i]}"]
     return out

@@ -28,6 +28,7 @@ import numpy as np
 from workbench.cases import addressing
 from workbench.cases.case import Case
 from workbench.errors import InputError
+from workbench.physics.numba_cache import compiled_call
 from workbench.fit.residual_kernel import CompiledResiduals
 from workbench.physics.model import CaseModel
 
@@ -113,7 +114,8 @@ class CaseProblem:
         if case.impact is not None and case.impact.model != "ishikawa":
             # the fits' compiled kernel takes an impact model's states on trust: checked once here, at the start,
             # by the laws every impact keeps (CaseModel.impact: a broken plugin fitted to the end before)
-            self.model.impact(self.model.value_matrix(self.model.x0[None, :]))
+            compiled_call(lambda: self.model.impact(self.model.value_matrix(self.model.x0[None, :])),
+                          self.model.plugin_fault)
 
     @property
     def names(self) -> list[str]:
@@ -184,8 +186,6 @@ class CaseProblem:
         if X.ndim != 2 or X.shape[1] != len(self.names):   # the kernel reads rows of this width (and a
             raise ValueError(f"candidates of shape {X.shape}: expected (N, {len(self.names)})")   # wider one crashed)
         # raised inside a plugin's compiled code: named (CaseModel.plugin_fault); numba's cache: told apart
-        from workbench.physics.numba_cache import compiled_call
-
         return compiled_call(lambda: self._compiled(X), self.model.plugin_fault)
 
     def residuals_reference(self, X: np.ndarray) -> np.ndarray:

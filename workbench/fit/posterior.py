@@ -59,6 +59,7 @@ from workbench.errors import InputError, Problem
 from workbench.fit.objective import PENALTY_RESIDUAL, CaseProblem
 from workbench.fit.search import BestFit, best_fit
 from workbench.physics.impact import point_velocity
+from workbench.physics.numba_cache import compiled_call
 
 #: option defaults, stated once here (cli.py reads them)
 WALKERS_PER_PARAMETER = 4
@@ -354,7 +355,7 @@ def derived_quantities(problem: CaseProblem, samples: np.ndarray) -> tuple[dict[
     case has no impact: its initial speed, and no delta-V."""
     model = problem.model
     v = model.value_matrix(samples)
-    _, post = model.impact(v)
+    _, post = compiled_call(lambda: model.impact(v), model.plugin_fault)   # (numba's cache told apart)
     out, fixed = {}, {}
     cols = model._cols
     for i, veh in enumerate(problem.case.vehicles):

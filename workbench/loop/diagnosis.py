@@ -479,4 +479,4 @@ def diagnose(case_path: str, tire: str = "gim", estimator: str = "box_complex", 
 def _observed_kinds(obs) -> str:
     """The kinds of observation a case without tracked positions has, for the note on detectability."""
     kinds = [k for k, have in (("rest positions", obs.rest), ("delta-v values", obs.delta_v)) if have]
-    return " and ".join(kinds) or "no tracked positions"
+    return " and ".join(kinds) or "priors"   # (a case with no observations at all is refused before)

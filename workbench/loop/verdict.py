@@ -151,7 +151,8 @@ class Diagnosis:
         values = dict(zip(self.final.problem.names, (float(v) for v in self.final.x)))
         out = plausibility.warnings(self.case, addressing.values_used(self.case, values))
         if alts := self.case.alternatives:
-            out.append(f"the case lists {len(alts)} discrete alternatives ([[alternatives]]): the diagnosis fits the "
+            out.append(f"the case lists {len(alts)} discrete alternative{'s' * (len(alts) != 1)} ([[alternatives]]): "
+                       "the diagnosis fits the "
                        "case's own configuration only; `workbench speed` profiles the choice among them")
         return out
 

@@ -57,6 +57,8 @@ REST_WINDOW_S = 1.0
 #: at the default 2 deg tracking noise (11 samples over the 1-s window: 2 / 1.05 deg/s), well under a
 #: spinning car's tens of degrees per second; more where the samples' noise makes more (yaw_rate_limit)
 REST_YAW_RATE = 6.0
+#: m/s^2: the gentle slowing (0.1 g) a rest told at a raised speed limit is checked against (import_trajectory)
+REST_CHECK_DECEL = 0.981
 #: the largest clock reading --impact-time may be (s): Unix time stays under it until 2286, and a
 #: larger one leaves no precision for the samples' differences
 MAX_CLOCK_S = 1e10
@@ -75,13 +77,17 @@ class Imported:
     warnings: list[str] = field(default_factory=list)
     short: dict[str, bool] = field(default_factory=dict)   # vehicle -> too short a record to tell a stop
     sparse: dict[str, bool] = field(default_factory=dict)  # ... for too few samples in the last window
+    rest_limit: dict[str, float] = field(default_factory=dict)   # vehicle -> the speed limit its rest was told at,
+                                                                 # where above --rest-speed (m/s)
 
     def end_summary(self, vid: str, declared) -> str:
         """What the import made of the end of ``vid``'s data, for the terminal."""
         if vid in declared:
             return "declared at rest (--at-rest): its last sample is its rest position"
         if self.at_rest[vid]:
-            return "at rest at the end of its data: its last sample is its rest position"
+            lim = (f" (speed under {self.rest_limit[vid]:.2g} m/s, the rest test's limit at these sigmas)"
+                   if vid in self.rest_limit else "")
+            return f"at rest at the end of its data{lim}: its last sample is its rest position"
         if self.sparse.get(vid):
             return ("fewer than 3 samples in the last --rest-window, too few to tell whether it stopped: no rest "
                     "position (a longer --rest-window tells)")
@@ -489,6 +495,20 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
             imp.warnings.append(f"{vid}: declared at rest (--at-rest), though at the end of its data it moves at "
                                 f"{end[0]:.3g} m/s and turns at {end[1]:.3g} deg/s: its last sample is made its rest "
                                 "position all the same")
+    # a rest told at a limit above --rest-speed (large --sigma-xy): the limit is said in the summary, and warned of
+    # where a car still moving at it and slowing gently (REST_CHECK_DECEL) would end more than --sigma-xy beyond
+    # its last sample (the review of session 40: at 1 m of noise a car rolling at 2 m/s read as at rest in 156 of
+    # 200 draws; at the default 10 cm the limit, 0.29 m/s, leaves 4 cm)
+    for vid, s_ in samples.items():
+        s_ = s_[s_[:, 0] >= 0.0]
+        if vid not in declared and imp.at_rest[vid] and (lim := speed_limit(s_, sigma_xy, rest_speed, rest_window)) > rest_speed:
+            imp.rest_limit[vid] = lim
+            if lim * lim / (2.0 * REST_CHECK_DECEL) > sigma_xy:
+                imp.warnings.append(f"{vid}: at rest by its data at --sigma-xy {sigma_xy:g} m, which cannot tell a car "
+                                    f"moving at under {lim:.2g} m/s over the last {rest_window:g} s from a parked one "
+                                    "(3 standard errors of the speed there; slowing at 0.1 g from that speed a car "
+                                    f"goes {lim * lim / (2.0 * REST_CHECK_DECEL):.2g} m more): a longer --rest-window "
+                                    "tells more; its last sample is its rest position")
     text = Path(case_path).read_text(encoding="utf-8-sig")
     d = tomllib.loads(text)
     obs = dict(d.get("observations", {}))

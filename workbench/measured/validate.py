@@ -386,7 +386,8 @@ def tyre_envelope_rows(results: list[dict]) -> list[dict]:
             env["speed_jagged"] = any(grids[i][2] for i in inside)
             if env["speed_jagged"]:
                 env["speed_status"] += "; a tyre model's profile is jagged (not one clean interval)"
-            if not all(recs[i][0]["speed"].get("settled", True) for i in inside):
+            # (over every model: an unsettled profile overstates chi2, so one above the band may yet reach it)
+            if not all(rec["speed"].get("settled", True) for rec, _ in recs):
                 env["speed_status"] += "; a tyre model's profiles did not settle"
             # the tyre rows' own caveats carried over (session 35's validate probe: the envelope row dropped them)
             held = sorted({tyres[i] for i in inside
