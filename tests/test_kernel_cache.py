@@ -339,3 +339,25 @@ def test_a_cache_folder_numba_cannot_write_is_replaced_before_numba_is_imported(
     (tmp_path / "link").symlink_to(tmp_path / "elsewhere", target_is_directory=True)
     (tmp_path / "elsewhere").mkdir(mode=0o700)
     assert not _own_private_folder(str(tmp_path / "link"))        # a symlink: not used
+
+
+def test_ctrl_c_dropped_inside_numbas_compiler_ends_as_an_interrupt():
+    """Session 40's probe: Ctrl-C while numba compiled was raised inside a ctypes callback, printed and dropped
+    there ("Exception ignored"), and the RuntimeError that followed ("no compiled object yet") was reported as
+    a damaged cache, exit 1. With the interrupt noted (errors.SIGINT_SEEN, set by the command's SIGINT
+    handler), any exception of the compiled call is KeyboardInterrupt (exit 130), not a cache's or plugin's
+    fault; without it, the same exception is the plugin's fault as before."""
+    from workbench import errors
+    from workbench.physics.numba_cache import compiled_call
+
+    def boom():
+        raise RuntimeError("no compiled object yet")
+
+    with pytest.raises(RuntimeError, match="plugin"):
+        compiled_call(boom, lambda e: RuntimeError("plugin"))
+    errors.SIGINT_SEEN[0] = True
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            compiled_call(boom, lambda e: RuntimeError("plugin"))
+    finally:
+        errors.SIGINT_SEEN[0] = False

@@ -204,6 +204,12 @@ def test_threshold_table_reads_the_outcomes_again_from_the_recorded_delta_bic():
     assert table[20.0]["library_found_first_alone"]["count"] == 0 and table[20.0]["foreign_wrong"]["count"] == 1
     assert table[50.0]["foreign_wrong"] == {"count": 0, "of": 2, "rate": 0.0}
     assert ms.at_threshold(rows[6], 20.0) == "not kept" and ms.at_threshold(rows[6], 10.0) == "stand-in"
+    # session 40's probe: a kept effect of delta-BIC 2.04 was written "2.0" and dropped at the 2.0 row, beside a
+    # headline counting it kept; at the diagnosis' own threshold the row's outcome stands, and the value is
+    # written in full (6 significant digits)
+    near = [row("library", "found", "2.0")]
+    assert {t["threshold"]: t for t in ms.summarise(near)["threshold_table"]}[2.0]["library_found_first_alone"][
+        "count"] == ms.summarise(near)["library_found_first_alone"]["count"] == 1
 
 
 def test_run_one_turns_a_diagnosis_into_the_studys_row(monkeypatch):

@@ -1126,6 +1126,36 @@ def test_a_refused_effects_study_leaves_runs_csv_byte_for_byte(tmp_path, monkeyp
     assert runs.read_bytes() == whole                     # the torn row cut and made again, CRLF kept
 
 
+def test_an_effects_study_rerun_may_not_make_clean_runs_of_the_calibrations_data(tmp_path, monkeypatch, capsys):
+    """Session 40's probe: the file's clean and calibration seeds are kept apart when it is read, but a rerun
+    into the same folder with the two first_seed values swapped added clean runs on the calibration's seeds
+    (the same data, chi2 equal to the digit), counted as independent clean data. Now exit 2 naming the key,
+    runs.csv byte for byte as it was; a count of clean runs with scenarios but no `count` is refused too
+    (none were made, exit 0). The diagnosis and the tables are stubbed (the rows' bookkeeping is checked)."""
+    from workbench.loop import effects_study as es
+
+    monkeypatch.setattr(es, "run_one", _effects_study_row)
+    monkeypatch.setattr(es, "write_tables", lambda *a, **k: None)
+    spin = ROOT / "experiments" / "cases" / "diagnosis" / "intersection-spin.toml"
+
+    def study(clean_seed, cal_seed, count="count = 1\n"):
+        p = tmp_path / f"s{clean_seed}-{cal_seed}-{bool(count)}.toml"
+        p.write_text(f'format = 1\nname = "s"\nmax_evals = 300\nnoise_levels = [[0.03, 0.5]]\n'
+                     f'[clean]\nscenarios = ["{spin}"]\nfirst_seed = {clean_seed}\n{count}'
+                     f'[calibration]\nscenarios = ["{spin}"]\nfirst_seed = {cal_seed}\ncount = 1\n')
+        return str(p)
+
+    out = tmp_path / "o"
+    assert main(["effects-study", study(1000, 5000), "--out", str(out), "--no-progress"]) == 0
+    before = (out / "runs.csv").read_bytes()
+    assert main(["effects-study", study(5000, 1000), "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert ".first_seed: a " in err and "would remake the data of a finished" in err, err
+    assert (out / "runs.csv").read_bytes() == before
+    assert main(["effects-study", study(1000, 5000, count=""), "--out", str(tmp_path / "n"), "--no-progress"]) == 2
+    assert "clean.count: missing" in capsys.readouterr().err
+
+
 def test_an_effects_study_folder_resumes_whether_the_default_threshold_is_written_or_not(tmp_path, monkeypatch,
                                                                                            capsys):
     """Session 31: `threshold = 2.0` (the default) was refused as other settings than no threshold; and a

@@ -60,11 +60,18 @@ class Terminated(KeyboardInterrupt):
     is, with the same word on how to go on (it was exit 143 with nothing said)."""
 
 
+#: whether Ctrl-C came while :func:`terminated_as_interrupt` ran: a KeyboardInterrupt raised inside a C
+#: callback (numba's compiler) is printed and dropped there, and what fails after it is the interrupt's
+#: doing (session 40's probe: "no compiled object yet", reported as a damaged cache, exit 1)
+SIGINT_SEEN = [False]
+
+
 @contextlib.contextmanager
 def terminated_as_interrupt():
     """SIGTERM raises :class:`Terminated` in this process while the block runs (the handler before
     it restored after). A worker process forked meanwhile inherits the handler; there it dies of
-    the signal as it would have."""
+    the signal as it would have. Ctrl-C raises KeyboardInterrupt as before, and is noted in
+    :data:`SIGINT_SEEN`."""
     import os
     import signal
 
@@ -77,15 +84,23 @@ def terminated_as_interrupt():
             return
         raise Terminated
 
+    def on_int(signum, frame):
+        SIGINT_SEEN[0] = True
+        signal.default_int_handler(signum, frame)
+
     try:
         previous = signal.signal(signal.SIGTERM, handler)
+        previous_int = signal.signal(signal.SIGINT, on_int) if signal.getsignal(signal.SIGINT) is \
+            signal.default_int_handler else None
     except ValueError:   # not the main thread (a program embedding workbench): SIGTERM left as it is
-        previous = None
+        previous = previous_int = None
     try:
         yield
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+        if previous_int is not None:
+            signal.signal(signal.SIGINT, previous_int)
 
 
 def interrupted(exc: KeyboardInterrupt, command: str = "", how: str = "") -> int:

@@ -162,6 +162,9 @@ def load_study(path: str | Path) -> dict:
         if study[role]["count"] and not scen:   # runs asked for on no scenario: none made, without a word
             problems.append(Problem(file, f"{role}.scenarios", f"count = {study[role]['count']} runs on no scenario: "
                                     "give the scenarios (case paths), or count = 0"))
+        if scen and "count" not in d:   # ... and scenarios with no count: none made either (session 40's probe)
+            problems.append(Problem(file, f"{role}.count", f"missing: how many {role} runs per scenario and noise "
+                                    f"level ({len(scen)} scenario(s) listed; count = 0 to make none)"))
     effects, acting = [], []   # (acting: each size's key, scenario and effect, checked below to act at all)
     entries = data.get("effects", [])
     if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):
@@ -305,6 +308,21 @@ def smoke_tasks(study: dict, only: list[str] | None = None) -> list[dict]:
         seen.add(kind)
         picked.append({**t, "max_evals": min(int(t["max_evals"]), SMOKE_MAX_EVALS)})
     return picked
+
+
+def _check_roles_apart(todo: list[dict], done: set, runs_csv: Path) -> None:
+    """InputError where a new clean or calibration run would remake the data of a finished run of the other
+    role (same scenario, noise and seed): the study file's own seeds are kept apart when it is read, but a
+    rerun with the seeds swapped counted the calibration's data as clean (session 40's probe)."""
+    other = {"clean": "calibration", "calibration": "clean"}
+    for t in todo:
+        if t["role"] in other:
+            twin = (other[t["role"]],) + task_key(t)[1:]
+            if twin in done:
+                raise InputError(f"a {t['role']} run of {Path(t['scenario']).stem} at seed {t['seed']} (noise "
+                                 f"{float(t['noise_xy']):g} m, {float(t['noise_yaw_deg']):g} deg) would remake the data "
+                                 f"of a finished {twin[0]} run in {runs_csv}: give the {t['role']} runs other seeds, "
+                                 "or choose another --out", key=f"{t['role']}.first_seed")
 
 
 def task_key(row: dict) -> tuple:
@@ -480,6 +498,7 @@ def _run_study(study: dict, out_dir: Path, workers: int, only, progress: bool, s
                      canonical=effects_study_canonical)
     _cut_torn(runs_csv)   # the checks passed: now the torn line may go
     todo = [t for t in (smoke_tasks if smoke else tasks)(study, only) if task_key(t) not in done]
+    _check_roles_apart(todo, done, runs_csv)
     header = None
     if runs_csv.exists() and runs_csv.stat().st_size:
         with open(runs_csv, encoding="utf-8") as fh:

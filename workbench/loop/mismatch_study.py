@@ -85,6 +85,8 @@ def _problems(cfg: dict, file: str) -> list:
     if not isinstance(cfg.get("name", "mismatch"), str) or slug_problem(cfg.get("name", "mismatch")):
         bad("name", f"{cfg.get('name')!r}: " + (slug_problem(cfg["name"]) if isinstance(cfg.get("name"), str)
                                                 else "must be a string"))
+    if not isinstance(cfg.get("title", ""), str):   # (effects-study's check: any type passed here, unused)
+        bad("title", f"must be a string, not {cfg['title']!r}")
     smoke_cfg = cfg.get("smoke_settings", {})
     if not isinstance(smoke_cfg, dict):   # (an int was exit 1; a misspelt key ran at the full budget)
         bad("smoke_settings", f"must be a table (max_evals = N), not {smoke_cfg!r}")
@@ -423,7 +425,7 @@ def run_one(task: dict) -> dict:
             "kept": ";".join(s["effect"] + (f" on {s['vehicle']}" if s.get("vehicle") else "")
                              for s in data["selected"]), "base_model_change": chosen["change"] if chosen else "",
             "rms_before_m": data["before"]["rms_position_m"], "rms_after_m": after, "noise_rms_m": noise,
-            "outcome": outcome, "delta_bic_kept": ";".join(f"{s['delta_bic']:.1f}" for s in data["selected"]),
+            "outcome": outcome, "delta_bic_kept": ";".join(f"{s['delta_bic']:.6g}" for s in data["selected"]),
             "best_candidate": top["effect"] if top else "", "best_delta_bic": f"{top['delta_bic']:.1f}" if top else "",
             "best_at_noise": "" if top is None else bool(top.get("consistent_with_noise")),
             "wall_time_s": round(time.perf_counter() - t0, 1)}
@@ -445,6 +447,10 @@ def at_threshold(row: dict, threshold: float) -> str:
     alone, so nothing is kept (exact for a single kept effect, the usual case; the base-model and
     joint steps use the threshold too, which this reading does not follow)."""
     kept = [float(v) for v in str(row.get("delta_bic_kept") or "").split(";") if v]
+    from workbench.loop.verdict import DELTA_BIC_THRESHOLD
+
+    if threshold <= DELTA_BIC_THRESHOLD:   # the diagnosis' own: its outcome (a 2.04 written "2.0" was dropped: session 40)
+        return row["outcome"]
     if kept and min(kept) <= threshold:
         return NOTHING_KEPT[row["kind"]]
     return row["outcome"]

@@ -19,7 +19,7 @@ import warnings
 from pathlib import Path
 from typing import Callable
 
-from workbench.errors import InputError
+from workbench.errors import SIGINT_SEEN, InputError
 
 
 class CacheFault(RuntimeError):
@@ -71,6 +71,8 @@ def compiled_call(call: Callable, fault: Callable[[Exception], Exception]):
         except (InputError, MemoryError):
             raise
         except Exception as e:
+            if SIGINT_SEEN[0]:   # Ctrl-C, dropped inside numba's compiler: this is its doing, not a fault
+                raise KeyboardInterrupt from e
             frames = _cache_frames(e)
             if not frames:
                 raise fault(e) from e
