@@ -578,6 +578,10 @@ def test_speed_summary_prints_intervals_and_warnings():
     text = "\n".join(lines + [f"warning: {w}" for w in warns])
     assert "A.speed_kmh: 40.0   68 % [39.0, 41.0]   95 % [38.0, bound]" in text and "measured 50.7" in text
     assert "95 % [37.5, 42.5]" in text
+    # the jagged one's line says so itself (session 40's probe: RICSAC-3's 68 % [51.9902, 52.0475], 50 times too
+    # narrow, printed to four decimals on a line of its own, the warnings far above it); the other's does not
+    assert "95 % [37.5, 42.5]   NOT RELIABLE: the profile is jagged" in text
+    assert "NOT RELIABLE" not in next(x for x in lines if x.startswith("  A.speed_kmh"))
     assert "warning: model inadequate: chi2 205.0 for 16 residuals, chi2/dof 51.2" in text
     assert "warning: A.speed_kmh: the 95 % interval runs to the high bound" in text
     assert "warning: B.speed_kmh: the profile is jagged" in text

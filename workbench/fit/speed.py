@@ -580,6 +580,8 @@ def summary_lines(res: SpeedResult) -> tuple[list[str], list[str]]:
             if dof > 0 and not math.isclose(p.scale, max(1.0, res.chi2_min / dof), rel_tol=1e-9):
                 # unsettled: the last round's profile found a better fit than the one it was walked from
                 line += f" (the scale of chi2 {p.scale * dof:.2f}, the fit this profile was walked from)"
+        if p.jagged or res.unsettled:   # (RICSAC-3: 68 % [51.9902, 52.0475], 50x too narrow: session 40's probe)
+            line += f"   NOT RELIABLE: the profile is {'jagged' if p.jagged else 'unsettled'} (warnings below)"
         if (m := res.case.measured_value(name)) is not None:
             line += f"   measured {m:.1f}"
         lines.append(line)
