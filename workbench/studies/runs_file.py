@@ -95,7 +95,11 @@ def read_done(runs_csv: Path, columns: list[str], keys: set[tuple] | None = None
         except ValueError:
             row_key = None
         if keys is not None and row_key not in keys:
-            raise InputError(f"{runs_csv} line {n} is not a run of this {what}; left as it is: move it away "
+            # (the mismatch study keys a run by its budget and seed too: session 40's probe, a changed max_evals or
+            # a smaller --seeds was "not a run", as if the file were another's)
+            other = (" (or a run of it under other settings: another max_evals, or a seed that --seeds now leaves "
+                     "out)") if what == "study" else ""
+            raise InputError(f"{runs_csv} line {n} is not a run of this {what}{other}; left as it is: move it away "
                              "or choose another --out", key="--resume")
         if row_key is not None and row_key in first:
             # (two files joined, a line pasted twice: every table counted the run twice, session 38's probe)
