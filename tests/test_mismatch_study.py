@@ -422,6 +422,27 @@ def test_an_effect_its_tasks_could_not_declare_is_refused_on_loading(tmp_path, c
     assert "Traceback" not in err and not (tmp_path / "o").exists()
 
 
+def test_an_entry_that_changes_nothing_in_every_scenario_is_refused_on_loading(tmp_path, capsys):
+    """Session 40's probe: `[[effects]] name = "road_grade"` with no params (a grade of 0) ran the whole study,
+    its every task 'no effect in the data' and the effect untested, where effects-study refuses such an entry.
+    Reference: synth.changes_nothing, the rule effects-study uses (every rest position and time as without
+    it): the shipped file's road_grade with its params emptied is exit 2 naming the entry, nothing written."""
+    text = Path(CONFIG).read_text()
+    data = tomllib.loads(text)
+    k = next(i for i, e in enumerate(data["effects"]) if e["name"] == "road_grade")
+    start = text.index('name = "road_grade"')
+    params = text.index("params", start)
+    end = text.index("\n", text.index("}", params)) if "{" in text[params:text.index("\n", params)] else None
+    assert end is not None, "the shipped road_grade entry's params are an inline table"
+    flat = text[:params] + "params = {}" + text[end:]
+    cfg = tmp_path / "flat.toml"
+    cfg.write_text(flat.replace('"cases/', f'"{(Path(CONFIG).parent / "cases").as_posix()}/'))
+    assert cli.main(["mismatch-study", str(cfg), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert f"effects[{k}].params: road_grade with its defaults changes nothing" in err, err
+    assert not (tmp_path / "o").exists()
+
+
 def test_an_effect_that_changes_nothing_in_the_data_is_not_scored(monkeypatch):
     """Session 35's probe: a curb strike at 15 s, after both cars stopped, made data equal to clean
     data, and the study scored the diagnosis's (right) silence as `missed`. Reference: the scenario's

@@ -207,9 +207,13 @@ def _problems(cfg: dict, file: str) -> list:
                     check_effect_params(name, params, key=f"{where}.params")
                     # declared on each scenario it runs in, as its tasks will declare it (session 35's probe:
                     # a road_grade given a vehicle passed here, and every task of it failed later)
-                    for rel in ([e["scenario"]] if "scenario" in e else scen):
-                        if rel in cases:
-                            _declare_check(cases[rel], name, params, e.get("vehicle"), rel, where)
+                    runs_in = [rel for rel in ([e["scenario"]] if "scenario" in e else scen) if rel in cases]
+                    for rel in runs_in:
+                        _declare_check(cases[rel], name, params, e.get("vehicle"), rel, where)
+                    if group == "effects" and runs_in and _inert_everywhere(cases, runs_in, name, params, e, cfg):
+                        bad(f"{where}.params", f"{name} with {params or 'its defaults'} changes nothing in "
+                            f"{', '.join(runs_in)} (every rest position and rest time as without it, at the fit's "
+                            "settings): its every task would be 'no effect in the data'; give it a size")
             except InputError as exc:
                 out += [Problem(file, q.key, q.message) for q in exc.problems]
             stand = e.get("stand_ins", [])
@@ -259,6 +263,20 @@ def load_config(path: str | Path, smoke: bool = False, seeds: int | None = None)
     if smoke:
         cfg["max_evals"] = int(cfg.get("smoke_settings", {}).get("max_evals", 500))
     return cfg
+
+
+def _inert_everywhere(cases: dict, runs_in: list, name: str, params: dict, entry: dict, cfg: dict) -> bool:
+    """Whether a library effect entry changes nothing in every scenario it runs in, at the fit's settings (a
+    grade with no params ran its whole study, each task 'no effect in the data', where effects-study
+    refuses such an entry: session 40's probe)."""
+    from workbench import registry
+    from workbench.loop.synth import EffectSpec, changes_nothing
+
+    tire = cfg.get("fit_tire_model", "gim")
+    if tire not in registry.names("tire_models"):
+        return False
+    return all(changes_nothing(cases[rel], [EffectSpec(name, dict(params), entry.get("vehicle"))], tire, None)
+               for rel in runs_in)
 
 
 def _declare_check(case, name: str, params: dict, vehicle, rel: str, key: str) -> None:
