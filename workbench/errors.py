@@ -88,6 +88,8 @@ def terminated_as_interrupt():
         SIGINT_SEEN[0] = True
         signal.default_int_handler(signum, frame)
 
+    SIGINT_SEEN[0] = False   # (one command's: a process running several, as the tests do, starts each clean)
+
     try:
         previous = signal.signal(signal.SIGTERM, handler)
         previous_int = signal.signal(signal.SIGINT, on_int) if signal.getsignal(signal.SIGINT) is \
