@@ -41,6 +41,18 @@ def test_plugins_lists_kind_name_description():
     assert set(data) == {"tire_models", "estimators", "effects", "impact_models"}
     assert {"sakai", "modified_sakai", "gim"} <= {d["name"] for d in data["tire_models"]}
     assert all(d["description"] for d in data["tire_models"])
+    # each with its declared parameters, as the registry has them (session 40's probe: names, units, bounds and
+    # defaults were only in the docs' tables); the reference is the plugin's own declaration
+    from workbench import registry
+
+    for kind, attr in (("tire_models", "params"), ("effects", "params"), ("impact_models", "params"),
+                       ("estimators", "options")):
+        for d in data[kind]:
+            declared = getattr(registry.load(kind, d["name"]), attr)
+            assert [(p["name"], p["unit"], p["default"], tuple(p["bounds"])) for p in d["params"]] == \
+                [(p.name, p.unit, p.default, tuple(p.bounds)) for p in declared], (kind, d["name"])
+    gim = next(d for d in data["tire_models"] if d["name"] == "gim")
+    assert next(p for p in gim["params"] if p["name"] == "cornering_stiffness")["per_load"] is True
 
 
 @pytest.mark.parametrize("case", EXAMPLES, ids=[p.stem for p in EXAMPLES])
@@ -234,7 +246,16 @@ def test_tire_curves_takes_a_comma_list_or_all_as_speed_does(tmp_path, capsys):
     assert tire_list("gim, sakai") == ["gim", "sakai"] and tire_list("all") == registry.names("tire_models")
     assert main(["tire-curves", "--tire", "gim,sakai", "--tire", "gim", "--out", str(tmp_path / "a.png")]) == 0
     assert main(["tire-curves", "--tire", "all", "--out", str(tmp_path / "b.png")]) == 0
+    # session 40's probe: a name repeated inside a list ("gim,gim") and `all` inside one were refused, against the
+    # docs ("a repeated name drawn once"); and a load where the stiffness defaults leave their bounds is warned of
+    assert main(["tire-curves", "--tire", "gim,gim", "--out", str(tmp_path / "d.png")]) == 0
+    assert main(["tire-curves", "--tire", "all,gim", "--out", str(tmp_path / "e.png")]) == 0
     capsys.readouterr()
+    assert main(["tire-curves", "--tire", "gim", "--fz", "1", "--out", str(tmp_path / "f.png")]) == 0
+    err = capsys.readouterr().err
+    assert "gim: at --fz 1 N its default longitudinal_stiffness (20 x F_z = 20) lies outside its bounds" in err, err
+    assert main(["tire-curves", "--tire", "gim", "--fz", "4000", "--out", str(tmp_path / "g.png")]) == 0
+    assert "lies outside its bounds" not in capsys.readouterr().err
     assert main(["tire-curves", "--tire", "gim,,sakai", "--out", str(tmp_path / "c.png")]) == 2
     assert "--tire: 'gim,,sakai': an empty name in the list" in capsys.readouterr().err
     assert not (tmp_path / "c.png").exists()

@@ -557,3 +557,27 @@ def test_a_plugins_post_impact_states_are_held_to_momentum(monkeypatch):
     monkeypatch.setattr(impact_models, "bind", lambda c, column: dataclasses.replace(bound, model=fake))
     with pytest.raises(InputError, match="impact model 'momentum_gain': its post-impact states do not keep"):
         CaseProblem(case, "gim")
+
+
+def test_simulate_with_another_impact_model_says_which_values_it_ran_at(tmp_path, capsys):
+    """Session 40's probe: `simulate --impact-model impulse` ran at the model's declared defaults (restitution
+    0.1, contact_friction 0.6), the case's e_n 0.2 and e_t 0.1 dropped, with "0 warning(s)". Now a warning, on
+    stderr and in summary.json, names the defaults used and the case's values unused; a value given with --set
+    is not among the defaults said, and with every parameter set nothing is said."""
+    import json
+
+    from workbench.cli import main
+
+    case = Path(__file__).resolve().parents[1] / "experiments" / "cases" / "front-to-rear.toml"
+    out = tmp_path / "s"
+    assert main(["simulate", str(case), "--impact-model", "impulse", "--out", str(out)]) == 0
+    said = [w for w in json.loads((out / "summary.json").read_text())["warnings"] if w.startswith("--impact-model")]
+    assert said == ["--impact-model impulse: restitution 0.1, contact_friction 0.6 (its declared defaults; --set "
+                    "NAME=VALUE to choose), the case's ishikawa values (e_n 0.2, e_t 0.1) unused"], said
+    assert said[0] in capsys.readouterr().err
+    assert main(["simulate", str(case), "--impact-model", "impulse", "--set", "restitution=0.3", "--out",
+                 str(tmp_path / "t"), "--force"]) == 0
+    assert "--impact-model impulse: contact_friction 0.6 (its declared defaults" in capsys.readouterr().err
+    assert main(["simulate", str(case), "--impact-model", "impulse", "--set", "restitution=0.3", "--set",
+                 "contact_friction=0.5", "--out", str(tmp_path / "u"), "--force"]) == 0
+    assert "--impact-model impulse:" not in capsys.readouterr().err

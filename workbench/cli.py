@@ -91,7 +91,8 @@ def _cmd_tire_curves(args) -> int:
     from workbench.physics.tire_curves import check_options, plot_tire_curves
 
     # each --tire one name, a comma list or `all`, as speed's (`gim,sakai` was "did you mean 'sakai'?": session 34)
-    names = list(dict.fromkeys(n for t in args.tire or ["all"] for n in tire_list(t)))   # a repeat is drawn once
+    # each name of each list once, `all` in a list too (session 40); an empty name: the whole list in the message
+    names = list(dict.fromkeys(n for t in args.tire or ["all"] for p in t.split(",") for n in tire_list(p.strip() or t)))
     check_options(args.fz, args.friction)
     out = check_out_file(args.out, formats=figure_formats(), example="tire-curves.png")
     # through an output set like every command's files: a file of the user's (or one changed since

@@ -367,7 +367,7 @@ def shadowed_packages() -> list[str]:
 
 
 def describe(kind: str) -> list[dict[str, str]]:
-    """``[{"name", "description"}]`` for every registered plugin of a kind; a plugin that cannot be
+    """``[{"name", "description", "params"}]`` for every registered plugin of a kind; a plugin that cannot be
     loaded is listed with ``"error"`` instead (one broken distribution must not hide the others)."""
     out = []
     for name in names(kind):
@@ -376,7 +376,14 @@ def describe(kind: str) -> list[dict[str, str]]:
         except InputError as e:
             out.append({"name": name, "description": "(cannot be loaded)", "error": str(e.problems[0].message)})
             continue
-        out.append({"name": name, "description": (str(obj.description).strip().splitlines() or [""])[0]})
+        item = {"name": name, "description": (str(obj.description).strip().splitlines() or [""])[0]}
+        # the declared parameters (an estimator's options), which a case or experiment file names (session 40's
+        # probe: the listing gave no name, unit, bounds or default; the docs' tables were the only place)
+        declared = getattr(obj, "options" if kind == "estimators" else "params", None) or ()
+        item["params"] = [{"name": p.name, "unit": p.unit, "default": p.default, "bounds": list(p.bounds),
+                           **({"per_load": True} if getattr(p, "per_load", False) else {})}
+                          for p in declared if hasattr(p, "name")]
+        out.append(item)
     return out
 
 

@@ -182,9 +182,17 @@ def simulate(case_path: str, tire: str = "gim", sets: list[str] = (), dt: float 
              data_root: str | None = None) -> Path:
     import impact_models
 
-    case = impact_models.use(load_case(case_path, data_root=data_root), impact_model)
+    written = load_case(case_path, data_root=data_root)
+    case = impact_models.use(written, impact_model)
     registry.load("tire_models", tire)
     overrides = parse_sets(case, list(sets))
+    # the swapped model runs at its declared defaults where not --set: said, with the case's own values it leaves
+    # unused (session 40's probe: --impact-model impulse ran at restitution 0.1, e_n = 0.2 dropped, "0 warning(s)")
+    unset = {} if case.impact is None or case.impact.model == written.impact.model else \
+        {k: v for k, v in case.impact.params.items() if k not in overrides}
+    swapped = [f"--impact-model {case.impact.model}: {', '.join(f'{k} {v:g}' for k, v in unset.items())} (its declared "
+               f"defaults; --set NAME=VALUE to choose), the case's {written.impact.model} values ("
+               + ", ".join(f"{k} {v:g}" for k, v in written.impact.params.items()) + ") unused"] if unset else []
     if dt is not None:
         msg = plausibility.QUANTITIES["dt"].hard_problem(dt)
         if msg:
@@ -204,7 +212,7 @@ def simulate(case_path: str, tire: str = "gim", sets: list[str] = (), dt: float 
     step_check, step_warnings = checks.step_size_check(case, model, x[0], result, dt)
     warnings = (plausibility.warnings(case, addressing.values_used(case, overrides), dt=dt)
                 + checks.outcome_warnings(case, result, model=model) + step_warnings
-                + idle_effect_warnings(case, tire, overrides, result, dt))
+                + idle_effect_warnings(case, tire, overrides, result, dt) + swapped)
     traj = trajectory_frame(addressing.with_values(case, overrides), result, times, dt)   # the approach as set
     body = result.post_impact_body_velocity()[0]
     velocity = {v.id: {"vx": float(body[i, 0]), "vy": float(body[i, 1]),

@@ -151,4 +151,20 @@ def plot_tire_curves(model_names: list[str], out_path, fz: float = 4000.0, mu: f
     fig.suptitle(f"Tyre force curves per axle: F_z = {fz / 1000.0:g} kN, \u03bc = {mu:g}, default parameters "
                  f"at this load, wheel speed {speed:g} m/s")
 
-    return save_figure(fig, Path(out_path), dpi=110), curve_warnings(table, fz, mu)
+    return save_figure(fig, Path(out_path), dpi=110), curve_warnings(table, fz, mu) + load_warnings(model_names, fz)
+
+
+def load_warnings(model_names: list[str], fz: float) -> list[str]:
+    """A parameter given per newton of load (``per_load``: the stiffnesses, 20 and 17 x F_z) whose default at
+    ``fz`` lies outside its declared bounds: the curves are then drawn with parameters no case could give
+    (session 40's probe: --fz 1 drew a braking stiffness of 20 against bounds [5000, 5e6], without a word)."""
+    out = []
+    for name in model_names:
+        for p in registry.load("tire_models", name).params:
+            if getattr(p, "per_load", False) and p.default is not None:
+                lo, hi = p.bounds
+                if not lo <= p.default * fz <= hi:
+                    out.append(f"{name}: at --fz {fz:g} N its default {p.name} ({p.default:g} x F_z = "
+                               f"{p.default * fz:.3g}) lies outside its bounds [{lo:g}, {hi:g}]: the curves use a "
+                               "value no case could give")
+    return out
