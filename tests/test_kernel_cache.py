@@ -344,20 +344,41 @@ def test_a_cache_folder_numba_cannot_write_is_replaced_before_numba_is_imported(
 def test_ctrl_c_dropped_inside_numbas_compiler_ends_as_an_interrupt():
     """Session 40's probe: Ctrl-C while numba compiled was raised inside a ctypes callback, printed and dropped
     there ("Exception ignored"), and the RuntimeError that followed ("no compiled object yet") was reported as
-    a damaged cache, exit 1. With the interrupt noted (errors.SIGINT_SEEN, set by the command's SIGINT
-    handler), any exception of the compiled call is KeyboardInterrupt (exit 130), not a cache's or plugin's
-    fault; without it, the same exception is the plugin's fault as before."""
+    a damaged cache, exit 1. The command's signal handlers count each interrupt (errors.SIGNALS): an exception
+    of a compiled call during which one came is that interrupt (KeyboardInterrupt, exit 130; SIGTERM's
+    Terminated, 143), not a cache's or plugin's fault; one that came before the call changes nothing (the
+    review: a flag set once turned every later fault of the process into an interrupt). The handler itself:
+    SIGINT sent to this process inside terminated_as_interrupt raises KeyboardInterrupt and is counted, and
+    the previous handler is back after the block."""
+    import os
+    import signal
+
     from workbench import errors
     from workbench.physics.numba_cache import compiled_call
+
+    before = signal.getsignal(signal.SIGINT)
+    count = errors.SIGNALS[0]
+    with errors.terminated_as_interrupt():
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(10 ** 6):   # the handler runs between bytecodes
+                pass
+    assert errors.SIGNALS[0] == count + 1 and signal.getsignal(signal.SIGINT) is before
 
     def boom():
         raise RuntimeError("no compiled object yet")
 
-    with pytest.raises(RuntimeError, match="plugin"):
+    with pytest.raises(RuntimeError, match="plugin"):   # an interrupt before the call: a plugin's fault as before
         compiled_call(boom, lambda e: RuntimeError("plugin"))
-    errors.SIGINT_SEEN[0] = True
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            compiled_call(boom, lambda e: RuntimeError("plugin"))
-    finally:
-        errors.SIGINT_SEEN[0] = False
+
+    def interrupted_inside(kind):
+        def call():
+            errors.SIGNALS[0], errors.SIGNALS[1] = errors.SIGNALS[0] + 1, kind   # as the handler does, dropped
+            raise RuntimeError("no compiled object yet")
+        return call
+
+    with pytest.raises(KeyboardInterrupt) as got:
+        compiled_call(interrupted_inside(KeyboardInterrupt), lambda e: RuntimeError("plugin"))
+    assert type(got.value) is KeyboardInterrupt
+    with pytest.raises(errors.Terminated):
+        compiled_call(interrupted_inside(errors.Terminated), lambda e: RuntimeError("plugin"))

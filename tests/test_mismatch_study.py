@@ -422,7 +422,7 @@ def test_an_effect_its_tasks_could_not_declare_is_refused_on_loading(tmp_path, c
     assert "Traceback" not in err and not (tmp_path / "o").exists()
 
 
-def test_an_entry_that_changes_nothing_in_every_scenario_is_refused_on_loading(tmp_path, capsys):
+def test_an_entry_that_changes_nothing_in_every_scenario_is_refused_on_loading(tmp_path, capsys, monkeypatch):
     """Session 40's probe: `[[effects]] name = "road_grade"` with no params (a grade of 0) ran the whole study,
     its every task 'no effect in the data' and the effect untested, where effects-study refuses such an entry.
     Reference: synth.changes_nothing, the rule effects-study uses (every rest position and time as without
@@ -437,6 +437,11 @@ def test_an_entry_that_changes_nothing_in_every_scenario_is_refused_on_loading(t
     flat = text[:params] + "params = {}" + text[end:]
     cfg = tmp_path / "flat.toml"
     cfg.write_text(flat.replace('"cases/', f'"{(Path(CONFIG).parent / "cases").as_posix()}/'))
+
+    def no_run(task):   # (were the entry not refused, the whole study would run: hours, not a failure)
+        raise AssertionError("a task ran: the inert entry was not refused on loading")
+
+    monkeypatch.setattr(ms, "run_one", no_run)
     assert cli.main(["mismatch-study", str(cfg), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert f"effects[{k}].params: road_grade with its defaults changes nothing" in err, err

@@ -1147,6 +1147,8 @@ def test_an_effects_study_rerun_may_not_make_clean_runs_of_the_calibrations_data
 
     out = tmp_path / "o"
     assert main(["effects-study", study(1000, 5000), "--out", str(out), "--no-progress"]) == 0
+    with open(out / "runs.csv", "ab") as fh:   # a torn last line: a refused command leaves it too (the review)
+        fh.write(b"clean,torn")
     before = (out / "runs.csv").read_bytes()
     assert main(["effects-study", study(5000, 1000), "--out", str(out), "--no-progress"]) == 2
     err = capsys.readouterr().err

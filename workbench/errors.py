@@ -60,18 +60,25 @@ class Terminated(KeyboardInterrupt):
     is, with the same word on how to go on (it was exit 143 with nothing said)."""
 
 
-#: whether Ctrl-C came while :func:`terminated_as_interrupt` ran: a KeyboardInterrupt raised inside a C
-#: callback (numba's compiler) is printed and dropped there, and what fails after it is the interrupt's
-#: doing (session 40's probe: "no compiled object yet", reported as a damaged cache, exit 1)
-SIGINT_SEEN = [False]
+#: the interrupts (Ctrl-C, SIGTERM) that came while :func:`terminated_as_interrupt` ran, and the exception of the
+#: last: one raised inside a C callback (numba's compiler) is printed and dropped there, and what fails after it
+#: is the interrupt's doing (session 40's probe: "no compiled object yet", reported as a damaged cache, exit 1).
+#: A count, so that a call can tell an interrupt during itself from an earlier one (workbench.physics.numba_cache)
+SIGNALS = [0, KeyboardInterrupt]
+
+
+def raise_if_interrupted(since: int, exc: BaseException) -> None:
+    """Raise the interrupt that came after ``since`` (a :data:`SIGNALS` count), from ``exc``, if one did."""
+    if SIGNALS[0] != since:
+        raise SIGNALS[1]() from exc
 
 
 @contextlib.contextmanager
 def terminated_as_interrupt():
     """SIGTERM raises :class:`Terminated` in this process while the block runs (the handler before
     it restored after). A worker process forked meanwhile inherits the handler; there it dies of
-    the signal as it would have. Ctrl-C raises KeyboardInterrupt as before, and is noted in
-    :data:`SIGINT_SEEN`."""
+    the signal as it would have. Ctrl-C raises KeyboardInterrupt as before; both are counted in
+    :data:`SIGNALS`."""
     import os
     import signal
 
@@ -82,13 +89,12 @@ def terminated_as_interrupt():
             signal.signal(signal.SIGTERM, signal.SIG_DFL)
             os.kill(os.getpid(), signal.SIGTERM)
             return
+        SIGNALS[0], SIGNALS[1] = SIGNALS[0] + 1, Terminated
         raise Terminated
 
     def on_int(signum, frame):
-        SIGINT_SEEN[0] = True
+        SIGNALS[0], SIGNALS[1] = SIGNALS[0] + 1, KeyboardInterrupt
         signal.default_int_handler(signum, frame)
-
-    SIGINT_SEEN[0] = False   # (one command's: a process running several, as the tests do, starts each clean)
 
     try:
         previous = signal.signal(signal.SIGTERM, handler)

@@ -366,6 +366,10 @@ def shadowed_packages() -> list[str]:
     return out
 
 
+def _json_number(v):
+    return v if isinstance(v, (int, float)) and math.isfinite(v) else None
+
+
 def describe(kind: str) -> list[dict[str, str]]:
     """``[{"name", "description", "params"}]`` for every registered plugin of a kind; a plugin that cannot be
     loaded is listed with ``"error"`` instead (one broken distribution must not hide the others)."""
@@ -374,13 +378,16 @@ def describe(kind: str) -> list[dict[str, str]]:
         try:
             obj = load(kind, name)
         except InputError as e:
-            out.append({"name": name, "description": "(cannot be loaded)", "error": str(e.problems[0].message)})
+            out.append({"name": name, "description": "(cannot be loaded)", "error": str(e.problems[0].message),
+                        "params": []})
             continue
         item = {"name": name, "description": (str(obj.description).strip().splitlines() or [""])[0]}
         # the declared parameters (an estimator's options), which a case or experiment file names (session 40's
         # probe: the listing gave no name, unit, bounds or default; the docs' tables were the only place)
         declared = getattr(obj, "options" if kind == "estimators" else "params", None) or ()
-        item["params"] = [{"name": p.name, "unit": p.unit, "default": p.default, "bounds": list(p.bounds),
+        # (a bound or default that is no finite number is null: strict JSON has no Infinity)
+        item["params"] = [{"name": p.name, "unit": p.unit, "default": _json_number(p.default),
+                           "bounds": [_json_number(b) for b in p.bounds],
                            **({"per_load": True} if getattr(p, "per_load", False) else {})}
                           for p in declared if hasattr(p, "name")]
         out.append(item)

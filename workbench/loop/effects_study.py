@@ -493,12 +493,12 @@ def _run_study(study: dict, out_dir: Path, workers: int, only, progress: bool, s
 
     runs_csv = out_dir / "runs.csv"
     done = {task_key(r) for r in _read_rows(runs_csv)}
+    todo = [t for t in (smoke_tasks if smoke else tasks)(study, only) if task_key(t) not in done]
+    _check_roles_apart(todo, done, runs_csv)   # (before anything is written or cut: the review of session 40)
     check_and_record(out_dir, "effects-study" + (" --smoke" if smoke else ""), effects_study_settings(study),
                      list(study["cases"]), Path(study["path"]).parent, rows=bool(done), growth=EFFECTS_STUDY_GROWTH,
                      canonical=effects_study_canonical)
     _cut_torn(runs_csv)   # the checks passed: now the torn line may go
-    todo = [t for t in (smoke_tasks if smoke else tasks)(study, only) if task_key(t) not in done]
-    _check_roles_apart(todo, done, runs_csv)
     header = None
     if runs_csv.exists() and runs_csv.stat().st_size:
         with open(runs_csv, encoding="utf-8") as fh:

@@ -212,8 +212,8 @@ def _problems(cfg: dict, file: str) -> list:
                         _declare_check(cases[rel], name, params, e.get("vehicle"), rel, where)
                     if group == "effects" and runs_in and _inert_everywhere(cases, runs_in, name, params, e, cfg):
                         bad(f"{where}.params", f"{name} with {params or 'its defaults'} changes nothing in "
-                            f"{', '.join(runs_in)} (every rest position and rest time as without it, at the fit's "
-                            "settings): its every task would be 'no effect in the data'; give it a size")
+                            f"{', '.join(runs_in)} at the fit's own settings (every rest position and rest time as "
+                            "without it): its tasks would test no effect; give it a size")
             except InputError as exc:
                 out += [Problem(file, q.key, q.message) for q in exc.problems]
             stand = e.get("stand_ins", [])

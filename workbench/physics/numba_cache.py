@@ -19,7 +19,7 @@ import warnings
 from pathlib import Path
 from typing import Callable
 
-from workbench.errors import SIGINT_SEEN, InputError
+from workbench.errors import SIGNALS, InputError, raise_if_interrupted
 
 
 class CacheFault(RuntimeError):
@@ -66,13 +66,14 @@ def compiled_call(call: Callable, fault: Callable[[Exception], Exception]):
     removed: list[str] = []
     unsaved = False
     while True:
+        since = SIGNALS[0]
         try:
             return call()
         except (InputError, MemoryError):
             raise
         except Exception as e:
-            if SIGINT_SEEN[0]:   # Ctrl-C, dropped inside numba's compiler: this is its doing, not a fault
-                raise KeyboardInterrupt from e
+            # Ctrl-C or SIGTERM during this call, dropped inside numba's compiler: this is its doing, not a fault
+            raise_if_interrupted(since, e)
             frames = _cache_frames(e)
             if not frames:
                 raise fault(e) from e
