@@ -356,14 +356,18 @@ def test_ctrl_c_dropped_inside_numbas_compiler_ends_as_an_interrupt():
     from workbench import errors
     from workbench.physics.numba_cache import compiled_call
 
-    before = signal.getsignal(signal.SIGINT)
-    count = errors.SIGNALS[0]
-    with errors.terminated_as_interrupt():
-        with pytest.raises(KeyboardInterrupt):
-            os.kill(os.getpid(), signal.SIGINT)
-            for _ in range(10 ** 6):   # the handler runs between bytecodes
-                pass
-    assert errors.SIGNALS[0] == count + 1 and signal.getsignal(signal.SIGINT) is before
+    # Python's own Ctrl-C handler, as a command's process has it (a pytest-xdist worker ignores SIGINT)
+    outer = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        count = errors.SIGNALS[0]
+        with errors.terminated_as_interrupt():
+            with pytest.raises(KeyboardInterrupt):
+                os.kill(os.getpid(), signal.SIGINT)
+                for _ in range(10 ** 6):   # the handler runs between bytecodes
+                    pass
+        assert errors.SIGNALS[0] == count + 1 and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, outer)
 
     def boom():
         raise RuntimeError("no compiled object yet")
