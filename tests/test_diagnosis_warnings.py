@@ -92,9 +92,10 @@ def test_the_diagnosis_says_what_simulate_says_of_the_case_and_names_its_alterna
     """Session 40's probe: with sigmas of 5 m `diagnose` said `none` ("fits the observations to their stated
     noise") where `estimate` warned "centimetres typed as metres?", and a case's [[alternatives]] were fitted
     as its own configuration alone without a word. The diagnosis's warnings now hold the case's plausibility
-    warnings at the final fit's values (plausibility.warnings, the rule `estimate` uses: an independent
-    computation here) and name the alternatives. Reference: the clean fixture has none of either; the same
-    diagnosis with its tracked sigmas x100 (3 m, over the 2 m plausible limit) and one alternative has both."""
+    warnings at the final fit's values and name the alternatives. What this checks is the wiring: the reference
+    is `estimate`'s own rule (plausibility.warnings on the same values), and that it holds a sigma warning comes
+    from docs/case-format.md's 2 m plausible limit on a position sigma. The clean fixture has neither; the same
+    diagnosis with its tracked sigmas x100 (3 m) and one alternative has both."""
     import dataclasses
 
     from workbench.cases import addressing, plausibility

@@ -246,15 +246,21 @@ def test_rest_is_told_from_noisy_tracking():
     standard errors of the 2-D speed away; the chance of a miss is well under 1 %), and a car
     creeping at 0.3 m/s (10 standard errors above the threshold) in none."""
 
-    rng = np.random.default_rng(7)
-    t = np.arange(0.0, 3.0001, 0.1)
-    parked = creeping = 0
-    for _ in range(200):
-        noise = rng.normal(0.0, 0.03, (2, len(t)))
-        parked += at_rest(np.column_stack([t, 5.0 + noise[0], 2.0 + noise[1], np.zeros_like(t)]), sigma_xy=0.03)
-        creeping += at_rest(np.column_stack([t, 5.0 + 0.3 * t + noise[0], 2.0 + noise[1], np.zeros_like(t)]),
-                            sigma_xy=0.03)
+    parked, creeping = _rest_counts(np.random.default_rng(7), 200, sigma=0.03, speed=0.3)
     assert parked >= 198 and creeping == 0
+
+
+def _rest_counts(rng, n: int, sigma: float, speed: float) -> tuple[int, int]:
+    """Of n seeded 3-s tracks at 10 Hz with Gaussian noise sigma (m, both axes, the import told that sigma):
+    how many a parked car's and a car moving at ``speed`` (m/s) end at rest by import_trajectory.at_rest."""
+    t = np.round(np.arange(0.0, 3.0001, 0.1), 10)
+    parked = moving = 0
+    for _ in range(n):
+        noise = rng.normal(0.0, sigma, (2, len(t)))
+        parked += at_rest(np.column_stack([t, 5.0 + noise[0], 2.0 + noise[1], np.zeros_like(t)]), sigma_xy=sigma)
+        moving += at_rest(np.column_stack([t, 5.0 + speed * t + noise[0], 2.0 + noise[1], np.zeros_like(t)]),
+                          sigma_xy=sigma)
+    return parked, moving
 
 
 def test_the_rest_rules_speed_limit_scales_with_the_samples_noise(tmp_path, capsys):
@@ -274,12 +280,7 @@ def test_the_rest_rules_speed_limit_scales_with_the_samples_noise(tmp_path, caps
     assert speed_limit(np.column_stack([t, t, t, t]), 0.10) == pytest.approx(
         3 * 0.10 / math.sqrt(((last - last.mean()) ** 2).sum()))
     assert speed_limit(np.column_stack([t, t, t, t]), 0.03) == 0.1     # 0.086 < --rest-speed: the option's
-    parked = rolling = 0
-    for _ in range(400):
-        noise = rng.normal(0.0, 0.10, (2, len(t)))
-        parked += at_rest(np.column_stack([t, 5.0 + noise[0], 2.0 + noise[1], np.zeros_like(t)]), sigma_xy=0.10)
-        rolling += at_rest(np.column_stack([t, 5.0 + 1.0 * t + noise[0], 2.0 + noise[1], np.zeros_like(t)]),
-                           sigma_xy=0.10)
+    parked, rolling = _rest_counts(rng, 400, sigma=0.10, speed=1.0)
     assert parked >= 388 and rolling == 0, (parked, rolling)
     data = tmp_path / "onehz.csv"     # a slide of 3 s, then standing for 6 s, one sample a second
     data.write_text("t,x,y,yaw\n" + "".join(f"{k},{min(k, 3) * 4.0},0,0\n" for k in range(0, 10)))

@@ -37,6 +37,7 @@ from workbench.cases.schema import sigma_problem
 from workbench.errors import InputError, Problem
 from workbench.loop.foreign_effects import EFFECTS as FOREIGN
 from workbench.loop.foreign_effects import available
+from workbench.loop.verdict import DELTA_BIC_THRESHOLD
 
 COLUMNS = ["scenario", "mismatch", "kind", "effect", "seed", "max_evals", "verdict", "kept", "base_model_change",
            "rms_before_m", "rms_after_m", "noise_rms_m", "outcome", "delta_bic_kept", "best_candidate",
@@ -465,8 +466,6 @@ def at_threshold(row: dict, threshold: float) -> str:
     alone, so nothing is kept (exact for a single kept effect, the usual case; the base-model and
     joint steps use the threshold too, which this reading does not follow)."""
     kept = [float(v) for v in str(row.get("delta_bic_kept") or "").split(";") if v]
-    from workbench.loop.verdict import DELTA_BIC_THRESHOLD
-
     if threshold <= DELTA_BIC_THRESHOLD:   # the diagnosis' own: its outcome (a 2.04 written "2.0" was dropped: session 40)
         return row["outcome"]
     if kept and min(kept) <= threshold:

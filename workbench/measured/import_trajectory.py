@@ -335,18 +335,22 @@ def speed_limit(s: np.ndarray, sigma_xy: float, speed: float = REST_SPEED, windo
     parked car read as at rest in 45 % of draws and its surveyed rest position was dropped (session 40's
     probe: 99.5 % at 3 cm, 89.8 % at 5 cm). With noise that large a car creeping at under the limit
     cannot be told from a parked one by its data."""
+    return max(speed, _three_standard_errors(s, sigma_xy, window))
+
+
+def _three_standard_errors(s: np.ndarray, sigma: float, window: float) -> float:
+    """3 sigma / sqrt(sum (t - mean t)^2) over the last ``window`` seconds: three standard errors of a
+    least-squares slope of samples of noise ``sigma`` (0 where the window has no spread of times)."""
     t = _last(s, window)[0][:, 0]
     tk = t - t.mean()
-    return max(speed, 3.0 * sigma_xy / math.sqrt(tk @ tk)) if tk @ tk > 0 else speed
+    return 3.0 * sigma / math.sqrt(tk @ tk) if tk @ tk > 0 else 0.0
 
 
 def yaw_rate_limit(s: np.ndarray, sigma_yaw_deg: float, window: float = REST_WINDOW_S) -> float:
     """deg/s: REST_YAW_RATE, or 3 standard errors of the heading slope over the window at the samples'
     noise where that is more (3 sigma / sqrt(sum (t - mean t)^2)): 6 deg/s is 3 of them only at
     10 Hz and 2 deg, and at 5 deg of noise a fifth of parked cars read as turning (session 34's review)."""
-    t = _last(s, window)[0][:, 0]
-    tk = t - t.mean()
-    return max(REST_YAW_RATE, 3.0 * sigma_yaw_deg / math.sqrt(tk @ tk)) if tk @ tk > 0 else REST_YAW_RATE
+    return max(REST_YAW_RATE, _three_standard_errors(s, sigma_yaw_deg, window))
 
 
 def at_rest(s: np.ndarray, speed: float = REST_SPEED, window: float = REST_WINDOW_S,
@@ -376,17 +380,20 @@ def import_samples(samples: dict[str, np.ndarray], sigma_xy: float, sigma_yaw_de
     """The rows of the new trajectory; a car ends at rest where its data show it (:func:`at_rest`)
     or the user declares it (``declared_at_rest``, --at-rest: seen to stop, or an export whose rows
     end at the stop, as `workbench simulate`'s trajectory.csv does)."""
-    rows, rest, short, sparse, dropped = [], {}, {}, {}, 0
+    rows, rest, short, sparse, limit, dropped = [], {}, {}, {}, {}, 0
     for vid, s in samples.items():
         keep = s[:, 0] >= 0.0
         dropped += int((~keep).sum())
         s = s[keep]
         rest[vid] = len(s) > 0 and (vid in declared_at_rest or at_rest(s, rest_speed, rest_window, sigma_yaw_deg, sigma_xy))
+        if rest[vid] and vid not in declared_at_rest and (lim := speed_limit(s, sigma_xy, rest_speed, rest_window)) > rest_speed:
+            limit[vid] = lim   # a rest told at a limit above --rest-speed (large --sigma-xy): said by the import
         short[vid] = too_short(s, rest_window)
         sparse[vid] = sparse_window(s, rest_window)
         rows += [{"vehicle": vid, "t": float(t), "x": float(x), "y": float(y), "yaw_deg": float(yaw),
                   "sigma_xy": sigma_xy, "sigma_yaw_deg": sigma_yaw_deg} for t, x, y, yaw in s]
-    return Imported(rows=rows, at_rest=rest, dropped_before_impact=dropped, short=short, sparse=sparse)
+    return Imported(rows=rows, at_rest=rest, dropped_before_impact=dropped, short=short, sparse=sparse,
+                    rest_limit=limit)
 
 
 def check_within_t_max(samples: dict[str, np.ndarray], case, data, cols: dict, unit: dict) -> None:
@@ -499,16 +506,13 @@ def import_trajectory(data: str, case_path: str, out: str, *, columns: str | Non
     # where a car still moving at it and slowing gently (REST_CHECK_DECEL) would end more than --sigma-xy beyond
     # its last sample (the review of session 40: at 1 m of noise a car rolling at 2 m/s read as at rest in 156 of
     # 200 draws; at the default 10 cm the limit, 0.29 m/s, leaves 4 cm)
-    for vid, s_ in samples.items():
-        s_ = s_[s_[:, 0] >= 0.0]
-        if vid not in declared and imp.at_rest[vid] and (lim := speed_limit(s_, sigma_xy, rest_speed, rest_window)) > rest_speed:
-            imp.rest_limit[vid] = lim
-            if lim * lim / (2.0 * REST_CHECK_DECEL) > sigma_xy:
-                imp.warnings.append(f"{vid}: at rest by its data at --sigma-xy {sigma_xy:g} m, which cannot tell a car "
-                                    f"moving at under {lim:.2g} m/s over the last {rest_window:g} s from a parked one "
-                                    "(3 standard errors of the speed there; slowing at 0.1 g from that speed a car "
-                                    f"goes {lim * lim / (2.0 * REST_CHECK_DECEL):.2g} m more): a longer --rest-window "
-                                    "tells more; its last sample is its rest position")
+    for vid, lim in imp.rest_limit.items():
+        if lim * lim / (2.0 * REST_CHECK_DECEL) > sigma_xy:
+            imp.warnings.append(f"{vid}: at rest by its data at --sigma-xy {sigma_xy:g} m, which cannot tell a car "
+                                f"moving at under {lim:.2g} m/s over the last {rest_window:g} s from a parked one "
+                                "(3 standard errors of the speed there; slowing at 0.1 g from that speed a car "
+                                f"goes {lim * lim / (2.0 * REST_CHECK_DECEL):.2g} m more): a longer --rest-window "
+                                "tells more; its last sample is its rest position")
     text = Path(case_path).read_text(encoding="utf-8-sig")
     d = tomllib.loads(text)
     obs = dict(d.get("observations", {}))
