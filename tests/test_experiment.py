@@ -429,6 +429,14 @@ def test_resume_with_other_settings_is_refused_and_growth_is_not(tmp_path):
         run_experiment(write_experiment(tmp_path, "[estimator_options.box_complex]\nreflection = 1.2\n", seeds="[0, 1]"),
                        out, resume=True, progress=False, plots=False)
     assert (out / "runs.csv").read_bytes() == before
+    # session 41's probe: a refusal for another budget or seed list said only "line 2 is not a run of this
+    # experiment"; identifiability switched on read as a foreign file with its cases listed in another order
+    for over, said in ((dict(budgets="[200]"), r"its max_evals 300 is none of this experiment's: 200"),
+                       (dict(seeds="[1]"), r"its seed 0 is none of this experiment's: 1"),
+                       (dict(seeds="[0]", identifiability="true"), r"identifiability = true: it is off for the rows")):
+        with pytest.raises(InputError, match=said):
+            run_experiment(write_experiment(tmp_path, **over), out, resume=True, progress=False, plots=False)
+    assert (out / "runs.csv").read_bytes() == before
     run_experiment(write_experiment(tmp_path, seeds="[0, 1]"), out, resume=True, progress=False, plots=False)
     assert len(pd.read_csv(out / "runs.csv")) == 2
     # growth stays growth: another estimator (a new key of estimator_options) runs as new rows

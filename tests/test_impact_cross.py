@@ -120,3 +120,30 @@ def test_bad_impact_keys_exit_2(tmp_path, capsys, edit, key):
     err = capsys.readouterr().err
     assert f"{path}: {key}:" in err and "Traceback" not in err, err
     assert not (tmp_path / "out" / "runs.csv").exists()
+
+
+def test_the_figure_draws_each_estimators_pairs_in_panels_of_their_own():
+    """Session 41's probe: with two estimators each heatmap cell held the last table row of its pair, the
+    other estimator's values drawn over and nothing on the figure naming which. Made-up rows (not physics):
+    each estimator's median rest error per pair is set by hand (box 0.5 + 0.1 i, bobyqa 0.01 + 0.001 i over
+    the pairs i), and each row of panels must show its own estimator's four values, its title naming it."""
+    from workbench.studies.impact_cross import cross_impact_figure
+
+    rows = []
+    pairs = [(t, f) for t in ("ishikawa", "impulse") for f in ("ishikawa", "impulse")]
+    for est, (base, step) in {"box_complex": (0.5, 0.1), "nlopt.ln_bobyqa": (0.01, 0.001)}.items():
+        for i, (t, f) in enumerate(pairs):
+            row = {"case": "front-to-rear", "truth_tire_model": "gim", "tire_model": "gim", "estimator": est,
+                   "objective": "paper", "max_evals": 60, "seed": 0, "success": True, "impact_physical": True,
+                   "truth_impact_model": t, "impact_model": f, "rest_distance_error_m": base + step * i}
+            for v in "AB":
+                row.update({f"delta_v_kmh.{v}": 10.0, f"true_delta_v_kmh.{v}": 10.0 + i,
+                            f"speed_kmh.{v}": 50.0, f"true_speed_kmh.{v}": 50.0})
+            rows.append(row)
+    fig = cross_impact_figure(pd.DataFrame(rows), "test")
+    rest_panels = [ax for ax in fig.axes if "median rest error" in ax.get_title()]
+    assert len(rest_panels) == 2
+    for est, (base, step) in {"box_complex": (0.5, 0.1), "nlopt.ln_bobyqa": (0.01, 0.001)}.items():
+        ax = next(a for a in rest_panels if est in a.get_title())
+        assert sorted(float(t.get_text()) for t in ax.texts) == pytest.approx(
+            sorted(float(f"{base + step * i:.2g}") for i in range(4)))

@@ -531,3 +531,21 @@ def test_identifiability_counts_a_run_repeated_by_seeds_once(runs):
     t = report_tables.identifiability_table(pd.concat([more, copies], ignore_index=True))
     r = _one(t, case="front-to-rear", truth_tire_model="gim", tire_model="gim")
     assert r["median_jac_sv.1"] == pytest.approx(2.0, rel=REL)
+
+
+def test_case_names_that_look_like_numbers_or_na_are_kept_as_written(tmp_path):
+    """Session 41's probe: pandas read a case "007" as the integer 7 (pooled with a case "7": one group of
+    8 runs, exit 0) and a case "NA" as NaN (an empty name in every table). The reference: the names as the
+    rows hold them, so each of the four cases keeps its own four seeds' group of the estimates table."""
+    names = ["7", "007", "NA", "nan"]
+    rows = [_row(n, "gim", "gim", "box_complex", s) for n in names for s in SEEDS]
+    path = tmp_path / "runs.csv"
+    pd.DataFrame(rows).to_csv(path, index=False)
+    df = report.read_runs(path)
+    assert sorted(df["case"].unique()) == sorted(names)
+    est = report_tables.make_tables(df)["estimator_summary"]
+    assert sorted(est["case"]) == sorted(names) and (est["n_runs"] == len(SEEDS)).all(), est[["case", "n_runs"]]
+    # an empty key cell (observed data: no truth tyre model) stays an empty name, not "nan"
+    rows[0]["truth_tire_model"] = np.nan
+    pd.DataFrame(rows).to_csv(path, index=False)
+    assert report.read_runs(path)["truth_tire_model"].tolist().count("") == 1

@@ -16,8 +16,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 #: the folders a clone must be able to live with on their own (README.md beside them)
 FOLDERS = ("docs", "workbench", "tests", "experiments", "estimators", "tire_models", "benchmarks")
-#: what a reference out of the repository looks like (the folder beside it where the project was specified)
-OUTSIDE = ("../" + "shared", "shared" + "/spec")   # split, so that this file does not match itself
+#: what a reference out of the repository looks like (the folder beside it where the project was specified, and
+#: the developers' own checkout: session 41's probe found a doc pointing at it)
+OUTSIDE = ("../" + "shared", "shared" + "/spec", "/" + "work/")   # split, so that this file does not match itself
 #: the Brief's size limit for a module
 MAX_LINES = 600
 CODE_PACKAGES = ("workbench", "estimators", "tire_models")

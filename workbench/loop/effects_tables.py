@@ -11,6 +11,10 @@ from pathlib import Path
 import numpy as np
 
 from workbench import io
+from workbench.studies.report import read_keyed_csv
+
+#: columns read as written (a scenario called "007" or "NA" kept so: report.read_keyed_csv)
+TEXT_COLUMNS = ("role", "scenario", "effect", "selected", "best_candidate")
 
 #: the detection figure's bar colours, read by its legend too (one place for each)
 SMALLEST_NOISE, LARGER_NOISE = "tab:blue", "tab:orange"
@@ -42,7 +46,7 @@ def write_tables(runs_csv: Path, out_dir: Path, force: bool = False, title: str 
 def _write_tables(runs_csv: Path, outs, title: str = "") -> None:
     import pandas as pd
 
-    df = pd.read_csv(runs_csv)
+    df = read_keyed_csv(Path(runs_csv).read_text(encoding="utf-8"), TEXT_COLUMNS)
     if df.empty:
         return
     # rows arrive as runs finish (another order with --workers 2 or on resuming): the tables' means are
@@ -255,7 +259,7 @@ def summary_lines(runs_csv: Path) -> list[str]:
     with a short summary of what it found): per role, the runs and the rate the tables give."""
     import pandas as pd
 
-    df = pd.read_csv(runs_csv)
+    df = read_keyed_csv(Path(runs_csv).read_text(encoding="utf-8"), TEXT_COLUMNS)
     if not {"role", "n_selected", "correct"} <= set(df.columns):   # rows of another writer: no rates to give
         return []
     out = []

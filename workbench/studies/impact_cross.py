@@ -156,20 +156,28 @@ def cross_impact_figure(runs: pd.DataFrame, title: str):
     """Per case: median delta-V error and rest error per (truth, fit) impact-model pair, as heatmaps."""
     from matplotlib.figure import Figure
 
+    from workbench.studies.figures import _problem_label, _varying
+    from workbench.studies.tables import present_keys, sorted_groups
+
     table = cross_impact_table(runs)
     if table is None or table.empty or table["truth_impact_model"].eq("").all():
         return None
-    cases = list(dict.fromkeys(table["case"]))
     quantities = [("median_rest_distance_error_m", "median rest error (m)")]
     vehicles = [c.split(".", 1)[1] for c in table.columns if c.startswith("median_delta_v_kmh_error.")]
     # delta-V of the first vehicle (the other's follows from momentum); every impact speed that was estimated
     quantities.append((f"median_delta_v_kmh_error.{vehicles[0]}", f"delta-V error of {vehicles[0]} (km/h)"))
     quantities += [(f"median_speed_kmh_error.{v}", f"impact speed error of {v} (km/h)") for v in vehicles
                    if table[f"spread_speed_kmh.{v}"].abs().max() > 0]
-    fig = Figure(figsize=(4.2 * len(quantities), 3.6 * len(cases)), layout="constrained")
-    axes = fig.subplots(len(cases), len(quantities), squeeze=False)
-    for r, case in enumerate(cases):
-        t = table[table["case"] == case]
+    # one row of panels per case and per value of every other key that varies (tyre models, estimator,
+    # objective, budget): a pair's cell holds one table row (session 41's probe: with two estimators each
+    # cell showed the last row's, the other estimator's drawn over, and nothing said which)
+    keys = present_keys(table, ("case", "truth_tire_model", "tire_model", "estimator", "objective", "max_evals"))
+    varying = [k for k in _varying(table, keys) if k != "case"]
+    panels = sorted_groups(table, keys)
+    fig = Figure(figsize=(4.2 * len(quantities), 3.6 * len(panels)), layout="constrained")
+    axes = fig.subplots(len(panels), len(quantities), squeeze=False)
+    for r, (kv, t) in enumerate(panels):
+        case = kv["case"] + (f"\n{_problem_label(kv, varying)}" if varying else "")
         truths, fits = _model_order(t["truth_impact_model"]), _model_order(t["impact_model"])
         for c, (col, label) in enumerate(quantities):
             grid = np.full((len(truths), len(fits)), np.nan)

@@ -15,7 +15,21 @@ import pandas as pd
 from workbench import io
 from workbench.errors import warn
 from workbench.studies.figures import PLOT_NAMES, make_plot, make_plots
-from workbench.studies.tables import TABLE_NAMES, make_tables
+from workbench.studies.tables import STRING_KEYS, TABLE_NAMES, make_tables
+
+
+def read_keyed_csv(text: str, names, **kwargs) -> pd.DataFrame:
+    """A CSV's text as a DataFrame whose columns ``names`` (those present) hold exactly the text written:
+    a case called "007" stays "007" (pandas reads the integer 7, pooled with a case "7"), one called "NA",
+    "null" or "nan" stays so (pandas reads NaN: an empty name in every table); session 41's probe. An
+    empty cell stays "". The other columns as pandas reads them (``kwargs`` to read_csv)."""
+    df = pd.read_csv(_stdio.StringIO(text), **kwargs)
+    keep = [c for c in names if c in df.columns]
+    if keep and len(df):
+        raw = pd.read_csv(_stdio.StringIO(text), usecols=keep, dtype=str, keep_default_na=False)
+        for c in keep:
+            df[c] = raw[c].to_numpy(dtype=object)
+    return df
 
 
 def read_runs(runs_csv: Path) -> pd.DataFrame:
@@ -30,7 +44,7 @@ def read_runs(runs_csv: Path) -> pd.DataFrame:
         text = text[: text.rfind("\n") + 1]
     if not text.strip():
         return pd.DataFrame()
-    runs = pd.read_csv(_stdio.StringIO(text), dtype={"history": str, "message": str})
+    runs = read_keyed_csv(text, STRING_KEYS, dtype={"history": str, "message": str})
     keys = [k for k in KEY_COLUMNS + IMPACT_KEYS if k in runs.columns]
     return runs.sort_values(keys, kind="mergesort", na_position="first").reset_index(drop=True) if keys else runs
 

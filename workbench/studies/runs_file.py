@@ -19,6 +19,8 @@ from workbench.errors import InputError, warn
 KEY_COLUMNS = ["case", "truth_tire_model", "tire_model", "estimator", "seed", "max_evals", "objective"]
 #: key columns an experiment that crosses impact models adds after tire_model (workbench.studies.impact_cross)
 IMPACT_KEYS = ["truth_impact_model", "impact_model"]
+#: the columns of the Jacobian's singular values, rank and condition (identifiability = true)
+JACOBIAN = "jac_"
 #: the start of a row's message where the estimator broke its contract (run_one; summary.run_lines)
 FAULT = "estimator fault"
 
@@ -39,6 +41,10 @@ def _line(columns: list[str], row: dict) -> str:
     return buf.getvalue()
 
 
+#: the parts of a run's identity (:func:`task_key`), the impact models inserted after tire_model where crossed
+KEY_PARTS = ["case", "truth_tire_model", "tire_model", "estimator", "seed", "max_evals"]
+
+
 def task_key(row: dict) -> tuple:
     """A run's identity; the impact models are part of it only where the experiment crosses them."""
     imp = tuple(str(row.get(k) or "") for k in IMPACT_KEYS)
@@ -49,13 +55,34 @@ def task_key(row: dict) -> tuple:
 def _first_difference(found: list[str], wanted: list[str]) -> str:
     """Where a runs.csv header first differs from the experiment's, for the refusal's message (the
     order of impact models or cases listed decides the order of their parameter columns)."""
-    for k, (a, b) in enumerate(zip(found, wanted)):
-        if a != b:
-            return (f": column {k + 1} is {a!r} there, {b!r} here; the order of the cases and impact models "
-                    "listed sets it")
-    if len(found) != len(wanted):
-        return f": {len(found)} columns there, {len(wanted)} here"
+    for k, (a, b) in enumerate(zip(found + [""] * len(wanted), wanted + [""] * len(found))):
+        if a == b:
+            continue
+        where = f": column {k + 1} is {a!r} there, {b!r} here" if a and b else \
+            f": {len(found)} columns there, {len(wanted)} here"
+        if a.startswith(JACOBIAN) or b.startswith(JACOBIAN):
+            # the one setting that adds columns (session 41's probe: identifiability switched off read as
+            # a foreign file whose cases were listed in another order)
+            return (f"{where}; the Jacobian columns ({JACOBIAN}*) are written where identifiability = true: "
+                    f"it is {'on' if a.startswith(JACOBIAN) else 'off'} for the rows there")
+        return f"{where}; the order of the cases and impact models listed sets it"
     return ""
+
+
+def _not_a_run(row_key: tuple, keys: set[tuple]) -> str:
+    """Which part of a row's key (:func:`task_key`) no run of the experiment has, for `run`'s refusal
+    (session 41's probe: "line 2 is not a run of this experiment" for a changed budget or seed list)."""
+    crossed = len(row_key) == len(KEY_PARTS) + len(IMPACT_KEYS)
+    names = KEY_PARTS[:3] + (IMPACT_KEYS if crossed else []) + KEY_PARTS[3:]
+    alike = [k for k in keys if len(k) == len(row_key)]
+    if not alike:
+        return f" (it is a run of an experiment that {'crosses' if crossed else 'does not cross'} impact models)"
+    for i, name in enumerate(names):
+        have = sorted({k[i] for k in alike}, key=str)
+        if row_key[i] not in have:
+            shown = ", ".join(repr(v) for v in have[:6]) + (", ..." if len(have) > 6 else "")
+            return f" (its {name} {row_key[i]!r} is none of this experiment's: {shown})"
+    return " (each of its values is the experiment's, not in this combination: its cross or its pairs changed)"
 
 
 def read_done(runs_csv: Path, columns: list[str], keys: set[tuple] | None = None, key=None,
@@ -98,7 +125,7 @@ def read_done(runs_csv: Path, columns: list[str], keys: set[tuple] | None = None
             # (the mismatch study keys a run by its budget and seed too: session 40's probe, a changed max_evals or
             # a smaller --seeds was "not a run", as if the file were another's)
             other = (" (or a run of it under other settings: another max_evals, or a seed that --seeds now leaves "
-                     "out)") if what == "study" else ""
+                     "out)") if what == "study" else _not_a_run(row_key, keys) if key is None and row_key else ""
             raise InputError(f"{runs_csv} line {n} is not a run of this {what}{other}; left as it is: move it away "
                              "or choose another --out", key="--resume")
         if row_key is not None and row_key in first:

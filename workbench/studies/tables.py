@@ -110,8 +110,8 @@ def prepare_runs(runs: pd.DataFrame) -> pd.DataFrame:
     df = runs.copy()
     for c in STRING_KEYS:
         if c in df:
+            # (read as written, report.read_keyed_csv: a case may be called "nan")
             df[c] = df[c].astype(object).where(df[c].notna(), "").astype(str)
-            df[c] = df[c].replace("nan", "")
     for c in df.columns:
         if (c in _NUMERIC or c.startswith(_NUMERIC_PREFIXES)) and c not in _INTEGER_KEYS:
             df[c] = pd.to_numeric(df[c], errors="coerce").astype(float)
