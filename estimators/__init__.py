@@ -352,4 +352,9 @@ def option_problems(name: str, estimator, given: dict, dims) -> list:
                 resolve_options(name, estimator.options, given)
         except InputError as exc:
             out += [q for q in exc.problems if q not in out]
+        except Exception as exc:  # noqa: BLE001 - anything else its check raises is the plugin's fault
+            # (session 41's plugin probe: a KeyError in a check_options was exit 1 naming neither the
+            # estimator nor its options)
+            raise EstimatorFault(f"estimator {name!r} raised {type(exc).__name__} checking its options "
+                                 f"{dict(given)!r}: {exc}") from exc
     return out

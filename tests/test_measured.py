@@ -546,6 +546,19 @@ diagnose = false
     assert main(["validate", str(cfg), "--out", str(out), "--resume"]) == 0
     err = capsys.readouterr().err
     assert "resuming: 0 of 1 tasks already done" in err and "(the case file's contents)" in err
+    # session 41's probe: a --resume by a validation of another name replaced the table, and finished tasks the
+    # file does not ask for were left out of it, exit 0 without a word; a config warning went to stderr alone
+    tasks = sorted((out / "tasks").glob("*.json"))
+    (out / "tasks" / "ricsac-3__gim.json").write_bytes(tasks[0].read_bytes())
+    other = tmp_path / "other.toml"
+    other.write_text(cfg.read_text().replace('name = "v-small"', 'name = "v-other"') + "diagnosis_max_evals = 100\n")
+    assert main(["validate", str(other), "--out", str(out), "--resume", "--quiet"]) == 0
+    captured = capsys.readouterr()
+    assert "holds the table of the validation 'v-small'; it is replaced by 'v-other'" in captured.err
+    assert "1 finished task(s)" in captured.err and "left out of its table: ricsac-3__gim" in captured.err
+    said = json.loads((out / "validation.json").read_text())["warnings"]
+    assert len(said) == 3 and "diagnosis_max_evals: is the diagnosis's budget" in said[0], said
+    assert all(f"warning: {w}" in captured.out for w in said), captured.out
     bad = tmp_path / "bad.toml"
     bad.write_text(cfg.read_text().replace('tire_models = ["gim"]', 'tire_models = ["gym"]'))
     assert main(["validate", str(bad), "--out", str(tmp_path / "o2")]) == 2

@@ -148,6 +148,9 @@ def test_a_refused_data_dt_or_steps_is_said_once(tmp_path, capsys):
         assert main(["coverage", str(study), "--out", str(tmp_path / "cov")]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and f": {key}: " in err[0], err
+    # session 41's probe: the fit's own step (0.01 s) was taken, though the data must come from a finer one
+    assert main(["coverage", str(_study(tmp_path, data_dt="0.01")), "--out", str(tmp_path / "cov")]) == 2
+    assert "0.01 s is the fit's own step" in capsys.readouterr().err
 
 
 def test_the_figure_of_a_one_vehicle_study_speaks_of_initial_speeds():

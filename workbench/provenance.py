@@ -40,9 +40,17 @@ def git_commit() -> str | None:
 
 
 def provenance(case_sha256: str | None) -> dict:
-    return {
+    """What made an output: the workbench's version and commit, the case file's hash, the time, and where
+    other distributions register plugins, their names and versions (``plugins``; registry.plugin_distributions)."""
+    from workbench import registry
+
+    out = {
         "workbench_version": __version__,
         "git_commit": git_commit(),
         "case_sha256": case_sha256,
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
+    plugins = registry.plugin_distributions()
+    if plugins:
+        out["plugins"] = plugins
+    return out

@@ -78,6 +78,26 @@ def _entry_points(kind: str) -> dict[str, EntryPoint]:
     return _registered(kind)[0]
 
 
+#: the workbench's own distribution (pyproject.toml), whose plugins its version and commit already say
+OWN_DISTRIBUTION = "accident-workbench"
+
+
+def plugin_distributions() -> dict[str, str]:
+    """Name -> version of every other installed distribution that registers a plugin of any kind. Recorded
+    with a study's code (studies/settings.py) because such a plugin can make its rows: an estimator when
+    named, an effect in every kernel (the registered effects share one). Session 41's probe: rows of two
+    versions of a plugin were pooled on --resume without a word. A plugin changed without a new version (an
+    editable install) is not seen."""
+    out = {}
+    for kind in KINDS:
+        for ep in _entry_points(kind).values():
+            dist = getattr(ep, "dist", None)
+            name = dist.metadata["Name"] if dist is not None else None
+            if name and name != OWN_DISTRIBUTION:
+                out[name] = str(dist.version)
+    return dict(sorted(out.items()))
+
+
 def _compiled(x) -> bool:
     return hasattr(x, "py_func")   # a numba dispatcher (@numba.njit): the kernels call it
 
@@ -193,7 +213,55 @@ def _tyre_force_problems(model) -> list[str]:
         except Exception as e:  # noqa: BLE001 - numba's typing errors have no common base worth naming
             return [f"its force does not compile for (s, tan_a, fz, mu, v_slip: float64, p: float64 array) "
                     f"({type(e).__name__}): {_cause(e)}"]
+    else:
+        # compiled by the plugin for its own signatures only: one call as the plots and tests make it
+        # (TireModel.evaluate; session 41's probe: a float32 array signature passed, then `tire-curves` was
+        # exit 1, numba's "No matching definition" without the plugin's name)
+        import numpy as np
+
+        try:
+            model.force(0.2, 0.1, 4000.0, mu, 1.0, np.ascontiguousarray(model.defaults(4000.0), dtype=float))
+        except TypeError as e:
+            return [f"its force is compiled for {', '.join(str(sig) for sig in model.force.signatures)} only, not "
+                    f"for (s, tan_a, fz, mu, v_slip: float64, p: float64 array): {_cause(e)}"]
     return []
+
+
+def _effect_field_problems(effect) -> list[str]:
+    """An effect's name usable as a case's effect id, and the fields the diagnosis reads (``null``,
+    ``fit_starts``, ``fit_fixed``, each parameter's ``plausible`` range and ``whole`` default) consistent
+    with its parameters. Why (session 41's plugin probe): a dotted name (``acme.wind``) passed, and every
+    diagnosis then failed with a KeyError (its parameters are addressed as ``<id>.<name>``); a misspelt
+    name in ``null`` or ``fit_starts`` was dropped without a word (the refit then started elsewhere), a
+    reversed plausible range flagged every fit (the effect could never be kept)."""
+    from workbench.cases.loader import ID_RE
+
+    out = [] if ID_RE.fullmatch(effect.name or "") else [
+        f"its name {effect.name!r} is no valid effect id (pattern {ID_RE.pattern}): a case could not declare "
+        "it, and its parameters are addressed as <id>.<parameter>"]
+    specs = {p.name: p for p in effect.params}
+    starts = [("null", effect.null)] + [(f"fit_starts[{k}]", d) for k, d in enumerate(effect.fit_starts)]
+    for where, values in starts:
+        if not isinstance(values, dict):
+            out.append(f"its {where} is not a dict of parameter name -> value")
+            continue
+        for name, v in values.items():
+            if name not in specs:
+                out.append(f"its {where} names {name!r}, which is none of its parameters ({', '.join(specs)})")
+            else:
+                bad = specs[name].check(v)
+                if bad:
+                    out.append(f"its {where} gives {name!r} a value that {bad}" if bad.startswith("must") else
+                               f"its {where} gives {name!r}: {bad}")
+    out += [f"its fit_fixed names {n!r}, which is none of its parameters" for n in effect.fit_fixed if n not in specs]
+    for p in effect.params:
+        pl = p.plausible
+        if pl is not None and not (len(tuple(pl)) == 2 and p.bounds[0] <= pl[0] < pl[1] <= p.bounds[1]):
+            out.append(f"its parameter {p.name!r} has the plausible range {pl!r}, not a pair (low, high) with "
+                       f"low < high inside its bounds [{p.bounds[0]:g}, {p.bounds[1]:g}]")
+        if p.whole and p.default is not None and not float(p.default).is_integer():
+            out.append(f"its parameter {p.name!r} is whole (a category or a count) but its default is {p.default!r}")
+    return out
 
 
 #: the axle loads (N) a tyre parameter given per newton (``per_load``) may meet, lightest car to a loaded truck's
@@ -261,12 +329,20 @@ def contract_problems(kind: str, obj) -> list[str]:
     if kind == "effects" and not out:
         out += _hook_signature_problems(obj.hook)
         out += _requires_problems(getattr(obj, "requires", ()))
+        out += _effect_field_problems(obj)
     if kind == "impact_models" and not out:
         out += _requires_problems(getattr(obj, "requires", ()))
     if kind == "impact_models" and _specs(getattr(obj, "params", None)):
         # the case addresses an impact parameter by its bare name: a dotted one would be a vehicle's
         out += [f"its parameter {p.name!r} has a dot in its name, which addresses a vehicle's parameter "
                 "(A.friction would be car A's friction)" for p in obj.params if "." in p.name]
+        # a quantity's limits and messages are looked up by name where a case uses the model (session 41's
+        # plugin probe: a misspelt one passed here and the case was exit 1, KeyError)
+        from workbench.cases.plausibility import QUANTITIES
+
+        out += [f"its parameter {p.name!r} declares the quantity {p.quantity!r}, which is none of "
+                f"{', '.join(sorted(QUANTITIES))} (or \"\" for its bounds alone)"
+                for p in obj.params if p.quantity and p.quantity not in QUANTITIES]
     if kind in ("impact_models", "effects") and _specs(getattr(obj, "params", None)):
         # its parameters are written in the case's table beside the table's own keys: a parameter of
         # such a name could never be written (session 29's probe: an effect parameter `vehicle` was
@@ -336,7 +412,31 @@ def load(kind: str, name: str):
     if problems:
         raise InputError(f"{SINGULAR[kind]} plugin {name!r} ({ep.value}) breaks the plugin contract "
                          f"(docs/interface.md, \"Plugins\"): {'; '.join(problems)}", key=KINDS[kind])
+    if kind == "effects":
+        from workbench.errors import warn
+
+        for w in _unit_warnings(obj):
+            warn(f"effect plugin {name!r}: {w}")
     return obj
+
+
+def _unit_warnings(effect) -> list[str]:
+    """Where a parameter's name and its declared unit disagree about the conversion its ``pack`` gets:
+    values arrive converted by the name's suffix (``_deg``, ``_deg_s`` to rad, ``_kmh``, ``_mph`` to m/s;
+    cases.addressing.si_factor), not by the unit. Session 41's probe: a ``pack`` that converted a
+    ``direction_deg`` again mapped the whole circle to +-6 deg, exit 0, and the diagnosis still kept it."""
+    from workbench.cases.addressing import DEG, KMH, MPH, si_factor
+
+    by_unit = {"deg": DEG, "deg/s": DEG, "km/h": KMH, "mph": MPH}
+    out = []
+    for p in effect.params:
+        got, unit_says = si_factor(p.name), by_unit.get(p.unit, 1.0)
+        if got != unit_says:
+            out.append(f"its parameter {p.name!r} is declared in {p.unit or 'no unit'!r} but reaches pack "
+                       + (f"multiplied by {got:.6g} (its name's suffix)" if got != 1.0 else "unconverted (its name has "
+                          "no _deg / _deg_s / _kmh / _mph suffix)")
+                       + " (docs/effects.md: pack gets SI by each name's suffix)")
+    return out
 
 
 #: the workbench's own top-level packages beside `workbench` (the fixed layout): a plugin distribution must

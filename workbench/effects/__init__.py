@@ -81,8 +81,10 @@ class Effect:
     ``params``: its parameters as a case declares them (docs/case-format.md names
     and units), each with default and valid range. ``pack(values, vehicle,
     gravity)`` turns them into the hook's SI parameters for one vehicle:
-    ``values`` maps each declared name to an (N,) array of candidates; it
-    returns an (N, K) array. ``requires``: vehicle attributes the effect needs
+    ``values`` maps each declared name to an (N,) array of candidates, already
+    in SI by the name's suffix (``_deg``, ``_deg_s`` in rad; ``_kmh``, ``_mph``
+    in m/s; other names as written), not by the declared unit; it returns an
+    (N, K) array. ``requires``: vehicle attributes the effect needs
     (e.g. ``cg_height``); a case declaring the effect must give them.
     ``fit_fixed`` and ``fit_starts`` tell the diagnosis how to refit with it.
     """

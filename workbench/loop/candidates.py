@@ -179,8 +179,10 @@ def candidate_effects(case: Case, exclude: set[str]) -> tuple[list, list[str]]:
             continue
         try:
             effect = registry.load("effects", name)
-        except ImportError as exc:
-            notes.append(f"`{name}` is registered but its module does not import ({exc}); not tried")
+        except (ImportError, InputError) as exc:
+            # (registry.load says an import failure, a broken contract and a name two distributions
+            # register as InputError: session 41's probe, one broken plugin ended every diagnosis, exit 2)
+            notes.append(f"`{name}` is registered but does not load ({exc}); not tried")
             continue
         lacking = lacking_data(effect, case)
         if lacking:

@@ -52,7 +52,7 @@ import numpy as np
 from workbench import io, registry
 from workbench.cases.schema import Key, Walker, number, positive, read_toml, sigma, within
 from workbench.errors import InputError, Problem
-from workbench.fit.posterior import DEFAULT_COORDS, DEFAULT_MOVES
+from workbench.fit.posterior import DEFAULT_COORDS, DEFAULT_MOVES, default_walkers
 
 #: at most this many synthetic cases in one study (each samples a posterior: 3-7 s of one core)
 MAX_CASES = 100_000
@@ -149,9 +149,9 @@ def load_study(path: str | Path) -> tuple[Study, object]:
         dd = d["data_dt"]
         ok = w.clean("data_dt")   # a key the walker refused holds a placeholder (NaN): not said again
         msg = None if not ok else (QUANTITIES["dt"].hard_problem(dd) or "; ".join(m for _, m in budget_problems(case, dd)))
-        if ok and (msg or dd > case.dt):
-            problems.append(Problem(file, "data_dt", msg or f"{dd:g} s is coarser than the fit's own step, the case's "
-                                    f"dt = {case.dt:g} s: the data must be made finer than the fit"))
+        if ok and (msg or dd >= case.dt):   # (the fit's own step too: its own model's data, session 41's probe)
+            problems.append(Problem(file, "data_dt", msg or f"{dd:g} s is {'the fit' if dd == case.dt else 'coarser than the fit'}'s "
+                                    f"own step, the case's dt = {case.dt:g} s: the data must be made finer than the fit"))
         if len(set(d["held"] or [])) != len(d["held"] or []):
             problems.append(Problem(file, "held", "a parameter is listed twice"))
         if w.clean("starts") and d["starts"] > MAX_STARTS:   # (a refused -1 or "two" was exit 1 here: session 34)
@@ -443,7 +443,8 @@ def _run(study: Study, case, outs, force: bool, progress, resume: bool) -> tuple
     record = {"name": study.name, "title": study.title, "study": str(study.path), "case": case.name,
               "provenance": io.provenance(case.sha256), "tire_model": study.tire, "cases": study.cases,
               "seed": study.seed, "data_dt": study.data_dt, "fit_dt": case.dt, "noise": study.noise,
-              "walkers": study.walkers, "steps": study.steps, "burn": study.burn, "starts": study.starts,
+              # the count the chains ran with (the file may leave it to the default: "null" said nothing, session 41)
+              "walkers": study.walkers or default_walkers(len(set(case.parameters) - set(study.held))), "steps": study.steps, "burn": study.burn, "starts": study.starts,
               "held": study.held, "moves": study.moves, "coords": study.coords,
               "coverage": summary, "wall_time_s": time.perf_counter() - t0,
               "speed_is": case.speed_is,

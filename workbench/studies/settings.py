@@ -21,7 +21,7 @@ import hashlib
 import json
 from pathlib import Path
 
-from workbench import __version__, io
+from workbench import __version__, io, registry
 from workbench.errors import InputError, Problem, warn
 
 SETTINGS = "settings.json"
@@ -129,15 +129,21 @@ def check_and_record(out_dir: Path, command: str, settings: dict, files=(), base
                              f"--out, or start over ({'--force' if force_starts_over else f'move {rows_file} away'})",
                              key=key)
     code = {"workbench_version": __version__, "git_commit": io.git_commit()}
+    plugins = registry.plugin_distributions()
+    if plugins:   # (absent where there are none: a record without plugins compares equal to an older one)
+        code["plugins"] = plugins
     was_code = {k: v for k, v in (old.get("code") or {}).items() if k != "study"} if isinstance(old, dict) else {}
     if rows and not restart and old is not None and old.get("code") is not None and was_code != code:
         # said, not refused: a resume across a code change is often wanted (a fix that does not touch these
         # rows), but nothing recorded it and rows of two versions were pooled without a word (session 28)
         was = old["code"]
+        plug = lambda c: ", ".join(f"{n} {v}" for n, v in (c.get("plugins") or {}).items()) or "none"  # noqa: E731
+        said = "" if was.get("plugins") == code.get("plugins") else \
+            f" (third-party plugins: {plug(was)} there, {plug(code)} here)"
         warn(f"{out_dir / rows_file} holds rows made by workbench {was.get('workbench_version')} at commit "
              f"{was.get('git_commit') or '?'}; these are made by {code['workbench_version']} at "
-             f"{code['git_commit'] or '?'}: the tables will pool the two (start over with --force, or choose "
-             "another --out, to keep them apart)")
+             f"{code['git_commit'] or '?'}{said}: the tables will pool the two (start over with --force, or "
+             "choose another --out, to keep them apart)")
     # (under "code", which no version compares: a key of its own refused every older version's resume, the review)
     was_study = (old.get("code") or {}).get("study") if isinstance(old, dict) else None
     if rows and not restart and study and isinstance(was_study, dict) and was_study.get("name") != study.get("name"):
