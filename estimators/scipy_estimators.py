@@ -46,6 +46,9 @@ from workbench.params import ParamSpec
 from . import BoundedProblem, BudgetExhausted, EstimateResult
 from ._common import Evaluator, Options, count, flag, fraction, resolve_options, run_on_budget
 
+#: machine epsilon: least_squares needs one of its tolerances above it
+EPS = float(np.finfo(float).eps)
+
 # --------------------------------------------------------------------------- the estimators
 
 @dataclass(frozen=True)
@@ -62,16 +65,23 @@ class ScipyEstimator:
     options: tuple[ParamSpec, ...]
     run: Callable = None
     needs_residuals: bool = False
+    #: a rule between its options, each inside its range, that SciPy would refuse once the run has begun:
+    #: rule(options) -> (option, message) or None
+    rule: Callable | None = None
 
     def check_options(self, options: dict, dim: int | None = None) -> dict:
         """The options resolved over their defaults (the contract's check, made by `workbench run`
         before any run); a dithered mutation whose lower end is above its upper end is refused
-        (SciPy sorted the pair without a word: session 33's probe)."""
+        (SciPy sorted the pair without a word: session 33's probe), and so is what the estimator's
+        ``rule`` refuses (session 41's probe: SciPy raised it mid-run, an "estimator fault" row)."""
         o = resolve_options(self.name, self.options, options)
         if "mutation_min" in o and o["mutation_min"] > o["mutation_max"]:
             raise InputError(f"{o['mutation_min']:g} is above mutation_max = {o['mutation_max']:g}: the dithered "
                              "mutation factor is drawn from [mutation_min, mutation_max]",
                              key=f"{self.name}.mutation_min")
+        broken = self.rule(o) if self.rule is not None else None
+        if broken:
+            raise InputError(broken[1], key=f"{self.name}.{broken[0]}")
         return o
 
     def minimize(self, problem: BoundedProblem, max_evals: int = 3000, seed: int = 0, **options) -> EstimateResult:
@@ -184,7 +194,8 @@ DUAL_ANNEALING = ScipyEstimator(
         ParamSpec("initial_temp", "-", 5230.0, (0.01, 5.0e4), "initial temperature of the visiting distribution"),
         ParamSpec("restart_temp_ratio", "-", 2e-5, (1e-12, 0.999),
                   "reanneal when the temperature falls to this fraction of the initial one"),
-        ParamSpec("visit", "-", 2.62, (1.01, 3.0), "visiting distribution parameter q_v"),
+        # (3 itself divides by zero in SciPy's visiting distribution: 1232 of 2000 candidates NaN, session 41)
+        ParamSpec("visit", "-", 2.62, (1.01, 2.99), "visiting distribution parameter q_v"),
         ParamSpec("accept", "-", -5.0, (-1.0e4, -5.0), "acceptance distribution parameter q_a"),
         flag("no_local_search", False, "plain generalised simulated annealing, without the local search"),
         FD_STEP,
@@ -282,6 +293,9 @@ COBYQA = ScipyEstimator(
     run=_run_minimize("COBYQA", lambda ev, o, n: {
         "maxfev": n, "maxiter": n, "initial_tr_radius": o.initial_tr_radius,
         "final_tr_radius": o.final_tr_radius, "scale": False}),
+    rule=lambda o: ("final_tr_radius", f"{o['final_tr_radius']:g} is above initial_tr_radius = "
+                    f"{o['initial_tr_radius']:g}: the trust region shrinks from the initial radius to the final one"
+                    ) if o["final_tr_radius"] > o["initial_tr_radius"] else None,
 )
 
 
@@ -306,4 +320,6 @@ LEAST_SQUARES = ScipyEstimator(
     ),
     run=_run_least_squares,
     needs_residuals=True,
+    rule=lambda o: ("ftol", "ftol, xtol and gtol are all at most machine epsilon (2.2e-16): SciPy needs one "
+                    "of them above it to know when to stop") if max(o["ftol"], o["xtol"], o["gtol"]) <= EPS else None,
 )

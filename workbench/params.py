@@ -43,10 +43,20 @@ class ParamSpec:
             return f"must be finite, not {value!r}"
         lo, hi = self.bounds
         if not lo <= value <= hi:
-            return f"{value!r} is outside the valid range [{lo:g}, {hi:g}]{unit_suffix(self.unit)}"
+            return f"{value!r} is outside the valid range {span(lo, hi)}{unit_suffix(self.unit)}"
         if self.whole and not float(value).is_integer():   # (2.5 was rounded to a wheel without a word)
             return f"must be a whole number from {lo:g} to {hi:g}, not {value!r}"
         return None
+
+
+def span(lo: float, hi: float) -> str:
+    """A range as printed in messages, "[lo, hi]", with as many digits as tell its ends apart (bounds of
+    [0.5, 0.5000000001] read "[0.5, 0.5]", like the equal bounds refused elsewhere: session 41's probe)."""
+    for digits in (6, 10, 17):
+        a, b = f"{lo:.{digits}g}", f"{hi:.{digits}g}"
+        if a != b or lo == hi:
+            return f"[{a}, {b}]"
+    return f"[{lo!r}, {hi!r}]"
 
 
 def unit_suffix(unit: str | None) -> str:

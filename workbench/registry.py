@@ -21,6 +21,7 @@ from importlib.metadata import EntryPoint, entry_points
 from pathlib import Path
 
 from workbench.errors import InputError
+from workbench.params import span
 
 KINDS = {
     "tire_models": "workbench.tire_models",
@@ -292,11 +293,11 @@ def _declaration_problems(kind: str, params) -> list[str]:
             ends = sorted(p.default * f for f in AXLE_LOADS)
             if ends[1] < lo or ends[0] > hi:
                 out.append(f"its parameter {p.name!r} has the default {p.default!r} per newton, outside its own valid "
-                           f"range [{lo:g}, {hi:g}] at every axle load from {AXLE_LOADS[0]:g} to {AXLE_LOADS[1]:g} N "
+                           f"range {span(lo, hi)} at every axle load from {AXLE_LOADS[0]:g} to {AXLE_LOADS[1]:g} N "
                            f"({ends[0]:g} to {ends[1]:g})")
         elif not lo <= p.default <= hi:
             out.append(f"its parameter {p.name!r} has the default {p.default!r}, outside its own valid range "
-                       f"[{lo:g}, {hi:g}]")
+                       f"{span(lo, hi)}")
     return out
 
 

@@ -30,7 +30,7 @@ import numpy as np
 
 from . import addressing
 from .addressing import DEG, IMPACT_NAMES, KMH, TIME_OFFSET, VEHICLE_NAMES, si_factor, unit_of
-from ..params import unit_suffix
+from ..params import span, unit_suffix
 
 #: at most this many integration steps per run (t_max/dt): 20 s at dt = 0.01 s is 2,000;
 #: 50,000 keeps the samples of a population of 100 candidates under 500 MB
@@ -311,16 +311,16 @@ def prior_problems(case, priors: dict, parameters: dict, checkable) -> list[tupl
         outside = max(lo - mean, mean - hi, 0.0) / sd if sd > 0 else 0.0
         if outside > PRIOR_OUTSIDE_SD:
             out.append((name, f"the prior {mean:g} +- {sd:g} lies {outside:.3g} sd outside the parameter's bounds "
-                              f"[{lo:g}, {hi:g}]: the bounds exclude all it allows, so every fit would sit at "
+                              f"{span(lo, hi)}: the bounds exclude all it allows, so every fit would sit at "
                               "a bound, held there by the prior, not by the data; widen the bounds or correct "
                               "the prior"))
         if hi > lo and sd < PRIOR_SD_MIN * (hi - lo):
             out.append((name, f"the prior's sd {sd:g} is under {PRIOR_SD_MIN:g} of the parameter's range "
-                              f"[{lo:g}, {hi:g}]: that fixes the value; write it in the case and leave it out of "
+                              f"{span(lo, hi)}: that fixes the value; write it in the case and leave it out of "
                               "[parameters] instead"))
         if hi > lo and sd > PRIOR_SD_MAX * (hi - lo):
             out.append((name, f"the prior's sd {sd:g} is over {PRIOR_SD_MAX:g} times the parameter's range "
-                              f"[{lo:g}, {hi:g}]: it says nothing inside the bounds (which already give a "
+                              f"{span(lo, hi)}: it says nothing inside the bounds (which already give a "
                               "uniform prior) but would count as an observation; leave it out"))
     return out
 
@@ -526,7 +526,7 @@ def warnings(case, values: dict[str, float], *, dt: float | None = None) -> list
             msg = spec.implausible(value * factor, factor, unit)
         else:
             lo, hi = spec.plausible if getattr(spec, "plausible", None) else spec.bounds
-            msg = None if lo <= value <= hi else f"{value:g}{unit_suffix(unit)} is outside the plausible range [{lo:g}, {hi:g}]"
+            msg = None if lo <= value <= hi else f"{value:g}{unit_suffix(unit)} is outside the plausible range {span(lo, hi)}"
         if msg:   # (a course the case does not give is its yaw_deg: 720 there was "A.course_deg", session 33)
             st = next((v.impact_state for v in case.vehicles if name == f"{v.id}.course_deg"), None)
             out.append(f"{name}: {msg}" + (" (the course is yaw_deg where no course_deg is given)"
@@ -563,7 +563,7 @@ def warnings(case, values: dict[str, float], *, dt: float | None = None) -> list
                 written = name if name in given else unit_twin(name)[0]
                 unit = "" if written == name else f" ({value:.4g} in {name}'s unit)"
                 out.append(f"{table}.{written} = {given[written]:g}{unit} lies outside the [parameters] bounds of "
-                           f"{name} [{lo:g}, {hi:g}]: no estimate can reach it; widen the bounds")
+                           f"{name} {span(lo, hi)}: no estimate can reach it; widen the bounds")
     out += geometry_warnings(case, values)
     from .observation_checks import observation_warnings
 

@@ -12,6 +12,8 @@ import math
 
 import numpy as np
 
+from workbench.params import span
+
 #: a fit is inadequate when its weighted chi2 exceeds this quantile of the chi-square distribution
 #: with as many degrees of freedom as residuals: a generous test (the parameters' count is not
 #: subtracted, since how many of them the data determine is not known)
@@ -144,7 +146,7 @@ def bound_warnings(names, x, bounds, case=None) -> list[str]:
     said to be one: there the model, not the range, is what stops the fit."""
     out = []
     for name, v, (lo, hi), low, physical, _ in _at_bounds(names, x, bounds, case):
-        what = f"{name} = {v:.4g} is at the {'low' if low else 'high'} end of its range [{lo:g}, {hi:g}] in the best fit"
+        what = f"{name} = {v:.4g} is at the {'low' if low else 'high'} end of its range {span(lo, hi)} in the best fit"
         if physical:
             out.append(f"{what}, its physical limit: the data push it there and the model cannot follow "
                        "(an effect it lacks, or an observation it cannot explain), or the search stopped "
@@ -208,7 +210,7 @@ def start_warnings(names, x0, bounds) -> list[str]:
     out = []
     for name, v, (lo, hi) in zip(names, np.asarray(x0, dtype=float), np.asarray(bounds, dtype=float)):
         if not lo <= v <= hi:
-            out.append(f"{name}: the case's value {v:g}, the estimators' start, is outside its range [{lo:g}, {hi:g}] "
+            out.append(f"{name}: the case's value {v:g}, the estimators' start, is outside its range {span(lo, hi)} "
                        f"under [parameters]; the start was {min(max(v, lo), hi):g}, the nearest bound")
     return out
 

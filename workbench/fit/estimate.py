@@ -12,6 +12,7 @@ import pandas as pd
 
 from workbench import io, registry
 from workbench.cases.case import Case, load_case
+from workbench.cases.schema import SEED_LIMIT
 from workbench.errors import InputError
 from workbench.fit.objective import PENALTY_RESIDUAL, CaseProblem, penalised, wrap_angle
 
@@ -172,8 +173,9 @@ MAX_EVALS = 10_000_000
 
 
 def check_estimate_options(seed, max_evals) -> None:
-    if not isinstance(seed, int) or seed < 0:
-        raise InputError(f"must be a non-negative integer, not {seed!r}", key="--seed")
+    if not isinstance(seed, int) or not 0 <= seed < SEED_LIMIT:
+        # (the limit `run` has: an estimate at seed 10^30 could not be made again in a run, session 41's probe)
+        raise InputError(f"must be a whole number from 0 to 2**63 - 1, not {seed!r}", key="--seed")
     if not isinstance(max_evals, int) or not 1 <= max_evals <= MAX_EVALS:
         raise InputError(f"must be a whole number from 1 to {MAX_EVALS:,} (about an hour of one core), "
                          f"not {max_evals!r}", key="--max-evals")

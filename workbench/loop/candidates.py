@@ -19,7 +19,7 @@ from workbench import registry
 from workbench.cases.case import Case
 from workbench.errors import InputError
 from workbench.fit.objective import PENALTY_RESIDUAL, CaseProblem
-from workbench.params import unit_suffix
+from workbench.params import span, unit_suffix
 from workbench.loop.evidence import delta_bic, is_the_noise, noise_test
 from workbench.loop.refit import (RACE_ITERATIONS, RACE_KEEP, AddedEffect, ModelFit, effect_params, effect_start,
                                   jacobian, least_squares, with_effect)
@@ -428,7 +428,7 @@ def fit_flags(current: ModelFit, c: Candidate) -> list[str]:
         p = specs[name.split(".", 1)[1]]
         tol = BOUND_FRACTION * (hi - lo)
         if v <= lo + tol or v >= hi - tol:
-            flags.append(f"{p.name} = {v:.4g}{unit_suffix(p.unit)} is at its bound [{lo:g}, {hi:g}]")
+            flags.append(f"{p.name} = {v:.4g}{unit_suffix(p.unit)} is at its bound {span(lo, hi)}")
         elif p.plausible is not None and not p.plausible[0] <= v <= p.plausible[1]:
             flags.append(f"{p.name} = {v:.4g}{unit_suffix(p.unit)} is outside its plausible range "
                          f"[{p.plausible[0]:g}, {p.plausible[1]:g}]")

@@ -36,7 +36,7 @@ from workbench.cases.case import Case, EffectDecl, RestObservation, Trajectory, 
 from workbench.cases.addressing import TIME_OFFSET
 from workbench.cases.plausibility import MAX_STEPS
 from workbench.errors import InputError, Problem, warn
-from workbench.params import unit_suffix
+from workbench.params import span, unit_suffix
 from workbench.physics.model import CaseModel
 from workbench.physics.simulate import check_finite
 from workbench.fit.objective import wrap_angle
@@ -91,7 +91,7 @@ def check_effect_params(name: str, params: dict[str, float], key: str = "--effec
             lo, hi = specs[k].plausible_range()
             if not lo <= v <= hi:
                 warn(f"{key}: {name}.{k} = {v:g}{unit_suffix(specs[k].unit)} is outside the plausible range "
-                     f"[{lo:g}, {hi:g}]: a diagnosis flags a fit there and does not keep it")
+                     f"{span(lo, hi)}: a diagnosis flags a fit there and does not keep it")
     if problems:
         raise InputError(problems)
     return EffectSpec(name, dict(params))

@@ -49,6 +49,7 @@ from pathlib import Path
 
 from workbench.cases.vehicle_table import DEFAULT_TABLE, LB
 from workbench.errors import InputError, Problem
+from workbench.params import span
 from workbench.measured.inputs import FACE_NORMAL, FT, MPH_KMH, TABLE_COLUMNS, read_specs, read_table, split_name
 
 # --------------------------------------------------------------------------- geometry
@@ -155,7 +156,7 @@ def import_test(table: str | Path, test: str, specs: str | Path, out: str | Path
         kmh = row[f"v{i + 1}_impact_mph"] * MPH_KMH
         if not p and not lo <= kmh <= hi:
             problems.append(Problem(str(table), f"line {row['_line']}, column v{i + 1}_impact_mph",
-                                    f"the measured {kmh:.4g} km/h lies outside the bounds [{lo:g}, {hi:g}] km/h the "
+                                    f"the measured {kmh:.4g} km/h lies outside the bounds {span(lo, hi)} km/h the "
                                     f"speed is estimated over ({specs.name}: defaults.speed_bounds_kmh, or "
                                     f'tests."{test}".parameters); '
                                     + ("mark a stationary vehicle (parked) in its name" if kmh == 0 else
@@ -449,7 +450,7 @@ def starting_values(d: dict, t: dict, test: str, specs: Path, parked: list[bool]
         if not lo <= v <= hi:
             key = source[k] if source[k].startswith(("defaults.", where)) else f'{where}.start."{k}"'
             problems.append(Problem(str(specs), key,
-                                    f"the start {v:g} of {k} ({source[k]}) is outside its bounds [{lo:g}, {hi:g}]"
+                                    f"the start {v:g} of {k} ({source[k]}) is outside its bounds {span(lo, hi)}"
                                     + (f' ({where}.parameters)' if k in t.get("parameters", {}) else "")
                                     + f': the estimators start inside the bounds; give {where}.start."{k}" inside '
                                     "them"))

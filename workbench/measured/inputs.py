@@ -24,6 +24,7 @@ from workbench.cases.plausibility import QUANTITIES
 from workbench.cases.schema import cell_number, number_text, read_toml, sigma_problem
 from workbench.cases.vehicle_table import DEFAULT_TABLE, parse_vehicles, read_vehicle_table
 from workbench.errors import InputError, Problem
+from workbench.params import span
 
 FT = 0.3048
 MPH_KMH = 1.609344
@@ -237,7 +238,7 @@ def read_specs(path: Path) -> dict:
         if not lo < hi:
             bad(f"defaults.{bounds}", f"must be [low, high] with low < high, not {defaults[bounds]!r}")
         elif not lo <= defaults[start] <= hi:
-            bad(f"defaults.{start}", f"{defaults[start]:g} is outside {bounds} [{lo:g}, {hi:g}]: the estimators "
+            bad(f"defaults.{start}", f"{defaults[start]:g} is outside {bounds} {span(lo, hi)}: the estimators "
                                      "start inside the bounds")
     # the shipped vehicle table first; the specification file's own entries add to it or replace
     vehicles = read_vehicle_table(DEFAULT_TABLE, lambda k, m: bad(f"{DEFAULT_TABLE}: {k}", m)) \

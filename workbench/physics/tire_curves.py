@@ -30,6 +30,7 @@ from workbench.io import save_figure
 import pandas as pd
 
 from workbench import registry
+from workbench.params import span
 
 #: slip ratios of the combined-slip curves (1: locked wheel)
 COMBINED_SLIP_RATIOS = (0.0, 0.1, 0.3, 1.0)
@@ -165,6 +166,6 @@ def load_warnings(model_names: list[str], fz: float) -> list[str]:
                 lo, hi = p.bounds
                 if not lo <= p.default * fz <= hi:
                     out.append(f"{name}: at --fz {fz:g} N its default {p.name} ({p.default:g} x F_z = "
-                               f"{p.default * fz:.3g}) lies outside its bounds [{lo:g}, {hi:g}]: the curves use a "
+                               f"{p.default * fz:.3g}) lies outside its bounds {span(lo, hi)}: the curves use a "
                                "value no case could give")
     return out
