@@ -89,6 +89,33 @@ def test_simulate_set_overrides_a_parameter(tmp_path):
     assert b["x"] > a["x"] + 1.0
 
 
+def test_simulate_names_the_declared_effects(tmp_path, capsys):
+    """Session 41's plugin probe: neither summary.json, the terminal line nor the figure's title named the
+    effects a case declares. A copy of front-to-rear with a grade and a curb strike on A (id "kerb"): the
+    summary lists both as declared (name, id, vehicle) and the terminal line names them."""
+    text = (CASES / "front-to-rear.toml").read_text() + """
+[[effects]]
+name = "road_grade"
+grade_percent = 2.0
+direction_deg = 30.0
+
+[[effects]]
+name = "curb_strike"
+id = "kerb"
+vehicle = "A"
+time_s = 0.5
+delta_v_kmh = 3.0
+direction_deg = 90.0
+"""
+    case = tmp_path / "case.toml"
+    case.write_text(text)
+    assert main(["simulate", str(case), "--out", str(tmp_path / "o")]) == 0
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert summary["effects"] == [{"name": "road_grade", "id": "road_grade", "vehicle": None},
+                                  {"name": "curb_strike", "id": "kerb", "vehicle": "A"}]
+    assert "effects: road_grade, curb_strike (kerb) on A" in capsys.readouterr().out
+
+
 BAD_OPTIONS = [
     (["--tire", "gimm"], "--tire: unknown tire model 'gimm'; did you mean 'gim'"),
     # session 31's probe: the option was not named; a mistyped --data-root was taken without a word

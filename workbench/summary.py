@@ -33,10 +33,19 @@ def warning_lines(command: str, data: dict) -> list[str]:
     return [f"workbench {command}: warning: {w}" for w in data.get("warnings", [])]
 
 
+def effects_text(effects: list[dict]) -> str:
+    """Declared effects as summary.json lists them, each with its id where that is not its name and its
+    vehicle where it acts on one: "road_grade, curb_strike (kerb) on A"."""
+    return ", ".join(e["name"] + (f" ({e['id']})" if e["id"] != e["name"] else "")
+                     + (f" on {e['vehicle']}" if e.get("vehicle") else "") for e in effects)
+
+
 def simulate_lines(out: Path) -> tuple[list[str], list[str]]:
     """Rest positions, delta-v, the impact's energy loss, warnings; the three files."""
     s = _read(Path(out) / "summary.json")
-    lines = [f"simulate {s['case']} ({s['tire_model']} tyre model, dt = {s['dt']:g} s):"]
+    effects = effects_text(s.get("effects", []))
+    lines = [f"simulate {s['case']} ({s['tire_model']} tyre model, dt = {s['dt']:g} s"
+             + (f"; effects: {effects}" if effects else "") + "):"]
     for vid, r in s["rest"].items():
         when = f"at rest after {r['t_rest']:.2f} s" if r["at_rest"] else "STILL MOVING at t_max"
         dv = s.get("delta_v_kmh", {}).get(vid)

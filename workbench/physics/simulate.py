@@ -224,6 +224,8 @@ def simulate(case_path: str, tire: str = "gim", sets: list[str] = (), dt: float 
         "provenance": io.provenance(case.sha256),
         "dt": dt,
         "overrides": overrides,
+        # the declared effects (the summary and the figure named none: session 41's plugin probe)
+        "effects": [{"name": e.name, "id": e.id, "vehicle": e.vehicle} for e in case.effects],
         "rest": rest_summary(case, result),
     }
     if case.one_vehicle:  # no impact: the state it starts from
@@ -239,6 +241,7 @@ def simulate(case_path: str, tire: str = "gim", sets: list[str] = (), dt: float 
                         "delta_v_kmh": delta_v_kmh(model, x, result)})
     summary.update({"step_size_check": step_check, "warnings": warnings})
     from workbench.plots import scale_diagram  # matplotlib only when drawing
+    from workbench.summary import effects_text
 
     paths = {v.id: (traj.x[(traj.vehicle == v.id) & (traj.t >= 0)].to_numpy(),
                     traj.y[(traj.vehicle == v.id) & (traj.t >= 0)].to_numpy()) for v in case.vehicles}
@@ -254,7 +257,8 @@ def simulate(case_path: str, tire: str = "gim", sets: list[str] = (), dt: float 
     fig = scale_diagram(case, paths, rest, approach=pre, observed=observed, timed=timed,
                         impact_centre=None if case.one_vehicle else
                         (values["impact.x"], values["impact.y"], values["impact.normal_deg"]),
-                        title=f"{case.title or case.name}: simulated with the {tire} tyre model")
+                        title=f"{case.title or case.name}: simulated with the {tire} tyre model"
+                        + (f", effects {effects_text(summary['effects'])}" if case.effects else ""))
     with outs:
         outs.write_csv("trajectory.csv", traj)
         outs.write_json("summary.json", summary)
