@@ -320,6 +320,6 @@ LEAST_SQUARES = ScipyEstimator(
     ),
     run=_run_least_squares,
     needs_residuals=True,
-    rule=lambda o: ("ftol", "ftol, xtol and gtol are all at most machine epsilon (2.2e-16): SciPy needs one "
-                    "of them above it to know when to stop") if max(o["ftol"], o["xtol"], o["gtol"]) <= EPS else None,
+    rule=lambda o: ("ftol", "ftol, xtol and gtol are all below machine epsilon (2.2e-16): SciPy needs one "
+                    "of them at least that to know when to stop") if max(o["ftol"], o["xtol"], o["gtol"]) < EPS else None,
 )

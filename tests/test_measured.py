@@ -558,7 +558,7 @@ diagnose = false
     assert "1 finished task(s)" in captured.err and "left out of its table: ricsac-3__gim" in captured.err
     said = json.loads((out / "validation.json").read_text())["warnings"]
     assert len(said) == 3 and "diagnosis_max_evals: is the diagnosis's budget" in said[0], said
-    assert all(f"warning: {w}" in captured.out for w in said), captured.out
+    assert all(w in captured.err for w in said), captured.err
     bad = tmp_path / "bad.toml"
     bad.write_text(cfg.read_text().replace('tire_models = ["gim"]', 'tire_models = ["gym"]'))
     assert main(["validate", str(bad), "--out", str(tmp_path / "o2")]) == 2
@@ -831,11 +831,11 @@ def test_an_interval_of_a_car_still_moving_at_t_max_is_not_reliable(tmp_path):
     assert not any(s["reliable_95"] for s in one["speeds"].values())
     assert all(s["reliable_95"] for s in out[20.0]["speeds"].values())
     # validate's speed_status says it too (session 39: the CSV's status lacked it while reliable_95 was false)
-    from workbench.measured.validate import _fit_caveats
+    from workbench.measured.validate_report import fit_caveats
 
-    assert _fit_caveats(one) == ["A, B still moving at t_max where a rest is observed"]
-    assert _fit_caveats(out[20.0]) == [] and out[20.0]["held_by_range"] == []
-    assert _fit_caveats({"held_by_range": ["B.friction"]}) == [
+    assert fit_caveats(one) == ["A, B still moving at t_max where a rest is observed"]
+    assert fit_caveats(out[20.0]) == [] and out[20.0]["held_by_range"] == []
+    assert fit_caveats({"held_by_range": ["B.friction"]}) == [
         "the best fit's B.friction held by the [parameters] range, not the data"]
 
 

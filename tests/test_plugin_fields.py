@@ -103,7 +103,10 @@ def test_a_tyre_force_compiled_for_another_signature_only_is_refused():
     model = dataclasses.replace(gim.MODEL, name="f32", force=f32)
     problems = registry.contract_problems("tire_models", model)
     assert any("is compiled for" in q and "not for (s, tan_a, fz, mu, v_slip: float64" in q for q in problems), problems
-    assert registry.contract_problems("tire_models", gim.MODEL) == []
+    from numba import types
+
+    gim.MODEL.force.compile((types.float64,) * 5 + (types.float64[::1],))   # so the check takes the new branch
+    assert gim.MODEL.force.signatures and registry.contract_problems("tire_models", gim.MODEL) == []
 
 
 def test_a_broken_effect_is_left_out_of_the_diagnosis_with_a_note(group, monkeypatch):
@@ -174,17 +177,17 @@ def test_other_distributions_plugins_are_recorded_and_a_resume_under_another_ver
     monkeypatch.syspath_prepend(str(tmp_path / "site"))
     try:
         install("0.1")
-        assert registry.plugin_distributions() == {"wbextra": "0.1"}
-        assert provenance(None)["plugins"] == {"wbextra": "0.1"}
+        assert registry.plugin_distributions()["wbextra"] == "0.1"   # (beside any other installed plugin)
+        assert provenance(None)["plugins"]["wbextra"] == "0.1"
         out = tmp_path / "out"
         out.mkdir()
         check_and_record(out, "run", {"a": 1}, {}, tmp_path, rows=False)
-        assert json.loads((out / "settings.json").read_text())["code"]["plugins"] == {"wbextra": "0.1"}
+        assert json.loads((out / "settings.json").read_text())["code"]["plugins"]["wbextra"] == "0.1"
         capsys.readouterr()
         install("0.2")
         check_and_record(out, "run", {"a": 1}, {}, tmp_path, rows=True)
         err = capsys.readouterr().err
-        assert "third-party plugins: wbextra 0.1 there, wbextra 0.2 here" in err, err
+        assert "third-party plugins: " in err and "wbextra 0.1" in err and "wbextra 0.2 here" in err, err
     finally:
         registry._registered.cache_clear()
         registry.load.cache_clear()

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import re
 from functools import lru_cache
 from importlib.metadata import EntryPoint, entry_points
 from pathlib import Path
@@ -83,6 +84,11 @@ def _entry_points(kind: str) -> dict[str, EntryPoint]:
 OWN_DISTRIBUTION = "accident-workbench"
 
 
+def _normalised(name: str) -> str:
+    """A distribution's name as PEP 503 compares them (accident_workbench is accident-workbench)."""
+    return re.sub(r"[-_.]+", "-", name).lower()
+
+
 def plugin_distributions() -> dict[str, str]:
     """Name -> version of every other installed distribution that registers a plugin of any kind. Recorded
     with a study's code (studies/settings.py) because such a plugin can make its rows: an estimator when
@@ -94,7 +100,7 @@ def plugin_distributions() -> dict[str, str]:
         for ep in _entry_points(kind).values():
             dist = getattr(ep, "dist", None)
             name = dist.metadata["Name"] if dist is not None else None
-            if name and name != OWN_DISTRIBUTION:
+            if name and _normalised(name) != _normalised(OWN_DISTRIBUTION):
                 out[name] = str(dist.version)
     return dict(sorted(out.items()))
 
@@ -225,6 +231,8 @@ def _tyre_force_problems(model) -> list[str]:
         except TypeError as e:
             return [f"its force is compiled for {', '.join(str(sig) for sig in model.force.signatures)} only, not "
                     f"for (s, tan_a, fz, mu, v_slip: float64, p: float64 array): {_cause(e)}"]
+        except Exception as e:  # noqa: BLE001 - a compiled force that raises is a broken plugin, said as such
+            return [f"its compiled force raised {type(e).__name__}: {e}"]
     return []
 
 
@@ -237,9 +245,10 @@ def _effect_field_problems(effect) -> list[str]:
     reversed plausible range flagged every fit (the effect could never be kept)."""
     from workbench.cases.loader import ID_RE
 
-    out = [] if ID_RE.fullmatch(effect.name or "") else [
-        f"its name {effect.name!r} is no valid effect id (pattern {ID_RE.pattern}): a case could not declare "
-        "it, and its parameters are addressed as <id>.<parameter>"]
+    out = [] if isinstance(effect.name, str) and ID_RE.fullmatch(effect.name) else [
+        f"its name {effect.name!r} is no valid effect id (pattern {ID_RE.pattern}): the diagnosis and `synth` "
+        "declare an effect under its name, whose parameters are then addressed as <name>.<parameter>; name it "
+        f"{re.sub(r'[^A-Za-z0-9_-]', '_', effect.name or 'x')!r}, say"]
     specs = {p.name: p for p in effect.params}
     starts = [("null", effect.null)] + [(f"fit_starts[{k}]", d) for k, d in enumerate(effect.fit_starts)]
     for where, values in starts:
@@ -255,13 +264,6 @@ def _effect_field_problems(effect) -> list[str]:
                     out.append(f"its {where} gives {name!r} a value that {bad}" if bad.startswith("must") else
                                f"its {where} gives {name!r}: {bad}")
     out += [f"its fit_fixed names {n!r}, which is none of its parameters" for n in effect.fit_fixed if n not in specs]
-    for p in effect.params:
-        pl = p.plausible
-        if pl is not None and not (len(tuple(pl)) == 2 and p.bounds[0] <= pl[0] < pl[1] <= p.bounds[1]):
-            out.append(f"its parameter {p.name!r} has the plausible range {pl!r}, not a pair (low, high) with "
-                       f"low < high inside its bounds [{p.bounds[0]:g}, {p.bounds[1]:g}]")
-        if p.whole and p.default is not None and not float(p.default).is_integer():
-            out.append(f"its parameter {p.name!r} is whole (a category or a count) but its default is {p.default!r}")
     return out
 
 
@@ -298,6 +300,14 @@ def _declaration_problems(kind: str, params) -> list[str]:
         elif not lo <= p.default <= hi:
             out.append(f"its parameter {p.name!r} has the default {p.default!r}, outside its own valid range "
                        f"{span(lo, hi)}")
+        elif getattr(p, "whole", False) and not float(p.default).is_integer():
+            out.append(f"its parameter {p.name!r} is whole (a category or a count) but its default is {p.default!r}")
+        pl = getattr(p, "plausible", None)
+        # (read by the diagnosis and the case's warnings: a reversed range flagged every fit, session 41's probe)
+        if pl is not None and not (isinstance(pl, (tuple, list)) and len(pl) == 2
+                                   and all(isinstance(v, (int, float)) for v in pl) and lo <= pl[0] < pl[1] <= hi):
+            out.append(f"its parameter {p.name!r} has the plausible range {pl!r}, not a pair (low, high) with "
+                       f"low < high inside its bounds {span(lo, hi)}")
     return out
 
 
@@ -426,13 +436,16 @@ def _unit_warnings(effect) -> list[str]:
     values arrive converted by the name's suffix (``_deg``, ``_deg_s`` to rad, ``_kmh``, ``_mph`` to m/s;
     cases.addressing.si_factor), not by the unit. Session 41's probe: a ``pack`` that converted a
     ``direction_deg`` again mapped the whole circle to +-6 deg, exit 0, and the diagnosis still kept it."""
-    from workbench.cases.addressing import DEG, KMH, MPH, si_factor
+    from workbench.cases.addressing import si_factor, unit_of
 
-    by_unit = {"deg": DEG, "deg/s": DEG, "km/h": KMH, "mph": MPH}
+    converted = ("deg", "deg/s", "km/h", "mph")   # what the suffixes convert from (addressing.unit_of)
+    si = ("rad", "rad/s", "m", "m/s", "s", "N", "kg", "-", "1", "")   # units no suffix converts to or from
     out = []
     for p in effect.params:
-        got, unit_says = si_factor(p.name), by_unit.get(p.unit, 1.0)
-        if got != unit_says:
+        got, suffix_unit = si_factor(p.name), unit_of(p.name)
+        # only where the declared unit is one whose conversion is known to disagree ("degree" or "kph" may be
+        # a plugin's own spelling of the suffix's unit: not said, the review)
+        if (p.unit in converted and p.unit != suffix_unit) or (p.unit in si and suffix_unit in converted):
             out.append(f"its parameter {p.name!r} is declared in {p.unit or 'no unit'!r} but reaches pack "
                        + (f"multiplied by {got:.6g} (its name's suffix)" if got != 1.0 else "unconverted (its name has "
                           "no _deg / _deg_s / _kmh / _mph suffix)")

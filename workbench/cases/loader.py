@@ -319,7 +319,8 @@ def _check_effects(w: Walker, effects: list[dict], vehicle_ids: list[str]) -> tu
                 w.add(f"{where}.id", f"effect id {eid!r} is taken by "
                       + ("a vehicle" if eid in vehicle_ids else "the case's own parameter names")
                       + "; give the effect another 'id'")
-            elif not ID_RE.fullmatch(eid):
+            elif not ID_RE.fullmatch(eid) and ("id" in e["_given"] or name not in known):
+                # (a registered plugin of such a name is refused by the registry, which says why: the review)
                 w.add(f"{where}.id" if "id" in e["_given"] else f"{where}.name",
                       f"{eid!r} is not a valid effect id (pattern {ID_RE.pattern}); give the effect an 'id'")
             seen.setdefault(eid, i)

@@ -11,7 +11,6 @@ from pathlib import Path
 import numpy as np
 
 from workbench import io
-from workbench.studies.report import read_keyed_csv
 
 #: columns read as written (a scenario called "007" or "NA" kept so: report.read_keyed_csv)
 TEXT_COLUMNS = ("role", "scenario", "effect", "selected", "best_candidate")
@@ -45,6 +44,8 @@ def write_tables(runs_csv: Path, out_dir: Path, force: bool = False, title: str 
 
 def _write_tables(runs_csv: Path, outs, title: str = "") -> None:
     import pandas as pd
+
+    from workbench.studies.report import read_keyed_csv   # (pandas and matplotlib when the tables are made)
 
     df = read_keyed_csv(Path(runs_csv).read_text(encoding="utf-8"), TEXT_COLUMNS)
     if df.empty:
@@ -258,6 +259,8 @@ def summary_lines(runs_csv: Path) -> list[str]:
     """What `workbench effects-study` found, for the terminal (docs/interface.md: every command ends
     with a short summary of what it found): per role, the runs and the rate the tables give."""
     import pandas as pd
+
+    from workbench.studies.report import read_keyed_csv   # (pandas and matplotlib when the tables are made)
 
     df = read_keyed_csv(Path(runs_csv).read_text(encoding="utf-8"), TEXT_COLUMNS)
     if not {"role", "n_selected", "correct"} <= set(df.columns):   # rows of another writer: no rates to give

@@ -406,7 +406,8 @@ def _validate(cfg: dict, outs, workers: int, progress, force: bool, resume: bool
         outs.write_csv("tables/validation.csv", frame)
         outs.write_json("validation.json", data)
         outs.save_figure("plots/speed_profiles.png", profile_figure([r["record"] for r in results], data["title"]))
-    return outs.out_dir, summary_lines(rows, [r["record"] for r in results]) + [f"warning: {w}" for w in notes]
+    # (``notes`` went to stderr as they arose, and are in validation.json: not a second time here, the review)
+    return outs.out_dir, summary_lines(rows, [r["record"] for r in results])
 
 
 def _resume_warnings(cfg: dict, out_dir: Path, tasks: list[dict]) -> list[str]:

@@ -444,7 +444,8 @@ def _run(study: Study, case, outs, force: bool, progress, resume: bool) -> tuple
               "provenance": io.provenance(case.sha256), "tire_model": study.tire, "cases": study.cases,
               "seed": study.seed, "data_dt": study.data_dt, "fit_dt": case.dt, "noise": study.noise,
               # the count the chains ran with (the file may leave it to the default: "null" said nothing, session 41)
-              "walkers": study.walkers or default_walkers(len(set(case.parameters) - set(study.held))), "steps": study.steps, "burn": study.burn, "starts": study.starts,
+              "walkers": study.walkers or default_walkers(len(set(case.parameters) - set(study.held))),
+              "steps": study.steps, "burn": study.burn, "starts": study.starts,
               "held": study.held, "moves": study.moves, "coords": study.coords,
               "coverage": summary, "wall_time_s": time.perf_counter() - t0,
               "speed_is": case.speed_is,

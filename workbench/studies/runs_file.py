@@ -65,7 +65,8 @@ def _first_difference(found: list[str], wanted: list[str]) -> str:
             # a foreign file whose cases were listed in another order)
             return (f"{where}; the Jacobian columns ({JACOBIAN}*) are written where identifiability = true: "
                     f"it is {'on' if a.startswith(JACOBIAN) else 'off'} for the rows there")
-        return f"{where}; the order of the cases and impact models listed sets it"
+        # (a count that differs is another set of columns, not another order: the review)
+        return f"{where}; the order of the cases and impact models listed sets it" if a and b else where
     return ""
 
 
