@@ -945,3 +945,32 @@ def test_a_share_absorbed_below_one_never_reads_100_percent():
     from workbench.loop.diagnosis_report import _share
 
     assert [_share(x) for x in (0.99951, 0.999, 1.0, 0.5, 0.9499)] == ["99.9", "99.9", "100.0", "50.0", "94.9"]
+
+
+def test_an_event_soon_after_the_impact_is_not_at_its_bound():
+    """Session 41's probe: a curb strike at 0.15 s (data made with it on B; refitted at 0.146 s, delta-BIC
+    1340, the best of its round) was flagged "at its bound [0, 20]", since 1 % of the range is 0.2 s, and a
+    wrong effect was kept. An event time is resolved to one integration step (the case's dt, 0.01 s here):
+    a strike at 0.15 s is not flagged; one at 0.005 s, within a step of the impact, still is."""
+    from workbench.fit.objective import CaseProblem
+    from workbench.loop.candidates import Candidate, fit_flags
+    from workbench.loop.refit import ModelFit, with_effect
+
+    case = load_case(SPIN)
+    base = CaseProblem(case, "gim", "wls")
+    xb = np.array([case.truth[n] for n in base.names])
+    current = ModelFit(case, base, xb, base.residuals(xb[None, :])[0], 0)
+    strike = registry.load("effects", "curb_strike")
+    c2, added = with_effect(case, strike, vehicle="B")
+    problem = CaseProblem(c2, "gim", "wls")
+    c = Candidate(strike, case=c2, added=added, problem=problem, vehicle="B")
+    free = [n.split(".", 1)[1] for n in added.free]
+
+    def flags_at(t):
+        x = np.concatenate([xb, [{"time_s": t, "delta_v_kmh": 6.0, "direction_deg": 180.0}.get(n, 0.02) for n in free]])
+        c.fit = ModelFit(c2, problem, x, problem.residuals(x[None, :])[0], 0, [added])
+        return [f for f in fit_flags(current, c) if "at its bound" in f]
+
+    assert case.dt == 0.01
+    assert flags_at(0.15) == []
+    assert any(f.startswith("time_s") for f in flags_at(0.005))

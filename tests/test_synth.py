@@ -63,6 +63,10 @@ def test_synth_writes_a_new_case_without_the_effect(tmp_path):
         k = np.arange(1, len(t) + 1)
         assert np.allclose(t, k / 10.0, atol=1e-9)
         assert t[-1] <= t_rest + 1e-9 < t[-1] + 0.1       # from 1/rate until it rests
+        # the rest as the new case writes it: its heading in (-180, 180], its time on the step (session 41)
+        rest = next(r for r in new.observations.rest if r.vehicle == vid)
+        assert -180.0 < truth["rest"][vid]["yaw_deg"] <= 180.0 and t_rest == round(t_rest, 9)
+        assert truth["rest"][vid]["yaw_deg"] == pytest.approx(math.degrees(rest.yaw), abs=5 * 0.5)
     text = out.read_text()
     assert "road_grade" not in text and "[[effects]]" not in text   # not even in a comment: blind tests
 
@@ -152,6 +156,9 @@ def test_parse_effect_option():
     (["--effect", "locked_wheel:wheel=2.5"], ["--effect", "must be a whole number from 1 to 4"]),
     # session 30's probe: a grade on car A alone, B level beside it, exit 0 (the loader refuses it)
     (["--effect", "road_grade:grade_percent=4,vehicle=A"], ["--effect", "'road_grade' is a property of the road"]),
+    # session 41's probe: an empty vehicle= put the effect on every car (exit 0), a seed of 10**23 was taken
+    (["--effect", "curb_strike:vehicle=,time_s=0.8,delta_v_kmh=6"], ["--effect", "vehicle= names no vehicle"]),
+    (["--seed", str(2 ** 63)], ["--seed", "from 0 to 2**63 - 1"]),
 ])
 def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, args, words):
     """Bad --effect / --noise / --rate: exit 2, the option and the fault named, no file written."""

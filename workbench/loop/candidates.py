@@ -426,7 +426,10 @@ def fit_flags(current: ModelFit, c: Candidate) -> list[str]:
     bounds = c.problem.model.bounds()[current.k:]
     for (lo, hi), name, v in zip(bounds, c.added.free, c.fit.x[current.k:]):
         p = specs[name.split(".", 1)[1]]
-        tol = BOUND_FRACTION * (hi - lo)
+        # an event time (unit s) is resolved to one integration step: a strike 0.15 s after the impact (the
+        # bound 0) is an event, not a fit held by its bound (1 % of [0, 20] s flagged every event in the
+        # first 0.2 s, and the right curb strike, delta-BIC 1340, was set aside: session 41's probe)
+        tol = min(BOUND_FRACTION * (hi - lo), current.case.dt) if p.unit == "s" else BOUND_FRACTION * (hi - lo)
         if v <= lo + tol or v >= hi - tol:
             flags.append(f"{p.name} = {v:.4g}{unit_suffix(p.unit)} is at its bound {span(lo, hi)}")
         elif p.plausible is not None and not p.plausible[0] <= v <= p.plausible[1]:

@@ -35,6 +35,7 @@ from workbench import io, registry
 from workbench.cases.case import Case, EffectDecl, RestObservation, Trajectory, load_case
 from workbench.cases.addressing import TIME_OFFSET
 from workbench.cases.plausibility import MAX_STEPS
+from workbench.cases.schema import SEED_LIMIT
 from workbench.errors import InputError, Problem, warn
 from workbench.params import span, unit_suffix
 from workbench.physics.model import CaseModel
@@ -121,6 +122,8 @@ def parse_effect_option(text: str) -> EffectSpec:
             continue
         if pname == "vehicle":   # the one vehicle it acts on, as an [[effects]] entry's (was "not a number")
             vehicle = value.strip() or None
+            if vehicle is None:   # (it put the effect on every car, exit 0, where a case's "" is exit 2: session 41)
+                problems.append(Problem("", key, f"{text!r}: vehicle= names no vehicle (leave it out for every car)"))
             continue
         try:
             v = float(value)
@@ -271,8 +274,8 @@ def make_synthetic(case: Case, effects: list[EffectSpec], sigma_xy: float, sigma
     """
     if not (math.isfinite(rate) and rate > 0):
         raise InputError(f"must be a positive number of samples per second, not {rate!r}", key="--rate")
-    if not isinstance(seed, int) or seed < 0:
-        raise InputError(f"must be a non-negative integer, not {seed!r}", key="--seed")
+    if not isinstance(seed, int) or not 0 <= seed < SEED_LIMIT:   # (the seeds every other command takes: session 41)
+        raise InputError(f"must be a whole number from 0 to 2**63 - 1, not {seed!r}", key="--seed")
     with_effects, decls = declare_effects(case, effects)
     values = base_values(case)
     names = list(values)
@@ -367,8 +370,10 @@ def make_synthetic(case: Case, effects: list[EffectSpec], sigma_xy: float, sigma
         "rate_hz": float(rate),
         "seed": int(seed),
         "rest": {v.id: {"x": float(out.rest[0, i, 0]), "y": float(out.rest[0, i, 1]),
-                        "yaw_deg": float(np.degrees(out.rest[0, i, 2])),
-                        "t_rest": float(out.t_rest[0, i]) if out.at_rest[0, i] else None,
+                        # as the new case writes a rest heading, and the time on its step (204.96 deg and
+                        # 2.5100000000000002 s beside the case's -155.13: session 41's probe)
+                        "yaw_deg": float(np.degrees(wrap_angle(out.rest[0, i, 2]))),
+                        "t_rest": round(float(out.t_rest[0, i]), 9) if out.at_rest[0, i] else None,
                         "at_rest": bool(out.at_rest[0, i])} for i, v in enumerate(case.vehicles)},
     }
     rows = [{"vehicle": vehicles[k], "t": float(t[k]), "x": float(tx[k]), "y": float(ty[k]),
