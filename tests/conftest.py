@@ -10,12 +10,32 @@ sets up its own data and fixtures. The list is by measured wall time (``--durati
 a file not in it keeps its place after these.
 """
 
-# measured on a fresh clone after ``workbench precompile`` (session 25, junit times summed per file):
-# 117, 106, 67, 54, 35, 30, 25, 24, 17, 13, 12 s; test_effects and test_impact_case compile kernels of
-# their own there (an effect list's own kernel, the other impact models)
-LONGEST_FIRST = ["test_diagnosis.py", "test_diagnosis_mismatch.py", "test_kernel_cache.py", "test_effects.py",
-                 "test_experiment.py", "test_cli.py", "test_twin.py", "test_impact_case.py", "test_measured.py",
-                 "test_report.py", "test_alternatives.py", "test_posterior.py"]
+import pytest
+
+from workbench import registry
+
+# measured in session 41 (junit times summed per file, a working copy on a loaded machine): 535, 487, 168,
+# 167, 157, 147, 99, 93, 81, 68, 47 s for the first eleven (session 25's fresh clone had test_effects and
+# test_impact_case high, which compile kernels of their own there: an effect list's, the other impact models')
+LONGEST_FIRST = ["test_diagnosis.py", "test_diagnosis_mismatch.py", "test_kernel_cache.py", "test_registry.py",
+                 "test_posterior.py", "test_experiment.py", "test_safety.py", "test_plausibility.py", "test_cli.py",
+                 "test_diagnosis_warnings.py", "test_one_vehicle.py", "test_effects.py", "test_impact_case.py",
+                 "test_measured.py", "test_twin.py", "test_report.py", "test_alternatives.py"]
+
+
+@pytest.fixture
+def fake_group(monkeypatch):
+    """Replace the installed entry points of the plugin groups by a list we control (the registry's caches
+    cleared around it): tests/test_registry.py, tests/test_plugin_fields.py."""
+
+    def install(eps):
+        registry._registered.cache_clear()
+        registry.load.cache_clear()
+        monkeypatch.setattr(registry, "entry_points", lambda group: [e for e in eps if e.group == group])
+
+    yield install
+    registry._registered.cache_clear()
+    registry.load.cache_clear()
 
 
 def pytest_collection_modifyitems(session, config, items):

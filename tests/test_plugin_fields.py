@@ -19,21 +19,6 @@ from workbench import registry
 from workbench.errors import InputError
 
 
-@pytest.fixture
-def group(monkeypatch):
-    """Replace the installed entry points of the groups by a list we control (the registry's caches
-    cleared around it)."""
-
-    def install(eps):
-        registry._registered.cache_clear()
-        registry.load.cache_clear()
-        monkeypatch.setattr(registry, "entry_points", lambda group: [e for e in eps if e.group == group])
-
-    yield install
-    registry._registered.cache_clear()
-    registry.load.cache_clear()
-
-
 def _grade():
     return registry.load("effects", "road_grade")
 
@@ -109,7 +94,7 @@ def test_a_tyre_force_compiled_for_another_signature_only_is_refused():
     assert gim.MODEL.force.signatures and registry.contract_problems("tire_models", gim.MODEL) == []
 
 
-def test_a_broken_effect_is_left_out_of_the_diagnosis_with_a_note(group, monkeypatch):
+def test_a_broken_effect_is_left_out_of_the_diagnosis_with_a_note(fake_group, monkeypatch):
     """One broken third-party effect (here bounds None: refused by the registry with InputError) ended
     every `workbench diagnose` after the base fit, exit 2, whatever the case. Now it is a note and every
     other effect is still a candidate."""
@@ -125,7 +110,7 @@ def test_a_broken_effect_is_left_out_of_the_diagnosis_with_a_note(group, monkeyp
     mod.EFFECT = dataclasses.replace(g, name="nob", params=(ParamSpec("force_n", "N", 0.0, None, "a force"),))
     monkeypatch.setitem(sys.modules, "probe_broken_effect", mod)
     real = [e for kind in registry.KINDS.values() for e in registry.entry_points(group=kind)]
-    group(real + [EntryPoint("nob", "probe_broken_effect:EFFECT", "workbench.effects")])
+    fake_group(real + [EntryPoint("nob", "probe_broken_effect:EFFECT", "workbench.effects")])
     from pathlib import Path
 
     case = load_case(Path(__file__).resolve().parents[1] / "experiments" / "cases" / "front-to-rear.toml")

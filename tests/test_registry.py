@@ -8,20 +8,6 @@ from workbench import registry
 from workbench.errors import InputError
 
 
-@pytest.fixture
-def fake_group(monkeypatch):
-    """Replace the installed entry points of one group by a list we control."""
-
-    def install(eps):
-        registry._registered.cache_clear()
-        registry.load.cache_clear()
-        monkeypatch.setattr(registry, "entry_points", lambda group: [e for e in eps if e.group == group])
-
-    yield install
-    registry._registered.cache_clear()
-    registry.load.cache_clear()
-
-
 def test_the_three_seed_tyre_models_are_registered():
     """docs/interface.md: registered names others rely on."""
     assert {"sakai", "modified_sakai", "gim"} <= set(registry.names("tire_models"))
