@@ -362,7 +362,7 @@ def _check_effects(w: Walker, effects: list[dict], vehicle_ids: list[str]) -> tu
                     params[k] = float(spec.default)
         vehicle = e.get("vehicle")
         if vehicle is not None and vehicle not in vehicle_ids:
-            w.add(f"{where}.vehicle", f"no vehicle has id {vehicle!r}" + near(vehicle, vehicle_ids, "the vehicles"))
+            w.add(f"{where}.vehicle", f"no vehicle has id {vehicle!r}" + near(vehicle, vehicle_ids, "vehicles"))
         elif vehicle is not None and getattr(plugin, "road", False):   # felt by every car on that road
             w.add(f"{where}.vehicle", f"{name!r} is a property of the road: it acts on every vehicle, so no 'vehicle'")
         decls.append(EffectDecl(name=name or "", id=eid or "", params=params, vehicle=vehicle))

@@ -236,7 +236,10 @@ def expand_specs(data: dict, case_path: Path, add: Callable[[str, str], None]) -
             # the entry is there but refused (its problems are said above): not "no vehicle ... (it has: none)"
             add(f"vehicles[{i}].spec", f"{name!r}: its entry in {table_path} is refused (see its problems)")
             continue
-        if not isinstance(name, str) or name not in table:
+        if not isinstance(name, str):   # (a number was "no vehicle 5": every other key says its type, session 41)
+            add(f"vehicles[{i}].spec", f"must be a string (a vehicle of {table_path}), not {name!r}")
+            continue
+        if name not in table:
             hint = difflib.get_close_matches(str(name), table, n=1)
             add(f"vehicles[{i}].spec", f"no vehicle {name!r} in {table_path}"
                 + (f"; did you mean {hint[0]!r}?" if hint else f" (it has: {', '.join(table) or 'none'})"))

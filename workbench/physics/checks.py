@@ -29,7 +29,11 @@ def step_size_check(case, model, x: np.ndarray, result, dt: float) -> tuple[dict
     Returns a JSON-ready record and warnings. The error of a step-size-h integration of order p
     scales as h^p, so the change between h and h/2 is of the order of the error at h.
     """
-    half = model.simulate(np.atleast_2d(x), None, dt=dt / 2)
+    from workbench.physics.simulation import n_steps_for
+
+    # both runs end at one time: the first step of dt at or past t_max (a t_max that is no whole number of
+    # steps ended the dt/2 run 6 ms before the dt run, and a car rolling freely "moved 0.12 m": session 41)
+    half = model.simulate(np.atleast_2d(x), None, dt=dt / 2, t_max=n_steps_for(case.t_max, dt) * dt)
     per_vehicle, warnings = {}, []
     rests = {r.vehicle: r for r in (case.observations.rest if case.observations is not None else ())}
     for i, v in enumerate(case.vehicles):

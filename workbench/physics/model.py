@@ -265,8 +265,10 @@ class CaseModel:
                             f"{self.plugins_text()}: {e} (this workbench's own compiled code raises no exception, "
                             "so a plugin's is the likely source)")
 
-    def simulate(self, X: np.ndarray, sample_times: np.ndarray | None = None, *, dt: float | None = None) -> BatchResult:
-        """Impact and post-impact simulation of every row of X (N, P)."""
+    def simulate(self, X: np.ndarray, sample_times: np.ndarray | None = None, *, dt: float | None = None,
+                 t_max: float | None = None) -> BatchResult:
+        """Impact and post-impact simulation of every row of X (N, P); ``dt`` and ``t_max`` default to the
+        case's (a run ends at the first step at or past t_max: simulation.n_steps_for)."""
         v = self.value_matrix(X)
         # the compiled calls only (the impact model's kernel, the run): a plugin raising there is named, a fault
         # of numba's cache told apart (and a damaged cache file mended: workbench.physics.numba_cache)
@@ -279,7 +281,8 @@ class CaseModel:
         packed = self.effect_params(v)   # (the effects' pack: Python, its own exit-2 checks)
         final, t_rest, samples = compiled_call(   # (run_batch's own code raises nothing)
             lambda: run_batch(self.tire, post.reshape(m, 6), veh, inp.reshape(m, 4), fz, tire_p,
-                              self.case.dt if dt is None else dt, self.case.t_max, sample_times, self.case.gravity,
+                              self.case.dt if dt is None else dt, self.case.t_max if t_max is None else t_max,
+                              sample_times, self.case.gravity,
                               [e for e, _ in self.effects], packed, self.effect_on if self.effects else None),
             self.plugin_fault)
         final = final.reshape(n, nv, 6)

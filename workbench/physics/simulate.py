@@ -15,6 +15,7 @@ from workbench.cases.case import Case, load_case
 from workbench.errors import InputError, Problem
 from workbench.physics import checks
 from workbench.physics.model import BatchResult, CaseModel
+from workbench.physics.simulation import n_steps_for
 
 
 def parse_sets(case: Case, sets: list[str]) -> dict[str, float]:
@@ -99,7 +100,8 @@ def trajectory_frame(case: Case, result: BatchResult, times: np.ndarray, dt: flo
                                         "yaw_rate_deg_s": np.degrees(pre["yaw_rate"])}))
         s = result.samples[0, i]
         t_rest = result.t_rest[0, i]
-        keep = times <= (t_rest + 1e-9 if np.isfinite(t_rest) else case.t_max + 1e-9)
+        # until it rests, else to the run's end: the first step at or past t_max (n_steps_for)
+        keep = times <= (t_rest if np.isfinite(t_rest) else n_steps_for(case.t_max, dt) * dt) + 1e-9
         s, t = s[keep], times[keep]
         c, sn = np.cos(s[:, 2]), np.sin(s[:, 2])
         frames.append(pd.DataFrame({"vehicle": v.id, "t": np.round(t, 9), "x": s[:, 0], "y": s[:, 1],
@@ -205,7 +207,9 @@ def simulate(case_path: str, tire: str = "gim", sets: list[str] = (), dt: float 
                          command="simulate")
     model = CaseModel(case, tire, param_names=list(overrides))
     x = np.array([[overrides[n] for n in model.param_names]]) if overrides else np.zeros((1, 0))
-    times = dt * np.arange(int(math.floor(case.t_max / dt + 1e-9)) + 1)
+    # every step the run takes: to the first at or past t_max (simulation.n_steps_for; the grid stopped a step
+    # short where dt does not divide t_max, and a rest at 3.64 s for t_max 3.635 was missing from the CSV)
+    times = dt * np.arange(n_steps_for(case.t_max, dt) + 1)
     result = model.simulate(x, times, dt=dt)
     check_finite(case, result, model)
     values = {n: float(v[0]) for n, v in model.values(x).items()}
