@@ -493,3 +493,35 @@ def test_a_speed_sampled_in_mph_is_printed_in_mph_too(tmp_path, capsys):
     mph = float(re.search(r"impact speed in the case's mph: ([0-9.]+) mph", out).group(1))
     assert mph * 1.609344 == pytest.approx(kmh, abs=0.05 * 1.609344 + 0.05)
     assert out.count("in the case's mph") == 1
+
+
+def test_a_case_with_one_unknown_draws_its_corner_plot(tmp_path, capsys):
+    """Session 41's probe: a case whose only unknown is one speed sampled its whole chain, then exit 1
+    (`'Axes' object is not subscriptable`: corner's truth lines on a single panel) and wrote nothing. The
+    single-car slide with only A.speed_kmh free: exit 0, the four files, the truth line on the panel; the
+    terminal's intervals print with the digits their widths need (0.1 showed a narrow 68 % and 95 % alike)."""
+    import re
+
+    import shutil
+
+    src = ROOT / "experiments" / "cases" / "one-vehicle"
+    text = (src / "single-car-slide.toml").read_text()
+    shutil.copy(src / "single-car-slide.trajectory.csv", tmp_path)
+    start, end = text.index("\n[parameters]"), text.index("\n[[observations.rest]]")
+    case = tmp_path / "one.toml"
+    case.write_text(text[:start] + '\n[parameters]\n"A.speed_kmh" = [40.0, 130.0]\n\n[truth]\n"A.speed_kmh" = 90.0\n'
+                    + text[end:])
+    out = tmp_path / "post"
+    assert main(["posterior", str(case), "--out", str(out), "--walkers", "8", "--steps", "60", "--burn", "20",
+                 "--estimator", "scipy.least_squares", "--max-evals", "200"]) == 0, capsys.readouterr().err
+    for f in ("posterior.json", "chain.npz", "convergence.png", "corner.png"):
+        assert (out / f).exists(), f
+    printed = capsys.readouterr().out
+    line = next(x for x in printed.splitlines() if "A initial speed" in x)
+    d = json.loads((out / "posterior.json").read_text())["speeds_kmh"]["A"]
+    for level in ("68", "95"):
+        lo, hi = d[f"interval_{level}"]
+        digits = 1 if hi - lo >= 1 else None
+        shown = re.search(rf"{level} % \[([0-9.]+), ([0-9.]+)\]", line)
+        assert shown and (digits is None or len(shown.group(1).split(".")[1]) == 1), line
+        assert float(shown.group(1)) == pytest.approx(lo, abs=0.051 if digits else 0.0051 * (hi - lo) + 1e-6)

@@ -13,6 +13,7 @@ import math
 from pathlib import Path
 
 from workbench.cases.addressing import unit_of
+from workbench.fit.profile_bands import interval_digits
 
 
 def _num(v, fmt: str = ".3g", unit: str = "") -> str:
@@ -291,8 +292,12 @@ def posterior_lines(out: Path) -> tuple[list[str], list[str]]:
         if r.get("fixed"):
             return f"  {label}: {r['median']:.1f} km/h (fixed by the case)"
         (a, b), (lo, hi) = r["interval_68"], r["interval_95"]
-        extra = "".join(f"   {k} {r[k]:.1f}" for k in ("truth", "measured") if k in r)
-        return f"  {label}: {r['median']:.1f} km/h   68 % [{a:.1f}, {b:.1f}]   95 % [{lo:.1f}, {hi:.1f}]{extra}"
+        # (to 0.1 a narrow 68 % and 95 % read alike, [89.9, 90.1] both: session 41's probe)
+        d68, d95 = interval_digits(a, b), interval_digits(lo, hi)
+        dm = max(d68, d95)
+        extra = "".join(f"   {k} {r[k]:.{dm}f}" for k in ("truth", "measured") if k in r)
+        return (f"  {label}: {r['median']:.{dm}f} km/h   68 % [{a:.{d68}f}, {b:.{d68}f}]   "
+                f"95 % [{lo:.{d95}f}, {hi:.{d95}f}]{extra}")
 
     what = "initial speed" if d.get("speed_is", "").startswith("initial") else "impact speed"
     for vid, r in d["speeds_kmh"].items():

@@ -98,15 +98,19 @@ def corner_figure(res: PosteriorResult):
     truths = [truth.get(n) for n in res.names] if truth else list(res.fit.x)
     # the 68 % interval's own quantiles (posterior.QUANTILES: one normal sd each side), not corner's 0.16/0.84
     q68 = [QUANTILES["68"][0], 0.5, QUANTILES["68"][1]]
+    colour = "tab:red" if truth else "tab:blue"
+    one = flat.shape[1] == 1   # corner's truth lines fail on a single panel (corner 2.3: 'Axes' not subscriptable)
     fig = corner.corner(flat, labels=[label(n) for n in res.names], quantiles=q68,
-                        truths=truths, truth_color="tab:red" if truth else "tab:blue",
-                        label_kwargs={"fontsize": 8})
+                        truths=None if one else truths, truth_color=colour, label_kwargs={"fontsize": 8})
+    if one and truths[0] is not None:   # (a one-unknown case sampled its whole chain, then exit 1: session 41)
+        fig.axes[0].axvline(truths[0], color=colour)
     # each marginal's title in plain text (corner's own titles are mathtext, which io draws as written)
     p = len(res.names)
     for j, name in enumerate(res.names):
         lo, med, hi = np.quantile(flat[:, j], q68)
         fig.axes[j * (p + 1)].set_title(f"{name} = {med:.4g} (-{med - lo:.2g} / +{hi - med:.2g})", fontsize=7)
-    what = "lines: the truth that made the data" if truth else "lines: the least-squares best fit"
+    what = "lines: the least-squares best fit" if not truth else "lines: the truth that made the data" + (
+        "" if all(t is not None for t in truths) else ", where the case gives one")   # (another impact model's)
     fig.suptitle(f"{res.problem.case.name}: posterior of the parameters ({flat.shape[0]} samples; "
                  f"dashed: 15.87/50/84.13 % quantiles; {what})", fontsize=11, y=1.0)
     return fig

@@ -59,11 +59,16 @@ def at_bounds(names: list[str], x: np.ndarray, bounds: np.ndarray, x_min: np.nda
             if at_bound(v, lo, hi) is not None and at_bound(v_min, lo, hi) is None]
 
 
+def interval_digits(lo: float | None, hi: float | None) -> int:
+    """Decimals to print an interval [lo, hi] with: 1, or to 0.01 of the width where that is under 1
+    ([50.0, 50.0] read as no width: session 38; the posterior's and the alternatives' lines too, session 41)."""
+    w = (hi - lo) if lo is not None and hi is not None else 1.0
+    return 1 if w >= 1.0 else min(6, 2 - math.floor(math.log10(max(w, 1e-12))))
+
+
 def format_interval(p, level: str = "95") -> str:
-    """A profile's (speed.SpeedProfile) [lo, hi] at ``level``: to 0.1, or to 0.01 of the width where
-    that is under 1 ([50.0, 50.0] read as no width: session 38)."""
-    w = (p.high[level] - p.low[level]) if p.low[level] is not None and p.high[level] is not None else 1.0
-    d = 1 if w >= 1.0 else min(6, 2 - math.floor(math.log10(max(w, 1e-12))))
+    """A profile's (speed.SpeedProfile) [lo, hi] at ``level``, to :func:`interval_digits`."""
+    d = interval_digits(p.low[level], p.high[level])
     lo = "bound" if p.low_at_bound[level] else (f"{p.low[level]:.{d}f}" if p.low[level] is not None else "?")
     hi = "bound" if p.high_at_bound[level] else (f"{p.high[level]:.{d}f}" if p.high[level] is not None else "?")
     return f"[{lo}, {hi}]"

@@ -48,7 +48,7 @@ from workbench.errors import InputError
 from workbench.fit.adequacy import held_by_range as _held_by_range
 from workbench.physics.checks import moving_where_rest_observed
 from workbench.fit.objective import CaseProblem, penalised
-from workbench.fit.profile_bands import _jagged, at_bounds, format_interval, hull  # noqa: F401 (hull: alternatives.py's too)
+from workbench.fit.profile_bands import _jagged, at_bounds, format_interval, hull, interval_digits  # noqa: F401 (hull: alternatives.py's)
 # the best-fit search lives in search.py; its names are re-exported here for the callers of speed.py
 from workbench.fit.search import (LOCAL, BestFit, Fixed as _Fixed, best_fit, lhs_starts,  # noqa: F401
                                   local as _local, speed_names)
@@ -587,9 +587,9 @@ def summary_lines(res: SpeedResult) -> tuple[list[str], list[str]]:
         lines.append(line)
         for a in p.alternatives:
             if a["profiled"] and a["delta"] <= LEVELS["95"]:
-                lo, hi = a["interval_95_given_it"]
-                lines.append(f"    given {a['alternative']}: {a['estimate']:.1f}, 95 % [{'bound' if lo is None else f'{lo:.1f}'}, "
-                             f"{'bound' if hi is None else f'{hi:.1f}'}] (delta {a['delta']:.2f})")
+                (lo, hi), d = a["interval_95_given_it"], interval_digits(*a["interval_95_given_it"])   # (0.1 hid narrow ones)
+                lines.append(f"    given {a['alternative']}: {a['estimate']:.{d}f}, 95 % [{'bound' if lo is None else f'{lo:.{d}f}'}, "
+                             f"{'bound' if hi is None else f'{hi:.{d}f}'}] (delta {a['delta']:.2f})")
         warnings += profile_warnings(p, res.case.priors)
     warnings += res.approach_warnings
     if len(res.tires) <= 1:
