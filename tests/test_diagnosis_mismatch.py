@@ -157,7 +157,7 @@ def test_parameter_at_its_bound_is_never_kept(results):
     refit can only end at the bound (3 %), which is flagged, and nothing is kept.
 
     Reference: the data's grade is twice the bound, so the least-squares optimum in the narrowed
-    box is on its edge (within 1 % of the range, candidates.BOUND_FRACTION). Exact outcomes: the
+    box is on its edge (within 1 % of the range, flags.BOUND_FRACTION). Exact outcomes: the
     flag names the bound, nothing selected, verdict ``unexplained``, the grade listed under
     suggestions with its flag."""
     data = results["at_bound"]
@@ -974,3 +974,37 @@ def test_an_event_soon_after_the_impact_is_not_at_its_bound():
     assert case.dt == 0.01
     assert flags_at(0.15) == []
     assert any(f.startswith("time_s") for f in flags_at(0.005))
+
+
+def test_an_event_before_the_first_tracked_sample_is_not_kept():
+    """The review of session 41's change: with the early-event bound at one step, a curb strike that ends
+    before a car's first tracked sample (no observation between the impact and it) is what a wrong impact
+    outcome looks like, and nothing else kept it out. Flagged where it ends (time_s + duration_s) before the
+    first sample of every car it acts on; not where the pulse reaches past it. The reference: the case's own
+    first sample times (synth at 10 Hz: 0.1 s)."""
+    from workbench.fit.objective import CaseProblem
+    from workbench.loop.candidates import Candidate
+    from workbench.loop.flags import unseen_event
+    from workbench.loop.refit import ModelFit, with_effect
+
+    syn = make_synthetic(load_case(SPIN), [], *NOISE, 10.0, seed=3)
+    tr = syn.case.observations.trajectory
+    first = float(np.min(tr.t[tr.vehicle == "B"]))
+    assert first == pytest.approx(0.1)
+    base = CaseProblem(syn.case, "gim", "wls")
+    xb = np.array([syn.case.truth[n] for n in base.names])
+    current = ModelFit(syn.case, base, xb, base.residuals(xb[None, :])[0], 0)
+    strike = registry.load("effects", "curb_strike")
+    c2, added = with_effect(syn.case, strike, vehicle="B")
+    problem = CaseProblem(c2, "gim", "wls")
+    c = Candidate(strike, case=c2, added=added, problem=problem, vehicle="B")
+    free = [n.split(".", 1)[1] for n in added.free]
+    duration = added.decl.params["duration_s"] if "duration_s" not in free else 0.05
+
+    def at(t):
+        c.fit = ModelFit(c2, problem, np.concatenate([xb, [{"time_s": t, "delta_v_kmh": 6.0}.get(n, duration if n ==
+                         "duration_s" else 180.0) for n in free]]), np.zeros(1), 0, [added])
+        return unseen_event(current, c)
+
+    assert at(first - duration - 0.01) and "before the first tracked sample of B" in at(first - duration - 0.01)[0]
+    assert at(first - duration + 0.01) == [] and at(0.15) == []

@@ -130,9 +130,6 @@ FILE_PROBES = {  # probe -> (replacement, key the message must name)
                                         "it would drive sideways into the impact"),
     "approach braked from 400 to 50 km/h in 30 m": (("speed_kmh = 60.0", "speed_kmh = 400.0"),
                                                     "vehicles[0].pre_impact.speed_kmh: 400 km/h at the start"),
-    # session 41's probe: a start at the impact position itself, 60 km/h there and 50 at the impact, was exit 0,
-    # the approach dropped without a word (a start 1 mm away was refused)
-    "approach of no length with a change of speed": (("x = -30.0", "x = 0.0"), "starts at the impact position itself"),
     "slip bounds [-5, 5]": (('"A.slip_front" = [0.0, 1.0]', '"A.slip_front" = [-5.0, 5.0]'),
                             'parameters."A.slip_front"'),
     "friction bounds below 0": (('"B.friction" = [0.0, 1.0]', '"B.friction" = [-1.0, 1.0]'),
@@ -315,6 +312,9 @@ def test_estimate_is_not_a_success_when_every_candidate_is_penalised(tmp_path, c
 @pytest.mark.parametrize("replacement,needle", [
     (("x = -30.0\ny = 0.0", "x = -30.0\ny = 12.0"), "A.pre_impact: the approach line runs 22 deg off the car's course"),
     (("speed_kmh = 60.0", "speed_kmh = 150.0"), "A.pre_impact: the approach needs a uniform braking of 2.62 g"),
+    # session 41's probe: a start at the impact position itself was dropped without a word
+    (("x = -30.0", "x = 0.0"), "A.pre_impact: starts at the impact position itself: an approach of no length, not "
+                               "drawn, its 60 km/h not used"),
 ])
 def test_an_implausible_approach_is_warned_of(replacement, needle, tmp_path):
     """An approach line 22 deg off A's course at the impact (atan(12/30); the approach keeps the

@@ -22,8 +22,8 @@ def approach_problems(case) -> tuple[list[tuple[str, str]], list[str]]:
     backwards or sideways into the impact: a start point ahead of the impact); a uniform change of
     speed over the line needing more than the friction's physical limit times g (400 km/h braked to
     50 in 30 m is 20 g); a start away from the impact at 0 km/h there and at the impact (its approach
-    was dropped unsaid: session 33's probe); a start at the impact position itself with another speed there
-    (session 41's probe; with the same speed it is a warning: an approach of no length). Warning: the line more than APPROACH_ANGLE_PLAUSIBLE_DEG off
+    was dropped unsaid: session 33's probe). Warning: a start at the impact position itself (an approach
+    of no length, not drawn, its speed not used: session 41's probe); the line more than APPROACH_ANGLE_PLAUSIBLE_DEG off
     the course, or the change of speed above the plausible friction times g (no tyre brakes or drives
     harder). Why: these were exit 0 with a trajectory and a diagram of a car that cannot move so."""
     problems, warns = [], []
@@ -38,15 +38,11 @@ def approach_problems(case) -> tuple[list[tuple[str, str]], list[str]]:
         if dist > 0.0 and pre.speed + st.speed <= 0.0:
             problems.append((where, f"starts {dist:.3g} m from the impact position, at 0 km/h there and at the impact: "
                              "a car at rest covers no distance; give its speeds, or leave pre_impact out (parked)"))
-        if dist == 0.0 and pre.speed != st.speed:
-            # (exit 0 and the table dropped without a word, where a start 1 mm away was refused: session 41's probe)
-            problems.append((f"{where}.speed_kmh", f"starts at the impact position itself at {pre.speed / KMH:g} km/h, "
-                             f"{st.speed / KMH:g} km/h at the impact: a change of speed over no distance; give the "
-                             "start where the approach begins, or leave pre_impact out"))
-            continue
         if dist == 0.0:
+            # no approach, whatever the speeds (the table was dropped without a word: session 41's probe; a refusal
+            # where the speeds differ made a fit's or a --set's speed "no approach reaches it": the review)
             warns.append(f"{v.id}.pre_impact: starts at the impact position itself: an approach of no length, not "
-                         "drawn")
+                         "drawn" + (f", its {pre.speed / KMH:g} km/h not used" if pre.speed != st.speed else ""))
             continue
         if pre.speed + st.speed <= 0.0 or max(pre.speed, st.speed) > QUANTITIES["speed"].hard[1]:
             continue   # (a speed over the physical limit is said at its key; 1e300 squared overflowed here)

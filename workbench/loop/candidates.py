@@ -19,8 +19,8 @@ from workbench import registry
 from workbench.cases.case import Case
 from workbench.errors import InputError
 from workbench.fit.objective import PENALTY_RESIDUAL, CaseProblem
-from workbench.params import span, unit_suffix
 from workbench.loop.evidence import delta_bic, is_the_noise, noise_test
+from workbench.loop.flags import fit_flags
 from workbench.loop.refit import (RACE_ITERATIONS, RACE_KEEP, AddedEffect, ModelFit, effect_params, effect_start,
                                   jacobian, least_squares, with_effect)
 
@@ -33,11 +33,6 @@ REFIT_STARTS = 6
 #: singular values of the range-scaled base Jacobian below this fraction of the
 #: largest span nothing (rank for the projection)
 RANK_RTOL = 1e-8
-#: a fitted effect parameter within this fraction of its range from a bound is "at its bound"
-BOUND_FRACTION = 0.01
-#: an effect whose fit changes the residual vector by less than this (chi2 units, the squared
-#: change in sigmas) against the same base parameters without it changes nothing observable
-NO_EFFECT_CHI2 = 1.0
 #: per effect, at most this many of its variants (vehicle, fixed choice) are refitted: the
 #: best by their best starting chi2 (all are scored)
 VARIANT_REFITS = 3
@@ -383,71 +378,6 @@ def refit_candidate(current: ModelFit, c: Candidate, seed: int) -> None:
     c.fit = ModelFit(c.case, c.problem, best[0], best[1], nfev, current.added + [c.added])
     c.delta_bic = delta_bic(current, c.fit)
     c.flags = fit_flags(current, c)
-
-
-def periodic(p) -> bool:
-    """A direction over the full turn (unit deg, bounds spanning 360 deg or more): the model is the
-    same at theta and theta +- 360, so its bounds are room for a search, not a limit."""
-    return p.unit == "deg" and p.bounds[1] - p.bounds[0] >= 360.0
-
-
-def wrap_turns(current: ModelFit, c: Candidate) -> None:
-    """Every full-turn direction of the candidate's fit (:func:`periodic`) wrapped into [-180, 180),
-    where the residual is the same there (it is: the effects take a direction through cos and
-    sin; checked, and left as it is otherwise). Why: least squares from a start near +-180 can walk
-    to the +-360 bound (a grade towards 30 deg with the masses freed, in mass-mismatched data: at
-    360 deg, chi2 146.6 for 158 residuals, at the noise), and a fit at a bound is flagged and not
-    kept, although 360 deg is 0 deg, nowhere near a limit. The chi2 and so the evidence are
-    unchanged; a fit the bound held short of its optimum stays a little conservative."""
-    if c.fit is None or c.problem is None:
-        return
-    specs = {p.name: p for p in c.effect.params}
-    x = c.fit.x.copy()
-    for j, name in enumerate(c.added.free, start=current.k):
-        if periodic(specs[name.split(".", 1)[1]]) and not -180.0 <= x[j] < 180.0:
-            x[j] = (x[j] + 180.0) % 360.0 - 180.0
-    if np.array_equal(x, c.fit.x):
-        return
-    r = c.problem.residuals(x[None, :])[0]
-    if abs(float(r @ r) - c.fit.chi2) <= 1e-6 * max(1.0, c.fit.chi2):
-        c.fit = ModelFit(c.fit.case, c.fit.problem, x, r, c.fit.nfev, c.fit.added)
-
-
-def fit_flags(current: ModelFit, c: Candidate) -> list[str]:
-    """Why a refitted candidate may not be kept: an effect parameter at (within
-    :data:`BOUND_FRACTION` of the range of) a bound, outside its plausible range
-    (ParamSpec.plausible), or an effect that changes nothing observable (the residual with the
-    same base parameters and without the effect differs by less than :data:`NO_EFFECT_CHI2`:
-    e.g. a friction zone with the car's own friction, or one no car reaches). Full-turn
-    directions are first wrapped into [-180, 180) (:func:`wrap_turns`): their bounds are no limit."""
-    wrap_turns(current, c)
-    flags = []
-    specs = {p.name: p for p in c.effect.params}
-    bounds = c.problem.model.bounds()[current.k:]
-    for (lo, hi), name, v in zip(bounds, c.added.free, c.fit.x[current.k:]):
-        p = specs[name.split(".", 1)[1]]
-        # an event time (unit s) is resolved to one integration step: a strike 0.15 s after the impact (the
-        # bound 0) is an event, not a fit held by its bound (1 % of [0, 20] s flagged every event in the
-        # first 0.2 s, and the right curb strike, delta-BIC 1340, was set aside: session 41's probe)
-        tol = min(BOUND_FRACTION * (hi - lo), current.case.dt) if p.unit == "s" else BOUND_FRACTION * (hi - lo)
-        if v <= lo + tol or v >= hi - tol:
-            flags.append(f"{p.name} = {v:.4g}{unit_suffix(p.unit)} is at its bound {span(lo, hi)}")
-        elif p.plausible is not None and not p.plausible[0] <= v <= p.plausible[1]:
-            flags.append(f"{p.name} = {v:.4g}{unit_suffix(p.unit)} is outside its plausible range "
-                         f"[{p.plausible[0]:g}, {p.plausible[1]:g}]")
-    if c.effect.null:    # the same model with the effect switched off (Effect.null)
-        ke = slice(current.k, current.k + len(c.added.free))   # nuisances a base change freed come after
-        b = c.problem.model.bounds()[ke]
-        x = c.fit.x.copy()
-        x[ke] = np.clip(effect_start(c.effect, c.added, c.effect.null), b[:, 0], b[:, 1])
-        without = c.fit.problem.residuals(x[None, :])[0]
-    else:
-        without = current.problem.residuals(c.fit.x[None, :current.k])[0]
-    change = float(np.sum((c.fit.r - without) ** 2))
-    if change < NO_EFFECT_CHI2:
-        flags.append(f"changes nothing observable (the residual moves by chi2 {change:.2g} < {NO_EFFECT_CHI2:g} "
-                     "when it is switched off)")
-    return flags
 
 
 def both_from_single(current: ModelFit, cands: list[Candidate], seed: int) -> None:
