@@ -8,15 +8,12 @@ calls it for every refit.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from workbench.loop.refit import ModelFit, effect_start
 from workbench.params import span, unit_suffix
 
-if TYPE_CHECKING:
-    from workbench.loop.candidates import Candidate
+# (``Candidate`` in the annotations is workbench.loop.candidates.Candidate, not imported: that module imports this one)
 
 #: a fitted effect parameter within this fraction of its range from a bound is "at its bound"
 BOUND_FRACTION = 0.01
