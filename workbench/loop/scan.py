@@ -10,7 +10,8 @@ import numpy as np
 
 from workbench.fit.objective import PENALTY_RESIDUAL
 from workbench.loop.candidates import (SCAN_DIRECTIONS, SCAN_KEEP, SCAN_MAX, SCAN_PATH_FRACTIONS, SCAN_TIMES,
-                                       Candidate, path_anchors, periodic, place_bound)
+                                       Candidate, path_anchors, place_bound)
+from workbench.loop.flags import periodic
 from workbench.loop.refit import ModelFit, effect_start
 
 
