@@ -17,35 +17,22 @@ from workbench.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 
-ROLL = """format = 1
-name = "roll"
-[simulation]
-t_max = 1.0
-[[vehicles]]
-id = "A"
-mass = 1300.0
-yaw_inertia = 2000.0
-cg_to_front_axle = 1.1
-cg_to_rear_axle = 1.5
-length = 4.5
-width = 1.75
-front_overhang = 0.9
-[vehicles.initial_state]
-x = 0.0
-y = 0.0
-yaw_deg = 0.0
-speed_kmh = 72.0
-[vehicles.inputs]
-friction = 0.7
-steer_deg = 0.0
-slip_front = 0.0
-slip_rear = 0.0
-"""
+def _roll(tmp_path) -> Path:
+    """The shipped one-vehicle source case with its wheels rolling free (slips 0, no steering), 72 km/h,
+    t_max 1 s and no observations: a car no force acts on."""
+    text = (ROOT / "experiments" / "cases" / "one-vehicle" / "single-car-slide-source.toml").read_text()
+    text = text[:text.index("[parameters]")]
+    for old, new in (("t_max = 10.0", "t_max = 1.0"), ("speed_kmh = 70.0", "speed_kmh = 72.0"),
+                     ("slip_front = 0.5", "slip_front = 0.0"), ("slip_rear = 0.5", "slip_rear = 0.0")):
+        assert old in text, old
+        text = text.replace(old, new)
+    case = tmp_path / "roll.toml"
+    case.write_text(text)
+    return case
 
 
 def test_a_car_rolling_past_t_max_is_reported_at_the_runs_last_step(tmp_path):
-    case = tmp_path / "roll.toml"
-    case.write_text(ROLL)
+    case = _roll(tmp_path)
     assert main(["simulate", str(case), "--dt", "0.012", "--out", str(tmp_path / "o")]) == 0
     summary = json.loads((tmp_path / "o" / "summary.json").read_text())
     last = pd.read_csv(tmp_path / "o" / "trajectory.csv").iloc[-1]
