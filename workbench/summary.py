@@ -288,15 +288,15 @@ def posterior_lines(out: Path) -> tuple[list[str], list[str]]:
     lines = [f"posterior {d['case']} ({d['tire_model']} tyre model): {d['walkers']} walkers x {d['steps']} steps "
              f"({d['burn']} burn-in), {d['n_samples']} samples, {d['wall_time_s']:.1f} s"]
 
-    def row(label: str, r: dict) -> str:
+    def row(label: str, r: dict, unit: str = "km/h") -> str:
         if r.get("fixed"):
-            return f"  {label}: {r['median']:.1f} km/h (fixed by the case)"
+            return f"  {label}: {r['median']:.1f} {unit} (fixed by the case)"
         (a, b), (lo, hi) = r["interval_68"], r["interval_95"]
         # (to 0.1 a narrow 68 % and 95 % read alike, [89.9, 90.1] both: session 41's probe)
         d68, d95 = interval_digits(a, b), interval_digits(lo, hi)
         dm = max(d68, d95)
         extra = "".join(f"   {k} {r[k]:.{dm}f}" for k in ("truth", "measured") if k in r)
-        return (f"  {label}: {r['median']:.{dm}f} km/h   68 % [{a:.{d68}f}, {b:.{d68}f}]   "
+        return (f"  {label}: {r['median']:.{dm}f} {unit}   68 % [{a:.{d68}f}, {b:.{d68}f}]   "
                 f"95 % [{lo:.{d95}f}, {hi:.{d95}f}]{extra}")
 
     what = "initial speed" if d.get("speed_is", "").startswith("initial") else "impact speed"
@@ -304,9 +304,8 @@ def posterior_lines(out: Path) -> tuple[list[str], list[str]]:
         lines.append(row(f"{vid} {what}", r))
         if (m := d.get("parameters", {}).get(f"{vid}.speed_mph")) is not None:
             # the case samples this speed in mph, as `speed` prints it (session 38 left the km/h line alone)
-            (a, b), (lo, hi) = m["interval_68"], m["interval_95"]
-            lines.append(f"  {' ' * len(vid)} {what} in the case's mph: {m['median']:.1f} mph   68 % [{a:.1f}, {b:.1f}]"
-                         f"   95 % [{lo:.1f}, {hi:.1f}]")
+            lines.append(row(f"{' ' * len(vid)} {what} in the case's mph", {k: m[k] for k in ("median", "interval_68",
+                                                                                          "interval_95")}, "mph"))
     for vid, r in d["delta_v_kmh"].items():
         lines.append(row(f"{vid} delta-V", r))
     lines.append(f"  convergence: tau up to {_num(c['tau_max_steps'], '.1f')} steps (chain / tau = "

@@ -266,7 +266,9 @@ def fit_figure(fit: Fit, title: str):
     from workbench.plots import legend, scale_diagram
 
     case = fit.problem.case
-    times = case.dt * np.arange(int(case.t_max / case.dt) + 1)
+    from workbench.physics.simulation import n_steps_for
+
+    times = case.dt * np.arange(n_steps_for(case.t_max, case.dt) + 1)   # every step of the run (its end: n_steps_for)
     sim = fit.simulation(times)
     paths, rest, timed = {}, {}, {}
     for i, v in enumerate(case.vehicles):

@@ -18,8 +18,11 @@ from workbench.loop.verdict import AMBIGUITY_GAP, Diagnosis
 def _fitted_paths(fit: ModelFit):
     """Fitted CG paths on a fine time grid: times (K,), samples (2, K, 6), t_rest (2,)."""
     case = fit.case
-    t_end = case.t_max
-    times = case.dt * np.arange(int(round(t_end / case.dt)) + 1)
+    from workbench.physics.simulation import n_steps_for
+
+    n = n_steps_for(case.t_max, case.dt)   # every step of the run, to its end (the first step at or past t_max)
+    t_end = n * case.dt
+    times = case.dt * np.arange(n + 1)
     sim = fit.problem.model.simulate(fit.x[None, :], times)
     return times, sim.samples[0], np.where(sim.at_rest[0], sim.t_rest[0], t_end), sim.rest[0]
 
