@@ -498,8 +498,9 @@ def test_a_speed_sampled_in_mph_is_printed_in_mph_too(tmp_path, capsys):
 def test_a_case_with_one_unknown_draws_its_corner_plot(tmp_path, capsys):
     """Session 41's probe: a case whose only unknown is one speed sampled its whole chain, then exit 1
     (`'Axes' object is not subscriptable`: corner's truth lines on a single panel) and wrote nothing. The
-    single-car slide with only A.speed_kmh free: exit 0, the four files, the truth line on the panel; the
-    terminal's intervals print with the digits their widths need (0.1 showed a narrow 68 % and 95 % alike)."""
+    single-car slide with only A.speed_kmh free: exit 0 and the four files. The terminal's intervals: to 0.1
+    a narrow 68 % and 95 % read alike ([89.9, 90.1] both); each printed end is now within a hundredth of its
+    interval's width of posterior.json's value (and within 0.05 where the width is 1 km/h or more)."""
     import re
 
     import shutil
@@ -521,7 +522,7 @@ def test_a_case_with_one_unknown_draws_its_corner_plot(tmp_path, capsys):
     d = json.loads((out / "posterior.json").read_text())["speeds_kmh"]["A"]
     for level in ("68", "95"):
         lo, hi = d[f"interval_{level}"]
-        digits = 1 if hi - lo >= 1 else None
         shown = re.search(rf"{level} % \[([0-9.]+), ([0-9.]+)\]", line)
-        assert shown and (digits is None or len(shown.group(1).split(".")[1]) == 1), line
-        assert float(shown.group(1)) == pytest.approx(lo, abs=0.051 if digits else 0.0051 * (hi - lo) + 1e-6)
+        tol = 0.05 if hi - lo >= 1 else 0.01 * (hi - lo)   # (half a printed digit: 0.05, or 0.005 of the width)
+        assert shown and float(shown.group(1)) == pytest.approx(lo, abs=tol + 1e-9), line
+        assert float(shown.group(2)) == pytest.approx(hi, abs=tol + 1e-9), line

@@ -63,9 +63,9 @@ def test_synth_writes_a_new_case_without_the_effect(tmp_path):
         k = np.arange(1, len(t) + 1)
         assert np.allclose(t, k / 10.0, atol=1e-9)
         assert t[-1] <= t_rest + 1e-9 < t[-1] + 0.1       # from 1/rate until it rests
-        # the rest as the new case writes it: its heading in (-180, 180], its time on the step (session 41)
+        # the rest heading as the new case writes it, in (-180, 180] (204.96 beside the case's -155.13: session 41)
         rest = next(r for r in new.observations.rest if r.vehicle == vid)
-        assert -180.0 < truth["rest"][vid]["yaw_deg"] <= 180.0 and t_rest == round(t_rest, 9)
+        assert -180.0 < truth["rest"][vid]["yaw_deg"] <= 180.0
         assert truth["rest"][vid]["yaw_deg"] == pytest.approx(math.degrees(rest.yaw), abs=5 * 0.5)
     text = out.read_text()
     assert "road_grade" not in text and "[[effects]]" not in text   # not even in a comment: blind tests

@@ -45,11 +45,17 @@ def _line(columns: list[str], row: dict) -> str:
 KEY_PARTS = ["case", "truth_tire_model", "tire_model", "estimator", "seed", "max_evals"]
 
 
+def key_names(crossed: bool) -> list[str]:
+    """The columns of a run's identity in :func:`task_key`'s order: :data:`KEY_PARTS`, the impact models after
+    tire_model where the experiment crosses them."""
+    return KEY_PARTS[:3] + (IMPACT_KEYS if crossed else []) + KEY_PARTS[3:]
+
+
 def task_key(row: dict) -> tuple:
-    """A run's identity; the impact models are part of it only where the experiment crosses them."""
-    imp = tuple(str(row.get(k) or "") for k in IMPACT_KEYS)
-    return ((str(row["case"]), str(row["truth_tire_model"] or ""), str(row["tire_model"])) + (imp if any(imp) else ())
-            + (str(row["estimator"]), int(row["seed"]), int(row["max_evals"])))
+    """A run's identity (:func:`key_names`); the impact models are part of it only where the experiment crosses
+    them. Seeds and budgets as whole numbers, the rest as text (an empty truth tyre model: observed data)."""
+    crossed = any(row.get(k) for k in IMPACT_KEYS)
+    return tuple(int(row[n]) if n in ("seed", "max_evals") else str(row.get(n) or "") for n in key_names(crossed))
 
 
 def _first_difference(found: list[str], wanted: list[str]) -> str:
@@ -74,7 +80,7 @@ def _not_a_run(row_key: tuple, keys: set[tuple]) -> str:
     """Which part of a row's key (:func:`task_key`) no run of the experiment has, for `run`'s refusal
     (session 41's probe: "line 2 is not a run of this experiment" for a changed budget or seed list)."""
     crossed = len(row_key) == len(KEY_PARTS) + len(IMPACT_KEYS)
-    names = KEY_PARTS[:3] + (IMPACT_KEYS if crossed else []) + KEY_PARTS[3:]
+    names = key_names(crossed)
     alike = [k for k in keys if len(k) == len(row_key)]
     if not alike:
         return f" (it is a run of an experiment that {'crosses' if crossed else 'does not cross'} impact models)"
